@@ -1,0 +1,95 @@
+# ukmd: a differentiable geometry engine and unsupervised kinematic motion detection.
+# One library per top-level folder; dependencies run one way:
+#   engine -> autodiff -> nn -> pipeline -> tools
+cmake_minimum_required(VERSION 3.25)
+project(ukmd VERSION 0.1.0 LANGUAGES C CXX)
+
+option(UKMD_NATIVE "Compile for this machine's SIMD (-march=native)" ON)
+option(UKMD_BUILD_TESTS "Build the doctest suites" ON)
+option(UKMD_BUILD_BENCH "Build ukmd-bench (Google Benchmark)" ON)
+option(UKMD_BUILD_TOOLS "Build the command-line tools" ON)
+option(UKMD_WERROR "Treat warnings as errors" OFF)
+option(UKMD_SANITIZE_ADDRESS "Build with AddressSanitizer and UBSan" OFF)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+include(GNUInstallDirs)
+include(cmake/Eigen3.cmake)
+include(cmake/OpenMP.cmake)
+include(cmake/Embree.cmake)
+include(cmake/nanoflann.cmake)
+include(cmake/fmt.cmake)
+include(cmake/nlohmann_json.cmake)
+
+# Compile flags shared by every ukmd target (not exported to consumers).
+add_library(ukmd_flags INTERFACE)
+target_compile_options(ukmd_flags INTERFACE -Wall -Wextra -Wpedantic -Wshadow
+  -Wno-unknown-pragmas $<$<BOOL:${UKMD_WERROR}>:-Werror>)
+if(UKMD_NATIVE)
+  target_compile_options(ukmd_flags INTERFACE -march=native)
+endif()
+if(UKMD_SANITIZE_ADDRESS)
+  target_compile_options(ukmd_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
+  target_link_options(ukmd_flags INTERFACE -fsanitize=address,undefined)
+endif()
+
+# ukmd_library(<name> DEPS <targets...>): sources in <name>/src, public headers in
+# <name>/include/ukmd/<name>; exported as ukmd::<name>.
+function(ukmd_library name)
+  cmake_parse_arguments(ARG "" "" "DEPS;PRIVATE_DEPS" ${ARGN})
+  file(GLOB_RECURSE srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${name}/src/*.cpp)
+  if(srcs)
+    add_library(ukmd_${name} STATIC ${srcs})
+    set(scope PUBLIC)
+    target_link_libraries(ukmd_${name} PRIVATE ukmd_flags ${ARG_PRIVATE_DEPS})
+  else()  # a layer whose issue has not landed yet: headers only
+    add_library(ukmd_${name} INTERFACE)
+    set(scope INTERFACE)
+  endif()
+  add_library(ukmd::${name} ALIAS ukmd_${name})
+  set_target_properties(ukmd_${name} PROPERTIES EXPORT_NAME ${name} OUTPUT_NAME ukmd_${name})
+  target_include_directories(ukmd_${name} ${scope}
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/${name}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_link_libraries(ukmd_${name} ${scope} ${ARG_DEPS})
+  target_compile_features(ukmd_${name} ${scope} cxx_std_20)
+  install(TARGETS ukmd_${name} EXPORT ukmdTargets
+    ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/${name}/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+endfunction()
+
+ukmd_library(engine DEPS Eigen3::Eigen OpenMP::OpenMP_CXX embree nanoflann::nanoflann fmt::fmt)
+ukmd_library(autodiff DEPS ukmd::engine)
+ukmd_library(nn DEPS ukmd::autodiff)
+ukmd_library(pipeline DEPS ukmd::nn nlohmann_json::nlohmann_json)
+# ukmd_flags is private to each library but must appear in the export set.
+install(TARGETS ukmd_flags EXPORT ukmdTargets)
+
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/ukmdConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/ukmdConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ukmd)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/ukmdConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(EXPORT ukmdTargets NAMESPACE ukmd:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ukmd)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/ukmdConfig.cmake
+  ${CMAKE_CURRENT_BINARY_DIR}/ukmdConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ukmd)
+
+if(UKMD_BUILD_TOOLS)
+  add_subdirectory(tools)
+endif()
+if(UKMD_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+if(UKMD_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,2 @@
+// placeholder until the Adam benchmark lands
+#include <benchmark/benchmark.h>

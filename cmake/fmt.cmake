@@ -1,0 +1,5 @@
+# fmt (Debian: libfmt-dev). Formatting for messages and tables.
+if(TARGET fmt::fmt)
+  return()
+endif()
+find_package(fmt REQUIRED)

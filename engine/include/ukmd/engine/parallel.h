@@ -1,0 +1,71 @@
+// parallel_for: the only way ukmd code spreads work over threads (OpenMP underneath).
+// Work is split statically in index order, so a computation whose per-index results are
+// written to separate slots is identical for any thread count. The first exception thrown by
+// any worker is captured and rethrown on the calling thread after the loop: no exception
+// crosses the OpenMP region. The thread count is the OpenMP default, set once by the tools
+// (set_num_threads); libraries never change it.
+#pragma once
+
+#include <cstdint>
+#include <exception>
+#include <mutex>
+
+namespace ukmd {
+
+int num_threads();             // threads a parallel_for will use
+void set_num_threads(int n);   // for tools and benchmarks only; n <= 0 means hardware count
+int thread_index();            // index of the calling thread inside a parallel_for, else 0
+
+// f(i) for i in [begin, end). Runs serially when the range is shorter than min_parallel,
+// so tiny loops do not pay the fork cost.
+template <class F>
+void parallel_for(int64_t begin, int64_t end, F&& f, int64_t min_parallel = 1) {
+  if (end <= begin) return;
+  if (end - begin < min_parallel || num_threads() == 1) {
+    for (int64_t i = begin; i < end; ++i) f(i);
+    return;
+  }
+  std::exception_ptr error;
+  std::mutex error_mutex;
+#pragma omp parallel for schedule(static)
+  for (int64_t i = begin; i < end; ++i) {
+    try {
+      f(i);
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(error_mutex);
+      if (!error) error = std::current_exception();
+    }
+  }
+  if (error) std::rethrow_exception(error);
+}
+
+// f(chunk_begin, chunk_end, thread) over at most num_threads() contiguous chunks, for
+// kernels that want one block per thread (reductions with per-thread partials combined
+// in thread order afterwards).
+template <class F>
+void parallel_chunks(int64_t begin, int64_t end, F&& f, int64_t min_parallel = 1) {
+  if (end <= begin) return;
+  const int64_t n = end - begin;
+  int nt = num_threads();
+  if (n < min_parallel) nt = 1;
+  if (nt > n) nt = static_cast<int>(n);
+  if (nt <= 1) {
+    f(begin, end, 0);
+    return;
+  }
+  std::exception_ptr error;
+  std::mutex error_mutex;
+#pragma omp parallel for schedule(static, 1) num_threads(nt)
+  for (int t = 0; t < nt; ++t) {
+    try {
+      const int64_t b = begin + n * t / nt, e = begin + n * (t + 1) / nt;
+      f(b, e, t);
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(error_mutex);
+      if (!error) error = std::current_exception();
+    }
+  }
+  if (error) std::rethrow_exception(error);
+}
+
+}  // namespace ukmd

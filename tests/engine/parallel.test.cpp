@@ -1,0 +1,45 @@
+#include <doctest/doctest.h>
+
+#include <stdexcept>
+#include <vector>
+
+#include "ukmd/engine/parallel.h"
+#include "ukmd/engine/rng.h"
+
+TEST_CASE("parallel_for visits every index once and rethrows a worker's exception") {
+  std::vector<int> hits(1000, 0);
+  ukmd::parallel_for(0, 1000, [&](int64_t i) { hits[i] += 1; });
+  for (int h : hits) CHECK(h == 1);
+  CHECK_THROWS_AS(ukmd::parallel_for(0, 100,
+                                     [&](int64_t i) {
+                                       if (i == 57) throw std::runtime_error("worker 57");
+                                     }),
+                  std::runtime_error);
+}
+
+TEST_CASE("parallel_chunks covers the range with contiguous, ordered chunks") {
+  std::vector<int> owner(101, -1);
+  ukmd::parallel_chunks(0, 101, [&](int64_t b, int64_t e, int t) {
+    for (int64_t i = b; i < e; ++i) owner[i] = t;
+  });
+  for (size_t i = 1; i < owner.size(); ++i) CHECK(owner[i] >= owner[i - 1]);
+  CHECK(owner.front() == 0);
+}
+
+TEST_CASE("Rng is reproducible and split streams differ") {
+  ukmd::Rng a(7), b(7);
+  for (int i = 0; i < 10; ++i) CHECK(a.next_u64() == b.next_u64());
+  ukmd::Rng c(7);
+  ukmd::Rng s1 = c.split(1), s2 = c.split(2);
+  CHECK(s1.next_u64() != s2.next_u64());
+  ukmd::Rng u(3);
+  double lo = 1, hi = 0;
+  for (int i = 0; i < 1000; ++i) {
+    const double x = u.uniform();
+    lo = std::min(lo, x);
+    hi = std::max(hi, x);
+    CHECK(u.below(5) < 5);
+  }
+  CHECK(lo >= 0.0);
+  CHECK(hi < 1.0);
+}

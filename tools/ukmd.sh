@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# ukmd set-up and entry point. On a fresh Debian 12 machine (as root) it installs the Debian
+# packages the project needs when any is missing, configures, builds, then:
+#   tools/ukmd.sh demo   runs the main job on the embedded demo
+#   tools/ukmd.sh test   runs the whole test suite (what .ci/run calls)
+#   tools/ukmd.sh build  only builds
+# Environment: UKMD_PRESET (release | portable | debug; default release), UKMD_JOBS.
+set -euo pipefail
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+cd "$root"
+preset=${UKMD_PRESET:-release}
+jobs=${UKMD_JOBS:-$(nproc)}
+
+packages=(build-essential cmake libeigen3-dev libembree-dev libnanoflann-dev libfmt-dev
+  doctest-dev libbenchmark-dev nlohmann-json3-dev libcli11-dev libstb-dev liburdfdom-tools)
+
+ensure_packages() {
+  local missing=()
+  for p in "${packages[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+  done
+  if [ ${#missing[@]} -gt 0 ]; then
+    echo "ukmd: installing ${missing[*]}"
+    if [ "$(id -u)" -ne 0 ]; then
+      echo "ukmd: missing packages need root: apt-get install ${missing[*]}" >&2
+      exit 1
+    fi
+    apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}" >/dev/null
+  fi
+}
+
+build() {
+  ensure_packages
+  cmake --preset "$preset" >/dev/null
+  cmake --build --preset "$preset" -j "$jobs"
+}
+
+case "${1:-}" in
+  build) build ;;
+  demo)
+    build
+    shift
+    exec "build/$preset/tools/ukmd-demo" "$@"
+    ;;
+  test)
+    build
+    ctest --preset "$preset" -j "$jobs"
+    ;;
+  *)
+    echo "usage: tools/ukmd.sh demo|test|build" >&2
+    exit 2
+    ;;
+esac
