@@ -1,0 +1,25 @@
+// Core geometry types shared by the whole engine.
+//   Points  #P x 3 float, row-major (x y z per row): the storage every kernel and index reads
+//           in place (nanoflann adaptors and Embree queries never copy it).
+//   Box     an oriented box (R, c, z): R's columns are the box axes (a proper rotation), c the
+//           centre, z the half-extents; a world point x has local coordinates R^T (x - c).
+#pragma once
+
+#include <Eigen/Core>
+
+namespace ukmd {
+
+using Vec3f = Eigen::Vector3f;
+using Vec3d = Eigen::Vector3d;
+using Mat3f = Eigen::Matrix3f;
+using Mat3d = Eigen::Matrix3d;
+using Points = Eigen::Matrix<float, Eigen::Dynamic, 3, Eigen::RowMajor>;
+using PointsD = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
+
+struct Box {
+  Mat3f R = Mat3f::Identity();  // columns: box axes in world frame
+  Vec3f c = Vec3f::Zero();      // centre, world frame
+  Vec3f z = Vec3f::Zero();      // half-extents along R's columns
+};
+
+}  // namespace ukmd
