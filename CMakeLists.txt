@@ -30,7 +30,10 @@ include(cmake/nlohmann_json.cmake)
 # Compile flags shared by every ukmd target (not exported to consumers).
 add_library(ukmd_flags INTERFACE)
 target_compile_options(ukmd_flags INTERFACE -Wall -Wextra -Wpedantic -Wshadow
-  -Wno-unknown-pragmas $<$<BOOL:${UKMD_WERROR}>:-Werror>)
+  -Wno-unknown-pragmas $<$<BOOL:${UKMD_WERROR}>:-Werror>
+  # GCC 12 reports impossible memcpy overlaps inside std::string concatenation at -O3
+  # (GCC bug 105329); the warning is noise there.
+  $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
 if(UKMD_NATIVE)
   target_compile_options(ukmd_flags INTERFACE -march=native)
 endif()

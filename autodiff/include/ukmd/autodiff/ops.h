@@ -1,0 +1,17 @@
+// Every autodiff op, and the list of their names. The gradient-check suite asserts that each
+// name in kOpNames is recorded by at least one checked case: a new op is one header line
+// here, its name below, and one registered case in tests/autodiff/ops/.
+#pragma once
+
+#include "ukmd/autodiff/ops/elementwise.h"
+
+namespace ukmd::ad {
+
+inline constexpr const char* kOpNames[] = {
+    // elementwise.h
+    "neg", "exp", "log", "sqrt", "abs", "square", "reciprocal", "sin", "cos", "tanh", "sigmoid",
+    "relu", "leaky_relu", "clamp", "add_scalar", "mul_scalar", "pow_scalar", "add", "sub", "mul",
+    "div", "minimum", "maximum",
+};
+
+}  // namespace ukmd::ad

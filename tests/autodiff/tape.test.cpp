@@ -1,0 +1,96 @@
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include "ukmd/autodiff/ops.h"
+
+using namespace ukmd;
+using ad::Tape;
+using ad::Var;
+
+TEST_CASE("gradients accumulate in parameters across backward passes until zero_grad") {
+  ad::Parameter<double> x("x", {3});
+  x.value = {1, 2, 3};
+  Tape<double> t;
+  for (int pass = 0; pass < 2; ++pass) {
+    t.clear();
+    Var<double> X = t.param(x);
+    Var<double> y = X * X * 2.0 + 1.0;  // dy/dx = 4x
+    const double ones[3] = {1, 1, 1};
+    t.backward(y, ones);
+  }
+  CHECK(x.grad[0] == doctest::Approx(8.0));
+  CHECK(x.grad[2] == doctest::Approx(24.0));
+  x.zero_grad();
+  CHECK(x.grad[1] == 0.0);
+}
+
+TEST_CASE("constants and what depends only on them carry no gradient") {
+  Tape<float> t;
+  Var<float> c = t.constant({4}, 2.0f);
+  Var<float> d = ad::exp(c) * 3.0f;
+  CHECK_FALSE(c.needs_grad());
+  CHECK_FALSE(d.needs_grad());
+  const float v[4] = {1, 2, 3, 4};
+  Var<float> x = t.leaf({4}, v);
+  Var<float> y = x * d;
+  CHECK(y.needs_grad());
+  const float ones[4] = {1, 1, 1, 1};
+  t.backward(y, ones);
+  CHECK(x.grad()[0] == doctest::Approx(3.0f * std::exp(2.0f)));
+}
+
+TEST_CASE("a cleared tape rebuilds the same graph without growing its arena") {
+  ad::Parameter<float> x("x", {1000}, 0.5f);
+  Tape<float> t;
+  int64_t capacity = 0;
+  for (int step = 0; step < 5; ++step) {
+    t.clear();
+    Var<float> y = ad::sin(t.param(x)) * ad::cos(t.param(x)) + 1.0f;
+    for (int k = 0; k < 50; ++k) y = ad::tanh(y);
+    if (step == 1) capacity = t.arena_capacity();
+    if (step > 1) CHECK(t.arena_capacity() == capacity);
+    CHECK(t.size() == 56);  // 2 params, sin, cos, mul, add_scalar, 50 tanh
+  }
+}
+
+TEST_CASE("backward of a non-scalar without a seed is an error naming the shape") {
+  Tape<float> t;
+  const float v[2] = {1, 2};
+  Var<float> x = t.leaf({2}, v);
+  try {
+    t.backward(ad::exp(x));
+    FAIL("expected an error");
+  } catch (const std::invalid_argument& e) {
+    CHECK(std::string(e.what()).find("[2]") != std::string::npos);
+  }
+}
+
+TEST_CASE("anomaly mode names the first op that produced NaN or Inf") {
+  Tape<float> t;
+  t.set_anomaly_detection(true);
+  const float v[3] = {1.0f, -1.0f, 2.0f};
+  Var<float> x = t.leaf({3}, v);
+  Var<float> y = ad::exp(x);
+  try {
+    (void)ad::log(ad::neg(y) + 1.0f);  // log of a negative: NaN
+    FAIL("expected an anomaly");
+  } catch (const std::runtime_error& e) {
+    const std::string msg = e.what();
+    CHECK(msg.find("'log'") != std::string::npos);
+    CHECK(msg.find("NaN") != std::string::npos);
+  }
+  // In backward: sqrt at 0 has an infinite derivative.
+  t.clear();
+  const float z[1] = {0.0f};
+  Var<float> s = ad::sqrt(t.leaf({1}, z));
+  CHECK_THROWS_WITH_AS(t.backward(s), doctest::Contains("'sqrt'"), std::runtime_error);
+}
+
+TEST_CASE("inputs from different tapes are refused") {
+  Tape<float> a, b;
+  Var<float> x = a.constant({1}, 1.0f), y = b.constant({1}, 1.0f);
+  CHECK_THROWS_AS((void)(x + y), std::invalid_argument);
+}
