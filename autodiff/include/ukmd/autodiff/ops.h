@@ -4,6 +4,7 @@
 #pragma once
 
 #include "ukmd/autodiff/ops/elementwise.h"
+#include "ukmd/autodiff/ops/reduce.h"
 
 namespace ukmd::ad {
 
@@ -12,6 +13,8 @@ inline constexpr const char* kOpNames[] = {
     "neg", "exp", "log", "sqrt", "abs", "square", "reciprocal", "sin", "cos", "tanh", "sigmoid",
     "relu", "leaky_relu", "clamp", "add_scalar", "mul_scalar", "pow_scalar", "add", "sub", "mul",
     "div", "minimum", "maximum",
+    // reduce.h
+    "sum", "mean", "sum_axis", "mean_axis", "max", "min",
 };
 
 }  // namespace ukmd::ad
