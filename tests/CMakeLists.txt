@@ -36,3 +36,8 @@ add_test(NAME consumer/find_package
     -DCMAKE_GENERATOR=${CMAKE_GENERATOR}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
 set_tests_properties(consumer/find_package PROPERTIES TIMEOUT 600)
+
+# No global state: the libraries define no writable global data.
+add_test(NAME build/no_mutable_globals
+  COMMAND ${CMAKE_COMMAND} -DUKMD_BINARY_DIR=${PROJECT_BINARY_DIR}
+    -P ${CMAKE_CURRENT_SOURCE_DIR}/check_globals.cmake)
