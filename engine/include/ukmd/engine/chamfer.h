@@ -1,0 +1,130 @@
+// Squared bidirectional Chamfer distance (ALGORITHM.md §0), batched over many cloud pairs:
+//   CD(X, Y) = mean_{x in X} min_{y in Y} |x - y|^2 + mean_{y in Y} min_{x in X} |x - y|^2.
+// The forward pass keeps the nearest-neighbour index of every point both ways, so the
+// backward pass is O(#X + #Y) gathers: d/dx |x - y|^2 = 2 (x - y).
+// Pairs of different sizes are passed flat: all X clouds concatenated in one #X x 3 array
+// with offsets (pair p owns rows [x_off[p], x_off[p+1])), likewise Y.
+// Two exact nearest-neighbour paths: a blocked SIMD brute force (AVX-512, AVX2 or scalar)
+// and a nanoflann KD-tree for large targets, chosen per direction by target size. Both
+// report the exact squared distance |x - y|^2 of the chosen neighbour, so the path only
+// changes a result by float rounding (and the index in near-ties).
+// Threading: work is split over parallel_for in a fixed way and every output slot has one
+// writer, so results are bit-identical for any thread count. Calls are reentrant as long as
+// each uses its own ChamferResult / ChamferWorkspace.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include "ukmd/engine/types.h"
+
+namespace ukmd {
+
+enum class ChamferPath { Auto, Brute, KdTree };
+// ISA of the brute-force kernel; Best is the widest compiled in. The twins exist so that
+// tests can compare them; a request for an ISA that is not compiled in falls back to Scalar.
+enum class ChamferIsa { Best, Avx512, Avx2, Scalar };
+
+struct ChamferOptions {
+  ChamferPath path = ChamferPath::Auto;
+  ChamferIsa isa = ChamferIsa::Best;
+  // Auto uses the KD-tree for a direction whose target cloud has at least this many points
+  // and whose query cloud at least kdtree_min_queries (a tree must pay for its build).
+  int64_t kdtree_min_target = 16384;
+  int64_t kdtree_min_queries = 256;
+};
+
+// The ISA that ChamferIsa::Best resolves to in this build ("avx512", "avx2" or "scalar").
+const char* chamfer_best_isa();
+
+// Forward outputs; vectors are resized (capacity is reused across calls).
+struct ChamferResult {
+  std::vector<float> value;      // #pairs: CD(X_p, Y_p)
+  std::vector<int32_t> x_nn;     // #X: nearest y of each x, index local to its pair's Y
+  std::vector<int32_t> y_nn;     // #Y: nearest x of each y, index local to its pair's X
+  std::vector<float> x_sq_dist;  // #X: |x - y_nn(x)|^2
+  std::vector<float> y_sq_dist;  // #Y: |y - x_nn(y)|^2
+};
+
+// Scratch (SIMD layouts, KD-trees) reused across calls; opaque.
+class ChamferWorkspace {
+ public:
+  ChamferWorkspace();
+  ~ChamferWorkspace();
+  ChamferWorkspace(const ChamferWorkspace&) = delete;
+  ChamferWorkspace& operator=(const ChamferWorkspace&) = delete;
+  struct Impl;
+  Impl& impl() { return *impl_; }
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+// X #X x 3 and Y #Y x 3 concatenated clouds; x_off, y_off #pairs+1 row offsets starting at 0
+// and ending at #X / #Y; every cloud non-empty. ws may be null (a temporary is used).
+void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Points& Y,
+                     std::span<const int64_t> y_off, ChamferResult& out,
+                     const ChamferOptions& opt = {}, ChamferWorkspace* ws = nullptr);
+
+// Accumulates (+=) the gradient of sum_p g[p] * CD(X_p, Y_p) into dX (#X x 3) and dY
+// (#Y x 3); either may be null when not needed. fwd is chamfer_forward's result for the
+// same inputs, g has #pairs entries. dX and dY must already have the right size.
+void chamfer_backward(const Points& X, std::span<const int64_t> x_off, const Points& Y,
+                      std::span<const int64_t> y_off, const ChamferResult& fwd,
+                      std::span<const float> g, Points* dX, Points* dY);
+
+// One pair: X #X x 3, Y #Y x 3, both non-empty.
+ChamferResult chamfer(const Points& X, const Points& Y, const ChamferOptions& opt = {});
+
+// ---------------------------------------------------------------------------------------
+// Templated scalar reference (O(#X #Y), direct differences, ties to the smallest index),
+// usable with double for gradient checks and as the test oracle.
+template <class T>
+using PointsT = Eigen::Matrix<T, Eigen::Dynamic, 3, Eigen::RowMajor>;
+
+// X #X x 3, Y #Y x 3, non-empty. Returns CD(X, Y); x_nn / y_nn (optional) get the indices.
+template <class T>
+T chamfer_reference(const PointsT<T>& X, const PointsT<T>& Y, std::vector<int32_t>* x_nn = nullptr,
+                    std::vector<int32_t>* y_nn = nullptr) {
+  auto nearest = [](const PointsT<T>& Q, const PointsT<T>& S, std::vector<int32_t>* nn) {
+    T sum = 0;
+    if (nn) nn->assign(static_cast<size_t>(Q.rows()), 0);
+    for (Eigen::Index i = 0; i < Q.rows(); ++i) {
+      T best = std::numeric_limits<T>::infinity();
+      int32_t arg = 0;
+      for (Eigen::Index j = 0; j < S.rows(); ++j) {
+        const T d = (Q.row(i) - S.row(j)).squaredNorm();
+        if (d < best) best = d, arg = static_cast<int32_t>(j);
+      }
+      sum += best;
+      if (nn) (*nn)[static_cast<size_t>(i)] = arg;
+    }
+    return sum / static_cast<T>(Q.rows());
+  };
+  return nearest(X, Y, x_nn) + nearest(Y, X, y_nn);
+}
+
+// Accumulates g * dCD/dX into dX (#X x 3) and g * dCD/dY into dY (#Y x 3) for fixed indices.
+// d/dx |x - y|^2 = 2 (x - y), d/dy = -2 (x - y).
+template <class T>
+void chamfer_reference_backward(const PointsT<T>& X, const PointsT<T>& Y,
+                                const std::vector<int32_t>& x_nn, const std::vector<int32_t>& y_nn,
+                                T g, PointsT<T>& dX, PointsT<T>& dY) {
+  const T wx = 2 * g / static_cast<T>(X.rows()), wy = 2 * g / static_cast<T>(Y.rows());
+  for (Eigen::Index i = 0; i < X.rows(); ++i) {
+    const auto diff = (X.row(i) - Y.row(x_nn[static_cast<size_t>(i)])).eval();
+    dX.row(i) += wx * diff;
+    dY.row(x_nn[static_cast<size_t>(i)]) -= wx * diff;
+  }
+  for (Eigen::Index j = 0; j < Y.rows(); ++j) {
+    const auto diff = (Y.row(j) - X.row(y_nn[static_cast<size_t>(j)])).eval();
+    dY.row(j) += wy * diff;
+    dX.row(y_nn[static_cast<size_t>(j)]) -= wy * diff;
+  }
+}
+
+}  // namespace ukmd

@@ -1,0 +1,609 @@
+// GCC 12 reports -Wmaybe-uninitialized inside its own AVX-512 intrinsics (the
+// _mm512_undefined_* pass-through operands, GCC bug 105593); it must be silenced before
+// immintrin.h is first read, which Eigen does through chamfer.h.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
+#include "ukmd/engine/chamfer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <nanoflann.hpp>
+
+#include "ukmd/engine/check.h"
+#include "ukmd/engine/parallel.h"
+
+#if defined(__AVX512F__) || defined(__AVX2__)
+#include <immintrin.h>
+#endif
+
+namespace ukmd {
+
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+constexpr int64_t kLanes = 16;  // SoA padding: a multiple of every SIMD width
+constexpr int64_t kTile = 4;    // query points per register tile (one cost unit)
+
+// Exact squared distance of the chosen neighbour, from the raw coordinates: the float
+// difference is exact for near points (Sterbenz), products and sum are exact-ish in double,
+// so every path reports the same value for the same index.
+inline float exact_sq_dist(const float* a, const float* b) {
+  const double dx = a[0] - b[0], dy = a[1] - b[1], dz = a[2] - b[2];
+  return static_cast<float>(dx * dx + dy * dy + dz * dz);
+}
+
+// One cloud centred on its pair's mean, structure-of-arrays, padded to kLanes with
+// (0, 0, 0, |p|^2 = +inf) so that padding never wins a minimum.
+struct Soa {
+  const float* x;
+  const float* y;
+  const float* z;
+  const float* n;  // |p - mu|^2
+  int64_t count;   // real points
+  int64_t npad;
+};
+
+// The candidate metric of the SIMD kernels: |q|^2 + |t|^2 - 2 q.t on centred coordinates,
+// evaluated as fma(-2qx, tx, fma(-2qy, ty, fma(-2qz, tz, |t|^2 + |q|^2))). The scalar
+// re-scan uses this exact expression so that it finds the lane value bit for bit.
+inline float candidate(float ax, float ay, float az, float an, float tx, float ty, float tz,
+                       float tn) {
+  return std::fma(ax, tx, std::fma(ay, ty, std::fma(az, tz, tn + an)));
+}
+
+// nanoflann over a contiguous slice of a Points array (no copy).
+struct Slice {
+  const float* p;
+  size_t n;
+  size_t kdtree_get_point_count() const { return n; }
+  float kdtree_get_pt(size_t i, size_t d) const { return p[3 * i + d]; }
+  template <class BBox>
+  bool kdtree_get_bbox(BBox&) const { return false; }
+};
+using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Slice>, Slice, 3,
+                                                 uint32_t>;
+
+// Tree and the adaptor it references, kept together.
+struct KdEntry {
+  Slice slice;
+  Tree tree;
+  KdEntry(const float* p, size_t n)
+      : slice{p, n}, tree(3, slice, nanoflann::KDTreeSingleIndexAdaptorParams(12)) {}
+};
+
+// 1-NN result set that breaks exact ties toward the smallest index (like the brute path).
+// worstDist is nudged up one ulp because nanoflann only offers points with dist < worst.
+struct NearestTieLow {
+  float best = kInf;
+  uint32_t arg = 0;
+  bool found = false;
+  bool addPoint(float d, uint32_t i) {
+    if (d < best || (d == best && i < arg) || !found) best = d, arg = i, found = true;
+    return true;
+  }
+  float worstDist() const { return found ? std::nextafter(best, kInf) : kInf; }
+  bool full() const { return found; }
+  size_t size() const { return found ? 1 : 0; }
+};
+
+enum class Kind : uint8_t { Joint, RowsXY, RowsYX, KdXY, KdYX };
+
+// A run of equally priced work units (query tiles, or single queries for the KD path).
+struct Segment {
+  int64_t pair;
+  Kind kind;
+  int64_t units;
+  int64_t unit_cost;
+  int64_t cost_begin;
+};
+
+struct Task {
+  int64_t seg;
+  int64_t u0, u1;
+  int64_t col;  // Joint: start of this task's column partials, else -1
+};
+
+ChamferIsa resolve_isa(ChamferIsa isa) {
+#if defined(__AVX512F__)
+  if (isa == ChamferIsa::Best || isa == ChamferIsa::Avx512) return ChamferIsa::Avx512;
+#endif
+#if defined(__AVX2__) && defined(__FMA__)
+  if (isa == ChamferIsa::Best || isa == ChamferIsa::Avx2) return ChamferIsa::Avx2;
+#endif
+  (void)isa;
+  return ChamferIsa::Scalar;
+}
+
+// ---------------------------------------------------------------------------------------
+// Brute-force kernels. Each finds, for query tiles [t0, t1) of Q (kTile points each) the
+// first index (smallest) of the minimum candidate value over T, writing nn[q] for real
+// queries. The Joint AVX-512 kernel also keeps per-target running minima over the queries
+// (col_best, col_tile: value and winning tile), the other direction of the same matrix.
+
+#if defined(__AVX512F__)
+// Rows use the block trick: per lane only a running minimum inside a block of kBlock
+// vectors (1 op per candidate) and, at block end, (value, block id) of the best block;
+// the winning block's lane is re-scanned for the exact index at the end.
+constexpr int64_t kBlock = 16;
+
+template <bool Cols>
+void brute_avx512(const Soa& Q, const Soa& T, int64_t t0, int64_t t1, int32_t* nn, float* col_best,
+                  int32_t* col_tile) {
+  const int64_t nvec = T.npad / kLanes;
+  const int64_t nblk = (nvec + kBlock - 1) / kBlock;
+  const __m512 inf = _mm512_set1_ps(kInf);
+  if constexpr (Cols) {
+    for (int64_t v = 0; v < nvec; ++v) {
+      _mm512_storeu_ps(col_best + v * kLanes, inf);
+      _mm512_storeu_si512(col_tile + v * kLanes, _mm512_setzero_si512());
+    }
+  }
+  for (int64_t tile = t0; tile < t1; ++tile) {
+    const int64_t q0 = tile * kTile;
+    __m512 ax[kTile], ay[kTile], az[kTile], an[kTile], best[kTile];
+    __m512i bid[kTile];
+    for (int k = 0; k < kTile; ++k) {
+      ax[k] = _mm512_set1_ps(-2.0f * Q.x[q0 + k]);
+      ay[k] = _mm512_set1_ps(-2.0f * Q.y[q0 + k]);
+      az[k] = _mm512_set1_ps(-2.0f * Q.z[q0 + k]);
+      an[k] = _mm512_set1_ps(Q.n[q0 + k]);
+      best[k] = inf;
+      bid[k] = _mm512_setzero_si512();
+    }
+    const __m512i tile_id = _mm512_set1_epi32(static_cast<int32_t>(tile));
+    for (int64_t b = 0; b < nblk; ++b) {
+      const int64_t v0 = b * kBlock, v1 = std::min(nvec, v0 + kBlock);
+      __m512 bm[kTile];
+      for (int k = 0; k < kTile; ++k) bm[k] = inf;
+      for (int64_t v = v0; v < v1; ++v) {
+        const int64_t o = v * kLanes;
+        const __m512 tx = _mm512_loadu_ps(T.x + o), ty = _mm512_loadu_ps(T.y + o),
+                     tz = _mm512_loadu_ps(T.z + o), tn = _mm512_loadu_ps(T.n + o);
+        [[maybe_unused]] __m512 cmin = inf;
+        for (int k = 0; k < kTile; ++k) {
+          __m512 d = _mm512_fmadd_ps(az[k], tz, _mm512_add_ps(tn, an[k]));
+          d = _mm512_fmadd_ps(ay[k], ty, d);
+          d = _mm512_fmadd_ps(ax[k], tx, d);
+          bm[k] = _mm512_min_ps(bm[k], d);
+          if constexpr (Cols) cmin = _mm512_min_ps(cmin, d);
+        }
+        if constexpr (Cols) {
+          const __m512 cb = _mm512_loadu_ps(col_best + o);
+          const __mmask16 m = _mm512_cmp_ps_mask(cmin, cb, _CMP_LT_OQ);
+          _mm512_mask_storeu_ps(col_best + o, m, cmin);
+          _mm512_mask_storeu_epi32(col_tile + o, m, tile_id);
+        }
+      }
+      const __m512i block_id = _mm512_set1_epi32(static_cast<int32_t>(b));
+      for (int k = 0; k < kTile; ++k) {
+        const __mmask16 m = _mm512_cmp_ps_mask(bm[k], best[k], _CMP_LT_OQ);
+        best[k] = _mm512_mask_mov_ps(best[k], m, bm[k]);
+        bid[k] = _mm512_mask_mov_epi32(bid[k], m, block_id);
+      }
+    }
+    for (int k = 0; k < kTile; ++k) {
+      const int64_t q = q0 + k;
+      if (q >= Q.count) break;
+      const float m = _mm512_reduce_min_ps(best[k]);
+      uint32_t lanes = _mm512_cmp_ps_mask(best[k], _mm512_set1_ps(m), _CMP_EQ_OQ);
+      alignas(64) int32_t bids[kLanes];
+      _mm512_store_si512(bids, bid[k]);
+      const float sx = -2.0f * Q.x[q], sy = -2.0f * Q.y[q], sz = -2.0f * Q.z[q], sn = Q.n[q];
+      int64_t arg = std::numeric_limits<int64_t>::max();
+      while (lanes) {
+        const int l = __builtin_ctz(lanes);
+        lanes &= lanes - 1;
+        const int64_t v0 = int64_t{bids[l]} * kBlock, v1 = std::min(nvec, v0 + kBlock);
+        for (int64_t v = v0; v < v1; ++v) {
+          const int64_t j = v * kLanes + l;
+          if (candidate(sx, sy, sz, sn, T.x[j], T.y[j], T.z[j], T.n[j]) == m) {
+            arg = std::min(arg, j);
+            break;
+          }
+        }
+      }
+      nn[q] = arg < T.count ? static_cast<int32_t>(arg) : 0;  // 0 only for non-finite input
+    }
+  }
+}
+#endif
+
+#if defined(__AVX2__) && defined(__FMA__)
+// Plain running (min, argmin) per lane; 8 lanes.
+void brute_avx2(const Soa& Q, const Soa& T, int64_t t0, int64_t t1, int32_t* nn) {
+  const int64_t nvec = T.npad / 8;
+  const __m256 inf = _mm256_set1_ps(kInf);
+  for (int64_t tile = t0; tile < t1; ++tile) {
+    const int64_t q0 = tile * kTile;
+    __m256 ax[kTile], ay[kTile], az[kTile], an[kTile], best[kTile], arg[kTile];
+    for (int k = 0; k < kTile; ++k) {
+      ax[k] = _mm256_set1_ps(-2.0f * Q.x[q0 + k]);
+      ay[k] = _mm256_set1_ps(-2.0f * Q.y[q0 + k]);
+      az[k] = _mm256_set1_ps(-2.0f * Q.z[q0 + k]);
+      an[k] = _mm256_set1_ps(Q.n[q0 + k]);
+      best[k] = inf;
+      arg[k] = _mm256_setzero_ps();
+    }
+    // Indices are carried as floats (exact below 2^24 points per cloud).
+    __m256 idx = _mm256_setr_ps(0, 1, 2, 3, 4, 5, 6, 7);
+    const __m256 step = _mm256_set1_ps(8.0f);
+    for (int64_t v = 0; v < nvec; ++v) {
+      const int64_t o = v * 8;
+      const __m256 tx = _mm256_loadu_ps(T.x + o), ty = _mm256_loadu_ps(T.y + o),
+                   tz = _mm256_loadu_ps(T.z + o), tn = _mm256_loadu_ps(T.n + o);
+      for (int k = 0; k < kTile; ++k) {
+        __m256 d = _mm256_fmadd_ps(az[k], tz, _mm256_add_ps(tn, an[k]));
+        d = _mm256_fmadd_ps(ay[k], ty, d);
+        d = _mm256_fmadd_ps(ax[k], tx, d);
+        const __m256 lt = _mm256_cmp_ps(d, best[k], _CMP_LT_OQ);
+        best[k] = _mm256_blendv_ps(best[k], d, lt);
+        arg[k] = _mm256_blendv_ps(arg[k], idx, lt);
+      }
+      idx = _mm256_add_ps(idx, step);
+    }
+    for (int k = 0; k < kTile; ++k) {
+      const int64_t q = q0 + k;
+      if (q >= Q.count) break;
+      alignas(32) float bv[8], av[8];
+      _mm256_store_ps(bv, best[k]);
+      _mm256_store_ps(av, arg[k]);
+      float m = kInf;
+      int64_t a = 0;
+      for (int l = 0; l < 8; ++l) {
+        const auto al = static_cast<int64_t>(av[l]);
+        if (bv[l] < m || (bv[l] == m && al < a)) m = bv[l], a = al;
+      }
+      nn[q] = a < T.count ? static_cast<int32_t>(a) : 0;
+    }
+  }
+}
+#endif
+
+// The scalar twin and oracle of the SIMD kernels: direct differences on raw coordinates.
+void brute_scalar(const float* Qraw, int64_t nq, const float* Traw, int64_t nt, int64_t t0,
+                  int64_t t1, int32_t* nn) {
+  const int64_t q1 = std::min(nq, t1 * kTile);
+  for (int64_t q = t0 * kTile; q < q1; ++q) {
+    const float* a = Qraw + 3 * q;
+    float best = kInf;
+    int32_t arg = 0;
+    for (int64_t j = 0; j < nt; ++j) {
+      const float* b = Traw + 3 * j;
+      const float dx = a[0] - b[0], dy = a[1] - b[1], dz = a[2] - b[2];
+      const float d = dx * dx + dy * dy + dz * dz;
+      if (d < best) best = d, arg = static_cast<int32_t>(j);
+    }
+    nn[q] = arg;
+  }
+}
+
+int64_t pad_to(int64_t n, int64_t m) { return (n + m - 1) / m * m; }
+
+}  // namespace
+
+const char* chamfer_best_isa() {
+  switch (resolve_isa(ChamferIsa::Best)) {
+    case ChamferIsa::Avx512: return "avx512";
+    case ChamferIsa::Avx2: return "avx2";
+    default: return "scalar";
+  }
+}
+
+struct ChamferWorkspace::Impl {
+  std::vector<float> soa;
+  std::vector<int64_t> x_soa, y_soa;  // per pair: start of the cloud's SoA (-1: none)
+  std::vector<std::unique_ptr<KdEntry>> x_kd, y_kd;
+  std::vector<Segment> segs;
+  std::vector<Task> tasks;
+  std::vector<int64_t> thread_task;   // tasks of thread t: [thread_task[t], thread_task[t+1])
+  std::vector<int64_t> joint_first, joint_count;  // per pair: its Joint tasks
+  std::vector<float> col_best;
+  std::vector<int32_t> col_tile;
+};
+
+ChamferWorkspace::ChamferWorkspace() : impl_(std::make_unique<Impl>()) {}
+ChamferWorkspace::~ChamferWorkspace() = default;
+
+namespace {
+
+void check_offsets(std::span<const int64_t> off, int64_t rows, const char* name) {
+  UKMD_CHECK(off.size() >= 2, "[chamfer] " << name << " offsets need #pairs+1 >= 2 entries");
+  UKMD_CHECK_EQ(off.front(), int64_t{0}, "[chamfer] " << name << " offsets must start at 0");
+  UKMD_CHECK_EQ(off.back(), rows, "[chamfer] " << name << " offsets must end at the row count");
+  for (size_t p = 0; p + 1 < off.size(); ++p)
+    UKMD_CHECK(off[p + 1] > off[p], "[chamfer] empty " << name << " cloud in pair " << p);
+  UKMD_CHECK(off.back() < (int64_t{1} << 31), "[chamfer] too many points for int32 indices");
+}
+
+}  // namespace
+
+void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Points& Y,
+                     std::span<const int64_t> y_off, ChamferResult& out,
+                     const ChamferOptions& opt, ChamferWorkspace* ws_in) {
+  check_offsets(x_off, X.rows(), "X");
+  check_offsets(y_off, Y.rows(), "Y");
+  UKMD_CHECK_EQ(x_off.size(), y_off.size(), "[chamfer] X and Y offsets disagree on #pairs");
+  const auto npairs = static_cast<int64_t>(x_off.size()) - 1;
+  std::unique_ptr<ChamferWorkspace> tmp;
+  if (!ws_in) tmp = std::make_unique<ChamferWorkspace>(), ws_in = tmp.get();
+  ChamferWorkspace::Impl& ws = ws_in->impl();
+  const ChamferIsa isa = resolve_isa(opt.isa);
+
+  out.value.assign(static_cast<size_t>(npairs), 0.0f);
+  out.x_nn.resize(static_cast<size_t>(X.rows()));
+  out.y_nn.resize(static_cast<size_t>(Y.rows()));
+  out.x_sq_dist.resize(static_cast<size_t>(X.rows()));
+  out.y_sq_dist.resize(static_cast<size_t>(Y.rows()));
+
+  // Plan: per pair a kind per direction, SoA slots, segment costs. Deterministic and
+  // independent of the thread count.
+  auto use_kd = [&](int64_t nq, int64_t ntarget) {
+    if (opt.path == ChamferPath::KdTree) return true;
+    if (opt.path == ChamferPath::Brute) return false;
+    return ntarget >= opt.kdtree_min_target && nq >= opt.kdtree_min_queries;
+  };
+  ws.x_soa.assign(static_cast<size_t>(npairs), -1);
+  ws.y_soa.assign(static_cast<size_t>(npairs), -1);
+  ws.x_kd.resize(static_cast<size_t>(npairs));
+  ws.y_kd.resize(static_cast<size_t>(npairs));
+  ws.segs.clear();
+  const bool simd = isa != ChamferIsa::Scalar;
+  int64_t soa_size = 0, cost = 0;
+  auto add_seg = [&](int64_t p, Kind k, int64_t units, int64_t unit_cost) {
+    ws.segs.push_back({p, k, units, unit_cost, cost});
+    cost += units * unit_cost;
+  };
+  for (int64_t p = 0; p < npairs; ++p) {
+    const size_t sp = static_cast<size_t>(p);
+    const int64_t nx = x_off[sp + 1] - x_off[sp], ny = y_off[sp + 1] - y_off[sp];
+    const bool kd_xy = use_kd(nx, ny), kd_yx = use_kd(ny, nx);
+    // SIMD kernels read both clouds of a brute direction as centred SoA.
+    const bool soa = simd && !(kd_xy && kd_yx);
+    if (soa) {
+      ws.x_soa[sp] = soa_size, soa_size += 4 * pad_to(nx, kLanes);
+      ws.y_soa[sp] = soa_size, soa_size += 4 * pad_to(ny, kLanes);
+    }
+    // Trees are rebuilt every call: the caller may have moved the points in place.
+    ws.x_kd[sp].reset();
+    ws.y_kd[sp].reset();
+    const int64_t xt = pad_to(nx, kTile) / kTile, yt = pad_to(ny, kTile) / kTile;
+    const auto log_cost = [](int64_t n) {
+      return int64_t{32} * (1 + static_cast<int64_t>(std::log2(static_cast<double>(n))));
+    };
+    if (isa == ChamferIsa::Avx512 && !kd_xy && !kd_yx) {
+      add_seg(p, Kind::Joint, pad_to(nx, kLanes) / kTile, kTile * pad_to(ny, kLanes));
+      continue;
+    }
+    if (kd_xy) add_seg(p, Kind::KdXY, nx, log_cost(ny));
+    else add_seg(p, Kind::RowsXY, xt, kTile * ny);
+    if (kd_yx) add_seg(p, Kind::KdYX, ny, log_cost(nx));
+    else add_seg(p, Kind::RowsYX, yt, kTile * nx);
+  }
+  ws.soa.resize(static_cast<size_t>(soa_size));
+
+  // Phase 1, per pair: centred SoA (mean of X_p and Y_p in double) and KD-trees.
+  parallel_for(0, npairs, [&](int64_t p) {
+    const size_t sp = static_cast<size_t>(p);
+    const float* xp = X.data() + 3 * x_off[sp];
+    const float* yp = Y.data() + 3 * y_off[sp];
+    const int64_t nx = x_off[sp + 1] - x_off[sp], ny = y_off[sp + 1] - y_off[sp];
+    if (ws.x_soa[sp] >= 0) {
+      double mu[3] = {0, 0, 0};
+      for (int64_t i = 0; i < 3 * nx; ++i) mu[i % 3] += xp[i];
+      for (int64_t i = 0; i < 3 * ny; ++i) mu[i % 3] += yp[i];
+      const float m[3] = {static_cast<float>(mu[0] / double(nx + ny)),
+                          static_cast<float>(mu[1] / double(nx + ny)),
+                          static_cast<float>(mu[2] / double(nx + ny))};
+      auto fill = [&](const float* src, int64_t n, int64_t at) {
+        const int64_t np = pad_to(n, kLanes);
+        float* s = ws.soa.data() + at;
+        for (int64_t i = 0; i < np; ++i) {
+          if (i < n) {
+            const float cx = src[3 * i] - m[0], cy = src[3 * i + 1] - m[1], cz = src[3 * i + 2] - m[2];
+            s[i] = cx, s[np + i] = cy, s[2 * np + i] = cz;
+            s[3 * np + i] = cx * cx + cy * cy + cz * cz;
+          } else {
+            s[i] = s[np + i] = s[2 * np + i] = 0.0f;
+            s[3 * np + i] = kInf;
+          }
+        }
+      };
+      fill(xp, nx, ws.x_soa[sp]);
+      fill(yp, ny, ws.y_soa[sp]);
+    }
+  }, 2);
+  // KD-trees are built one per parallel item (a build is single-threaded).
+  parallel_for(0, 2 * npairs, [&](int64_t i) {
+    const size_t sp = static_cast<size_t>(i / 2);
+    const bool is_x = (i % 2) == 0;
+    const int64_t nx = x_off[sp + 1] - x_off[sp], ny = y_off[sp + 1] - y_off[sp];
+    if (is_x && use_kd(ny, nx))
+      ws.x_kd[sp] = std::make_unique<KdEntry>(X.data() + 3 * x_off[sp], static_cast<size_t>(nx));
+    if (!is_x && use_kd(nx, ny))
+      ws.y_kd[sp] = std::make_unique<KdEntry>(Y.data() + 3 * y_off[sp], static_cast<size_t>(ny));
+  }, 2);
+
+  // Tasks: thread t gets the cost interval [C t / nt, C (t+1) / nt), cut at unit borders.
+  // Which thread runs what changes nothing: every output slot is written from one task, and
+  // Joint column partials are merged per pair in task (= query) order.
+  int nt = num_threads();
+  if (cost < (int64_t{1} << 16)) nt = 1;
+  ws.tasks.clear();
+  ws.thread_task.assign(static_cast<size_t>(nt) + 1, 0);
+  ws.joint_first.assign(static_cast<size_t>(npairs), 0);
+  ws.joint_count.assign(static_cast<size_t>(npairs), 0);
+  int64_t col_size = 0;
+  for (int t = 0; t < nt; ++t) {
+    const int64_t A = cost * t / nt, B = cost * (t + 1) / nt;
+    auto it = std::upper_bound(ws.segs.begin(), ws.segs.end(), A,
+                               [](int64_t a, const Segment& s) { return a < s.cost_begin; });
+    if (it != ws.segs.begin()) --it;
+    for (; it != ws.segs.end() && it->cost_begin < B; ++it) {
+      const int64_t S = it->cost_begin, w = it->unit_cost;
+      const int64_t u0 = std::max<int64_t>(0, (std::max(A, S) - S + w - 1) / w);
+      const int64_t u1 = std::min(it->units, (std::min(B, S + it->units * w) - S + w - 1) / w);
+      if (u0 >= u1) continue;
+      Task task{it - ws.segs.begin(), u0, u1, -1};
+      if (it->kind == Kind::Joint) {
+        const size_t sp = static_cast<size_t>(it->pair);
+        if (ws.joint_count[sp] == 0) ws.joint_first[sp] = static_cast<int64_t>(ws.tasks.size());
+        ++ws.joint_count[sp];
+        task.col = col_size;
+        col_size += pad_to(y_off[sp + 1] - y_off[sp], kLanes);
+      }
+      ws.tasks.push_back(task);
+    }
+    ws.thread_task[static_cast<size_t>(t) + 1] = static_cast<int64_t>(ws.tasks.size());
+  }
+  ws.col_best.resize(static_cast<size_t>(col_size));
+  ws.col_tile.resize(static_cast<size_t>(col_size));
+
+  auto soa_of = [&](int64_t at, int64_t n) {
+    const int64_t np = pad_to(n, kLanes);
+    const float* s = ws.soa.data() + at;
+    return Soa{s, s + np, s + 2 * np, s + 3 * np, n, np};
+  };
+
+  // Phase 2: the nearest-neighbour work.
+  parallel_for(0, nt, [&](int64_t t) {
+    for (int64_t ti = ws.thread_task[static_cast<size_t>(t)];
+         ti < ws.thread_task[static_cast<size_t>(t) + 1]; ++ti) {
+      const Task& task = ws.tasks[static_cast<size_t>(ti)];
+      const Segment& seg = ws.segs[static_cast<size_t>(task.seg)];
+      const size_t sp = static_cast<size_t>(seg.pair);
+      const int64_t nx = x_off[sp + 1] - x_off[sp], ny = y_off[sp + 1] - y_off[sp];
+      const float* xp = X.data() + 3 * x_off[sp];
+      const float* yp = Y.data() + 3 * y_off[sp];
+      int32_t* xnn = out.x_nn.data() + x_off[sp];
+      int32_t* ynn = out.y_nn.data() + y_off[sp];
+      float* xsd = out.x_sq_dist.data() + x_off[sp];
+      float* ysd = out.y_sq_dist.data() + y_off[sp];
+      const bool xy = seg.kind == Kind::Joint || seg.kind == Kind::RowsXY || seg.kind == Kind::KdXY;
+      const float* qp = xy ? xp : yp;
+      const float* tp = xy ? yp : xp;
+      int32_t* nn = xy ? xnn : ynn;
+      float* sd = xy ? xsd : ysd;
+      const int64_t nq = xy ? nx : ny, ntg = xy ? ny : nx;
+      int64_t q0 = task.u0 * kTile, q1 = std::min(nq, task.u1 * kTile);
+      switch (seg.kind) {
+        case Kind::KdXY:
+        case Kind::KdYX: {
+          const Tree& tree = (xy ? ws.y_kd[sp] : ws.x_kd[sp])->tree;
+          q0 = task.u0, q1 = task.u1;
+          for (int64_t q = q0; q < q1; ++q) {
+            NearestTieLow rs;
+            tree.findNeighbors(rs, qp + 3 * q, nanoflann::SearchParams());
+            nn[q] = static_cast<int32_t>(rs.arg);
+          }
+          break;
+        }
+        case Kind::Joint:
+        case Kind::RowsXY:
+        case Kind::RowsYX: {
+#if defined(__AVX512F__)
+          if (isa == ChamferIsa::Avx512) {
+            const Soa sx = soa_of(ws.x_soa[sp], nx), sy = soa_of(ws.y_soa[sp], ny);
+            if (seg.kind == Kind::Joint)
+              brute_avx512<true>(sx, sy, task.u0, task.u1, nn, ws.col_best.data() + task.col,
+                                 ws.col_tile.data() + task.col);
+            else
+              brute_avx512<false>(xy ? sx : sy, xy ? sy : sx, task.u0, task.u1, nn, nullptr, nullptr);
+            break;
+          }
+#endif
+#if defined(__AVX2__) && defined(__FMA__)
+          if (isa == ChamferIsa::Avx2) {
+            const Soa sx = soa_of(ws.x_soa[sp], nx), sy = soa_of(ws.y_soa[sp], ny);
+            brute_avx2(xy ? sx : sy, xy ? sy : sx, task.u0, task.u1, nn);
+            break;
+          }
+#endif
+          brute_scalar(qp, nq, tp, ntg, task.u0, task.u1, nn);
+          break;
+        }
+      }
+      for (int64_t q = q0; q < q1; ++q) sd[q] = exact_sq_dist(qp + 3 * q, tp + 3 * nn[q]);
+    }
+  });
+
+  // Phase 3, per pair: merge Joint column partials (first task with the strictly smallest
+  // value, then the first query of its tile that reproduces it) and reduce the value.
+  parallel_for(0, npairs, [&](int64_t p) {
+    const size_t sp = static_cast<size_t>(p);
+    const int64_t nx = x_off[sp + 1] - x_off[sp], ny = y_off[sp + 1] - y_off[sp];
+    const float* xp = X.data() + 3 * x_off[sp];
+    const float* yp = Y.data() + 3 * y_off[sp];
+    if (ws.joint_count[sp] > 0) {
+      const Soa sx = soa_of(ws.x_soa[sp], nx), sy = soa_of(ws.y_soa[sp], ny);
+      const int64_t f = ws.joint_first[sp], c = ws.joint_count[sp];
+      for (int64_t j = 0; j < ny; ++j) {
+        float m = kInf;
+        int64_t tile = 0;
+        for (int64_t k = f; k < f + c; ++k) {
+          const int64_t at = ws.tasks[static_cast<size_t>(k)].col + j;
+          if (ws.col_best[static_cast<size_t>(at)] < m)
+            m = ws.col_best[static_cast<size_t>(at)], tile = ws.col_tile[static_cast<size_t>(at)];
+        }
+        int64_t arg = 0;
+        for (int64_t q = tile * kTile; q < std::min(nx, (tile + 1) * kTile); ++q) {
+          if (candidate(-2.0f * sx.x[q], -2.0f * sx.y[q], -2.0f * sx.z[q], sx.n[q], sy.x[j],
+                        sy.y[j], sy.z[j], sy.n[j]) == m) {
+            arg = q;
+            break;
+          }
+        }
+        out.y_nn[static_cast<size_t>(y_off[sp] + j)] = static_cast<int32_t>(arg);
+        out.y_sq_dist[static_cast<size_t>(y_off[sp] + j)] = exact_sq_dist(yp + 3 * j, xp + 3 * arg);
+      }
+    }
+    double sx = 0, sy = 0;
+    for (int64_t i = 0; i < nx; ++i) sx += out.x_sq_dist[static_cast<size_t>(x_off[sp] + i)];
+    for (int64_t j = 0; j < ny; ++j) sy += out.y_sq_dist[static_cast<size_t>(y_off[sp] + j)];
+    out.value[sp] = static_cast<float>(sx / double(nx) + sy / double(ny));
+  }, 2);
+}
+
+void chamfer_backward(const Points& X, std::span<const int64_t> x_off, const Points& Y,
+                      std::span<const int64_t> y_off, const ChamferResult& fwd,
+                      std::span<const float> g, Points* dX, Points* dY) {
+  const auto npairs = static_cast<int64_t>(x_off.size()) - 1;
+  UKMD_CHECK_EQ(static_cast<int64_t>(g.size()), npairs, "[chamfer] backward: one g per pair");
+  UKMD_CHECK_EQ(static_cast<int64_t>(fwd.x_nn.size()), X.rows(), "[chamfer] backward: stale forward");
+  UKMD_CHECK_EQ(static_cast<int64_t>(fwd.y_nn.size()), Y.rows(), "[chamfer] backward: stale forward");
+  if (dX) UKMD_CHECK_EQ(dX->rows(), X.rows(), "[chamfer] backward: dX rows");
+  if (dY) UKMD_CHECK_EQ(dY->rows(), Y.rows(), "[chamfer] backward: dY rows");
+  // Parallel over pairs: a pair's scatter stays inside its own rows, one writer each.
+  parallel_for(0, npairs, [&](int64_t p) {
+    const size_t sp = static_cast<size_t>(p);
+    const int64_t xo = x_off[sp], yo = y_off[sp];
+    const int64_t nx = x_off[sp + 1] - xo, ny = y_off[sp + 1] - yo;
+    const float wx = 2.0f * g[sp] / static_cast<float>(nx), wy = 2.0f * g[sp] / static_cast<float>(ny);
+    // d/dx |x - y|^2 = 2 (x - y), d/dy = -2 (x - y)
+    for (int64_t i = 0; i < nx; ++i) {
+      const int64_t j = yo + fwd.x_nn[static_cast<size_t>(xo + i)];
+      for (int d = 0; d < 3; ++d) {
+        const float v = wx * (X(xo + i, d) - Y(j, d));
+        if (dX) (*dX)(xo + i, d) += v;
+        if (dY) (*dY)(j, d) -= v;
+      }
+    }
+    for (int64_t j = 0; j < ny; ++j) {
+      const int64_t i = xo + fwd.y_nn[static_cast<size_t>(yo + j)];
+      for (int d = 0; d < 3; ++d) {
+        const float v = wy * (Y(yo + j, d) - X(i, d));
+        if (dY) (*dY)(yo + j, d) += v;
+        if (dX) (*dX)(i, d) -= v;
+      }
+    }
+  }, 2);
+}
+
+ChamferResult chamfer(const Points& X, const Points& Y, const ChamferOptions& opt) {
+  const int64_t xo[2] = {0, X.rows()}, yo[2] = {0, Y.rows()};
+  ChamferResult r;
+  chamfer_forward(X, xo, Y, yo, r, opt);
+  return r;
+}
+
+}  // namespace ukmd

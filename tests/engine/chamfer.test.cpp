@@ -1,0 +1,212 @@
+#include "ukmd/engine/chamfer.h"
+
+#include <doctest/doctest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "ukmd/engine/parallel.h"
+#include "ukmd/engine/rng.h"
+
+namespace {
+
+using ukmd::ChamferIsa;
+using ukmd::ChamferOptions;
+using ukmd::ChamferPath;
+using ukmd::Points;
+using ukmd::PointsD;
+
+Points random_cloud(ukmd::Rng& rng, int64_t n, float offset = 0.0f, float scale = 1.0f) {
+  Points P(n, 3);
+  for (int64_t i = 0; i < n; ++i)
+    for (int d = 0; d < 3; ++d) P(i, d) = offset + scale * static_cast<float>(rng.uniform(-1, 1));
+  return P;
+}
+
+// Every configuration a test sweeps: each compiled ISA of the brute path, and the KD-tree.
+std::vector<ChamferOptions> all_paths() {
+  std::vector<ChamferOptions> v;
+  for (ChamferIsa isa : {ChamferIsa::Best, ChamferIsa::Avx2, ChamferIsa::Scalar}) {
+    ChamferOptions o;
+    o.path = ChamferPath::Brute;
+    o.isa = isa;
+    v.push_back(o);
+  }
+  ChamferOptions kd;
+  kd.path = ChamferPath::KdTree;
+  v.push_back(kd);
+  return v;
+}
+
+// Our nearest index must be the oracle's, or a neighbour at the same distance (a tie up to
+// float rounding of the candidate metric).
+void check_nn(const PointsD& Q, const PointsD& T, const std::vector<int32_t>& ours,
+              const std::vector<int32_t>& oracle, double tol_abs) {
+  for (size_t i = 0; i < ours.size(); ++i) {
+    if (ours[i] == oracle[i]) continue;
+    const auto qi = static_cast<Eigen::Index>(i);
+    const double a = (Q.row(qi) - T.row(ours[i])).squaredNorm();
+    const double b = (Q.row(qi) - T.row(oracle[i])).squaredNorm();
+    CAPTURE(i);
+    CHECK(std::abs(a - b) <= tol_abs);
+  }
+}
+
+void check_against_oracle(const Points& X, const Points& Y, const ChamferOptions& opt,
+                          double rel = 1e-5) {
+  const PointsD Xd = X.cast<double>(), Yd = Y.cast<double>();
+  std::vector<int32_t> xnn, ynn;
+  const double ref = ukmd::chamfer_reference<double>(Xd, Yd, &xnn, &ynn);
+  const ukmd::ChamferResult r = ukmd::chamfer(X, Y, opt);
+  CAPTURE(static_cast<int>(opt.isa));
+  CAPTURE(static_cast<int>(opt.path));
+  CAPTURE(X.rows());
+  CAPTURE(Y.rows());
+  CHECK(std::abs(r.value[0] - ref) <= rel * std::abs(ref) + 1e-12);
+  // candidate-metric rounding is relative to the pair's spread (|p - mean|^2 <= 3 here)
+  const double tie = 1e-5;
+  check_nn(Xd, Yd, r.x_nn, xnn, tie);
+  check_nn(Yd, Xd, r.y_nn, ynn, tie);
+  for (Eigen::Index i = 0; i < X.rows(); ++i)
+    CHECK(r.x_sq_dist[static_cast<size_t>(i)] ==
+          doctest::Approx((Xd.row(i) - Yd.row(r.x_nn[static_cast<size_t>(i)])).squaredNorm())
+              .epsilon(1e-6));
+}
+
+}  // namespace
+
+TEST_CASE("chamfer matches a double brute-force oracle on random clouds, every path") {
+  ukmd::Rng rng(11);
+  const std::vector<std::pair<int64_t, int64_t>> sizes = {
+      {1, 1}, {1, 7}, {3, 17}, {16, 16}, {33, 5}, {100, 257}, {1000, 999}, {1, 3000}, {2049, 31}};
+  for (const auto& [nx, ny] : sizes) {
+    const Points X = random_cloud(rng, nx), Y = random_cloud(rng, ny);
+    for (const ChamferOptions& o : all_paths()) check_against_oracle(X, Y, o);
+  }
+}
+
+TEST_CASE("chamfer keeps ~1e-5 relative accuracy far from the origin (centred kernels)") {
+  ukmd::Rng rng(12);
+  // a unit-sized object 1000 units away: |y|^2 - 2 x.y alone would lose everything
+  const Points X = random_cloud(rng, 300, 1000.0f, 0.05f), Y = random_cloud(rng, 400, 1000.0f, 0.05f);
+  for (const ChamferOptions& o : all_paths()) check_against_oracle(X, Y, o, 2e-5);
+}
+
+TEST_CASE("chamfer degenerate inputs: duplicates, coincident clouds, single points") {
+  ukmd::Rng rng(13);
+  SUBCASE("coincident clouds give 0 and each point finds itself (or its duplicate)") {
+    const Points X = random_cloud(rng, 77);
+    for (const ChamferOptions& o : all_paths()) {
+      const auto r = ukmd::chamfer(X, X, o);
+      CHECK(r.value[0] == 0.0f);
+      for (size_t i = 0; i < r.x_nn.size(); ++i) CHECK(r.x_nn[i] == static_cast<int32_t>(i));
+    }
+  }
+  SUBCASE("all-duplicate target: exact ties resolve to the smallest index on every path") {
+    Points Y(40, 3);
+    Y.rowwise() = Eigen::RowVector3f(0.25f, -0.5f, 1.0f);
+    const Points X = random_cloud(rng, 21);
+    for (const ChamferOptions& o : all_paths()) {
+      const auto r = ukmd::chamfer(X, Y, o);
+      for (int32_t j : r.x_nn) CHECK(j == 0);
+      check_against_oracle(X, Y, o);
+    }
+  }
+  SUBCASE("single point against a cloud and a point against itself") {
+    const Points Y = random_cloud(rng, 500);
+    Points X(1, 3);
+    X << 0.1f, 0.2f, 0.3f;
+    for (const ChamferOptions& o : all_paths()) {
+      check_against_oracle(X, Y, o);
+      CHECK(ukmd::chamfer(X, X, o).value[0] == 0.0f);
+    }
+  }
+  SUBCASE("rejects empty clouds and bad offsets") {
+    const Points X = random_cloud(rng, 4), E(0, 3);
+    CHECK_THROWS_AS(ukmd::chamfer(X, E), std::invalid_argument);
+    ukmd::ChamferResult r;
+    const int64_t bad[2] = {0, 3};
+    const int64_t ok[2] = {0, 4};
+    CHECK_THROWS_AS(ukmd::chamfer_forward(X, bad, X, ok, r), std::invalid_argument);
+  }
+}
+
+TEST_CASE("chamfer batch equals per-pair calls and is identical for 1 and 2 threads") {
+  ukmd::Rng rng(14);
+  const std::vector<int64_t> nx = {1024, 17, 300, 1, 513, 2048}, ny = {1024, 900, 5, 64, 513, 100};
+  std::vector<int64_t> xo = {0}, yo = {0};
+  for (size_t p = 0; p < nx.size(); ++p) xo.push_back(xo.back() + nx[p]), yo.push_back(yo.back() + ny[p]);
+  const Points X = random_cloud(rng, xo.back()), Y = random_cloud(rng, yo.back());
+  const int saved = ukmd::num_threads();
+  for (const ChamferOptions& o : all_paths()) {
+    ukmd::ChamferResult r1, r2;
+    ukmd::ChamferWorkspace ws;
+    ukmd::set_num_threads(1);
+    ukmd::chamfer_forward(X, xo, Y, yo, r1, o, &ws);
+    ukmd::set_num_threads(2);
+    ukmd::chamfer_forward(X, xo, Y, yo, r2, o, &ws);
+    CHECK(r1.value == r2.value);
+    CHECK(r1.x_nn == r2.x_nn);
+    CHECK(r1.y_nn == r2.y_nn);
+    CHECK(r1.x_sq_dist == r2.x_sq_dist);
+    for (size_t p = 0; p < nx.size(); ++p) {
+      const Points Xp = X.middleRows(xo[p], nx[p]), Yp = Y.middleRows(yo[p], ny[p]);
+      const auto s = ukmd::chamfer(Xp, Yp, o);
+      CHECK(s.value[0] == r2.value[p]);
+      for (int64_t i = 0; i < nx[p]; ++i) CHECK(s.x_nn[static_cast<size_t>(i)] == r2.x_nn[static_cast<size_t>(xo[p] + i)]);
+    }
+  }
+  ukmd::set_num_threads(saved);
+}
+
+TEST_CASE("chamfer brute and KD-tree paths agree, and Auto picks the tree for big targets") {
+  ukmd::Rng rng(15);
+  const Points X = random_cloud(rng, 3000), Y = random_cloud(rng, 20000);
+  ChamferOptions brute, kd, autop;
+  brute.path = ChamferPath::Brute;
+  kd.path = ChamferPath::KdTree;
+  const auto a = ukmd::chamfer(X, Y, brute), b = ukmd::chamfer(X, Y, kd), c = ukmd::chamfer(X, Y, autop);
+  CHECK(a.value[0] == doctest::Approx(b.value[0]).epsilon(1e-6));
+  CHECK(b.value[0] == c.value[0]);
+  int differ = 0;
+  for (size_t i = 0; i < a.x_nn.size(); ++i) {
+    if (a.x_nn[i] != b.x_nn[i]) ++differ;
+    CHECK(a.x_sq_dist[i] == doctest::Approx(b.x_sq_dist[i]).epsilon(1e-5));
+  }
+  for (size_t j = 0; j < a.y_nn.size(); ++j) CHECK(a.y_sq_dist[j] == doctest::Approx(b.y_sq_dist[j]).epsilon(1e-5));
+  CHECK(differ <= 2);  // near-ties only
+}
+
+TEST_CASE("chamfer backward equals the double reference and central differences") {
+  ukmd::Rng rng(16);
+  const Points X = random_cloud(rng, 37), Y = random_cloud(rng, 53);
+  const auto r = ukmd::chamfer(X, Y);
+  Points dX = Points::Zero(X.rows(), 3), dY = Points::Zero(Y.rows(), 3);
+  const int64_t xo[2] = {0, X.rows()}, yo[2] = {0, Y.rows()};
+  const float g = 0.7f;
+  ukmd::chamfer_backward(X, xo, Y, yo, r, std::span<const float>(&g, 1), &dX, &dY);
+
+  const PointsD Xd = X.cast<double>(), Yd = Y.cast<double>();
+  std::vector<int32_t> xnn, ynn;
+  ukmd::chamfer_reference<double>(Xd, Yd, &xnn, &ynn);
+  PointsD gX = PointsD::Zero(X.rows(), 3), gY = PointsD::Zero(Y.rows(), 3);
+  ukmd::chamfer_reference_backward<double>(Xd, Yd, xnn, ynn, 0.7, gX, gY);
+  CHECK((dX.cast<double>() - gX).cwiseAbs().maxCoeff() < 1e-6);
+  CHECK((dY.cast<double>() - gY).cwiseAbs().maxCoeff() < 1e-6);
+
+  // central differences of the double reference (nearest neighbours are locally constant)
+  const double h = 1e-6;
+  for (int k = 0; k < 12; ++k) {
+    const auto i = static_cast<Eigen::Index>(rng.below(static_cast<uint64_t>(X.rows())));
+    const int d = static_cast<int>(rng.below(3));
+    PointsD Xp = Xd, Xm = Xd;
+    Xp(i, d) += h, Xm(i, d) -= h;
+    const double fd = 0.7 * (ukmd::chamfer_reference<double>(Xp, Yd) - ukmd::chamfer_reference<double>(Xm, Yd)) / (2 * h);
+    CAPTURE(i);
+    CHECK(gX(i, d) == doctest::Approx(fd).epsilon(1e-6));
+    PointsD Yp = Yd, Ym = Yd;
+    Yp(i, d) += h, Ym(i, d) -= h;
+    const double fy = 0.7 * (ukmd::chamfer_reference<double>(Xd, Yp) - ukmd::chamfer_reference<double>(Xd, Ym)) / (2 * h);
+    CHECK(gY(i, d) == doctest::Approx(fy).epsilon(1e-6));
+  }
+}
