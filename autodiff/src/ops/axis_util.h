@@ -3,7 +3,9 @@
 // of broadcast_shapes ("[autodiff] <op>: ...").
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
+#include <initializer_list>
 #include <stdexcept>
 #include <string>
 
@@ -44,6 +46,75 @@ inline Shape reduced_shape(const Shape& s, int a, bool keepdim) {
     out.dims[out.rank++] = i == a ? 1 : s.dims[i];
   }
   return out;
+}
+
+}  // namespace ukmd::ad::detail
+
+namespace ukmd::ad::detail {
+
+// s without its last `drop` dimensions (the leading shape of an op on trailing blocks).
+inline Shape leading(const Shape& s, int drop) {
+  Shape out;
+  for (int i = 0; i + drop < s.rank; ++i) out.dims[out.rank++] = s.dims[i];
+  return out;
+}
+
+// lead followed by tail; throws naming the op when the rank would exceed Shape::kMaxRank.
+inline Shape with_tail(const char* op, const Shape& lead, std::initializer_list<int64_t> tail) {
+  if (lead.rank + static_cast<int>(tail.size()) > Shape::kMaxRank)
+    shape_error(op, "result of leading shape " + lead.str() + " plus " + std::to_string(tail.size()) +
+                        " trailing dimensions exceeds rank 4");
+  Shape out = lead;
+  for (int64_t d : tail) out.dims[out.rank++] = d;
+  return out;
+}
+
+// Broadcast of two leading shapes, NumPy-style, for ops acting on trailing blocks (a 3-vector,
+// a 3x3 matrix). Output row r (row-major over `out`) reads row ra of a and rb of b.
+// Errors name the op and the inputs' full shapes fa, fb.
+struct RowBroadcast {
+  Shape out;
+  int64_t rows = 1;
+  int64_t dims[4] = {1, 1, 1, 1};
+  int64_t sa[4] = {0, 0, 0, 0}, sb[4] = {0, 0, 0, 0};
+  bool a_full = true, b_full = true;  // input's leading shape equals out (row index = r)
+
+  int64_t row_a(int64_t r) const { return a_full ? r : map(r, sa); }
+  int64_t row_b(int64_t r) const { return b_full ? r : map(r, sb); }
+
+ private:
+  int64_t map(int64_t r, const int64_t* st) const {
+    int64_t off = 0;
+    for (int k = 3; k >= 0; --k) {
+      off += (r % dims[k]) * st[k];
+      r /= dims[k];
+    }
+    return off;
+  }
+};
+
+inline RowBroadcast row_broadcast(const char* op, const Shape& la, const Shape& lb, const Shape& fa,
+                                  const Shape& fb) {
+  RowBroadcast m;
+  m.out.rank = std::max(la.rank, lb.rank);
+  int64_t stride_a = 1, stride_b = 1;
+  for (int k = 0; k < m.out.rank; ++k) {  // k counts from the back
+    const int64_t da = k < la.rank ? la.dims[la.rank - 1 - k] : 1;
+    const int64_t db = k < lb.rank ? lb.dims[lb.rank - 1 - k] : 1;
+    if (da != db && da != 1 && db != 1)
+      shape_error(op, "shapes " + fa.str() + " and " + fb.str() + " do not broadcast");
+    const int64_t d = da == 1 ? db : da;
+    m.out.dims[m.out.rank - 1 - k] = d;
+    m.dims[3 - k] = d;
+    m.sa[3 - k] = da == 1 ? 0 : stride_a;
+    m.sb[3 - k] = db == 1 ? 0 : stride_b;
+    stride_a *= da;
+    stride_b *= db;
+  }
+  m.rows = m.out.numel();
+  m.a_full = la == m.out;
+  m.b_full = lb == m.out;
+  return m;
 }
 
 }  // namespace ukmd::ad::detail

@@ -4,6 +4,7 @@
 #pragma once
 
 #include "ukmd/autodiff/ops/elementwise.h"
+#include "ukmd/autodiff/ops/linalg.h"
 #include "ukmd/autodiff/ops/reduce.h"
 
 namespace ukmd::ad {
@@ -15,6 +16,8 @@ inline constexpr const char* kOpNames[] = {
     "div", "minimum", "maximum",
     // reduce.h
     "sum", "mean", "sum_axis", "mean_axis", "max", "min",
+    // linalg.h
+    "matmul", "linear", "transpose", "dot", "cross", "norm", "normalize",
 };
 
 }  // namespace ukmd::ad
