@@ -64,6 +64,7 @@ struct MeshDistance {
 class TriangleBvh {
  public:
   // `mesh` triangles (copied). An empty mesh is allowed: queries then find nothing.
+  // `device` must outlive the BVH (its error state is checked while building).
   TriangleBvh(const EmbreeDevice& device, const Mesh& mesh);
   ~TriangleBvh();
   TriangleBvh(TriangleBvh&&) noexcept;
@@ -85,6 +86,7 @@ class TriangleBvh {
   void intersect(const Points& O, const Points& D, std::vector<RayHit>& hits) const;
 
  private:
+  friend MeshDistance mesh_distance(const TriangleBvh& a, const TriangleBvh& b);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
