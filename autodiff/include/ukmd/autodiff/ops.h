@@ -6,6 +6,7 @@
 #include "ukmd/autodiff/ops/elementwise.h"
 #include "ukmd/autodiff/ops/linalg.h"
 #include "ukmd/autodiff/ops/reduce.h"
+#include "ukmd/autodiff/ops/shape_ops.h"
 
 namespace ukmd::ad {
 
@@ -18,6 +19,8 @@ inline constexpr const char* kOpNames[] = {
     "sum", "mean", "sum_axis", "mean_axis", "max", "min",
     // linalg.h
     "matmul", "linear", "transpose", "dot", "cross", "norm", "normalize",
+    // shape_ops.h
+    "reshape", "slice", "concat", "index_select", "gather", "expand",
 };
 
 }  // namespace ukmd::ad
