@@ -10,6 +10,7 @@
 #include <string>
 
 #include "ukmd/autodiff/shape.h"
+#include "ukmd/engine/parallel.h"
 
 namespace ukmd::ad::detail {
 
@@ -115,6 +116,19 @@ inline RowBroadcast row_broadcast(const char* op, const Shape& la, const Shape& 
   m.a_full = la == m.out;
   m.b_full = lb == m.out;
   return m;
+}
+
+// f(r, ra, rb) for each output row of m; in parallel when every row has its own writer among
+// the buffers f accumulates into (exclusive), serially otherwise. row_cost (work per row)
+// sets how many rows make the fork worth it.
+template <class F>
+void for_rows(const RowBroadcast& m, bool exclusive, int64_t row_cost, F&& f) {
+  constexpr int64_t kParallelWork = 1 << 15;
+  const int64_t min_rows = std::max<int64_t>(1, kParallelWork / std::max<int64_t>(1, row_cost));
+  if (exclusive)
+    parallel_for(0, m.rows, [&](int64_t r) { f(r, m.row_a(r), m.row_b(r)); }, min_rows);
+  else
+    for (int64_t r = 0; r < m.rows; ++r) f(r, m.row_a(r), m.row_b(r));
 }
 
 }  // namespace ukmd::ad::detail

@@ -18,6 +18,7 @@
 namespace ukmd::ad {
 namespace {
 
+using detail::for_rows;
 using detail::leading;
 using detail::RowBroadcast;
 using detail::row_broadcast;
@@ -194,17 +195,6 @@ Var<T> transpose_impl(Var<T> x, int d0, int d1) {
 }
 
 // ---- ops over the last axis with broadcast leading dimensions ----
-// f(r, ra, rb) for each output row; in parallel when each row has a single writer in the
-// inputs being accumulated (no input stretched), serially otherwise.
-template <class F>
-void for_rows(const RowBroadcast& m, bool exclusive, int64_t row_cost, F&& f) {
-  const int64_t min_rows = std::max<int64_t>(1, kParallelMin / std::max<int64_t>(1, row_cost));
-  if (exclusive)
-    parallel_for(0, m.rows, [&](int64_t r) { f(r, m.row_a(r), m.row_b(r)); }, min_rows);
-  else
-    for (int64_t r = 0; r < m.rows; ++r) f(r, m.row_a(r), m.row_b(r));
-}
-
 template <class T>
 RowBroadcast last_axis_broadcast(const char* op, const Shape& sa, const Shape& sb, int64_t need_k) {
   if (sa.rank < 1 || sb.rank < 1 || sa[-1] != sb[-1] || (need_k > 0 && sa[-1] != need_k))

@@ -6,6 +6,7 @@
 #include "ukmd/autodiff/ops/elementwise.h"
 #include "ukmd/autodiff/ops/linalg.h"
 #include "ukmd/autodiff/ops/reduce.h"
+#include "ukmd/autodiff/ops/rotation.h"
 #include "ukmd/autodiff/ops/shape_ops.h"
 
 namespace ukmd::ad {
@@ -21,6 +22,8 @@ inline constexpr const char* kOpNames[] = {
     "matmul", "linear", "transpose", "dot", "cross", "norm", "normalize",
     // shape_ops.h
     "reshape", "slice", "concat", "index_select", "gather", "expand",
+    // rotation.h
+    "axis_angle_to_matrix", "rot_y", "quat_to_matrix", "rotate_points", "transform_points",
 };
 
 }  // namespace ukmd::ad
