@@ -1,0 +1,389 @@
+#include "ukmd/pipeline/motion.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <numeric>
+
+#include "motion_loss_impl.h"
+#include "ukmd/engine/adam_kernel.h"
+#include "ukmd/engine/check.h"
+#include "ukmd/engine/parallel.h"
+#include "ukmd/engine/rng.h"
+#include "ukmd/pipeline/motion_init.h"
+
+namespace ukmd::pipeline {
+
+namespace {
+
+using SourceF = detail::SourceData<float>;
+using TargetF = detail::TargetData<float>;
+using WorkF = detail::PairWork<float>;
+
+// What one run reads: the source and its (pre-aligned) targets.
+struct RunData {
+  const SourceF* src = nullptr;
+  std::vector<const TargetF*> tgts;
+};
+
+struct Run {
+  int group = 0, init = -1, option = 0;
+  std::vector<float> p, m, v, g;
+  std::vector<char> frozen;
+  int64_t step = 0;
+  double loss = 0;                  // last forward E_g
+  std::vector<float> pair_loss;
+  std::vector<LossTerms> terms;
+  std::vector<double> hist;
+  bool done = false;
+  bool pruned = false;
+  int64_t epochs_full = 0, epochs_coarse = 0;
+};
+
+// Per-thread scratch: one PairWork per target.
+struct WorkPool {
+  std::vector<std::vector<WorkF>> per_thread;
+  std::vector<std::vector<float>> gsrc;  // per thread: k x kSourceParams
+  explicit WorkPool(int k) : per_thread(std::max(1, num_threads())), gsrc(per_thread.size()) {
+    for (auto& w : per_thread) w.resize(static_cast<size_t>(k));
+    for (auto& g : gsrc) g.resize(static_cast<size_t>(k) * kSourceParams);
+  }
+};
+
+// Forward + backward at the current parameters, then one Adam step. `inner`: split the
+// nearest-neighbour and per-pair work over threads (used when there are few runs).
+void epoch(Run& r, const RunData& d, const MotionConfig& cfg, std::vector<WorkF>& work,
+           std::vector<float>& gsrc, bool inner) {
+  const int k = static_cast<int>(d.tgts.size());
+  const float* sp = r.p.data();
+  std::fill(r.g.begin(), r.g.end(), 0.0f);
+  std::fill(gsrc.begin(), gsrc.end(), 0.0f);
+  const float wgt = 1.0f / float(k);
+  auto pp = [&](int i) { return r.p.data() + kSourceParams + i * kPairParams; };
+  auto prep = [&](int64_t i) { detail::prepare(*d.src, *d.tgts[i], cfg, sp, pp(int(i)), work[i]); };
+  auto nn = [&](int64_t e) { detail::nearest(*d.src, *d.tgts[e / 4], work[e / 4], int(e % 4)); };
+  auto fin = [&](int64_t i) {
+    r.pair_loss[i] = detail::finish(*d.src, *d.tgts[i], cfg, sp, pp(int(i)), work[i], wgt,
+                                    gsrc.data() + i * kSourceParams,
+                                    r.g.data() + kSourceParams + i * kPairParams, &r.terms[i]);
+  };
+  if (inner) {
+    parallel_for(0, k, prep);
+    parallel_for(0, int64_t(k) * 4, nn);
+    parallel_for(0, k, fin);
+  } else {
+    for (int i = 0; i < k; ++i) prep(i);
+    for (int e = 0; e < 4 * k; ++e) nn(e);
+    for (int i = 0; i < k; ++i) fin(i);
+  }
+  double sum = 0;
+  for (int i = 0; i < k; ++i) {  // fixed order: identical for any thread count
+    sum += r.pair_loss[i];
+    for (int j = 0; j < kSourceParams; ++j) r.g[j] += gsrc[i * kSourceParams + j];
+  }
+  r.loss = sum / k;
+  for (size_t j = 0; j < r.g.size(); ++j)
+    if (r.frozen[j]) r.g[j] = 0;
+  ++r.step;
+  adam_update(r.p.data(), r.m.data(), r.v.data(), r.g.data(), int64_t(r.p.size()),
+              AdamCoefficients{cfg.lr, 0.9, 0.999, 1e-8 * cfg.eps_scale, r.step});
+  r.hist.push_back(r.loss);
+}
+
+bool converged(const Run& r, const MotionConfig& cfg) {
+  if (cfg.converge_window <= 0 || r.step < cfg.min_epochs) return false;
+  if (static_cast<int>(r.hist.size()) <= cfg.converge_window) return false;
+  const double now = r.hist.back(), old = r.hist[r.hist.size() - 1 - cfg.converge_window];
+  return old - now <= cfg.converge_tol * std::abs(old);
+}
+
+// Runs `epochs` epochs (or until convergence when `converge`) of every run not done.
+void optimise(std::vector<Run*>& runs, const std::vector<RunData>& data, const MotionConfig& cfg,
+              int epochs, bool converge, bool coarse) {
+  if (runs.empty() || epochs <= 0) return;
+  size_t kmax = 0;
+  for (const auto& d : data) kmax = std::max(kmax, d.tgts.size());
+  WorkPool pool(static_cast<int>(kmax));
+  auto run_one = [&](Run& r, const RunData& d, bool inner) {
+    const int t = inner ? 0 : thread_index();
+    for (int e = 0; e < epochs && !r.done; ++e) {
+      epoch(r, d, cfg, pool.per_thread[t], pool.gsrc[t], inner);
+      (coarse ? r.epochs_coarse : r.epochs_full) += 1;
+      if (converge && converged(r, cfg)) r.done = true;
+    }
+  };
+  const int nt = num_threads();
+  if (static_cast<int>(runs.size()) >= nt || nt == 1) {
+    parallel_for(0, int64_t(runs.size()), [&](int64_t i) { run_one(*runs[i], data[i], false); });
+  } else {
+    for (size_t i = 0; i < runs.size(); ++i) run_one(*runs[i], data[i], true);
+  }
+}
+
+Run make_run(int group, int init, int option, int k, const Vec3f& axis, const Vec3f& pivot,
+             const MotionConfig& cfg, bool freeze_source) {
+  Run r;
+  r.group = group, r.init = init, r.option = option;
+  const size_t n = kSourceParams + static_cast<size_t>(k) * kPairParams;
+  r.p.assign(n, 0.0f), r.m.assign(n, 0.0f), r.v.assign(n, 0.0f), r.g.assign(n, 0.0f);
+  r.frozen.assign(n, 0);
+  for (int a = 0; a < 3; ++a) r.p[pidx::kAxis + a] = axis[a], r.p[pidx::kPivot + a] = pivot[a];
+  if (freeze_source || cfg.type == MotionType::Slider)  // slider pivot: fixed OBB centre
+    for (int a = 0; a < 3; ++a) r.frozen[pidx::kPivot + a] = 1;
+  if (freeze_source)
+    for (int a = 0; a < 3; ++a) r.frozen[pidx::kAxis + a] = 1;
+  for (int i = 0; i < k; ++i) {
+    char* f = r.frozen.data() + kSourceParams + i * kPairParams;
+    if (!cfg.free.local)
+      for (int a = 0; a < 3; ++a) f[pidx::kLocal + a] = 1;
+    if (!cfg.free.global) {
+      f[pidx::kPhi] = 1;
+      for (int a = 0; a < 3; ++a) f[pidx::kGlobal + a] = 1;
+    }
+    if (!cfg.free.deform)
+      for (int a = 0; a < 6; ++a) f[pidx::kDeformM + a] = f[pidx::kDeformB + a] = 1;
+  }
+  r.pair_loss.assign(static_cast<size_t>(k), 0.0f);
+  r.terms.assign(static_cast<size_t>(k), LossTerms{});
+  return r;
+}
+
+// A seeded subset of n of the rows of P (all when n <= 0 or n >= rows).
+std::vector<int32_t> subset(int64_t rows, int n, Rng rng) {
+  std::vector<int32_t> idx(static_cast<size_t>(rows));
+  std::iota(idx.begin(), idx.end(), 0);
+  if (n <= 0 || n >= rows) return idx;
+  for (int i = 0; i < n; ++i) std::swap(idx[i], idx[i + rng.below(uint64_t(rows - i))]);
+  idx.resize(static_cast<size_t>(n));
+  std::sort(idx.begin(), idx.end());
+  return idx;
+}
+
+void fill_fit(MotionFit& f, const Run& r, const MotionConfig& cfg, const MotionJoint& src) {
+  f.type = cfg.type;
+  Vec3f a(r.p[0], r.p[1], r.p[2]);
+  f.axis = a.normalized();
+  f.axis_snapped = f.axis;
+  f.pivot = cfg.type == MotionType::Hinge ? Vec3f(r.p[3], r.p[4], r.p[5]) : src.moving_box.c;
+  const int k = static_cast<int>(r.pair_loss.size());
+  f.values.resize(static_cast<size_t>(k));
+  for (int i = 0; i < k; ++i) f.values[i] = r.p[kSourceParams + i * kPairParams + pidx::kValue];
+  f.pair_loss = r.pair_loss;
+  f.terms = r.terms;
+  f.group_loss = r.loss;
+  f.init = r.init;
+  f.prealign_option = r.option;
+}
+
+}  // namespace
+
+MotionFit fit_motion_run(const MotionJoint& source, std::span<const MotionJoint* const> targets,
+                         const Vec3f& axis0, const Vec3f& pivot0, const MotionConfig& cfg,
+                         MotionStats* stats) {
+  UKMD_CHECK(!targets.empty(), "[pipeline] fit_motion_run: no targets");
+  const int k = static_cast<int>(targets.size());
+  SourceF src;
+  src.build(source, cfg, nullptr, nullptr);
+  std::vector<TargetF> tg(static_cast<size_t>(k));
+  RunData d{&src, {}};
+  for (int i = 0; i < k; ++i) tg[i].build(*targets[i], nullptr, nullptr), d.tgts.push_back(&tg[i]);
+  const Vec3f pivot = cfg.type == MotionType::Hinge ? pivot0 : source.moving_box.c;
+  Run r = make_run(0, -1, 0, k, axis0, pivot, cfg, false);
+  std::vector<Run*> runs{&r};
+  std::vector<RunData> data{d};
+  optimise(runs, data, cfg, cfg.epochs, cfg.converge_window > 0, false);
+  MotionFit f;
+  fill_fit(f, r, cfg, source);
+  f.epochs = r.epochs_full;
+  if (stats) stats->pair_epochs += r.epochs_full * k;
+  return f;
+}
+
+std::vector<MotionFit> fit_motion(std::span<const MotionJoint> joints,
+                                  std::span<const MotionGroup> groups, const MotionConfig& cfg,
+                                  MotionStats* stats) {
+  const int G = static_cast<int>(groups.size());
+  const bool hinge = cfg.type == MotionType::Hinge;
+  std::vector<int> options;
+  if (cfg.prealign_option1) options.push_back(1);
+  if (cfg.prealign_option2 && hinge) options.push_back(2);
+  if (options.empty()) options.push_back(0);  // no pre-alignment
+  const int no = static_cast<int>(options.size());
+  for (const auto& g : groups) {
+    UKMD_CHECK(!g.targets.empty(), "[pipeline] fit_motion: a group without targets");
+    UKMD_CHECK(g.source >= 0 && g.source < int32_t(joints.size()), "[pipeline] fit_motion: bad source");
+    for (int32_t t : g.targets)
+      UKMD_CHECK(t >= 0 && t < int32_t(joints.size()), "[pipeline] fit_motion: bad target " << t);
+  }
+  const bool fast = cfg.profile == MotionProfile::Fast && cfg.coarse_points > 0 && cfg.coarse_epochs > 0;
+
+  // ---- pre-alignment and the per-run data
+  std::vector<std::vector<std::vector<PreAlign>>> pre(static_cast<size_t>(G), std::vector<std::vector<PreAlign>>(static_cast<size_t>(no)));
+  std::vector<SourceF> src(static_cast<size_t>(G)), src_c(fast ? static_cast<size_t>(G) : 0);
+  std::vector<std::vector<std::vector<TargetF>>> tgt(static_cast<size_t>(G)), tgt_c(static_cast<size_t>(G));
+  Rng base_rng(cfg.seed);
+  for (int g = 0; g < G; ++g) {
+    const MotionGroup& grp = groups[g];
+    const MotionJoint& S = joints[grp.source];
+    const int k = static_cast<int>(grp.targets.size());
+    std::vector<const MotionJoint*> tptr;
+    for (int32_t t : grp.targets) tptr.push_back(&joints[t]);
+    src[g].build(S, cfg, nullptr, nullptr);
+    std::vector<int32_t> sm, sb;
+    if (fast) {
+      sm = subset(S.moving.rows(), cfg.coarse_points, base_rng.split(uint64_t(grp.source) * 2));
+      sb = subset(S.base.rows(), cfg.coarse_points, base_rng.split(uint64_t(grp.source) * 2 + 1));
+      src_c[g].build(S, cfg, &sm, &sb);
+    }
+    tgt[g].resize(static_cast<size_t>(no)), tgt_c[g].resize(static_cast<size_t>(no));
+    for (int o = 0; o < no; ++o) {
+      if (options[o] > 0) {
+        pre[g][o] = prealign_targets(S, tptr, options[o], cfg.prealign);
+        if (stats)
+          for (const auto& p : pre[g][o]) stats->prealign_steps += p.steps;
+      } else {
+        pre[g][o].assign(static_cast<size_t>(k), PreAlign{});
+      }
+      tgt[g][o].resize(static_cast<size_t>(k));
+      if (fast) tgt_c[g][o].resize(static_cast<size_t>(k));
+      for (int i = 0; i < k; ++i) {
+        const MotionJoint moved = apply_prealign(*tptr[i], pre[g][o][i]);
+        tgt[g][o][i].build(moved, nullptr, nullptr);
+        if (fast) {
+          const uint64_t key = uint64_t(grp.targets[i]) * 2;
+          const auto tm = subset(moved.moving.rows(), cfg.coarse_points, base_rng.split(key));
+          const auto tb = subset(moved.base.rows(), cfg.coarse_points, base_rng.split(key + 1));
+          tgt_c[g][o][i].build(moved, &tm, &tb);
+        }
+      }
+    }
+  }
+
+  // ---- runs: group-major, then option, then init
+  std::vector<Run> runs;
+  std::vector<std::vector<int>> group_runs(static_cast<size_t>(G));
+  for (int g = 0; g < G; ++g) {
+    const MotionJoint& S = joints[groups[g].source];
+    const auto inits = motion_inits(S, cfg);
+    const int k = static_cast<int>(groups[g].targets.size());
+    for (int o = 0; o < no; ++o)
+      for (int i = 0; i < static_cast<int>(inits.size()); ++i) {
+        group_runs[g].push_back(static_cast<int>(runs.size()));
+        runs.push_back(make_run(g, i, options[o], k, inits[i].axis, inits[i].pivot, cfg, false));
+      }
+  }
+  auto option_index = [&](int option) {
+    return static_cast<int>(std::find(options.begin(), options.end(), option) - options.begin());
+  };
+  auto data_for = [&](const Run& r, bool coarse) {
+    RunData d;
+    const int o = option_index(r.option);
+    d.src = coarse ? &src_c[r.group] : &src[r.group];
+    for (auto& t : coarse ? tgt_c[r.group][o] : tgt[r.group][o]) d.tgts.push_back(&t);
+    return d;
+  };
+  auto launch = [&](const std::vector<int>& which, bool coarse, int epochs, bool converge) {
+    std::vector<Run*> rp;
+    std::vector<RunData> dd;
+    for (int i : which) rp.push_back(&runs[i]), dd.push_back(data_for(runs[i], coarse));
+    optimise(rp, dd, cfg, epochs, converge, coarse);
+  };
+  std::vector<int> all(runs.size());
+  std::iota(all.begin(), all.end(), 0);
+  if (!fast) {
+    launch(all, false, cfg.epochs, cfg.converge_window > 0);
+  } else {
+    launch(all, true, std::min(cfg.coarse_epochs, cfg.epochs), false);
+    // keep the best keep_inits runs of each group by coarse E_g; the rest are pruned
+    std::vector<int> kept;
+    for (int g = 0; g < G; ++g) {
+      std::vector<int> order = group_runs[g];
+      std::stable_sort(order.begin(), order.end(),
+                       [&](int a, int b) { return runs[a].loss < runs[b].loss; });
+      const int keep = cfg.keep_inits > 0 ? std::min<int>(cfg.keep_inits, int(order.size())) : int(order.size());
+      for (int j = 0; j < int(order.size()); ++j)
+        if (j < keep) kept.push_back(order[j]);
+        else runs[order[j]].pruned = true;
+    }
+    std::sort(kept.begin(), kept.end());
+    for (int i : kept) runs[i].hist.clear();  // convergence is judged at full resolution
+    launch(kept, false, cfg.epochs - std::min(cfg.coarse_epochs, cfg.epochs), true);
+  }
+
+  // ---- selection per group: smallest E_g, first over inits then options (strict <)
+  std::vector<MotionFit> out(static_cast<size_t>(G));
+  for (int g = 0; g < G; ++g) {
+    const MotionJoint& S = joints[groups[g].source];
+    int best = -1;
+    MotionFit& f = out[g];
+    for (int ri : group_runs[g]) {
+      const Run& r = runs[ri];
+      f.run_loss.push_back(r.loss);
+      f.run_pruned.push_back(r.pruned ? 1 : 0);
+      f.epochs += r.epochs_full + r.epochs_coarse;
+      if (stats) {
+        stats->pair_epochs += r.epochs_full * int64_t(r.pair_loss.size());
+        stats->coarse_pair_epochs += r.epochs_coarse * int64_t(r.pair_loss.size());
+      }
+      if (r.pruned) continue;
+      if (best < 0 || r.loss < runs[best].loss) best = ri;
+    }
+    const Run& r = runs[best];
+    const auto run_loss = std::move(f.run_loss);
+    const auto run_pruned = std::move(f.run_pruned);
+    const int64_t ep = f.epochs;
+    fill_fit(f, r, cfg, S);
+    f.run_loss = run_loss, f.run_pruned = run_pruned, f.epochs = ep;
+    f.prealign = pre[g][option_index(r.option)];
+    f.axis_snapped = snap_axis(f.axis, S);
+  }
+  return out;
+}
+
+std::vector<MotionValidation> validate_motion(std::span<const MotionJoint> joints,
+                                              std::span<const MotionGroup> groups,
+                                              std::span<const Vec3f> axes,
+                                              std::span<const Vec3f> pivots,
+                                              const MotionConfig& cfg, const RangeConfig& range_cfg) {
+  const int G = static_cast<int>(groups.size());
+  UKMD_CHECK_EQ(axes.size(), groups.size(), "[pipeline] validate_motion: one axis per group");
+  UKMD_CHECK_EQ(pivots.size(), groups.size(), "[pipeline] validate_motion: one pivot per group");
+  std::vector<SourceF> src(static_cast<size_t>(G));
+  std::vector<std::vector<TargetF>> tgt(static_cast<size_t>(G));
+  std::vector<Run> runs;
+  std::vector<RunData> data;
+  runs.reserve(static_cast<size_t>(G));
+  for (int g = 0; g < G; ++g) {
+    const MotionJoint& S = joints[groups[g].source];
+    const int k = static_cast<int>(groups[g].targets.size());
+    UKMD_CHECK(k > 0, "[pipeline] validate_motion: a group without targets");
+    src[g].build(S, cfg, nullptr, nullptr);
+    tgt[g].resize(static_cast<size_t>(k));
+    for (int i = 0; i < k; ++i) tgt[g][i].build(joints[groups[g].targets[i]], nullptr, nullptr);
+    const Vec3f pivot = cfg.type == MotionType::Hinge ? pivots[g] : S.moving_box.c;
+    runs.push_back(make_run(g, -1, 0, k, axes[g], pivot, cfg, true));
+  }
+  std::vector<Run*> rp;
+  for (int g = 0; g < G; ++g) {
+    RunData d{&src[g], {}};
+    for (auto& t : tgt[g]) d.tgts.push_back(&t);
+    data.push_back(d);
+    rp.push_back(&runs[g]);
+  }
+  MotionConfig vc = cfg;
+  optimise(rp, data, vc, cfg.validation_epochs, cfg.converge_window > 0, false);
+  std::vector<MotionValidation> out(static_cast<size_t>(G));
+  for (int g = 0; g < G; ++g) {
+    const Run& r = runs[g];
+    const int k = static_cast<int>(r.pair_loss.size());
+    for (int i = 0; i < k; ++i) {
+      out[g].values.push_back(r.p[kSourceParams + i * kPairParams + pidx::kValue]);
+      out[g].errors.push_back(1000.0f * r.pair_loss[i]);
+    }
+    out[g].range = motion_range(cfg.type, out[g].values, out[g].errors, range_cfg);
+  }
+  return out;
+}
+
+}  // namespace ukmd::pipeline

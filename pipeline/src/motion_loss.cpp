@@ -1,0 +1,585 @@
+#include "motion_loss_impl.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+#include <type_traits>
+
+#include "ukmd/engine/check.h"
+
+namespace ukmd::pipeline::detail {
+
+namespace {
+
+template <class T>
+using D = Dual<T, kNP>;
+template <class T>
+using Lanes = std::array<T, kNP>;
+
+template <class T>
+V3<T> v3(const Vec3f& v) {
+  return {{T(v[0]), T(v[1]), T(v[2])}};
+}
+template <class T>
+V3<T> row(const Pts<T>& P, Eigen::Index i) {
+  return {{P(i, 0), P(i, 1), P(i, 2)}};
+}
+template <class T>
+M3<D<T>> lift(const M3<T>& a) {
+  M3<D<T>> r;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) r(i, j) = D<T>(a(i, j));
+  return r;
+}
+template <class T>
+V3<D<T>> lift(const V3<T>& a) {
+  return {{D<T>(a[0]), D<T>(a[1]), D<T>(a[2])}};
+}
+template <class T>
+M3<T> value(const M3<D<T>>& a) {
+  M3<T> r;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) r(i, j) = a(i, j).v;
+  return r;
+}
+template <class T>
+V3<T> value(const V3<D<T>>& a) {
+  return {{a[0].v, a[1].v, a[2].v}};
+}
+template <class T>
+M3<T> zero_m3() {
+  M3<T> r;
+  for (auto& rr : r.m)
+    for (auto& x : rr) x = T(0);
+  return r;
+}
+
+// lanes += coef * sum_rs gQ_rs dQ_rs / dparams (+ the same for a vector)
+template <class T>
+void push(Lanes<T>& g, const M3<D<T>>& Q, const M3<T>& gQ, T coef) {
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) {
+      const T s = coef * gQ(r, c);
+      if (s == T(0)) continue;
+      for (int k = 0; k < kNP; ++k) g[k] += s * Q(r, c).d[k];
+    }
+}
+template <class T>
+void push(Lanes<T>& g, const V3<D<T>>& o, const V3<T>& go, T coef) {
+  for (int r = 0; r < 3; ++r) {
+    const T s = coef * go[r];
+    if (s == T(0)) continue;
+    for (int k = 0; k < kNP; ++k) g[k] += s * o[r].d[k];
+  }
+}
+template <class T>
+void push(Lanes<T>& g, const D<T>& x, T coef) {
+  for (int k = 0; k < kNP; ++k) g[k] += coef * x.d[k];
+}
+
+// Box scale of §4.4: s_a = (2 z_a + d_min + d_max) / (2 z_a) with d = clamp(z_a p, lo z_a,
+// hi z_a), i.e. s_a = 1 + (clamp(p_min) + clamp(p_max)) / 2 for z_a > 0.
+template <class T>
+V3<D<T>> box_scale(const D<T>* p, const MotionWeights& w) {
+  V3<D<T>> s;
+  for (int a = 0; a < 3; ++a)
+    s[a] = (clamp(p[2 * a], T(w.deform_lo), T(w.deform_hi)) +
+            clamp(p[2 * a + 1], T(w.deform_lo), T(w.deform_hi))) * T(0.5) + T(1);
+  return s;
+}
+
+// R diag(s) R^T
+template <class T>
+M3<D<T>> scaled_frame(const M3<D<T>>& R, const V3<D<T>>& s) {
+  M3<D<T>> r;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      r(i, j) = R(i, 0) * s[0] * R(j, 0) + R(i, 1) * s[1] * R(j, 1) + R(i, 2) * s[2] * R(j, 2);
+  return r;
+}
+
+// Penetration depth of §4.5 for local coordinates u: min_a (z_a - |u_a|) when every margin
+// e_a >= margin, else 0. Returns the depth and the arg axis.
+template <class T>
+inline T penetration(const V3<T>& u, const V3<T>& z, T margin, int& axis) {
+  T best = std::numeric_limits<T>::infinity();
+  axis = -1;
+  for (int a = 0; a < 3; ++a) {
+    const T e = z[a] - std::abs(u[a]);
+    if (!(e >= margin)) return T(0);
+    if (e < best) best = e, axis = a;
+  }
+  return best;
+}
+template <class T>
+inline T sgn(T x) {
+  return x > 0 ? T(1) : (x < 0 ? T(-1) : T(0));
+}
+
+// sum_x pen(Q x - o)^2 over X; gQ += dS/dQ, go += dS/do.
+template <class T>
+T collision_sum(const Pts<T>& X, const M3<T>& Q, const V3<T>& o, const V3<T>& z, T margin,
+                M3<T>* gQ, V3<T>* go) {
+  T sum = 0;
+  for (Eigen::Index i = 0; i < X.rows(); ++i) {
+    const V3<T> x = row(X, i);
+    const V3<T> u = sub(matvec(Q, x), o);
+    int a;
+    const T pen = penetration(u, z, margin, a);
+    if (pen == T(0)) continue;
+    sum += pen * pen;
+    if (gQ) {
+      // d pen^2 / du_a = -2 pen sign(u_a) at the arg axis
+      const T gu = T(-2) * pen * sgn(u[a]);
+      for (int c = 0; c < 3; ++c) (*gQ)(a, c) += gu * x[c];
+      (*go)[a] -= gu;
+    }
+  }
+  return sum;
+}
+
+// out^2(u) = sum_a relu(|u_a| - z_a)^2 (squared distance to the box, 0 inside)
+template <class T>
+inline T outside_sq(const V3<T>& u, const V3<T>& z) {
+  T s = 0;
+  for (int a = 0; a < 3; ++a) {
+    const T e = std::abs(u[a]) - z[a];
+    if (e > 0) s += e * e;
+  }
+  return s;
+}
+
+}  // namespace
+
+template <class T>
+BoxT<T> to_box(const Box& b) {
+  BoxT<T> r;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) r.R(i, j) = T(b.R(i, j));
+    r.c[i] = T(b.c[i]), r.z[i] = T(b.z[i]);
+  }
+  return r;
+}
+
+template <class T>
+static Pts<T> gather(const Points& P, const std::vector<int32_t>* sub) {
+  if (!sub) return P.template cast<T>();
+  Pts<T> r(static_cast<Eigen::Index>(sub->size()), 3);
+  for (size_t i = 0; i < sub->size(); ++i) r.row(static_cast<Eigen::Index>(i)) = P.row((*sub)[i]).template cast<T>();
+  return r;
+}
+
+template <class T>
+static V3<T> mean_of(const Pts<T>& P) {
+  V3<T> m{{0, 0, 0}};
+  if (P.rows() == 0) return m;
+  for (Eigen::Index i = 0; i < P.rows(); ++i)
+    for (int a = 0; a < 3; ++a) m[a] += P(i, a);
+  for (int a = 0; a < 3; ++a) m[a] /= T(P.rows());
+  return m;
+}
+
+template <class T>
+void SourceData<T>::build(const MotionJoint& j, const MotionConfig& cfg,
+                          const std::vector<int32_t>* msub, const std::vector<int32_t>* bsub) {
+  UKMD_CHECK(j.moving.rows() > 0, "[pipeline] motion: source has an empty moving cloud");
+  ms = gather<T>(j.moving, msub);
+  bs = gather<T>(j.base, bsub);
+  has_base = bs.rows() > 0;
+  mean_ms = mean_of(ms), mean_bs = mean_of(bs);
+  mbox = to_box<T>(j.moving_box), bbox = to_box<T>(j.base_box);
+  UKMD_CHECK_EQ(j.contact_moving.size(), j.contact_base.size(), "[pipeline] motion: contact lists");
+  cm.resize(static_cast<Eigen::Index>(j.contact_moving.size()), 3);
+  cb.resize(static_cast<Eigen::Index>(j.contact_base.size()), 3);
+  for (size_t i = 0; i < j.contact_moving.size(); ++i) {
+    cm.row(static_cast<Eigen::Index>(i)) = j.moving.row(j.contact_moving[i]).template cast<T>();
+    cb.row(static_cast<Eigen::Index>(i)) = j.base.row(j.contact_base[i]).template cast<T>();
+  }
+  col_scale = has_base ? T(j.base.rows()) / T(bs.rows()) : T(1);
+  col0 = 0;
+  if (has_base) {  // q = 0: every path sample is the rest box
+    const M3<T> Q = transpose(mbox.R);
+    const V3<T> o = matvec(Q, mbox.c);
+    col0 = collision_sum<T>(bs, Q, o, mbox.z, T(cfg.w.collision_margin), nullptr, nullptr) *
+           col_scale / T(cfg.w.path_samples);
+  }
+}
+
+template <class T>
+void TargetData<T>::build(const MotionJoint& j, const std::vector<int32_t>* msub,
+                          const std::vector<int32_t>* bsub) {
+  UKMD_CHECK(j.moving.rows() > 0, "[pipeline] motion: target has an empty moving cloud");
+  mt = gather<T>(j.moving, msub);
+  bt = gather<T>(j.base, bsub);
+  inv_sigma_m = T(1) / T(j.moving_box.z.squaredNorm());
+  inv_sigma_b = bt.rows() > 0 ? T(1) / T(j.base_box.z.squaredNorm()) : T(0);
+  ref = mean_of(mt);
+  if constexpr (std::is_same_v<T, float>) {
+    auto fill = [&](const Pts<T>& P, SoaCloud& S) {
+      S.resize(static_cast<int>(P.rows()));
+      for (Eigen::Index i = 0; i < P.rows(); ++i)
+        S.set(static_cast<int>(i), P(i, 0) - ref[0], P(i, 1) - ref[1], P(i, 2) - ref[2]);
+    };
+    fill(mt, soa_m);
+    if (bt.rows() > 0) fill(bt, soa_b);
+  }
+}
+
+template <class T>
+void prepare(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg,
+             const T* sp, const T* pp, PairWork<T>& w) {
+  using S = D<T>;
+  const bool hinge = cfg.type == MotionType::Hinge;
+  V3<S> a, c, l, g;
+  for (int i = 0; i < 3; ++i) {
+    a[i] = S::seed(sp[pidx::kAxis + i], pidx::kAxis + i);
+    c[i] = S::seed(sp[pidx::kPivot + i], pidx::kPivot + i);
+    l[i] = S::seed(pp[pidx::kLocal + i], kSourceParams + pidx::kLocal + i);
+    g[i] = S::seed(pp[pidx::kGlobal + i], kSourceParams + pidx::kGlobal + i);
+  }
+  const S q = S::seed(pp[pidx::kValue], kSourceParams + pidx::kValue);
+  const S phi = S::seed(pp[pidx::kPhi], kSourceParams + pidx::kPhi);
+  S pm[6], pb[6];
+  for (int i = 0; i < 6; ++i) {
+    pm[i] = S::seed(pp[pidx::kDeformM + i], kSourceParams + pidx::kDeformM + i);
+    pb[i] = S::seed(pp[pidx::kDeformB + i], kSourceParams + pidx::kDeformB + i);
+  }
+  const V3<S> u = scale(a, S(T(1)) / sqrt(dot(a, a)));
+  // J: hinge x -> Rj (x - c) + c; slider x -> x + q u
+  M3<S> Rj;
+  V3<S> bj;
+  if (hinge) {
+    Rj = rodrigues(u, q);
+    bj = sub(c, matvec(Rj, c));
+  } else {
+    Rj = identity<S>();
+    bj = scale(u, q);
+  }
+  // L: hinge l; slider l projected perpendicular to u
+  const V3<S> tl = hinge ? l : sub(l, scale(u, dot(l, u)));
+  bj = add(bj, tl);
+  // G about the centroid of [M2; B_s]
+  const V3<S> mM2 = add(matvec(Rj, lift(s.mean_ms)), bj);
+  V3<S> cbar = mM2;
+  if (s.has_base) {
+    const T nm = T(s.ms.rows()), nb = T(s.bs.rows());
+    for (int i = 0; i < 3; ++i) cbar[i] = (mM2[i] * nm + S(s.mean_bs[i] * nb)) * (T(1) / (nm + nb));
+  }
+  const M3<S> Ry = rot_y(phi);
+  const V3<S> bg = add(sub(cbar, matvec(Ry, cbar)), g);
+  const M3<S> A3 = matmul(Ry, Rj);
+  const V3<S> b3 = add(matvec(Ry, bj), bg);
+  // Bx on the moving box carried along: centre A3 c_m + b3, frame A3 R_m
+  const V3<S> cm3 = add(matvec(A3, lift(s.mbox.c)), b3);
+  const M3<S> Dm = scaled_frame(matmul(A3, lift(s.mbox.R)), box_scale<T>(pm, cfg.w));
+  w.Am = matmul(Dm, A3);
+  w.bm = add(sub(matvec(Dm, b3), matvec(Dm, cm3)), cm3);
+  if (s.has_base) {
+    const V3<S> cb3 = add(matvec(Ry, lift(s.bbox.c)), bg);
+    const M3<S> Db = scaled_frame(matmul(Ry, lift(s.bbox.R)), box_scale<T>(pb, cfg.w));
+    w.Ab = matmul(Db, Ry);
+    w.bb = add(sub(matvec(Db, bg), matvec(Db, cb3)), cb3);
+  }
+  auto apply = [&](const Pts<T>& X, const M3<S>& A, const V3<S>& b, Pts<T>& Y, SoaCloud& soa) {
+    const M3<T> Av = value(A);
+    const V3<T> bv = value(b);
+    Y.resize(X.rows(), 3);
+    if constexpr (std::is_same_v<T, float>) soa.resize(static_cast<int>(X.rows()));
+    for (Eigen::Index i = 0; i < X.rows(); ++i) {
+      for (int r = 0; r < 3; ++r)
+        Y(i, r) = Av(r, 0) * X(i, 0) + Av(r, 1) * X(i, 1) + Av(r, 2) * X(i, 2) + bv[r];
+      if constexpr (std::is_same_v<T, float>)
+        soa.set(static_cast<int>(i), Y(i, 0) - t.ref[0], Y(i, 1) - t.ref[1], Y(i, 2) - t.ref[2]);
+    }
+  };
+  apply(s.ms, w.Am, w.bm, w.m4, w.soa_m4);
+  if (s.has_base) apply(s.bs, w.Ab, w.bb, w.b4, w.soa_b4);
+}
+
+template <class T>
+void nearest(const SourceData<T>& s, const TargetData<T>& t, PairWork<T>& w, int dir) {
+  const bool base = dir >= 2;
+  if (base && (!s.has_base || t.bt.rows() == 0)) return;
+  const bool fwd = (dir % 2) == 0;
+  const Pts<T>& X = base ? w.b4 : w.m4;
+  const Pts<T>& Y = base ? t.bt : t.mt;
+  const Pts<T>& Q = fwd ? X : Y;
+  const Pts<T>& R = fwd ? Y : X;
+  auto& idx = w.nn[dir];
+  idx.resize(static_cast<size_t>(Q.rows()));
+  if constexpr (std::is_same_v<T, float>) {
+    const SoaCloud& SX = base ? w.soa_b4 : w.soa_m4;
+    const SoaCloud& SY = base ? t.soa_b : t.soa_m;
+    w.sq[dir].resize(idx.size());
+    nn_query(fwd ? SX : SY, fwd ? SY : SX, idx.data(), w.sq[dir].data());
+  } else {  // exact brute force (the double path of the gradient checks)
+    for (Eigen::Index i = 0; i < Q.rows(); ++i) {
+      T best = std::numeric_limits<T>::infinity();
+      int32_t arg = 0;
+      for (Eigen::Index j = 0; j < R.rows(); ++j) {
+        const T d = (Q.row(i) - R.row(j)).squaredNorm();
+        if (d < best) best = d, arg = static_cast<int32_t>(j);
+      }
+      idx[static_cast<size_t>(i)] = arg;
+    }
+  }
+}
+
+template <class T>
+T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg, const T* sp,
+         const T* pp, PairWork<T>& w, T weight, T* g_src, T* g_pair, LossTerms* terms) {
+  using S = D<T>;
+  const bool hinge = cfg.type == MotionType::Hinge;
+  const bool grad = g_src || g_pair;
+  const MotionWeights& W = cfg.w;
+  Lanes<T> lanes{};
+  LossTerms L;
+
+  // ---- reconstruction: CD(X4, Y)/sigma; d/dx |x - y|^2 = 2 (x - y), chained through x = A p + b
+  auto chamfer = [&](const Pts<T>& P, const Pts<T>& X, const Pts<T>& Y, const std::vector<int32_t>& f,
+                     const std::vector<int32_t>& b, T inv_sigma, const M3<S>& A, const V3<S>& bvec) {
+    M3<T> gA = zero_m3<T>();
+    V3<T> gb{{0, 0, 0}};
+    T sum_f = 0, sum_b = 0;
+    const T cf = T(2) / T(X.rows()) * inv_sigma, cb = T(2) / T(Y.rows()) * inv_sigma;
+    auto add_grad = [&](Eigen::Index i, const V3<T>& d, T coef) {
+      for (int r = 0; r < 3; ++r) {
+        const T gr = coef * d[r];
+        gA(r, 0) += gr * P(i, 0), gA(r, 1) += gr * P(i, 1), gA(r, 2) += gr * P(i, 2);
+        gb[r] += gr;
+      }
+    };
+    for (Eigen::Index i = 0; i < X.rows(); ++i) {
+      const Eigen::Index j = f[static_cast<size_t>(i)];
+      const V3<T> d{{X(i, 0) - Y(j, 0), X(i, 1) - Y(j, 1), X(i, 2) - Y(j, 2)}};
+      sum_f += dot(d, d);
+      if (grad) add_grad(i, d, cf);
+    }
+    for (Eigen::Index j = 0; j < Y.rows(); ++j) {
+      const Eigen::Index i = b[static_cast<size_t>(j)];
+      const V3<T> d{{X(i, 0) - Y(j, 0), X(i, 1) - Y(j, 1), X(i, 2) - Y(j, 2)}};
+      sum_b += dot(d, d);
+      if (grad) add_grad(i, d, cb);
+    }
+    if (grad) push(lanes, A, gA, T(1)), push(lanes, bvec, gb, T(1));
+    return (sum_f / T(X.rows()) + sum_b / T(Y.rows())) * inv_sigma;
+  };
+  T total = chamfer(s.ms, w.m4, t.mt, w.nn[0], w.nn[1], t.inv_sigma_m, w.Am, w.bm);
+  if (s.has_base && t.bt.rows() > 0)
+    total += chamfer(s.bs, w.b4, t.bt, w.nn[2], w.nn[3], t.inv_sigma_b, w.Ab, w.bb);
+  L.rec = double(total);
+
+  // ---- scalar penalties, directly as duals
+  V3<S> a, c, l;
+  for (int i = 0; i < 3; ++i) {
+    a[i] = S::seed(sp[pidx::kAxis + i], pidx::kAxis + i);
+    c[i] = S::seed(sp[pidx::kPivot + i], pidx::kPivot + i);
+    l[i] = S::seed(pp[pidx::kLocal + i], kSourceParams + pidx::kLocal + i);
+  }
+  const S q = S::seed(pp[pidx::kValue], kSourceParams + pidx::kValue);
+  auto take = [&](const S& term, double& slot) {
+    slot = double(term.v);
+    total += term.v;
+    if (grad) push(lanes, term, T(1));
+  };
+  if (cfg.terms.small_motion)  // w relu(tau - |q|)
+    take(relu(S(T(W.small_tau)) - abs(q)) * T(W.small), L.small);
+  if (cfg.terms.local_align) {  // w |l| (gradient 0 at l = 0, as torch's norm)
+    const S n2 = dot(l, l);
+    take(n2.v > 0 ? sqrt(n2) * T(W.local) : S(T(0)), L.local);
+  }
+  if (cfg.terms.deform) {  // w (mean_6 |p_m| + mean_6 |p_b|)
+    S sm(T(0));
+    for (int i = 0; i < 6; ++i) {
+      sm = sm + abs(S::seed(pp[pidx::kDeformM + i], kSourceParams + pidx::kDeformM + i));
+      sm = sm + abs(S::seed(pp[pidx::kDeformB + i], kSourceParams + pidx::kDeformB + i));
+    }
+    take(sm * T(W.deform / 6.0), L.deform);
+  }
+  const T inv_n = T(1) / T(W.path_samples);
+  if (hinge && cfg.terms.center_detach) {  // w out^2(c, B^m_s) / n (rotation about c keeps it)
+    const V3<S> uc = matvec(transpose(lift(s.mbox.R)), sub(c, lift(s.mbox.c)));
+    S o2(T(0));
+    for (int k = 0; k < 3; ++k) {
+      const S e = relu(abs(uc[k]) - S(s.mbox.z[k]));
+      o2 = o2 + e * e;
+    }
+    take(o2 * (T(W.center_detach) * inv_n), L.center_detach);
+  }
+
+  // ---- path terms: samples f = i/n, i = 1..n-1, of the joint motion applied to the source's
+  // moving box / contacts; world frame, no alignment or deformation.
+  const bool want_col = cfg.terms.collision && s.has_base;
+  const bool want_det = cfg.terms.detach && s.has_base && (!hinge || s.cm.rows() > 0);
+  if (want_col || want_det) {
+    const V3<S> u = scale(a, S(T(1)) / sqrt(dot(a, a)));
+    const M3<T> RmT = transpose(s.mbox.R);
+    const int nsteps = W.path_samples - 1;
+    T col = 0, det = 0;
+    Lanes<T> col_l{}, det_l{};
+    const T margin = T(W.collision_margin);
+    std::vector<std::pair<T, int>> cand;
+    for (int i = 1; i <= nsteps; ++i) {
+      const T f = T(i) * inv_n;
+      // box_i: local coordinates u_x = Q x - o
+      M3<S> Q;
+      V3<S> o;
+      M3<S> Ri;
+      if (hinge) {
+        Ri = rodrigues(u, q * f);
+        Q = matmul(lift(RmT), transpose(Ri));
+        const V3<S> ci = add(matvec(Ri, sub(lift(s.mbox.c), c)), c);
+        o = matvec(Q, ci);
+      } else {
+        Q = lift(RmT);
+        o = matvec(Q, add(lift(s.mbox.c), scale(u, q * f)));
+      }
+      const M3<T> Qv = value(Q);
+      const V3<T> ov = value(o);
+      if (want_col) {
+        M3<T> gQ = zero_m3<T>();
+        V3<T> go{{0, 0, 0}};
+        col += collision_sum<T>(s.bs, Qv, ov, s.mbox.z, margin, grad ? &gQ : nullptr, &go);
+        if (grad) push(col_l, Q, gQ, T(1)), push(col_l, o, go, T(1));
+      }
+      if (want_det && hinge) {
+        // relu(sum of the k smallest min_b |m' - b| - k r), m' = Ri (m - c) + c
+        const M3<T> Rv = value(Ri);
+        const V3<T> cv = value(c);
+        cand.clear();
+        std::vector<V3<T>> mp(static_cast<size_t>(s.cm.rows()));
+        std::vector<int> arg(mp.size());
+        for (Eigen::Index m = 0; m < s.cm.rows(); ++m) {
+          mp[m] = add(matvec(Rv, sub(row(s.cm, m), cv)), cv);
+          T best = std::numeric_limits<T>::infinity();
+          for (Eigen::Index b = 0; b < s.cb.rows(); ++b) {
+            const T dx = mp[m][0] - s.cb(b, 0), dy = mp[m][1] - s.cb(b, 1), dz = mp[m][2] - s.cb(b, 2);
+            const T d = dx * dx + dy * dy + dz * dz;
+            if (d < best) best = d, arg[m] = static_cast<int>(b);
+          }
+          cand.emplace_back(std::sqrt(best), static_cast<int>(m));
+        }
+        const int k = std::min<int>(W.contact_k, static_cast<int>(cand.size()));
+        std::nth_element(cand.begin(), cand.begin() + (k - 1), cand.end());
+        T sum = 0;
+        for (int e = 0; e < k; ++e) sum += cand[e].first;
+        const T val = sum - T(W.contact_r * W.contact_k);
+        if (val > 0) {
+          det += val;
+          if (grad) {
+            // d|m' - b|/dm' = (m' - b)/|m' - b|; m' = Ri m + (c - Ri c)
+            M3<T> gR = zero_m3<T>();
+            V3<T> gt{{0, 0, 0}};
+            for (int e = 0; e < k; ++e) {
+              const int m = cand[e].second;
+              const T dist = cand[e].first;
+              if (!(dist > 0)) continue;
+              const V3<T> gm = scale(sub(mp[m], row(s.cb, arg[m])), T(1) / dist);
+              const V3<T> rel = row(s.cm, m);
+              for (int r = 0; r < 3; ++r)
+                for (int cc = 0; cc < 3; ++cc) gR(r, cc) += gm[r] * rel[cc];
+              for (int r = 0; r < 3; ++r) gt[r] += gm[r];
+            }
+            // m' = Ri (m - c) + c: dm'/dRi via gR, dm'/dc = I - Ri
+            push(det_l, Ri, gR, T(1));
+            push(det_l, c, gt, T(1));
+            V3<S> Rc = matvec(Ri, c);
+            push(det_l, Rc, gt, T(-1));
+          }
+        }
+      }
+      if (want_det && !hinge) {
+        // mean of the k smallest out^2 of base points to box_i
+        cand.clear();
+        for (Eigen::Index x = 0; x < s.bs.rows(); ++x) {
+          const V3<T> ux = sub(matvec(Qv, row(s.bs, x)), ov);
+          cand.emplace_back(outside_sq(ux, s.mbox.z), static_cast<int>(x));
+        }
+        const int k = std::min<int>(W.box_detach_k, static_cast<int>(cand.size()));
+        std::nth_element(cand.begin(), cand.begin() + (k - 1), cand.end());
+        T sum = 0;
+        M3<T> gQ = zero_m3<T>();
+        V3<T> go{{0, 0, 0}};
+        for (int e = 0; e < k; ++e) {
+          sum += cand[e].first;
+          if (!grad || cand[e].first == T(0)) continue;
+          const V3<T> xv = row(s.bs, cand[e].second);
+          const V3<T> ux = sub(matvec(Qv, xv), ov);
+          for (int ax = 0; ax < 3; ++ax) {
+            const T ex = std::abs(ux[ax]) - s.mbox.z[ax];
+            if (!(ex > 0)) continue;
+            const T gu = T(2) * ex * sgn(ux[ax]) / T(k);
+            for (int cc = 0; cc < 3; ++cc) gQ(ax, cc) += gu * xv[cc];
+            go[ax] -= gu;
+          }
+        }
+        det += sum / T(k);
+        if (grad) push(det_l, Q, gQ, T(1)), push(det_l, o, go, T(1));
+      }
+    }
+    if (want_col) {
+      // (1/n) mean_i sum_x pen^2, relative to the rest pose
+      const T cs = s.col_scale * inv_n / T(nsteps);
+      const T cval = col * cs;
+      if (cval - s.col0 > 0) {
+        L.collision = double(T(W.collision) * (cval - s.col0));
+        total += T(W.collision) * (cval - s.col0);
+        if (grad)
+          for (int k = 0; k < kNP; ++k) lanes[k] += T(W.collision) * cs * col_l[k];
+      }
+    }
+    if (want_det) {
+      const T ds = T(W.detach) * inv_n / T(nsteps);
+      L.detach = double(det * ds);
+      total += det * ds;
+      if (grad)
+        for (int k = 0; k < kNP; ++k) lanes[k] += ds * det_l[k];
+    }
+  }
+  if (g_src)
+    for (int k = 0; k < kSourceParams; ++k) g_src[k] += weight * lanes[k];
+  if (g_pair)
+    for (int k = 0; k < kPairParams; ++k) g_pair[k] += weight * lanes[kSourceParams + k];
+  if (terms) *terms = L;
+  return total;
+}
+
+#define UKMD_MOTION_INST(T)                                                                      \
+  template struct SourceData<T>;                                                                 \
+  template struct TargetData<T>;                                                                 \
+  template BoxT<T> to_box<T>(const Box&);                                                        \
+  template void prepare<T>(const SourceData<T>&, const TargetData<T>&, const MotionConfig&,       \
+                           const T*, const T*, PairWork<T>&);                                    \
+  template void nearest<T>(const SourceData<T>&, const TargetData<T>&, PairWork<T>&, int);        \
+  template T finish<T>(const SourceData<T>&, const TargetData<T>&, const MotionConfig&, const T*, \
+                       const T*, PairWork<T>&, T, T*, T*, LossTerms*);
+UKMD_MOTION_INST(float)
+UKMD_MOTION_INST(double)
+#undef UKMD_MOTION_INST
+
+}  // namespace ukmd::pipeline::detail
+
+namespace ukmd::pipeline {
+
+template <class T>
+T motion_pair_loss(const MotionJoint& source, const MotionJoint& target, const MotionConfig& cfg,
+                   const T* src_params, const T* pair_params, T* g_src, T* g_pair,
+                   LossTerms* terms) {
+  detail::SourceData<T> s;
+  detail::TargetData<T> t;
+  detail::PairWork<T> w;
+  s.build(source, cfg, nullptr, nullptr);
+  t.build(target, nullptr, nullptr);
+  detail::prepare(s, t, cfg, src_params, pair_params, w);
+  for (int d = 0; d < 4; ++d) detail::nearest(s, t, w, d);
+  return detail::finish(s, t, cfg, src_params, pair_params, w, T(1), g_src, g_pair, terms);
+}
+
+template float motion_pair_loss<float>(const MotionJoint&, const MotionJoint&, const MotionConfig&,
+                                       const float*, const float*, float*, float*, LossTerms*);
+template double motion_pair_loss<double>(const MotionJoint&, const MotionJoint&,
+                                         const MotionConfig&, const double*, const double*,
+                                         double*, double*, LossTerms*);
+
+}  // namespace ukmd::pipeline
