@@ -22,8 +22,10 @@ namespace ukmd {
 namespace {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
-constexpr int64_t kLanes = 16;  // SoA padding: a multiple of every SIMD width
-constexpr int64_t kTile = 4;    // query points per register tile (one cost unit)
+constexpr int64_t kLanes = 16;  // AVX-512 float lanes
+constexpr int64_t kTile = 8;    // query points per register tile (one cost unit)
+constexpr int64_t kPad = 16;    // SoA length multiple: whole vectors and whole query tiles
+constexpr int64_t kBlock = 16;  // vectors per min-block (= kLanes: a block's lane is one vector)
 
 // Exact squared distance of the chosen neighbour, from the raw coordinates: the float
 // difference is exact for near points (Sterbenz), products and sum are exact-ish in double,
@@ -33,24 +35,27 @@ inline float exact_sq_dist(const float* a, const float* b) {
   return static_cast<float>(dx * dx + dy * dy + dz * dz);
 }
 
-// One cloud centred on its pair's mean, structure-of-arrays, padded to kLanes with
+// One cloud centred on its pair's mean, structure-of-arrays, padded to kPad with
 // (0, 0, 0, |p|^2 = +inf) so that padding never wins a minimum.
+// After it, the same values in re-scan order: block-major, then lane, then the block's
+// vectors, so that one lane of one block (see brute_avx512) is 16 consecutive floats.
 struct Soa {
   const float* x;
   const float* y;
   const float* z;
-  const float* n;  // |p - mu|^2
+  const float* n;  // |p - mu|^2 (+inf for padding)
+  const float* rx;  // re-scan copies, rescan_pad(count) each
+  const float* ry;
+  const float* rz;
+  const float* rn;
   int64_t count;   // real points
   int64_t npad;
 };
 
-// The candidate metric of the SIMD kernels: |q|^2 + |t|^2 - 2 q.t on centred coordinates,
-// evaluated as fma(-2qx, tx, fma(-2qy, ty, fma(-2qz, tz, |t|^2 + |q|^2))). The scalar
-// re-scan uses this exact expression so that it finds the lane value bit for bit.
-inline float candidate(float ax, float ay, float az, float an, float tx, float ty, float tz,
-                       float tn) {
-  return std::fma(ax, tx, std::fma(ay, ty, std::fma(az, tz, tn + an)));
-}
+// The candidate metric of the SIMD kernels: |t|^2 - 2 q.t on centred coordinates (|q|^2 is
+// the same for every target of a query, so it is left out), evaluated as
+// fma(-2qx, tx, fma(-2qy, ty, fma(-2qz, tz, |t|^2))) in every kernel and re-scan, so that a
+// re-scan reproduces a lane's value bit for bit.
 
 // nanoflann over a contiguous slice of a Points array (no copy).
 struct Slice {
@@ -87,7 +92,7 @@ struct NearestTieLow {
   size_t size() const { return found ? 1 : 0; }
 };
 
-enum class Kind : uint8_t { Joint, RowsXY, RowsYX, KdXY, KdYX };
+enum class Kind : uint8_t { RowsXY, RowsYX, KdXY, KdYX };
 
 // A run of equally priced work units (query tiles, or single queries for the KD path).
 struct Segment {
@@ -101,7 +106,6 @@ struct Segment {
 struct Task {
   int64_t seg;
   int64_t u0, u1;
-  int64_t col;  // Joint: start of this task's column partials, else -1
 };
 
 ChamferIsa resolve_isa(ChamferIsa isa) {
@@ -116,64 +120,54 @@ ChamferIsa resolve_isa(ChamferIsa isa) {
 }
 
 // ---------------------------------------------------------------------------------------
-// Brute-force kernels. Each finds, for query tiles [t0, t1) of Q (kTile points each) the
-// first index (smallest) of the minimum candidate value over T, writing nn[q] for real
-// queries. The Joint AVX-512 kernel also keeps per-target running minima over the queries
-// (col_best, col_tile: value and winning tile), the other direction of the same matrix.
+// Brute-force kernels. Each finds, for query tiles [t0, t1) of Q (kTile points each), the
+// first (smallest) index of the minimum candidate value over T, writing nn[q] for the real
+// queries. Each direction of a pair is its own pass: measured on this machine, two such
+// passes run as fast as one joint pass that also reduces columns, and need no merge.
 
 #if defined(__AVX512F__)
-// Rows use the block trick: per lane only a running minimum inside a block of kBlock
-// vectors (1 op per candidate) and, at block end, (value, block id) of the best block;
-// the winning block's lane is re-scanned for the exact index at the end.
-constexpr int64_t kBlock = 16;
+// The block trick: per lane only a running minimum inside a block of kBlock vectors (one op
+// per candidate) and, at block end, (value, block id) of the best block; the winning
+// block's lane is re-scanned for the exact index at the end.
 
-template <bool Cols>
-void brute_avx512(const Soa& Q, const Soa& T, int64_t t0, int64_t t1, int32_t* nn, float* col_best,
-                  int32_t* col_tile) {
+[[gnu::noinline]] void brute_avx512(const Soa& Q, const Soa& T, int64_t t0, int64_t t1, int32_t* nn) {
+  // local copies: the compiler cannot keep struct fields in registers across intrinsics
+  const float *Tx = T.x, *Ty = T.y, *Tz = T.z, *Tn = T.n;
   const int64_t nvec = T.npad / kLanes;
   const int64_t nblk = (nvec + kBlock - 1) / kBlock;
   const __m512 inf = _mm512_set1_ps(kInf);
-  if constexpr (Cols) {
-    for (int64_t v = 0; v < nvec; ++v) {
-      _mm512_storeu_ps(col_best + v * kLanes, inf);
-      _mm512_storeu_si512(col_tile + v * kLanes, _mm512_setzero_si512());
-    }
-  }
   for (int64_t tile = t0; tile < t1; ++tile) {
     const int64_t q0 = tile * kTile;
-    __m512 ax[kTile], ay[kTile], az[kTile], an[kTile], best[kTile];
+    __m512 ax[kTile], ay[kTile], az[kTile], best[kTile];
     __m512i bid[kTile];
     for (int k = 0; k < kTile; ++k) {
       ax[k] = _mm512_set1_ps(-2.0f * Q.x[q0 + k]);
       ay[k] = _mm512_set1_ps(-2.0f * Q.y[q0 + k]);
       az[k] = _mm512_set1_ps(-2.0f * Q.z[q0 + k]);
-      an[k] = _mm512_set1_ps(Q.n[q0 + k]);
       best[k] = inf;
       bid[k] = _mm512_setzero_si512();
     }
-    const __m512i tile_id = _mm512_set1_epi32(static_cast<int32_t>(tile));
     for (int64_t b = 0; b < nblk; ++b) {
       const int64_t v0 = b * kBlock, v1 = std::min(nvec, v0 + kBlock);
       __m512 bm[kTile];
       for (int k = 0; k < kTile; ++k) bm[k] = inf;
-      for (int64_t v = v0; v < v1; ++v) {
+      auto step = [&](int64_t v) {
         const int64_t o = v * kLanes;
-        const __m512 tx = _mm512_loadu_ps(T.x + o), ty = _mm512_loadu_ps(T.y + o),
-                     tz = _mm512_loadu_ps(T.z + o), tn = _mm512_loadu_ps(T.n + o);
-        [[maybe_unused]] __m512 cmin = inf;
+        const __m512 tx = _mm512_loadu_ps(Tx + o), ty = _mm512_loadu_ps(Ty + o),
+                     tz = _mm512_loadu_ps(Tz + o), tn = _mm512_loadu_ps(Tn + o);
         for (int k = 0; k < kTile; ++k) {
-          __m512 d = _mm512_fmadd_ps(az[k], tz, _mm512_add_ps(tn, an[k]));
+          __m512 d = _mm512_fmadd_ps(az[k], tz, tn);
           d = _mm512_fmadd_ps(ay[k], ty, d);
           d = _mm512_fmadd_ps(ax[k], tx, d);
           bm[k] = _mm512_min_ps(bm[k], d);
-          if constexpr (Cols) cmin = _mm512_min_ps(cmin, d);
         }
-        if constexpr (Cols) {
-          const __m512 cb = _mm512_loadu_ps(col_best + o);
-          const __mmask16 m = _mm512_cmp_ps_mask(cmin, cb, _CMP_LT_OQ);
-          _mm512_mask_storeu_ps(col_best + o, m, cmin);
-          _mm512_mask_storeu_epi32(col_tile + o, m, tile_id);
-        }
+      };
+      if (v1 - v0 == kBlock) {
+        // fully unrolled: a short loop's exit mispredicts once per block
+#pragma GCC unroll 16
+        for (int64_t i = 0; i < kBlock; ++i) step(v0 + i);
+      } else {
+        for (int64_t v = v0; v < v1; ++v) step(v);
       }
       const __m512i block_id = _mm512_set1_epi32(static_cast<int32_t>(b));
       for (int k = 0; k < kTile; ++k) {
@@ -189,19 +183,18 @@ void brute_avx512(const Soa& Q, const Soa& T, int64_t t0, int64_t t1, int32_t* n
       uint32_t lanes = _mm512_cmp_ps_mask(best[k], _mm512_set1_ps(m), _CMP_EQ_OQ);
       alignas(64) int32_t bids[kLanes];
       _mm512_store_si512(bids, bid[k]);
-      const float sx = -2.0f * Q.x[q], sy = -2.0f * Q.y[q], sz = -2.0f * Q.z[q], sn = Q.n[q];
+      const __m512 sx = _mm512_set1_ps(-2.0f * Q.x[q]), sy = _mm512_set1_ps(-2.0f * Q.y[q]),
+                   sz = _mm512_set1_ps(-2.0f * Q.z[q]), sm = _mm512_set1_ps(m);
       int64_t arg = std::numeric_limits<int64_t>::max();
-      while (lanes) {
+      while (lanes) {  // usually one lane; several only for exact ties
         const int l = __builtin_ctz(lanes);
         lanes &= lanes - 1;
-        const int64_t v0 = int64_t{bids[l]} * kBlock, v1 = std::min(nvec, v0 + kBlock);
-        for (int64_t v = v0; v < v1; ++v) {
-          const int64_t j = v * kLanes + l;
-          if (candidate(sx, sy, sz, sn, T.x[j], T.y[j], T.z[j], T.n[j]) == m) {
-            arg = std::min(arg, j);
-            break;
-          }
-        }
+        const int64_t at = (int64_t{bids[l]} * kLanes + l) * kBlock;
+        __m512 d = _mm512_fmadd_ps(sz, _mm512_loadu_ps(T.rz + at), _mm512_loadu_ps(T.rn + at));
+        d = _mm512_fmadd_ps(sy, _mm512_loadu_ps(T.ry + at), d);
+        d = _mm512_fmadd_ps(sx, _mm512_loadu_ps(T.rx + at), d);
+        const uint32_t hit = _mm512_cmp_ps_mask(d, sm, _CMP_EQ_OQ);
+        if (hit) arg = std::min(arg, (int64_t{bids[l]} * kBlock + __builtin_ctz(hit)) * kLanes + l);
       }
       nn[q] = arg < T.count ? static_cast<int32_t>(arg) : 0;  // 0 only for non-finite input
     }
@@ -210,18 +203,20 @@ void brute_avx512(const Soa& Q, const Soa& T, int64_t t0, int64_t t1, int32_t* n
 #endif
 
 #if defined(__AVX2__) && defined(__FMA__)
-// Plain running (min, argmin) per lane; 8 lanes.
+// Plain running (min, argmin) per lane, 8 lanes; a unit of kTile queries in sub-tiles of 4
+// (16 ymm registers).
 void brute_avx2(const Soa& Q, const Soa& T, int64_t t0, int64_t t1, int32_t* nn) {
+  constexpr int kSub = 4;
+  static_assert(kTile % kSub == 0);
+  const float *Tx = T.x, *Ty = T.y, *Tz = T.z, *Tn = T.n;
   const int64_t nvec = T.npad / 8;
   const __m256 inf = _mm256_set1_ps(kInf);
-  for (int64_t tile = t0; tile < t1; ++tile) {
-    const int64_t q0 = tile * kTile;
-    __m256 ax[kTile], ay[kTile], az[kTile], an[kTile], best[kTile], arg[kTile];
-    for (int k = 0; k < kTile; ++k) {
+  for (int64_t q0 = t0 * kTile; q0 < t1 * kTile; q0 += kSub) {
+    __m256 ax[kSub], ay[kSub], az[kSub], best[kSub], arg[kSub];
+    for (int k = 0; k < kSub; ++k) {
       ax[k] = _mm256_set1_ps(-2.0f * Q.x[q0 + k]);
       ay[k] = _mm256_set1_ps(-2.0f * Q.y[q0 + k]);
       az[k] = _mm256_set1_ps(-2.0f * Q.z[q0 + k]);
-      an[k] = _mm256_set1_ps(Q.n[q0 + k]);
       best[k] = inf;
       arg[k] = _mm256_setzero_ps();
     }
@@ -230,10 +225,10 @@ void brute_avx2(const Soa& Q, const Soa& T, int64_t t0, int64_t t1, int32_t* nn)
     const __m256 step = _mm256_set1_ps(8.0f);
     for (int64_t v = 0; v < nvec; ++v) {
       const int64_t o = v * 8;
-      const __m256 tx = _mm256_loadu_ps(T.x + o), ty = _mm256_loadu_ps(T.y + o),
-                   tz = _mm256_loadu_ps(T.z + o), tn = _mm256_loadu_ps(T.n + o);
-      for (int k = 0; k < kTile; ++k) {
-        __m256 d = _mm256_fmadd_ps(az[k], tz, _mm256_add_ps(tn, an[k]));
+      const __m256 tx = _mm256_loadu_ps(Tx + o), ty = _mm256_loadu_ps(Ty + o),
+                   tz = _mm256_loadu_ps(Tz + o), tn = _mm256_loadu_ps(Tn + o);
+      for (int k = 0; k < kSub; ++k) {
+        __m256 d = _mm256_fmadd_ps(az[k], tz, tn);
         d = _mm256_fmadd_ps(ay[k], ty, d);
         d = _mm256_fmadd_ps(ax[k], tx, d);
         const __m256 lt = _mm256_cmp_ps(d, best[k], _CMP_LT_OQ);
@@ -242,7 +237,7 @@ void brute_avx2(const Soa& Q, const Soa& T, int64_t t0, int64_t t1, int32_t* nn)
       }
       idx = _mm256_add_ps(idx, step);
     }
-    for (int k = 0; k < kTile; ++k) {
+    for (int k = 0; k < kSub; ++k) {
       const int64_t q = q0 + k;
       if (q >= Q.count) break;
       alignas(32) float bv[8], av[8];
@@ -279,6 +274,10 @@ void brute_scalar(const float* Qraw, int64_t nq, const float* Traw, int64_t nt, 
 }
 
 int64_t pad_to(int64_t n, int64_t m) { return (n + m - 1) / m * m; }
+int64_t soa_pad(int64_t n) { return pad_to(n, kPad); }
+constexpr int64_t kRescanPad = 256;  // kLanes * kBlock: whole re-scan blocks
+int64_t rescan_pad(int64_t n) { return pad_to(n, kRescanPad); }
+int64_t soa_floats(int64_t n) { return 4 * soa_pad(n) + 4 * rescan_pad(n); }
 
 }  // namespace
 
@@ -297,9 +296,6 @@ struct ChamferWorkspace::Impl {
   std::vector<Segment> segs;
   std::vector<Task> tasks;
   std::vector<int64_t> thread_task;   // tasks of thread t: [thread_task[t], thread_task[t+1])
-  std::vector<int64_t> joint_first, joint_count;  // per pair: its Joint tasks
-  std::vector<float> col_best;
-  std::vector<int32_t> col_tile;
 };
 
 ChamferWorkspace::ChamferWorkspace() : impl_(std::make_unique<Impl>()) {}
@@ -361,8 +357,8 @@ void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Poin
     // SIMD kernels read both clouds of a brute direction as centred SoA.
     const bool soa = simd && !(kd_xy && kd_yx);
     if (soa) {
-      ws.x_soa[sp] = soa_size, soa_size += 4 * pad_to(nx, kLanes);
-      ws.y_soa[sp] = soa_size, soa_size += 4 * pad_to(ny, kLanes);
+      ws.x_soa[sp] = soa_size, soa_size += soa_floats(nx);
+      ws.y_soa[sp] = soa_size, soa_size += soa_floats(ny);
     }
     // Trees are rebuilt every call: the caller may have moved the points in place.
     ws.x_kd[sp].reset();
@@ -371,10 +367,6 @@ void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Poin
     const auto log_cost = [](int64_t n) {
       return int64_t{32} * (1 + static_cast<int64_t>(std::log2(static_cast<double>(n))));
     };
-    if (isa == ChamferIsa::Avx512 && !kd_xy && !kd_yx) {
-      add_seg(p, Kind::Joint, pad_to(nx, kLanes) / kTile, kTile * pad_to(ny, kLanes));
-      continue;
-    }
     if (kd_xy) add_seg(p, Kind::KdXY, nx, log_cost(ny));
     else add_seg(p, Kind::RowsXY, xt, kTile * ny);
     if (kd_yx) add_seg(p, Kind::KdYX, ny, log_cost(nx));
@@ -390,13 +382,14 @@ void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Poin
     const int64_t nx = x_off[sp + 1] - x_off[sp], ny = y_off[sp + 1] - y_off[sp];
     if (ws.x_soa[sp] >= 0) {
       double mu[3] = {0, 0, 0};
-      for (int64_t i = 0; i < 3 * nx; ++i) mu[i % 3] += xp[i];
-      for (int64_t i = 0; i < 3 * ny; ++i) mu[i % 3] += yp[i];
+      for (const auto& [src, n] : {std::pair{xp, nx}, std::pair{yp, ny}})
+        for (int64_t i = 0; i < n; ++i)
+          for (int d = 0; d < 3; ++d) mu[d] += src[3 * i + d];
       const float m[3] = {static_cast<float>(mu[0] / double(nx + ny)),
                           static_cast<float>(mu[1] / double(nx + ny)),
                           static_cast<float>(mu[2] / double(nx + ny))};
       auto fill = [&](const float* src, int64_t n, int64_t at) {
-        const int64_t np = pad_to(n, kLanes);
+        const int64_t np = soa_pad(n);
         float* s = ws.soa.data() + at;
         for (int64_t i = 0; i < np; ++i) {
           if (i < n) {
@@ -407,6 +400,18 @@ void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Poin
             s[i] = s[np + i] = s[2 * np + i] = 0.0f;
             s[3 * np + i] = kInf;
           }
+        }
+        // re-scan copy: element (vector v, lane l) of block b goes to (b * 16 + l) * 16 + v % 16
+        const int64_t nr = rescan_pad(n);
+        float* r = s + 4 * np;
+        for (int64_t j = 0; j < nr; ++j) {
+          const int64_t v = j / kLanes, l = j % kLanes;
+          const int64_t to = ((v / kBlock) * kLanes + l) * kBlock + v % kBlock;
+          const bool real = j < np;
+          r[to] = real ? s[j] : 0.0f;
+          r[nr + to] = real ? s[np + j] : 0.0f;
+          r[2 * nr + to] = real ? s[2 * np + j] : 0.0f;
+          r[3 * nr + to] = real ? s[3 * np + j] : kInf;
         }
       };
       fill(xp, nx, ws.x_soa[sp]);
@@ -425,15 +430,11 @@ void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Poin
   }, 2);
 
   // Tasks: thread t gets the cost interval [C t / nt, C (t+1) / nt), cut at unit borders.
-  // Which thread runs what changes nothing: every output slot is written from one task, and
-  // Joint column partials are merged per pair in task (= query) order.
+  // Which thread runs what changes nothing: every output slot is written from one task.
   int nt = num_threads();
   if (cost < (int64_t{1} << 16)) nt = 1;
   ws.tasks.clear();
   ws.thread_task.assign(static_cast<size_t>(nt) + 1, 0);
-  ws.joint_first.assign(static_cast<size_t>(npairs), 0);
-  ws.joint_count.assign(static_cast<size_t>(npairs), 0);
-  int64_t col_size = 0;
   for (int t = 0; t < nt; ++t) {
     const int64_t A = cost * t / nt, B = cost * (t + 1) / nt;
     auto it = std::upper_bound(ws.segs.begin(), ws.segs.end(), A,
@@ -444,25 +445,16 @@ void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Poin
       const int64_t u0 = std::max<int64_t>(0, (std::max(A, S) - S + w - 1) / w);
       const int64_t u1 = std::min(it->units, (std::min(B, S + it->units * w) - S + w - 1) / w);
       if (u0 >= u1) continue;
-      Task task{it - ws.segs.begin(), u0, u1, -1};
-      if (it->kind == Kind::Joint) {
-        const size_t sp = static_cast<size_t>(it->pair);
-        if (ws.joint_count[sp] == 0) ws.joint_first[sp] = static_cast<int64_t>(ws.tasks.size());
-        ++ws.joint_count[sp];
-        task.col = col_size;
-        col_size += pad_to(y_off[sp + 1] - y_off[sp], kLanes);
-      }
-      ws.tasks.push_back(task);
+      ws.tasks.push_back({it - ws.segs.begin(), u0, u1});
     }
     ws.thread_task[static_cast<size_t>(t) + 1] = static_cast<int64_t>(ws.tasks.size());
   }
-  ws.col_best.resize(static_cast<size_t>(col_size));
-  ws.col_tile.resize(static_cast<size_t>(col_size));
 
   auto soa_of = [&](int64_t at, int64_t n) {
-    const int64_t np = pad_to(n, kLanes);
+    const int64_t np = soa_pad(n), nr = rescan_pad(n);
     const float* s = ws.soa.data() + at;
-    return Soa{s, s + np, s + 2 * np, s + 3 * np, n, np};
+    const float* r = s + 4 * np;
+    return Soa{s, s + np, s + 2 * np, s + 3 * np, r, r + nr, r + 2 * nr, r + 3 * nr, n, np};
   };
 
   // Phase 2: the nearest-neighbour work.
@@ -479,7 +471,7 @@ void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Poin
       int32_t* ynn = out.y_nn.data() + y_off[sp];
       float* xsd = out.x_sq_dist.data() + x_off[sp];
       float* ysd = out.y_sq_dist.data() + y_off[sp];
-      const bool xy = seg.kind == Kind::Joint || seg.kind == Kind::RowsXY || seg.kind == Kind::KdXY;
+      const bool xy = seg.kind == Kind::RowsXY || seg.kind == Kind::KdXY;
       const float* qp = xy ? xp : yp;
       const float* tp = xy ? yp : xp;
       int32_t* nn = xy ? xnn : ynn;
@@ -498,17 +490,12 @@ void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Poin
           }
           break;
         }
-        case Kind::Joint:
         case Kind::RowsXY:
         case Kind::RowsYX: {
 #if defined(__AVX512F__)
           if (isa == ChamferIsa::Avx512) {
             const Soa sx = soa_of(ws.x_soa[sp], nx), sy = soa_of(ws.y_soa[sp], ny);
-            if (seg.kind == Kind::Joint)
-              brute_avx512<true>(sx, sy, task.u0, task.u1, nn, ws.col_best.data() + task.col,
-                                 ws.col_tile.data() + task.col);
-            else
-              brute_avx512<false>(xy ? sx : sy, xy ? sy : sx, task.u0, task.u1, nn, nullptr, nullptr);
+            brute_avx512(xy ? sx : sy, xy ? sy : sx, task.u0, task.u1, nn);
             break;
           }
 #endif
@@ -527,36 +514,10 @@ void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Poin
     }
   });
 
-  // Phase 3, per pair: merge Joint column partials (first task with the strictly smallest
-  // value, then the first query of its tile that reproduces it) and reduce the value.
+  // Phase 3, per pair: the value, summed in double in index order.
   parallel_for(0, npairs, [&](int64_t p) {
     const size_t sp = static_cast<size_t>(p);
     const int64_t nx = x_off[sp + 1] - x_off[sp], ny = y_off[sp + 1] - y_off[sp];
-    const float* xp = X.data() + 3 * x_off[sp];
-    const float* yp = Y.data() + 3 * y_off[sp];
-    if (ws.joint_count[sp] > 0) {
-      const Soa sx = soa_of(ws.x_soa[sp], nx), sy = soa_of(ws.y_soa[sp], ny);
-      const int64_t f = ws.joint_first[sp], c = ws.joint_count[sp];
-      for (int64_t j = 0; j < ny; ++j) {
-        float m = kInf;
-        int64_t tile = 0;
-        for (int64_t k = f; k < f + c; ++k) {
-          const int64_t at = ws.tasks[static_cast<size_t>(k)].col + j;
-          if (ws.col_best[static_cast<size_t>(at)] < m)
-            m = ws.col_best[static_cast<size_t>(at)], tile = ws.col_tile[static_cast<size_t>(at)];
-        }
-        int64_t arg = 0;
-        for (int64_t q = tile * kTile; q < std::min(nx, (tile + 1) * kTile); ++q) {
-          if (candidate(-2.0f * sx.x[q], -2.0f * sx.y[q], -2.0f * sx.z[q], sx.n[q], sy.x[j],
-                        sy.y[j], sy.z[j], sy.n[j]) == m) {
-            arg = q;
-            break;
-          }
-        }
-        out.y_nn[static_cast<size_t>(y_off[sp] + j)] = static_cast<int32_t>(arg);
-        out.y_sq_dist[static_cast<size_t>(y_off[sp] + j)] = exact_sq_dist(yp + 3 * j, xp + 3 * arg);
-      }
-    }
     double sx = 0, sy = 0;
     for (int64_t i = 0; i < nx; ++i) sx += out.x_sq_dist[static_cast<size_t>(x_off[sp] + i)];
     for (int64_t j = 0; j < ny; ++j) sy += out.y_sq_dist[static_cast<size_t>(y_off[sp] + j)];
