@@ -147,7 +147,9 @@ Box min_volume_box(const Points& X) {
   const Hull3 hull = convex_hull_3d(XD);
   if (hull.empty()) return pca_box(X);
 
-  // Unique face normals, rounded to 1e-9 and sign-canonicalised (n and -n give the same slab).
+  // Unique face normals, rounded to 1e-6 (trimesh rounds to 10 digits, but our float input
+  // splits each flat face into near-coplanar triangles whose normals differ by ~1e-7; their
+  // slabs are the same to ~1e-6 relative volume) and sign-canonicalised (n, -n: same slab).
   std::vector<std::array<int64_t, 3>> keys;
   keys.reserve(hull.faces.size());
   for (const Eigen::Vector3i& f : hull.faces) {
@@ -158,7 +160,7 @@ Box min_volume_box(const Points& X) {
     int big = 0;
     n.cwiseAbs().maxCoeff(&big);
     if (n[big] < 0) n = -n;
-    keys.push_back({std::llround(n.x() * 1e9), std::llround(n.y() * 1e9), std::llround(n.z() * 1e9)});
+    keys.push_back({std::llround(n.x() * 1e6), std::llround(n.y() * 1e6), std::llround(n.z() * 1e6)});
   }
   std::sort(keys.begin(), keys.end());
   keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
@@ -167,11 +169,42 @@ Box min_volume_box(const Points& X) {
     return Vec3d(double(keys[k][0]), double(keys[k][1]), double(keys[k][2])).normalized();
   };
 
-  // Volume per normal over the hull vertices only; one slot per normal, so the choice (least
-  // volume, then lowest key) is the same for any thread count.
+  // Per hull face: unit normal and vertices, for the silhouette test below.
+  const size_t nf = hull.faces.size();
+  std::vector<Vec3d> face_n(nf);
+  for (size_t f = 0; f < nf; ++f) {
+    const Eigen::Vector3i& t = hull.faces[f];
+    const Vec3d a = XD.row(t[0]).transpose(), b = XD.row(t[1]).transpose(), c = XD.row(t[2]).transpose();
+    const Vec3d n = (b - a).cross(c - a);
+    face_n[f] = n.norm() > 0 ? Vec3d(n.normalized()) : Vec3d::Zero();
+  }
+  // Volume per normal. Only silhouette vertices can be corners of the projected hull: a vertex
+  // whose incident faces all face strictly towards (or away from) d projects inside the
+  // shadow. So per normal the 2-D hull runs on the few vertices with incident faces of both
+  // signs (zero counting as both), not on every hull vertex. One slot per normal, so the choice
+  // (least volume, then lowest key) is the same for any thread count.
   std::vector<double> volume(keys.size());
   parallel_for(0, static_cast<int64_t>(keys.size()), [&](int64_t k) {
-    volume[static_cast<size_t>(k)] = fit_slab(XD, hull.vertices, normal_of(static_cast<size_t>(k))).volume;
+    const Vec3d d = normal_of(static_cast<size_t>(k));
+    std::vector<uint8_t> side(static_cast<size_t>(X.rows()), 0);  // bit 0: faces +d, bit 1: -d
+    for (size_t f = 0; f < nf; ++f) {
+      const double s = face_n[f].dot(d);
+      const uint8_t bits = static_cast<uint8_t>((s > -1e-9 ? 1 : 0) | (s < 1e-9 ? 2 : 0));
+      for (int j = 0; j < 3; ++j) side[static_cast<size_t>(hull.faces[f][j])] |= bits;
+    }
+    std::vector<int32_t> rows;
+    for (int32_t v : hull.vertices)
+      if (side[static_cast<size_t>(v)] == 3) rows.push_back(v);
+    // Height over every hull vertex (the silhouette need not hold the extremes along d).
+    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+    for (int32_t v : hull.vertices) {
+      const double h = XD.row(v).dot(d.transpose());
+      lo = std::min(lo, h);
+      hi = std::max(hi, h);
+    }
+    SlabFit fit = rows.size() >= 3 ? fit_slab(XD, rows, d) : SlabFit{};
+    volume[static_cast<size_t>(k)] = 4 * fit.rect.half[0] * fit.rect.half[1] * (hi - lo);
+    if (!std::isfinite(fit.volume)) volume[static_cast<size_t>(k)] = std::numeric_limits<double>::infinity();
   }, 16);
   const size_t best = static_cast<size_t>(std::min_element(volume.begin(), volume.end()) - volume.begin());
   if (!std::isfinite(volume[best])) return pca_box(X);
