@@ -108,7 +108,7 @@ void check_motion(const BoxMotion<T>& m) {
 
 template <class T>
 T sgn(T v) {
-  return T((v > 0) - (v < 0));  // d|x|/dx at 0 is 0, as in PyTorch
+  return v > 0 ? T(1) : (v < 0 ? T(-1) : T(0));  // d|x|/dx at 0 is 0, as in PyTorch
 }
 
 // Points as SoA so that the per-step loops vectorise.
@@ -125,7 +125,7 @@ struct Soa3 {
 
 // One collision step over n points. Returns sum pen^2; with grad, w = scale * 2 pen gives
 // G_u = -w sgn(u_a*) e_a* on the nearest-face axis a* (first on ties), G_z = +w there.
-// Accumulates sums for step_backward and (if gx) per-point world gradients A^T G_u.
+// Accumulates sums for step_backward and per-point world gradients A^T G_u into gx, gy, gz.
 template <class T, bool Grad>
 T collision_step(const T* xs, const T* ys, const T* zs, int64_t n, const StepMap<T>& s,
                  const Vec3T<T>& zext, T thr, T scale, Mat3T<T>& dA, Vec3T<T>& db, Vec3T<T>& dz,
@@ -142,28 +142,24 @@ T collision_step(const T* xs, const T* ys, const T* zs, int64_t n, const StepMap
     const T u1 = a10 * x + a11 * y + a12 * z + b1;
     const T u2 = a20 * x + a21 * y + a22 * z + b2;
     const T e0 = z0 - std::abs(u0), e1 = z1 - std::abs(u1), e2 = z2 - std::abs(u2);
-    const bool first = e0 <= e1 && e0 <= e2;
-    const bool second = !first && e1 <= e2;
-    const T emin = first ? e0 : (second ? e1 : e2);
+    // nearest face axis as 0/1 weights (first on ties): branch-free, so the loop vectorises
+    const T f0 = (e0 <= e1 && e0 <= e2) ? T(1) : T(0);
+    const T f1 = (1 - f0) * ((e1 <= e2) ? T(1) : T(0));
+    const T f2 = 1 - f0 - f1;
+    const T emin = f0 * e0 + f1 * e1 + f2 * e2;
     const T pen = emin >= thr ? emin : T(0);
     val += pen * pen;
     if constexpr (Grad) {
       const T w = scale * 2 * pen;
-      const T g0 = first ? -w * sgn(u0) : T(0);
-      const T g1 = second ? -w * sgn(u1) : T(0);
-      const T g2 = (!first && !second) ? -w * sgn(u2) : T(0);
+      const T g0 = -w * f0 * sgn(u0), g1 = -w * f1 * sgn(u1), g2 = -w * f2 * sgn(u2);
       s0 += g0, s1 += g1, s2 += g2;
-      q0 += first ? w : T(0);
-      q1 += second ? w : T(0);
-      q2 += (!first && !second) ? w : T(0);
+      q0 += w * f0, q1 += w * f1, q2 += w * f2;
       m00 += g0 * x, m01 += g0 * y, m02 += g0 * z;
       m10 += g1 * x, m11 += g1 * y, m12 += g1 * z;
       m20 += g2 * x, m21 += g2 * y, m22 += g2 * z;
-      if (gx) {
-        gx[i] += a00 * g0 + a10 * g1 + a20 * g2;
-        gy[i] += a01 * g0 + a11 * g1 + a21 * g2;
-        gz[i] += a02 * g0 + a12 * g1 + a22 * g2;
-      }
+      gx[i] += a00 * g0 + a10 * g1 + a20 * g2;
+      gy[i] += a01 * g0 + a11 * g1 + a21 * g2;
+      gz[i] += a02 * g0 + a12 * g1 + a22 * g2;
     }
   }
   if constexpr (Grad) {
@@ -196,6 +192,8 @@ T swept_collision_soa(const Soa3<T>& P, const OrientedBox<T>& box, const BoxMoti
   T total = 0;
   StepAcc<T> acc;
   const bool want = grad || gx;
+  std::vector<T> scratch;  // per-point gradients nobody asked for still need a home
+  if (want && !gx) scratch.assign(3 * static_cast<size_t>(n), T(0)), gx = scratch.data(), gy = gx + n, gz = gy + n;
   for (T t : opt.fractions) {
     const StepMap<T> s = step_map(box, motion, t);
     Mat3T<T> dA = Mat3T<T>::Zero();
