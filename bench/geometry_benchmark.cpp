@@ -3,8 +3,8 @@
 //   BM_KdTreeNearest/<n>: nearest-neighbour queries of n points against a tree of n points
 //     (batch, parallel_for over queries). Items = queries.
 //   BM_KdTreeRadius/<n>: radius queries (r = 0.05) of 1024 points against a tree of n points.
-//   BM_EmbreeClosestPoint/<F>: closest surface points of 10000 queries on an F-triangle mesh
-//     (a subdivided sphere), batch over queries. Items = queries.
+//   BM_EmbreeClosestPoint/<F>: closest surface points of 10000 queries within +-20% of the
+//     surface of an F-triangle unit sphere (lat/long grid), batch over queries. Items = queries.
 //   BM_EmbreeBuild/<F>: TriangleBvh construction for the same mesh.
 //   BM_MinVolumeBox/<n>: min_volume_box of n surface samples of a rotated box (few hull
 //     vertices, the usual case) and BM_MinVolumeBoxSphere/<n> of n points on a sphere (every
@@ -124,7 +124,10 @@ void BM_EmbreeClosestPoint(benchmark::State& state) {
   const ukmd::EmbreeDevice device;
   const ukmd::Mesh m = sphere_mesh(state.range(0));
   const ukmd::TriangleBvh bvh(device, m);
-  const ukmd::Points P = uniform_points(10000, 3) * 1.5f;
+  // Queries within +-20% of the surface, as for chamfer/penetration targets near a part.
+  ukmd::Points P = uniform_points(10000, 3);
+  ukmd::Rng rng(8);
+  for (int64_t i = 0; i < P.rows(); ++i) P.row(i) = P.row(i).normalized() * float(rng.uniform(0.8, 1.2));
   Eigen::VectorXf sq;
   Eigen::VectorXi face;
   for (auto _ : state) {

@@ -242,3 +242,31 @@ TEST_CASE("face centres, corners and point-in-box tests") {
   CHECK(ukmd::points_in_box(b, X) == std::vector<int32_t>{0, 2});
   CHECK(ukmd::box_volume(b) == doctest::Approx(8 * 0.1 * 0.2 * 0.3));
 }
+
+TEST_CASE("convex_hull_3d stays a closed manifold on float samples of rotated boxes") {
+  ukmd::Rng rng(11);
+  for (int trial = 0; trial < 6; ++trial) {
+    CAPTURE(trial);
+    Box b;
+    b.R = random_rotation(rng);
+    b.z = Vec3f(float(rng.uniform(0.01, 1)), float(rng.uniform(0.01, 1)), float(rng.uniform(0.01, 1)));
+    const ukmd::PointsD X = ukmd::sample_surface(box_mesh(b), 2048, rng).cast<double>();
+    const ukmd::Hull3 h = ukmd::convex_hull_3d(X);
+    REQUIRE(!h.empty());
+    std::set<std::pair<int, int>> edges;
+    for (const auto& f : h.faces)
+      for (int e = 0; e < 3; ++e) CHECK(edges.insert({f[e], f[(e + 1) % 3]}).second);
+    for (const auto& [u, v] : edges) CHECK(edges.count({v, u}) == 1);
+    CHECK(h.vertices.size() + h.faces.size() - edges.size() / 2 == 2);
+    // Near-coplanar float input: thick-plane reassignment can leave a point slightly outside
+    // an old face (a known limit, see convex_hull.h); bound it well below the box sizes.
+    const double eps = 1e-6 * (X.cwiseAbs().maxCoeff() + 2);
+    double worst = 0;
+    for (const auto& f : h.faces) {
+      const ukmd::Vec3d p = X.row(f[0]), q = X.row(f[1]), r = X.row(f[2]);
+      const ukmd::Vec3d n = (q - p).cross(r - p).normalized();
+      worst = std::max(worst, ((X.rowwise() - p.transpose()) * n).maxCoeff());
+    }
+    CHECK(worst < 300 * eps);
+  }
+}

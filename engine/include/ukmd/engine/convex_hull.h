@@ -3,8 +3,12 @@
 //     hull as outward-oriented triangles over the input's point indices. A point within `eps`
 //     of the current hull counts as inside, so coplanar and duplicate points never become
 //     vertices; a near-coplanar eye point whose horizon is not a single loop is dropped as
-//     inside (it lies within rounding noise of the hull). Flat, collinear or < 4 point input
-//     (thickness below eps) gives an empty result, which callers treat as degenerate.
+//     inside (it lies within rounding noise of the hull). Known limit: outside points of a
+//     deleted face are re-offered to the new cone faces only (classic quickhull), so on
+//     near-coplanar float input a few points can end up outside an old face by ~10-100 eps.
+//     min_volume_box therefore refits its final box on all points. Flat, collinear or
+//     < 4 point input (thickness below eps) gives an empty result: callers treat it as
+//     degenerate.
 //   convex_hull_2d: Andrew's monotone chain, counter-clockwise, collinear points removed.
 #pragma once
 
