@@ -3,8 +3,10 @@
 // here, its name below, and one registered case in tests/autodiff/ops/.
 #pragma once
 
+#include "ukmd/autodiff/ops/chamfer.h"
 #include "ukmd/autodiff/ops/elementwise.h"
 #include "ukmd/autodiff/ops/linalg.h"
+#include "ukmd/autodiff/ops/penetration.h"
 #include "ukmd/autodiff/ops/reduce.h"
 #include "ukmd/autodiff/ops/rotation.h"
 #include "ukmd/autodiff/ops/shape_ops.h"
@@ -24,6 +26,8 @@ inline constexpr const char* kOpNames[] = {
     "reshape", "slice", "concat", "index_select", "gather", "expand",
     // rotation.h
     "axis_angle_to_matrix", "rot_y", "quat_to_matrix", "rotate_points", "transform_points",
+    // chamfer.h, penetration.h
+    "chamfer", "swept_collision", "swept_box_detach", "swept_contact_detach",
 };
 
 }  // namespace ukmd::ad
