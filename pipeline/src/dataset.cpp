@@ -7,6 +7,7 @@
 
 #include "load_internal.h"
 #include "ukmd/engine/box.h"
+#include "ukmd/engine/components.h"
 #include "ukmd/engine/parallel.h"
 #include "ukmd/engine/sampling.h"
 #include "ukmd/pipeline/mobility.h"
@@ -89,7 +90,7 @@ void process_shape(const fs::path& dir, const LoadConfig& cfg, Shape& shape, std
         verdict[k] = static_cast<int>(DropReason::kPartNonFinite);
         return;
       }
-      const int32_t comps = detail::count_point_components(pc);
+      const int32_t comps = count_point_components(pc);
       if (comps >= 2) {
         verdict[k] = static_cast<int>(DropReason::kPartMultiComponent);
         why[k] = std::to_string(comps) + " point components";

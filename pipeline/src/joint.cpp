@@ -6,6 +6,7 @@
 
 #include "load_internal.h"
 #include "ukmd/engine/box.h"
+#include "ukmd/engine/components.h"
 #include "ukmd/engine/check.h"
 #include "ukmd/engine/sampling.h"
 
@@ -99,8 +100,8 @@ std::vector<Joint> build_joints(const std::vector<Part>& parts, const PartGraph&
     j.mov_pc = sample_surface(mov_mesh, P, r);
     j.mov_box = min_volume_box(j.mov_pc);
     j.base_box = y_aligned_box(j.base_pc);
-    j.mov_comp_count = detail::count_point_components(j.mov_pc);
-    j.base_comp_count = detail::count_point_components(j.base_pc);
+    j.mov_comp_count = count_point_components(j.mov_pc);
+    j.base_comp_count = count_point_components(j.base_pc);
 
     // §2.6 contacts.
     if (cfg.compute_contacts)

@@ -7,6 +7,7 @@
 #include <numbers>
 #include <stdexcept>
 
+#include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
 #include "ukmd/pipeline/pose.h"

@@ -1,0 +1,250 @@
+// ukmd-inspect: load a PartNet-Mobility category folder (ALGORITHM.md §1-§2) and report what was
+// loaded (shapes, parts, joints, joint types), what was dropped and why, and how long it took.
+//   ukmd-inspect <category folder> [--json] [--pose-level N] [--seed S] [--threads T] ...
+// A folder of category folders (e.g. data/partnet-mobility) gives one summary row per category.
+// Exit codes: 0 loaded, 1 nothing loadable / bad input, 2 bad usage.
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include "ukmd/engine/parallel.h"
+#include "ukmd/pipeline/dataset.h"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using namespace ukmd::pipeline;
+
+namespace {
+
+struct Summary {
+  std::string name;
+  int folders = 0, shapes = 0, parts = 0, joints = 0, rot = 0, trans = 0, stat = 0;
+  std::map<std::string, int> shape_drops, part_drops;
+  double seconds = 0;
+  std::string error;
+};
+
+Summary summarise(const std::string& name, const Dataset& ds) {
+  Summary s;
+  s.name = name;
+  s.folders = ds.stats.folders;
+  s.shapes = static_cast<int>(ds.shapes.size());
+  for (const Shape& sh : ds.shapes) s.parts += static_cast<int>(sh.parts.size());
+  s.joints = static_cast<int>(ds.joints.size());
+  for (const Joint& j : ds.joints) {
+    if (j.gt.type == MotionType::kRotation) ++s.rot;
+    else if (j.gt.type == MotionType::kTranslation) ++s.trans;
+    else ++s.stat;
+  }
+  for (const Drop& d : ds.drops) ++(d.part < 0 ? s.shape_drops : s.part_drops)[std::string(to_string(d.reason))];
+  s.seconds = ds.stats.seconds;
+  return s;
+}
+
+json dataset_json(const Dataset& ds, const Summary& s, int threads) {
+  json j;
+  j["folder"] = ds.root.string();
+  j["category"] = ds.category;
+  j["threads"] = threads;
+  j["seconds"] = s.seconds;
+  j["counts"] = {{"folders", s.folders}, {"shapes", s.shapes}, {"parts", s.parts}, {"joints", s.joints},
+                 {"rotation", s.rot}, {"translation", s.trans}, {"static", s.stat}};
+  j["shape_drops"] = s.shape_drops;
+  j["part_drops"] = s.part_drops;
+  json shapes = json::array();
+  for (const Shape& sh : ds.shapes) {
+    json parts = json::array();
+    for (const Part& p : sh.parts)
+      parts.push_back({{"id", p.id}, {"mobility_index", p.mobility_index}, {"name", p.name}, {"joint", p.joint},
+                       {"type", std::string(to_string(p.gt.type))}, {"root", p.is_root},
+                       {"pose_offset", p.gt.pose_offset}, {"carried", p.carried}});
+    json edges = json::array();
+    for (int32_t a = 0; a < sh.graph.size(); ++a)
+      for (int32_t b : sh.graph.adj[a])
+        if (a < b) edges.push_back({a, b});
+    json joints = json::array();
+    for (int32_t k = 0; k < sh.num_joints; ++k) {
+      const Joint& jt = ds.joints[sh.first_joint + k];
+      joints.push_back({{"index", jt.index}, {"part", jt.part_id}, {"moving", jt.mov_part_indices},
+                        {"base", jt.base_part_indices}, {"mov_comps", jt.mov_comp_count},
+                        {"base_comps", jt.base_comp_count}, {"contact_threshold", jt.contact_threshold}});
+    }
+    shapes.push_back({{"id", sh.id}, {"mobility_parts", sh.num_mobility_parts}, {"parts", parts},
+                      {"edges", edges}, {"cut_parts", sh.cut_parts}, {"joints", joints}});
+  }
+  j["shapes"] = shapes;
+  json drops = json::array();
+  for (const Drop& d : ds.drops)
+    drops.push_back({{"shape", d.shape_id}, {"part", d.part}, {"reason", std::string(to_string(d.reason))},
+                     {"detail", d.detail}});
+  j["drops"] = drops;
+  return j;
+}
+
+std::string join_counts(const std::map<std::string, int>& m) {
+  std::ostringstream os;
+  bool first = true;
+  for (const auto& [k, v] : m) {
+    os << (first ? "" : ", ") << k << " " << v;
+    first = false;
+  }
+  return first ? "-" : os.str();
+}
+
+void write_atomic(const fs::path& path, const std::string& text) {
+  const fs::path tmp = path.string() + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary);
+    out << text;
+    out.close();
+    if (!out) throw std::runtime_error("cannot write " + tmp.string());
+  }
+  fs::rename(tmp, path);
+}
+
+bool is_object_folder(const fs::path& p) {
+  std::error_code ec;
+  return fs::is_regular_file(p / "mobility_v2.json", ec);
+}
+
+// A folder of category folders: no subfolder is an object folder, but some sub-subfolder is.
+std::vector<fs::path> category_folders(const fs::path& root) {
+  std::vector<fs::path> cats;
+  std::error_code ec;
+  if (is_object_folder(root)) return cats;
+  for (const auto& e : fs::directory_iterator(root, ec)) {
+    if (!e.is_directory(ec)) continue;
+    if (is_object_folder(e.path())) return {};
+    for (const auto& f : fs::directory_iterator(e.path(), ec))
+      if (f.is_directory(ec) && is_object_folder(f.path())) {
+        cats.push_back(e.path());
+        break;
+      }
+  }
+  std::sort(cats.begin(), cats.end());
+  return cats;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Load a PartNet-Mobility category folder and report shapes, joints and drops"};
+  std::string folder, out_file, pre_graph = "sampled";
+  bool as_json = false, list_drops = false, up_rotation = false, list_shapes = false;
+  int threads = 0;
+  LoadConfig cfg;
+  app.add_option("folder", folder, "category folder (<Category>/<id>/...) or a folder of them")->required();
+  app.add_flag("--json", as_json, "print the full report as JSON");
+  app.add_option("-o,--output", out_file, "write the report to this file (atomically) instead of stdout");
+  app.add_option("--pose-level", cfg.pose_level, "pose variation level 0..5 (ALGORITHM.md §1.5)")->check(CLI::Range(0, 5));
+  app.add_option("--seed", cfg.seed, "random seed");
+  app.add_option("--threads", threads, "worker threads (0: all cores)");
+  app.add_option("--category", cfg.category, "expected meta.json model_cat (default: any)");
+  app.add_option("--pre-graph", pre_graph, "pose-variation graph: sampled | sstk")->check(CLI::IsMember({"sampled", "sstk"}));
+  app.add_flag("--up-rotation", up_rotation, "randomly rotate each shape about +Y (G3)");
+  app.add_flag("--drops", list_drops, "list every drop with its detail");
+  app.add_flag("--shapes", list_shapes, "list every loaded shape");
+  CLI11_PARSE(app, argc, argv);
+  cfg.random_up_rotation = up_rotation;
+  cfg.pre_graph = pre_graph == "sstk" ? PreGraphMethod::kSstkMesh : PreGraphMethod::kSampled;
+  cfg.keep_meshes = false;
+  ukmd::set_num_threads(threads);
+  const int nt = ukmd::num_threads();
+
+  try {
+    std::ostringstream text;
+    const auto cats = category_folders(folder);
+    if (!cats.empty()) {  // summary table over categories
+      json all = json::array();
+      char line[512];
+      std::snprintf(line, sizeof line, "%-18s %7s %6s %5s %6s %4s %4s %4s %8s  %s | %s\n", "category", "folders",
+                    "shapes", "parts", "joints", "rot", "tra", "sta", "seconds", "shape drops", "part drops");
+      text << line;
+      Summary total;
+      total.name = "total";
+      for (const fs::path& c : cats) {
+        Summary s;
+        try {
+          const Dataset ds = load_dataset(c, cfg);
+          s = summarise(c.filename().string(), ds);
+          if (as_json) all.push_back(dataset_json(ds, s, nt));
+        } catch (const ukmd::InputError& e) {
+          s.name = c.filename().string();
+          s.error = e.what();
+          if (as_json) all.push_back({{"folder", c.string()}, {"error", s.error}});
+        }
+        std::snprintf(line, sizeof line, "%-18s %7d %6d %5d %6d %4d %4d %4d %8.2f  %s | %s\n", s.name.c_str(),
+                      s.folders, s.shapes, s.parts, s.joints, s.rot, s.trans, s.stat, s.seconds,
+                      s.error.empty() ? join_counts(s.shape_drops).c_str() : "nothing loadable",
+                      join_counts(s.part_drops).c_str());
+        text << line;
+        total.folders += s.folders;
+        total.shapes += s.shapes;
+        total.parts += s.parts;
+        total.joints += s.joints;
+        total.rot += s.rot;
+        total.trans += s.trans;
+        total.stat += s.stat;
+        total.seconds += s.seconds;
+        for (const auto& [k, v] : s.shape_drops) total.shape_drops[k] += v;
+        for (const auto& [k, v] : s.part_drops) total.part_drops[k] += v;
+      }
+      std::snprintf(line, sizeof line, "%-18s %7d %6d %5d %6d %4d %4d %4d %8.2f  %s | %s\n", "total", total.folders,
+                    total.shapes, total.parts, total.joints, total.rot, total.trans, total.stat, total.seconds,
+                    join_counts(total.shape_drops).c_str(), join_counts(total.part_drops).c_str());
+      text << line << "threads " << nt << ", pose level " << cfg.pose_level << ", seed " << cfg.seed << "\n";
+      const std::string report = as_json ? all.dump(1) + "\n" : text.str();
+      if (out_file.empty()) std::cout << report;
+      else write_atomic(out_file, report);
+      return 0;
+    }
+
+    const Dataset ds = load_dataset(folder, cfg);
+    const Summary s = summarise(ds.category, ds);
+    std::string report;
+    if (as_json) {
+      report = dataset_json(ds, s, nt).dump(1) + "\n";
+    } else {
+      text << "folder      " << folder << "\n"
+           << "category    " << ds.category << "\n"
+           << "folders     " << s.folders << "\n"
+           << "shapes      " << s.shapes << "\n"
+           << "parts       " << s.parts << "\n"
+           << "joints      " << s.joints << " (rotation " << s.rot << ", translation " << s.trans << ", static "
+           << s.stat << ")\n"
+           << "shape drops " << join_counts(s.shape_drops) << "\n"
+           << "part drops  " << join_counts(s.part_drops) << "\n"
+           << "load time   " << s.seconds << " s at " << nt << " thread(s), pose level " << cfg.pose_level
+           << ", seed " << cfg.seed << "\n";
+      if (list_shapes)
+        for (const Shape& sh : ds.shapes) {
+          text << "  " << sh.id << ": " << sh.parts.size() << "/" << sh.num_mobility_parts << " parts;";
+          for (const Part& p : sh.parts)
+            text << " " << p.id << ":" << p.name << "(" << to_string(p.gt.type) << (p.is_root ? ",root" : "") << ")";
+          text << "\n";
+        }
+      if (list_drops)
+        for (const Drop& d : ds.drops)
+          text << "  drop " << d.shape_id << (d.part >= 0 ? " part " + std::to_string(d.part) : std::string())
+               << " " << to_string(d.reason) << ": " << d.detail << "\n";
+      report = text.str();
+    }
+    if (out_file.empty()) std::cout << report;
+    else write_atomic(out_file, report);
+    return 0;
+  } catch (const ukmd::InputError& e) {
+    std::cerr << "ukmd-inspect: " << e.what() << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "ukmd-inspect: " << e.what() << "\n";
+    return 1;
+  }
+}
