@@ -143,8 +143,8 @@ TEST_CASE("pose variation keeps ground truth consistent with the moved geometry"
     rotate_points(post, P0[1].gt.axis, P0[1].gt.center, s1);
     rotate_points(arm, P0[1].gt.axis, P0[1].gt.center, s1);
     rotate_points(arm, P5[2].gt.axis, P5[2].gt.center, s2);
-    CHECK((P5[1].mesh.V - post).cwiseAbs().maxCoeff() < 1e-5f);
-    CHECK((P5[2].mesh.V - arm).cwiseAbs().maxCoeff() < 1e-5f);
+    CHECK(max_abs_diff(P5[1].mesh.V, post) < 1e-5f);
+    CHECK(max_abs_diff(P5[2].mesh.V, arm) < 1e-5f);
     CHECK(P5[0].mesh.V == P0[0].mesh.V);
     // Joints: slab {0} on post; post {1, 2} on slab; arm {2} on post.
     const auto& J = posed.joints;
@@ -163,7 +163,7 @@ TEST_CASE("pose variation keeps ground truth consistent with the moved geometry"
     CHECK(b.gt.axis == a.gt.axis);
     ukmd::Points V = a.mesh.V;
     rotate_points(V, a.gt.axis, a.gt.center, b.gt.pose_offset);
-    CHECK((b.mesh.V - V).cwiseAbs().maxCoeff() < 1e-5f);
+    CHECK(max_abs_diff(b.mesh.V, V) < 1e-5f);
   }
 }
 
@@ -182,7 +182,7 @@ TEST_CASE("random up rotation turns the shape and its ground truth together (G3)
   CHECK(pb.gt.center.isApprox(R * pa.gt.center, 1e-12));
   ukmd::Points V = pa.mesh.V;
   rotate_points(V, Vec3d::UnitY(), Vec3d::Zero(), phi);
-  CHECK((pb.mesh.V - V).cwiseAbs().maxCoeff() < 1e-5f);
+  CHECK(max_abs_diff(pb.mesh.V, V) < 1e-5f);
 }
 
 TEST_CASE("bad input: each broken shape is skipped with the right reason, the rest loads, nothing is written") {

@@ -3,10 +3,13 @@
 // joints, moving groups, bases and boxes are known.
 #pragma once
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
 #include <random>
 #include <string>
@@ -40,6 +43,16 @@ inline std::map<std::string, std::pair<uintmax_t, int64_t>> snapshot(const fs::p
     if (e.is_regular_file())
       out[e.path().string()] = {e.file_size(), static_cast<int64_t>(e.last_write_time().time_since_epoch().count())};
   return out;
+}
+
+// max |A - B| over all coordinates, as a plain loop (GCC 12 warns falsely inside Eigen's
+// AVX-512 max-reduction under -march=native).
+inline float max_abs_diff(const Points& A, const Points& B) {
+  if (A.rows() != B.rows()) return std::numeric_limits<float>::infinity();
+  float m = 0.0f;
+  for (Eigen::Index i = 0; i < A.rows(); ++i)
+    for (int k = 0; k < 3; ++k) m = std::max(m, std::abs(A(i, k) - B(i, k)));
+  return m;
 }
 
 inline void write_text(const fs::path& p, const std::string& text) {

@@ -3,12 +3,14 @@
 #include <cmath>
 #include <numbers>
 
+#include "dataset_fixtures.h"
 #include "ukmd/pipeline/pose.h"
 #include "ukmd/pipeline/synthetic.h"
 
 using namespace ukmd::pipeline;
 using ukmd::Mesh;
 using ukmd::Vec3d;
+using ukmd::pipeline::testing::max_abs_diff;
 
 TEST_CASE("rotation_about is right-handed Rodrigues about a normalised axis") {
   const auto R = rotation_about(Vec3d(0, 0, 2), std::numbers::pi / 2);
@@ -67,15 +69,15 @@ TEST_CASE("vary_pose moves a cut part with what it carries, and their GT with th
   rotate_points(post, Vec3d::UnitY(), Vec3d::Zero(), s1);
   rotate_points(arm, Vec3d::UnitY(), Vec3d::Zero(), s1);
   rotate_points(arm, gt[2].axis, gt[2].center, s2);
-  CHECK((m[1].V - post).cwiseAbs().maxCoeff() < 1e-5f);
-  CHECK((m[2].V - arm).cwiseAbs().maxCoeff() < 1e-5f);
-  CHECK((m[0].V - rest[0].V).cwiseAbs().maxCoeff() == 0.0f);
+  CHECK(max_abs_diff(m[1].V, post) < 1e-5f);
+  CHECK(max_abs_diff(m[2].V, arm) < 1e-5f);
+  CHECK(max_abs_diff(m[0].V, rest[0].V) == 0.0f);
 
   // Level 0 moves nothing; a slider-carried part keeps its own centre (G5).
   std::vector<Mesh> m0 = rest;
   auto g0 = gt0;
   vary_pose(m0, g0, roots, pre, 0, true, ukmd::Rng(11));
-  CHECK((m0[2].V - rest[2].V).cwiseAbs().maxCoeff() == 0.0f);
+  CHECK(max_abs_diff(m0[2].V, rest[2].V) == 0.0f);
   CHECK(g0[1].pose_offset == 0.0);
   std::vector<Mesh> ms = rest;
   auto gs = gt0;
