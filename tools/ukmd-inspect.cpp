@@ -27,6 +27,7 @@ namespace {
 struct Summary {
   std::string name;
   int folders = 0, shapes = 0, parts = 0, joints = 0, rot = 0, trans = 0, stat = 0;
+  int wrapped = 0, screw = 0, no_limit = 0, carrying = 0;  // G30 / G29 notes over kept parts
   std::map<std::string, int> shape_drops, part_drops;
   double seconds = 0;
   std::string error;
@@ -37,7 +38,15 @@ Summary summarise(const std::string& name, const Dataset& ds) {
   s.name = name;
   s.folders = ds.stats.folders;
   s.shapes = static_cast<int>(ds.shapes.size());
-  for (const Shape& sh : ds.shapes) s.parts += static_cast<int>(sh.parts.size());
+  for (const Shape& sh : ds.shapes) {
+    s.parts += static_cast<int>(sh.parts.size());
+    for (const Part& p : sh.parts) {
+      s.wrapped += p.gt.limit_wrapped;
+      s.screw += p.gt.screw;
+      s.no_limit += p.gt.no_limit;
+      s.carrying += !p.carried.empty();
+    }
+  }
   s.joints = static_cast<int>(ds.joints.size());
   for (const Joint& j : ds.joints) {
     if (j.gt.type == MotionType::kRotation) ++s.rot;
@@ -57,6 +66,8 @@ json dataset_json(const Dataset& ds, const Summary& s, int threads) {
   j["seconds"] = s.seconds;
   j["counts"] = {{"folders", s.folders}, {"shapes", s.shapes}, {"parts", s.parts}, {"joints", s.joints},
                  {"rotation", s.rot}, {"translation", s.trans}, {"static", s.stat}};
+  j["notes"] = {{"wrapped_hinge_limits", s.wrapped}, {"screw_sliders", s.screw}, {"no_limit_hinges", s.no_limit},
+                {"parts_carrying_others", s.carrying}};
   j["shape_drops"] = s.shape_drops;
   j["part_drops"] = s.part_drops;
   json shapes = json::array();
@@ -222,6 +233,8 @@ int main(int argc, char** argv) {
            << s.stat << ")\n"
            << "shape drops " << join_counts(s.shape_drops) << "\n"
            << "part drops  " << join_counts(s.part_drops) << "\n"
+           << "notes       " << s.no_limit << " noLimit hinges, " << s.wrapped << " wrapped hinge limits (G30), "
+           << s.screw << " screw sliders (G29), " << s.carrying << " parts carrying others in pose variation\n"
            << "load time   " << s.seconds << " s at " << nt << " thread(s), pose level " << cfg.pose_level
            << ", seed " << cfg.seed << "\n";
       if (list_shapes)
