@@ -19,7 +19,7 @@ TEST_CASE("every autodiff op passes its gradient check in double") {
                                << r.skipped << ")");
     seen.insert(r.ops.begin(), r.ops.end());
   }
-  for (const char* op : ad::kOpNames) CHECK_MESSAGE(seen.count(op) == 1, "op without a gradient check: " << op);
+  for (const char* op : ad::kOpNames) CHECK_MESSAGE(seen.count(op) == 1, "op without a gradient check: " << std::string(op));
 }
 
 TEST_CASE("the harness catches a wrong gradient") {
