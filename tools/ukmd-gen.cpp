@@ -23,7 +23,11 @@ int main(int argc, char** argv) {
   app.add_option("--count", count, "shapes per category")->check(CLI::Range(1, 9999));
   app.add_option("--seed", seed, "random seed");
   app.add_option("-o,--output", out, "output folder")->required();
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;  // --help is success; any other parse error is bad usage
+  }
   std::vector<SynthCategory> cats;
   if (category == "all") cats.assign(std::begin(kAllSynthCategories), std::end(kAllSynthCategories));
   else cats.push_back(synth_category_from_string(category));

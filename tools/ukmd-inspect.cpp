@@ -163,7 +163,11 @@ int main(int argc, char** argv) {
   app.add_flag("--up-rotation", up_rotation, "randomly rotate each shape about +Y (G3)");
   app.add_flag("--drops", list_drops, "list every drop with its detail");
   app.add_flag("--shapes", list_shapes, "list every loaded shape");
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;  // --help is success; any other parse error is bad usage
+  }
   cfg.random_up_rotation = up_rotation;
   cfg.pre_graph = pre_graph == "sstk" ? PreGraphMethod::kSstkMesh : PreGraphMethod::kSampled;
   cfg.keep_meshes = false;
