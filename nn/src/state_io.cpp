@@ -1,0 +1,174 @@
+#include "ukmd/nn/state_io.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
+#include <fstream>
+#include <functional>
+#include <string>
+#include <system_error>
+#include <thread>
+#include <vector>
+
+#include "ukmd/engine/check.h"
+
+namespace ukmd::nn {
+namespace {
+
+constexpr char kMagic[8] = {'U', 'K', 'M', 'D', 'S', 'T', 'A', 'T'};
+
+uint64_t fnv1a(const unsigned char* p, size_t n) {
+  uint64_t h = 0xcbf29ce484222325ull;
+  for (size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 0x100000001b3ull;
+  return h;
+}
+
+template <class V>
+void put(std::vector<unsigned char>& buf, V v) {
+  const size_t at = buf.size();
+  buf.resize(at + sizeof(V));
+  std::memcpy(buf.data() + at, &v, sizeof(V));
+}
+
+[[noreturn]] void fail(const std::filesystem::path& path, const std::string& what) {
+  throw InputError("[nn] state file '" + path.string() + "': " + what);
+}
+
+// Bounds-checked reader over the file's bytes; `where` names what is being read.
+struct Reader {
+  const std::filesystem::path& path;
+  const std::vector<unsigned char>& buf;
+  size_t pos = 0;
+  void need(size_t n, const std::string& where) {
+    if (buf.size() - pos < n)
+      fail(path, "truncated while reading " + where + " (needs " + std::to_string(n) +
+                     " bytes at offset " + std::to_string(pos) + ", file has " +
+                     std::to_string(buf.size()) + ")");
+  }
+  template <class V>
+  V get(const std::string& where) {
+    need(sizeof(V), where);
+    V v;
+    std::memcpy(&v, buf.data() + pos, sizeof(V));
+    pos += sizeof(V);
+    return v;
+  }
+};
+
+// Writes bytes to path.tmp.<pid>.<thread>, fsyncs, and renames it over path.
+void write_atomic(const std::filesystem::path& path, const std::vector<unsigned char>& bytes) {
+  const std::filesystem::path tmp =
+      path.string() + ".tmp." + std::to_string(::getpid()) + "." +
+      std::to_string(std::hash<std::thread::id>{}(std::this_thread::get_id()));
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) fail(path, std::string("cannot create temporary file: ") + std::strerror(errno));
+  size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (w < 0 && errno == EINTR) continue;
+    if (w <= 0) {
+      const std::string err = std::strerror(errno);
+      ::close(fd);
+      ::unlink(tmp.c_str());
+      fail(path, "write failed: " + err);
+    }
+    done += static_cast<size_t>(w);
+  }
+  if (::fsync(fd) != 0 || ::close(fd) != 0) {
+    const std::string err = std::strerror(errno);
+    ::unlink(tmp.c_str());
+    fail(path, "flush failed: " + err);
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) {
+    ::unlink(tmp.c_str());
+    fail(path, "rename failed: " + ec.message());
+  }
+}
+
+}  // namespace
+
+template <class T>
+void save_state(const std::filesystem::path& path, std::span<const StateEntry<T>> entries) {
+  std::vector<unsigned char> buf(kMagic, kMagic + 8);
+  put<uint32_t>(buf, kStateFormatVersion);
+  put<uint32_t>(buf, static_cast<uint32_t>(entries.size()));
+  for (const StateEntry<T>& e : entries) {
+    UKMD_CHECK(e.data || e.shape.numel() == 0, "[nn] save_state: entry '" << e.name << "' has no data");
+    put<uint32_t>(buf, static_cast<uint32_t>(e.name.size()));
+    buf.insert(buf.end(), e.name.begin(), e.name.end());
+    put<uint32_t>(buf, static_cast<uint32_t>(e.shape.rank));
+    for (int d = 0; d < e.shape.rank; ++d) put<int64_t>(buf, e.shape.dims[d]);
+    for (int64_t i = 0; i < e.shape.numel(); ++i) put<float>(buf, static_cast<float>(e.data[i]));
+  }
+  put<uint64_t>(buf, fnv1a(buf.data(), buf.size()));
+  write_atomic(path, buf);
+}
+
+template <class T>
+void load_state(const std::filesystem::path& path, std::span<const StateEntry<T>> entries) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) fail(path, "cannot open for reading");
+  const std::vector<unsigned char> buf((std::istreambuf_iterator<char>(in)),
+                                       std::istreambuf_iterator<char>());
+  Reader r{path, buf};
+  r.need(8, "the magic");
+  if (std::memcmp(buf.data(), kMagic, 8) != 0) fail(path, "not a ukmd state file (bad magic)");
+  r.pos = 8;
+  const uint32_t version = r.get<uint32_t>("the version");
+  if (version != kStateFormatVersion)
+    fail(path, "format version " + std::to_string(version) + ", this build reads version " +
+                   std::to_string(kStateFormatVersion));
+  const uint32_t count = r.get<uint32_t>("the entry count");
+  // Parse and validate everything first; copy only once the whole file is known good.
+  std::vector<size_t> data_at(entries.size());
+  for (size_t k = 0; k < count; ++k) {
+    const std::string where = "entry " + std::to_string(k);
+    const uint32_t len = r.get<uint32_t>(where + " (name length)");
+    r.need(len, where + " (name)");
+    const std::string name(reinterpret_cast<const char*>(buf.data() + r.pos), len);
+    r.pos += len;
+    const std::string ew = "entry " + std::to_string(k) + " '" + name + "'";
+    const uint32_t rank = r.get<uint32_t>(ew + " (rank)");
+    if (rank > ad::Shape::kMaxRank) fail(path, ew + " has rank " + std::to_string(rank));
+    ad::Shape shape;
+    shape.rank = static_cast<int>(rank);
+    for (uint32_t d = 0; d < rank; ++d) shape.dims[d] = r.get<int64_t>(ew + " (dims)");
+    if (k >= entries.size())
+      fail(path, "holds " + std::to_string(count) + " entries, the model has " +
+                     std::to_string(entries.size()) + " (first extra: '" + name + "')");
+    const StateEntry<T>& e = entries[k];
+    if (name != e.name)
+      fail(path, "entry " + std::to_string(k) + " is '" + name + "', the model expects '" + e.name + "'");
+    if (shape != e.shape)
+      fail(path, "entry '" + name + "' has shape " + shape.str() + " in the file, " +
+                     e.shape.str() + " in the model");
+    r.need(static_cast<size_t>(shape.numel()) * sizeof(float), ew + " (data)");
+    data_at[k] = r.pos;
+    r.pos += static_cast<size_t>(shape.numel()) * sizeof(float);
+  }
+  if (count < entries.size())
+    fail(path, "holds " + std::to_string(count) + " entries, the model has " +
+                   std::to_string(entries.size()) + " (first missing: '" + entries[count].name + "')");
+  const size_t hashed = r.pos;
+  const uint64_t hash = r.get<uint64_t>("the checksum");
+  if (hash != fnv1a(buf.data(), hashed)) fail(path, "checksum mismatch (corrupted file)");
+  if (r.pos != buf.size())
+    fail(path, std::to_string(buf.size() - r.pos) + " trailing bytes after the checksum");
+  for (size_t k = 0; k < entries.size(); ++k)
+    for (int64_t i = 0; i < entries[k].shape.numel(); ++i) {
+      float v;
+      std::memcpy(&v, buf.data() + data_at[k] + static_cast<size_t>(i) * sizeof(float), sizeof(float));
+      entries[k].data[i] = static_cast<T>(v);
+    }
+}
+
+template void save_state(const std::filesystem::path&, std::span<const StateEntry<float>>);
+template void save_state(const std::filesystem::path&, std::span<const StateEntry<double>>);
+template void load_state(const std::filesystem::path&, std::span<const StateEntry<float>>);
+template void load_state(const std::filesystem::path&, std::span<const StateEntry<double>>);
+
+}  // namespace ukmd::nn
