@@ -1,9 +1,10 @@
 #include "ukmd/pipeline/mobility.h"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <fstream>
 #include <numbers>
-#include <set>
 #include <sstream>
 #include <unordered_set>
 
@@ -94,9 +95,9 @@ int32_t int_field(const json& obj, const char* key, int32_t fallback, const std:
 }
 
 // hinge, slider and the static kinds that occur in PartNet-Mobility.
+constexpr std::array<std::string_view, 5> kStaticJoints = {"free", "heavy", "static", "junk", "fixed"};
 bool known_static_joint(const std::string& j) {
-  static const std::set<std::string> kStatic = {"free", "heavy", "static", "junk", "fixed"};
-  return kStatic.count(j) > 0;
+  return std::find(kStaticJoints.begin(), kStaticJoints.end(), j) != kStaticJoints.end();
 }
 
 }  // namespace
