@@ -114,7 +114,9 @@ void optimise(std::vector<Run*>& runs, const std::vector<RunData>& data, const M
     }
   };
   const int nt = num_threads();
-  if (static_cast<int>(runs.size()) >= nt || nt == 1) {
+  // Whole runs per thread when they balance; else split each epoch's work (20 items for k = 5).
+  const int nr = static_cast<int>(runs.size());
+  if (nt == 1 || nr >= 4 * nt || (nr >= nt && nr % nt == 0)) {
     parallel_for(0, int64_t(runs.size()), [&](int64_t i) { run_one(*runs[i], data[i], false); });
   } else {
     for (size_t i = 0; i < runs.size(); ++i) run_one(*runs[i], data[i], true);
@@ -129,7 +131,7 @@ Run make_run(int group, int init, int option, int k, const Vec3f& axis, const Ve
   r.p.assign(n, 0.0f), r.m.assign(n, 0.0f), r.v.assign(n, 0.0f), r.g.assign(n, 0.0f);
   r.frozen.assign(n, 0);
   for (int a = 0; a < 3; ++a) r.p[pidx::kAxis + a] = axis[a], r.p[pidx::kPivot + a] = pivot[a];
-  if (freeze_source || cfg.type == MotionType::Slider)  // slider pivot: fixed OBB centre
+  if (freeze_source || cfg.type == MotionType::kTranslation)  // slider pivot: fixed OBB centre
     for (int a = 0; a < 3; ++a) r.frozen[pidx::kPivot + a] = 1;
   if (freeze_source)
     for (int a = 0; a < 3; ++a) r.frozen[pidx::kAxis + a] = 1;
@@ -165,7 +167,7 @@ void fill_fit(MotionFit& f, const Run& r, const MotionConfig& cfg, const MotionJ
   Vec3f a(r.p[0], r.p[1], r.p[2]);
   f.axis = a.normalized();
   f.axis_snapped = f.axis;
-  f.pivot = cfg.type == MotionType::Hinge ? Vec3f(r.p[3], r.p[4], r.p[5]) : src.moving_box.c;
+  f.pivot = cfg.type == MotionType::kRotation ? Vec3f(r.p[3], r.p[4], r.p[5]) : src.moving_box.c;
   const int k = static_cast<int>(r.pair_loss.size());
   f.values.resize(static_cast<size_t>(k));
   for (int i = 0; i < k; ++i) f.values[i] = r.p[kSourceParams + i * kPairParams + pidx::kValue];
@@ -188,7 +190,7 @@ MotionFit fit_motion_run(const MotionJoint& source, std::span<const MotionJoint*
   std::vector<TargetF> tg(static_cast<size_t>(k));
   RunData d{&src, {}};
   for (int i = 0; i < k; ++i) tg[i].build(*targets[i], nullptr, nullptr), d.tgts.push_back(&tg[i]);
-  const Vec3f pivot = cfg.type == MotionType::Hinge ? pivot0 : source.moving_box.c;
+  const Vec3f pivot = cfg.type == MotionType::kRotation ? pivot0 : source.moving_box.c;
   Run r = make_run(0, -1, 0, k, axis0, pivot, cfg, false);
   std::vector<Run*> runs{&r};
   std::vector<RunData> data{d};
@@ -204,7 +206,7 @@ std::vector<MotionFit> fit_motion(std::span<const MotionJoint> joints,
                                   std::span<const MotionGroup> groups, const MotionConfig& cfg,
                                   MotionStats* stats) {
   const int G = static_cast<int>(groups.size());
-  const bool hinge = cfg.type == MotionType::Hinge;
+  const bool hinge = cfg.type == MotionType::kRotation;
   std::vector<int> options;
   if (cfg.prealign_option1) options.push_back(1);
   if (cfg.prealign_option2 && hinge) options.push_back(2);
@@ -361,7 +363,7 @@ std::vector<MotionValidation> validate_motion(std::span<const MotionJoint> joint
     src[g].build(S, cfg, nullptr, nullptr);
     tgt[g].resize(static_cast<size_t>(k));
     for (int i = 0; i < k; ++i) tgt[g][i].build(joints[groups[g].targets[i]], nullptr, nullptr);
-    const Vec3f pivot = cfg.type == MotionType::Hinge ? pivots[g] : S.moving_box.c;
+    const Vec3f pivot = cfg.type == MotionType::kRotation ? pivots[g] : S.moving_box.c;
     runs.push_back(make_run(g, -1, 0, k, axes[g], pivot, cfg, true));
   }
   std::vector<Run*> rp;

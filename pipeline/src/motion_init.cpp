@@ -31,7 +31,7 @@ std::vector<Vec3f> key_points(const Box& box) {
 std::vector<MotionInit> motion_inits(const MotionJoint& joint, const MotionConfig& cfg) {
   const auto axes = axes_by_extent(joint.moving_ybox);
   std::vector<MotionInit> out;
-  if (cfg.type == MotionType::Hinge) {
+  if (cfg.type == MotionType::kRotation) {
     const auto keys = key_points(joint.moving_box);
     for (int i = 0; i < std::min<int>(cfg.hinge_axes, 3); ++i)
       for (int j = 0; j < std::min<int>(cfg.hinge_pivots, 7); ++j) out.push_back({axes[i], keys[j]});

@@ -196,6 +196,12 @@ void SourceData<T>::build(const MotionJoint& j, const MotionConfig& cfg,
     cm.row(static_cast<Eigen::Index>(i)) = j.moving.row(j.contact_moving[i]).template cast<T>();
     cb.row(static_cast<Eigen::Index>(i)) = j.base.row(j.contact_base[i]).template cast<T>();
   }
+  if constexpr (std::is_same_v<T, float>) {
+    cb_ref = mean_of(cb);
+    soa_cb.resize(static_cast<int>(cb.rows()));
+    for (Eigen::Index i = 0; i < cb.rows(); ++i)
+      soa_cb.set(static_cast<int>(i), cb(i, 0) - cb_ref[0], cb(i, 1) - cb_ref[1], cb(i, 2) - cb_ref[2]);
+  }
   col_scale = has_base ? T(j.base.rows()) / T(bs.rows()) : T(1);
   col0 = 0;
   if (has_base) {  // q = 0: every path sample is the rest box
@@ -230,7 +236,7 @@ template <class T>
 void prepare(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg,
              const T* sp, const T* pp, PairWork<T>& w) {
   using S = D<T>;
-  const bool hinge = cfg.type == MotionType::Hinge;
+  const bool hinge = cfg.type == MotionType::kRotation;
   V3<S> a, c, l, g;
   for (int i = 0; i < 3; ++i) {
     a[i] = S::seed(sp[pidx::kAxis + i], pidx::kAxis + i);
@@ -330,7 +336,7 @@ template <class T>
 T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg, const T* sp,
          const T* pp, PairWork<T>& w, T weight, T* g_src, T* g_pair, LossTerms* terms) {
   using S = D<T>;
-  const bool hinge = cfg.type == MotionType::Hinge;
+  const bool hinge = cfg.type == MotionType::kRotation;
   const bool grad = g_src || g_pair;
   const MotionWeights& W = cfg.w;
   Lanes<T> lanes{};
@@ -450,15 +456,28 @@ T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg
         cand.clear();
         std::vector<V3<T>> mp(static_cast<size_t>(s.cm.rows()));
         std::vector<int> arg(mp.size());
-        for (Eigen::Index m = 0; m < s.cm.rows(); ++m) {
-          mp[m] = add(matvec(Rv, sub(row(s.cm, m), cv)), cv);
-          T best = std::numeric_limits<T>::infinity();
-          for (Eigen::Index b = 0; b < s.cb.rows(); ++b) {
-            const T dx = mp[m][0] - s.cb(b, 0), dy = mp[m][1] - s.cb(b, 1), dz = mp[m][2] - s.cb(b, 2);
-            const T d = dx * dx + dy * dy + dz * dz;
-            if (d < best) best = d, arg[m] = static_cast<int>(b);
+        for (Eigen::Index m = 0; m < s.cm.rows(); ++m) mp[m] = add(matvec(Rv, sub(row(s.cm, m), cv)), cv);
+        if constexpr (std::is_same_v<T, float>) {  // SIMD nearest contact
+          w.soa_cm.resize(static_cast<int>(s.cm.rows()));
+          for (Eigen::Index m = 0; m < s.cm.rows(); ++m)
+            w.soa_cm.set(static_cast<int>(m), mp[m][0] - s.cb_ref[0], mp[m][1] - s.cb_ref[1], mp[m][2] - s.cb_ref[2]);
+          w.cnn.resize(mp.size()), w.csq.resize(mp.size());
+          nn_query(w.soa_cm, s.soa_cb, w.cnn.data(), w.csq.data());
+          for (Eigen::Index m = 0; m < s.cm.rows(); ++m) {
+            arg[m] = w.cnn[m];
+            const V3<T> d = sub(mp[m], row(s.cb, arg[m]));
+            cand.emplace_back(std::sqrt(dot(d, d)), static_cast<int>(m));
           }
-          cand.emplace_back(std::sqrt(best), static_cast<int>(m));
+        } else {
+          for (Eigen::Index m = 0; m < s.cm.rows(); ++m) {
+            T best = std::numeric_limits<T>::infinity();
+            for (Eigen::Index b = 0; b < s.cb.rows(); ++b) {
+              const T dx = mp[m][0] - s.cb(b, 0), dy = mp[m][1] - s.cb(b, 1), dz = mp[m][2] - s.cb(b, 2);
+              const T d = dx * dx + dy * dy + dz * dz;
+              if (d < best) best = d, arg[m] = static_cast<int>(b);
+            }
+            cand.emplace_back(std::sqrt(best), static_cast<int>(m));
+          }
         }
         const int k = std::min<int>(W.contact_k, static_cast<int>(cand.size()));
         std::nth_element(cand.begin(), cand.begin() + (k - 1), cand.end());

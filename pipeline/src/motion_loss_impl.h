@@ -36,6 +36,8 @@ struct SourceData {
   V3<T> mean_ms{}, mean_bs{};
   BoxT<T> mbox, bbox;     // OBB of M_s, Y-aligned box of B_s
   Pts<T> cm, cb;          // contact points (gathered multisets)
+  SoaCloud soa_cb;        // float only: cb centred on cb_ref, for the detachment queries
+  V3<T> cb_ref{};
   T col0 = 0;             // rest-pose collision (hinge and slider: at q = 0)
   T col_scale = 1;        // full / used base points (keeps the summed collision comparable)
   bool has_base = false;
@@ -63,6 +65,9 @@ struct PairWork {
   // nearest neighbours: [0] moving fwd (M4 -> M_t), [1] moving bwd, [2] base fwd, [3] base bwd
   std::vector<int32_t> nn[4];
   std::vector<float> sq[4];
+  SoaCloud soa_cm;                 // moved contacts (detachment), float only
+  std::vector<int32_t> cnn;
+  std::vector<float> csq;
 };
 
 // src_params: kSourceParams, pair_params: kPairParams.

@@ -12,7 +12,7 @@ namespace ukmd::pipeline {
 MotionRange motion_range(MotionType type, std::span<const float> values,
                          std::span<const float> errors, const RangeConfig& cfg) {
   UKMD_CHECK_EQ(values.size(), errors.size(), "[pipeline] motion_range: one error per value");
-  const bool hinge = type == MotionType::Hinge;
+  const bool hinge = type == MotionType::kRotation;
   // Defaults when nothing is valid: (2pi, -2pi) / (5, -5), so the range collapses to [0, 0].
   double qmin = hinge ? 2 * std::numbers::pi : 5.0, qmax = -qmin;
   // Markers: numpy arange(-2pi, 2pi, 0.1) -> 126, arange(-3, 3, 0.04) -> 150.

@@ -73,7 +73,7 @@ struct SynthOptions {
 inline Synthetic make_synthetic(const SynthOptions& o) {
   Synthetic s;
   Rng rng(o.seed);
-  const Vec3f base_c(0, 0.4f, 0), base_h(0.25f, 0.4f, 0.25f);
+  const Vec3f base_c(0, 0.4f, 0), base_h(0.25f, 0.4f, 0.25f);  // plinth inside
   Vec3f mov_c, mov_h;
   if (o.hinge) {
     mov_c = Vec3f(0, 0.4f, 0.25f + o.door_half_thickness), mov_h = Vec3f(0.25f, 0.35f, o.door_half_thickness);
@@ -89,7 +89,14 @@ inline Synthetic make_synthetic(const SynthOptions& o) {
   s.diag = 2 * mov_h.norm();
   auto make = [&](float q, int idx) {
     Points M = box_surface(mov_c, mov_h, o.points, rng);
+    // the cabinet plus a plinth block at its back-left corner: breaks the footprint's
+    // symmetry, so that pre-alignment about +Y has one answer
     Points B = box_surface(base_c, base_h, o.points, rng);
+    {
+      const int nb = o.points / 6;
+      const Points blk = box_surface(Vec3f(-0.17f, 0.08f, -0.17f), Vec3f(0.08f, 0.08f, 0.08f), nb, rng);
+      B.bottomRows(nb) = blk;
+    }
     if (o.solid_base)
       for (Eigen::Index i = 0; i < B.rows(); ++i)
         for (int a = 0; a < 3; ++a) B(i, a) = base_c[a] + float(rng.uniform(-1, 1)) * base_h[a];

@@ -55,7 +55,7 @@ TEST_CASE("motion loss: gradient of the full loss matches central differences") 
     o.hinge = hinge, o.points = hinge ? 48 : 256, o.solid_base = hinge;
     o.values = {hinge ? -0.5f : 0.15f};
     const test::Synthetic syn = test::make_synthetic(o);
-    MotionConfig cfg = MotionConfig::make(hinge ? MotionType::Hinge : MotionType::Slider);
+    MotionConfig cfg = MotionConfig::make(hinge ? MotionType::kRotation : MotionType::kTranslation);
     // a pivot and value where every term is active (detach, collision, centre detach)
     const Vec3f piv = syn.pivot + Vec3f(0.02f, 0.01f, 0.05f);
     std::vector<double> sp = {0.1, 1.0, -0.05, piv[0], piv[1], piv[2]};
@@ -92,7 +92,7 @@ TEST_CASE("motion loss: float and double agree; switched-off terms vanish") {
   test::SynthOptions o;
   o.points = 128;
   const test::Synthetic syn = test::make_synthetic(o);
-  MotionConfig cfg = MotionConfig::make(MotionType::Hinge);
+  MotionConfig cfg = MotionConfig::make(MotionType::kRotation);
   const std::vector<double> spd = {0, 1, 0, syn.pivot[0], syn.pivot[1], syn.pivot[2]};
   const std::vector<double> ppd = pair_point(true, 5);
   std::vector<float> spf(spd.begin(), spd.end()), ppf(ppd.begin(), ppd.end());
@@ -125,7 +125,7 @@ TEST_CASE("motion loss: collision rules out the sweep through the body (same end
   o.points = 1024, o.values = {-float(std::numbers::pi) / 2}, o.jitter_rot = 0, o.jitter_t = 0, o.scale = 0;
   o.solid_base = true, o.door_half_thickness = 0.05f;
   const test::Synthetic syn = test::make_synthetic(o);
-  MotionConfig cfg = MotionConfig::make(MotionType::Hinge);
+  MotionConfig cfg = MotionConfig::make(MotionType::kRotation);
   cfg.terms.small_motion = false;
   cfg.terms.detach = false;
   const std::vector<double> sp = {0, 1, 0, syn.pivot[0], syn.pivot[1], syn.pivot[2]};
@@ -150,7 +150,7 @@ TEST_CASE("motion loss: collision rules out the sweep through the body (same end
 TEST_CASE("motion range: valid targets, bins, confidence (§6.3)") {
   const std::vector<float> q = {0.31f, 0.52f, 0.8f, 1.21f, -0.1f, 2.0f};
   const std::vector<float> e = {10, 20, 49.9f, 3, 60, 50};
-  const MotionRange r = motion_range(MotionType::Hinge, q, e);
+  const MotionRange r = motion_range(MotionType::kRotation, q, e);
   CHECK(r.n_valid == 4);
   CHECK(r.n_bins == 4);
   CHECK(r.lo == 0);
@@ -158,15 +158,15 @@ TEST_CASE("motion range: valid targets, bins, confidence (§6.3)") {
   CHECK(r.confidence == doctest::Approx(2 * 4 + 4));
   // two bins only: confidence 0; nothing valid: [0, 0]
   const std::vector<float> q2 = {0.3f, 0.31f, -0.5f}, e2 = {1, 1, 1};
-  CHECK(motion_range(MotionType::Hinge, q2, e2).confidence == 0);
+  CHECK(motion_range(MotionType::kRotation, q2, e2).confidence == 0);
   const std::vector<float> e3 = {99, 99, 99};
-  const MotionRange r3 = motion_range(MotionType::Slider, q2, e3);
+  const MotionRange r3 = motion_range(MotionType::kTranslation, q2, e3);
   CHECK(r3.lo == 0);
   CHECK(r3.hi == 0);
   CHECK(r3.n_valid == 0);
   // slider markers 0.04 apart: 0.1 and 0.11 share a marker, -0.2 does not
   const std::vector<float> q4 = {0.1f, 0.11f, -0.2f, 0.3f}, e4 = {1, 1, 1, 1};
-  const MotionRange r4 = motion_range(MotionType::Slider, q4, e4);
+  const MotionRange r4 = motion_range(MotionType::kTranslation, q4, e4);
   CHECK(r4.n_bins == 3);
   CHECK(r4.lo == doctest::Approx(-0.2));
 }
@@ -175,8 +175,8 @@ TEST_CASE("motion inits and axis snapping (§4.8, §4.9)") {
   test::SynthOptions o;
   const test::Synthetic syn = test::make_synthetic(o);
   const MotionJoint& j = syn.joints[0];
-  const auto hi = motion_inits(j, MotionConfig::make(MotionType::Hinge));
-  const auto si = motion_inits(j, MotionConfig::make(MotionType::Slider));
+  const auto hi = motion_inits(j, MotionConfig::make(MotionType::kRotation));
+  const auto si = motion_inits(j, MotionConfig::make(MotionType::kTranslation));
   REQUIRE(hi.size() == 15);
   REQUIRE(si.size() == 2);
   // door: longest axis of its Y-aligned box is vertical (0.7 tall vs 0.5 wide)

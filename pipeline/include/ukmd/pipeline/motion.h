@@ -41,7 +41,7 @@ struct MotionGroup {
 };
 
 struct MotionFit {
-  MotionType type = MotionType::Hinge;
+  MotionType type = MotionType::kRotation;
   Vec3f axis = Vec3f::UnitY();          // optimised axis, unit, source world frame
   Vec3f axis_snapped = Vec3f::UnitY();  // after §4.9
   Vec3f pivot = Vec3f::Zero();          // hinge: optimised; slider: the moving OBB centre

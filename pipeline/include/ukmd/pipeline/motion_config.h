@@ -11,9 +11,10 @@
 #include <cstdint>
 #include <numbers>
 
+#include "ukmd/pipeline/mobility.h"  // MotionType: kRotation = hinge, kTranslation = slider
+
 namespace ukmd::pipeline {
 
-enum class MotionType { Hinge, Slider };
 enum class MotionProfile { Paper, Fast };
 
 // Loss terms that can be switched off (ablations). Reconstruction always stays on.
@@ -65,7 +66,7 @@ struct PreAlignConfig {
 };
 
 struct MotionConfig {
-  MotionType type = MotionType::Hinge;
+  MotionType type = MotionType::kRotation;
   MotionProfile profile = MotionProfile::Paper;
   MotionWeights w;
   MotionTerms terms;
@@ -104,7 +105,7 @@ struct MotionConfig {
     MotionConfig c;
     c.type = type;
     c.profile = profile;
-    if (type == MotionType::Hinge) {
+    if (type == MotionType::kRotation) {
       c.w.small_tau = std::numbers::pi;  // tau_theta = pi [C] (the paper: "a threshold")
       c.w.local = 0.0025;                // rotation_secondary_range_penalty_weight
       c.w.collision = 0.01;              // rotation_collision_penalty_weight

@@ -1,7 +1,7 @@
 // The input of the motion optimisation: one joint as ALGORITHM.md §2 builds it (moving cloud,
 // base cloud, their boxes and the contact multisets), reduced to what §4 reads. A later stage
 // fills it from the dataset's Joint; make_motion_joint builds one from two clouds alone, with
-// the engine's box fits (§2.4) and the contact rule of §2.6.
+// the engine's box fits (§2.4) and the contact rule of §2.6 (contact_indices, joint.h).
 // Frames: everything is in the joint's world frame (+Y up, dataset units).
 #pragma once
 
@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "ukmd/engine/types.h"
+#include "ukmd/pipeline/joint.h"
 
 namespace ukmd::pipeline {
 
@@ -29,9 +30,8 @@ struct MotionJoint {
 MotionJoint make_motion_joint(Points moving, Points base, int contact_count = 102,
                               double contact_step = 0.002);
 
-// §2.6 alone. `M` #M x 3, `B` #B x 3 (both non-empty). Outputs index lists of equal length
-// min(contact_count, #M * #B).
-void contact_indices(const Points& M, const Points& B, int contact_count, double contact_step,
-                     std::vector<int32_t>& moving_idx, std::vector<int32_t>& base_idx);
+// From the dataset's joint (§2): clouds, boxes and contacts as built there; moving_ybox is
+// fitted here (y_aligned_box of the moving cloud).
+MotionJoint motion_joint_from(const Joint& j);
 
 }  // namespace ukmd::pipeline
