@@ -1,1 +1,139 @@
-int main() { return 0; }
+// ukmd-demo: the engine end to end on an embedded default, with no outside data.
+// Generates a seeded synthetic category in the PartNet-Mobility layout, loads it (joints,
+// clouds, boxes, contacts), then fits each movable joint's motion to five other joints of the
+// same ground-truth type with the motion optimisation (pre-alignment, all initialisations,
+// priors, snapping) and prints what it found beside the ground truth.
+// Types are taken from the ground truth here: this demo shows the fitting machinery; the
+// unsupervised type and static decisions belong to ukmd-run.
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "ukmd/engine/parallel.h"
+#include "ukmd/pipeline/dataset.h"
+#include "ukmd/pipeline/motion.h"
+#include "ukmd/pipeline/motion_joint.h"
+#include "ukmd/pipeline/synthetic.h"
+
+namespace fs = std::filesystem;
+using namespace ukmd;
+using namespace ukmd::pipeline;
+
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Angle between two lines (sign folded), degrees.
+double axis_error_deg(const Vec3d& a, const Vec3d& g) {
+  const double d = std::abs(a.normalized().dot(g.normalized()));
+  return std::acos(std::min(1.0, d)) * 180.0 / M_PI;
+}
+
+// Distance from p to the line through c along g, as a percentage of diag.
+double pivot_error_pct(const Vec3d& p, const Vec3d& c, const Vec3d& g, double diag) {
+  const Vec3d e = p - c;
+  const Vec3d gn = g.normalized();
+  return (e - gn * e.dot(gn)).norm() / diag * 100.0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Fit the motions of a synthetic category with the ukmd engine"};
+  std::string category = "laptop";
+  int count = 8;
+  uint64_t seed = 0;
+  int threads = 0;
+  int targets = 5;
+  std::string profile = "fast";
+  std::string out;
+  app.add_option("--category", category, "cabinet | laptop | box | bucket")->capture_default_str();
+  app.add_option("--count", count, "shapes to generate")->capture_default_str()->check(CLI::Range(2, 200));
+  app.add_option("--seed", seed, "seed of generation, sampling and pose variation")->capture_default_str();
+  app.add_option("--threads", threads, "threads (0: all cores)")->capture_default_str();
+  app.add_option("--targets", targets, "targets per source joint (k)")->capture_default_str()->check(CLI::Range(1, 16));
+  app.add_option("--profile", profile, "fast | paper")->capture_default_str()->check(CLI::IsMember({"fast", "paper"}));
+  app.add_option("-o,--out", out, "folder for the generated category (default: a temporary folder)");
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    set_num_threads(threads);
+    const SynthCategory cat = synth_category_from_string(category);
+    const fs::path dir = out.empty() ? fs::temp_directory_path() / ("ukmd-demo-" + std::to_string(seed)) : fs::path(out);
+    fs::remove_all(dir / std::string(model_cat(cat)));
+    const auto t0 = std::chrono::steady_clock::now();
+    write_synthetic_collection(cat, count, seed, dir);
+    LoadConfig load;
+    load.seed = seed;
+    const Dataset data = load_dataset(dir / std::string(model_cat(cat)), load);
+    std::printf("ukmd demo: %d synthetic %s shapes in %s, %zu joints loaded (%zu drops) in %.1f s, %d threads\n",
+                count, std::string(category).c_str(), dir.string().c_str(), data.joints.size(),
+                data.drops.size(), seconds_since(t0), num_threads());
+
+    std::vector<MotionJoint> joints;
+    joints.reserve(data.joints.size());
+    for (const Joint& j : data.joints) joints.push_back(motion_joint_from(j));
+
+    const MotionProfile prof = profile == "paper" ? MotionProfile::Paper : MotionProfile::Fast;
+    std::printf("\n%-8s %-5s %-11s %-26s %9s %9s %-s\n", "shape", "part", "type", "axis (snapped)",
+                "axis err", "pivot err", "values per target");
+    double sum_axis = 0, sum_pivot = 0;
+    int n_fit = 0, n_hinge = 0;
+    for (MotionType type : {MotionType::kRotation, MotionType::kTranslation}) {
+      std::vector<int32_t> of_type;
+      for (const Joint& j : data.joints)
+        if (j.gt.type == type) of_type.push_back(j.index);
+      if (of_type.size() < 2) continue;
+      std::vector<MotionGroup> groups;
+      for (size_t i = 0; i < of_type.size(); ++i) {
+        MotionGroup g{of_type[i], {}};
+        for (size_t k = 1; k <= of_type.size() - 1 && int(g.targets.size()) < targets; ++k)
+          g.targets.push_back(of_type[(i + k) % of_type.size()]);
+        groups.push_back(std::move(g));
+      }
+      const auto tf = std::chrono::steady_clock::now();
+      const MotionConfig cfg = MotionConfig::make(type, prof);
+      const std::vector<MotionFit> fits = fit_motion(joints, groups, cfg);
+      for (size_t g = 0; g < groups.size(); ++g) {
+        const Joint& j = data.joints[groups[g].source];
+        const MotionFit& f = fits[g];
+        const Vec3d axis = f.axis_snapped.cast<double>();
+        const double ae = axis_error_deg(axis, j.gt.axis);
+        const Eigen::Vector3f ext = j.mov_pc.colwise().maxCoeff() - j.mov_pc.colwise().minCoeff();
+        std::string values;
+        for (float v : f.values) values += (values.empty() ? "" : " ") + std::to_string(v).substr(0, 6);
+        char pe[32] = "      -";
+        if (type == MotionType::kRotation) {
+          const double p = pivot_error_pct(f.pivot.cast<double>(), j.gt.center, j.gt.axis, ext.cast<double>().norm());
+          std::snprintf(pe, sizeof pe, "%8.2f%%", p);
+          sum_pivot += p;
+          ++n_hinge;
+        }
+        std::printf("%-8s %-5d %-11s (%6.3f, %6.3f, %6.3f)    %8.2f° %9s %s\n", j.shape_id.c_str(),
+                    j.part_id, type == MotionType::kRotation ? "hinge" : "slider", axis.x(), axis.y(),
+                    axis.z(), ae, pe, values.c_str());
+        sum_axis += ae;
+        ++n_fit;
+      }
+      std::printf("  (%zu %s groups fitted in %.1f s, %s profile)\n", groups.size(),
+                  type == MotionType::kRotation ? "hinge" : "slider", seconds_since(tf), profile.c_str());
+    }
+    if (n_fit == 0) {
+      std::fprintf(stderr, "ukmd-demo: no movable joints to fit\n");
+      return 1;
+    }
+    std::printf("\nmean axis error %.2f° over %d joints", sum_axis / n_fit, n_fit);
+    if (n_hinge) std::printf(", mean pivot error %.2f%% of the part diagonal over %d hinges", sum_pivot / n_hinge, n_hinge);
+    std::printf("; total %.1f s\n", seconds_since(t0));
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "ukmd-demo: %s\n", e.what());
+    return 1;
+  }
+}
