@@ -1,5 +1,5 @@
 // Adam step throughput and tape overhead.
-//   BM_AdamStep/<n>: one Adam step over one flat float parameter of n values (grad preset),
+//   BM_AdamStep/<n>/<threads>: one Adam step over one flat float parameter of n values (grad preset),
 //     as the peer bench_adam.py times torch.optim.Adam.step(). bytes/s counts the minimal
 //     traffic of a fused kernel: read p, g, m, v and write p, m, v = 28 B per value.
 //   BM_TapeNode/<nodes>: record `nodes` small elementwise ops ([4] floats) on a cleared tape;
@@ -8,12 +8,14 @@
 
 #include "ukmd/autodiff/ops.h"
 #include "ukmd/autodiff/optim.h"
+#include "ukmd/engine/parallel.h"
 #include "ukmd/engine/rng.h"
 
 using namespace ukmd;
 
 static void BM_AdamStep(benchmark::State& state) {
   const int64_t n = state.range(0);
+  set_num_threads(static_cast<int>(state.range(1)));
   ad::Parameter<float> p("p", {n});
   Rng rng(0);
   for (int64_t i = 0; i < n; ++i) {
@@ -29,7 +31,10 @@ static void BM_AdamStep(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * n);
   state.SetBytesProcessed(state.iterations() * n * 28);
 }
-BENCHMARK(BM_AdamStep)->Arg(1000)->Arg(100000)->Arg(10000000)->UseRealTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_AdamStep)
+    ->ArgsProduct({{1000, 100000, 10000000}, {1, 2}})
+    ->UseRealTime()
+    ->Unit(benchmark::kMicrosecond);
 
 static void tape_nodes(benchmark::State& state, bool with_backward) {
   const int64_t nodes = state.range(0);

@@ -2,7 +2,7 @@
 """Runs ukmd-bench and the PyTorch peer scripts (/work/shared/peers/torch) in one go, with the
 same thread count, and prints a Markdown table: ours, peer, ratio, % of measured FP32 peak.
 
-usage: bench/compare_torch.py [--bench build/kern/bench/ukmd-bench] [--threads 2]
+usage: bench/compare_torch.py [--bench build/release/bench/ukmd-bench] [--threads 2]
                               [--repetitions 5] [--peers /work/shared/peers/torch] [--rows chamfer,box]
 
 Extending: add a Row to ROWS. A row names our benchmark (its median aggregate is used), the
@@ -60,6 +60,11 @@ ROWS = [
     Row("box penetration fwd+bwd 16 joints x 1024 pts", "BM_BoxPenetrationFwdBwd/16/1024/{t}", "bench_boxsdf", {},
         [{"bench": "box_sdf_penetration", "phase": "fwd+bwd"}], "box", flops=False,
         notes="ours also returns d/dpoints, d/dbox"),
+] + [
+    Row(f"Adam step, {n:.0e} floats", f"BM_AdamStep/{n}/{{t}}", "bench_adam", {"sizes": [n], "reps": 7},
+        [{"bench": "adam", "n_params": n}], "adam", flops=False,
+        notes="torch.optim.Adam.step(), foreach False and True, fastest kept")
+    for n in (1000, 100000, 10000000)
 ]
 
 PEER_RUNNER = r"""
@@ -111,7 +116,7 @@ def fmt_time(s):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     here = os.path.dirname(os.path.abspath(__file__))
-    ap.add_argument("--bench", default=os.path.join(here, "..", "build", "kern", "bench", "ukmd-bench"))
+    ap.add_argument("--bench", default=os.path.join(here, "..", "build", "release", "bench", "ukmd-bench"))
     ap.add_argument("--peers", default="/work/shared/peers/torch")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--repetitions", type=int, default=5)
