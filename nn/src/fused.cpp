@@ -1,6 +1,7 @@
 #include "ukmd/nn/fused.h"
 
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "batch_norm_util.h"
@@ -16,8 +17,134 @@ using detail::kSubRows;
 using detail::MapMat;
 
 // Node layout: inputs x, W, b, gamma, beta; saved = [z (rows*out), mean (out), istd (out)]
-// (batch statistics in training, running ones in eval); idx = argmax rows (pooled form).
+// (batch statistics in training, running ones in eval); idx = the argmax point of each
+// pooled value, [b, out] (pooled form).
 enum : int { kIpMode = 0, kIpPool = 1, kIpPoints = 2 };
+
+// Outer blocks and their cache tiles. Plain form: detail::row_blocks. Pooled form: blocks of
+// whole items (at most kMaxBlocks), and tiles never cross an item, so a tile's rows belong
+// to one item and each item's running maximum has one writer. Both depend on the sizes
+// only, never on the thread count.
+struct Tiling {
+  int64_t rows = 0, per = 0, count = 0;
+  int64_t item_rows = 0;  // pooled: points per item; 0: plain
+  int64_t begin(int64_t i) const { return std::min(rows, i * per); }
+  int64_t end(int64_t i) const { return std::min(rows, (i + 1) * per); }
+  // f(r0, len) for the tiles of block i, in row order.
+  template <class F>
+  void tiles(int64_t i, F&& f) const {
+    const int64_t seg = item_rows ? item_rows : per;
+    for (int64_t s = begin(i); s < end(i); s += seg) {
+      const int64_t se = std::min(end(i), s + seg);
+      for (int64_t r = s; r < se; r += kSubRows) f(r, std::min(kSubRows, se - r));
+    }
+  }
+};
+
+Tiling make_tiling(int64_t rows, bool pool, int64_t pts) {
+  Tiling t;
+  t.rows = rows;
+  if (!pool) {
+    const detail::RowBlocks b = detail::row_blocks(rows);
+    t.per = b.per, t.count = b.count;
+    return t;
+  }
+  const int64_t items = rows / pts;
+  const int64_t per_items = (items + detail::kMaxBlocks - 1) / detail::kMaxBlocks;
+  t.item_rows = pts;
+  t.per = per_items * pts;
+  t.count = (items + per_items - 1) / per_items;
+  return t;
+}
+
+// ---- Elementwise kernels over a [len, c] tile, rows outer and channels inner, as free
+// functions on restrict pointers so that the channel loop vectorises (through lambda
+// captures the compiler must assume aliasing and stays scalar). ----
+
+// y = lrelu(gamma (z - mean) istd + beta): the expression batch_norm then leaky_relu uses.
+template <class T>
+void bn_lrelu_rows(const T* __restrict z, T* __restrict y, int64_t len, int64_t c,
+                   const T* __restrict gamma, const T* __restrict mean,
+                   const T* __restrict istd, const T* __restrict beta, T slope) {
+  for (int64_t r = 0; r < len; ++r) {
+    const T* __restrict zr = z + r * c;
+    T* __restrict yr = y + r * c;
+#pragma omp simd
+    for (int64_t j = 0; j < c; ++j) {
+      const T h = gamma[j] * ((zr[j] - mean[j]) * istd[j]) + beta[j];
+      yr[j] = h > 0 ? h : slope * h;
+    }
+  }
+}
+
+// a1 += sum_r dh, a2 += sum_r dh xh with dh = g lrelu'(y), xh = (z - mean) istd.
+template <class T>
+void dh_sums_rows(const T* __restrict z, const T* __restrict y, const T* __restrict g,
+                  int64_t len, int64_t c, const T* __restrict mean, const T* __restrict istd,
+                  T slope, T* __restrict a1, T* __restrict a2) {
+  for (int64_t r = 0; r < len; ++r) {
+    const T* __restrict zr = z + r * c;
+    const T* __restrict yr = y + r * c;
+    const T* __restrict gr = g + r * c;
+#pragma omp simd
+    for (int64_t j = 0; j < c; ++j) {
+      const T xh = (zr[j] - mean[j]) * istd[j];
+      const T dh = yr[j] > 0 ? gr[j] : slope * gr[j];
+      a1[j] += dh;
+      a2[j] += dh * xh;
+    }
+  }
+}
+
+// dz = k (dh - m1 - xh m2), dh = g lrelu'(y).
+template <class T>
+void dz_rows(const T* __restrict z, const T* __restrict y, const T* __restrict g, T* __restrict dz,
+             int64_t len, int64_t c, const T* __restrict mean, const T* __restrict istd,
+             const T* __restrict k, const T* __restrict m1, const T* __restrict m2, T slope) {
+  for (int64_t r = 0; r < len; ++r) {
+    const T* __restrict zr = z + r * c;
+    const T* __restrict yr = y + r * c;
+    const T* __restrict gr = g + r * c;
+    T* __restrict dr = dz + r * c;
+#pragma omp simd
+    for (int64_t j = 0; j < c; ++j) {
+      const T xh = (zr[j] - mean[j]) * istd[j];
+      const T dh = yr[j] > 0 ? gr[j] : slope * gr[j];
+      dr[j] = k[j] * (dh - m1[j] - xh * m2[j]);
+    }
+  }
+}
+
+// Pooled form, off the argmax rows (dh = 0): dz = -k (m1 + xh m2).
+template <class T>
+void dz_rows_pooled(const T* __restrict z, T* __restrict dz, int64_t len, int64_t c,
+                    const T* __restrict mean, const T* __restrict istd, const T* __restrict k,
+                    const T* __restrict m1, const T* __restrict m2) {
+  for (int64_t r = 0; r < len; ++r) {
+    const T* __restrict zr = z + r * c;
+    T* __restrict dr = dz + r * c;
+#pragma omp simd
+    for (int64_t j = 0; j < c; ++j) dr[j] = -k[j] * (m1[j] + (zr[j] - mean[j]) * istd[j] * m2[j]);
+  }
+}
+
+// Running max and min over the rows of a tile, with the first index (m0 + r) on ties.
+template <class T>
+void extremes_rows(const T* __restrict z, int64_t len, int64_t c, int32_t m0, T* __restrict mx,
+                   int32_t* __restrict ix, T* __restrict mn, int32_t* __restrict in) {
+  for (int64_t r = 0; r < len; ++r) {
+    const T* __restrict zr = z + r * c;
+    const int32_t m = m0 + static_cast<int32_t>(r);
+#pragma omp simd
+    for (int64_t j = 0; j < c; ++j) {
+      const bool gt = zr[j] > mx[j], lt = zr[j] < mn[j];
+      mx[j] = gt ? zr[j] : mx[j];
+      ix[j] = gt ? m : ix[j];
+      mn[j] = lt ? zr[j] : mn[j];
+      in[j] = lt ? m : in[j];
+    }
+  }
+}
 
 template <class T>
 void fused_backward(ad::Tape<T>& t, const ad::Node<T>& n) {
@@ -37,7 +164,7 @@ void fused_backward(ad::Tape<T>& t, const ad::Node<T>& n) {
   const T* istd = mean + out;
   const T* g = n.grad;
   const T* y = n.value;
-  const detail::RowBlocks blocks = detail::row_blocks(rows);
+  const Tiling tiling = make_tiling(rows, pool, pts);
 
   // Pass 1: s1 = sum dh, s2 = sum dh xh per channel.
   std::vector<double> s1(out, 0.0), s2(out, 0.0);
@@ -56,28 +183,20 @@ void fused_backward(ad::Tape<T>& t, const ad::Node<T>& n) {
         s2[j] += double(dh) * double(xh);
       }
   } else {
-    std::vector<double> part(static_cast<size_t>(2 * blocks.count * out), 0.0);
-    std::vector<T> acc(static_cast<size_t>(2 * blocks.count * out));
-    parallel_for(0, blocks.count, [&](int64_t i) {
+    std::vector<double> part(static_cast<size_t>(2 * tiling.count * out), 0.0);
+    std::vector<T> acc(static_cast<size_t>(2 * tiling.count * out));
+    parallel_for(0, tiling.count, [&](int64_t i) {
       double* p1 = part.data() + 2 * i * out;
       double* p2 = p1 + out;
       T* a1 = acc.data() + 2 * i * out;
       T* a2 = a1 + out;
-      for (int64_t r0 = blocks.begin(i); r0 < blocks.end(i); r0 += kSubRows) {
-        const int64_t r1 = std::min(blocks.end(i), r0 + kSubRows);
+      tiling.tiles(i, [&](int64_t r0, int64_t len) {
         std::fill_n(a1, 2 * out, T(0));
-        for (int64_t r = r0; r < r1; ++r)
-          for (int64_t j = 0; j < out; ++j) {
-            const T xh = (z[r * out + j] - mean[j]) * istd[j];
-            const T gg = g[r * out + j];
-            const T dh = y[r * out + j] > 0 ? gg : slope * gg;
-            a1[j] += dh;
-            a2[j] += dh * xh;
-          }
+        dh_sums_rows(z + r0 * out, y + r0 * out, g + r0 * out, len, out, mean, istd, slope, a1, a2);
         for (int64_t j = 0; j < out; ++j) p1[j] += a1[j], p2[j] += a2[j];
-      }
+      });
     }, detail::serial_below(rows * out));
-    for (int64_t i = 0; i < blocks.count; ++i)
+    for (int64_t i = 0; i < tiling.count; ++i)
       for (int64_t j = 0; j < out; ++j)
         s1[j] += part[2 * i * out + j], s2[j] += part[(2 * i + 1) * out + j];
   }
@@ -87,46 +206,35 @@ void fused_backward(ad::Tape<T>& t, const ad::Node<T>& n) {
     for (int64_t j = 0; j < out; ++j) nbeta.grad[j] += static_cast<T>(s1[j]);
   if (!nx.grad && !nw.grad && !nb.grad) return;
 
-  // Pass 2, per sub-block: the dz tile, then dx += dz W and dW_block += dz^T x.
+  // Pass 2, per tile: dz = k (dh - m1 - xh m2) with k = gamma istd (m1 = m2 = 0 in eval),
+  // then dx += dz W and dW_block += dz^T x while the tile is in cache.
   std::vector<T> k(out), m1(out), m2(out);
   for (int64_t j = 0; j < out; ++j) {
     k[j] = ng.value[j] * istd[j];
     m1[j] = train ? static_cast<T>(s1[j] / double(rows)) : T(0);
     m2[j] = train ? static_cast<T>(s2[j] / double(rows)) : T(0);
   }
-  T* tiles = t.alloc(blocks.count * kSubRows * out);
-  T* dw_part = nw.grad ? t.alloc(blocks.count * out * in) : nullptr;
-  T* db_part = nb.grad ? t.alloc(blocks.count * out) : nullptr;
+  T* tiles = t.alloc(tiling.count * kSubRows * out);
+  T* dw_part = nw.grad ? t.alloc(tiling.count * out * in) : nullptr;
+  T* db_part = nb.grad ? t.alloc(tiling.count * out) : nullptr;
   CMapMat<T> W(nw.value, out, in);
-  parallel_for(0, blocks.count, [&](int64_t i) {
+  parallel_for(0, tiling.count, [&](int64_t i) {
     T* tile = tiles + i * kSubRows * out;
     if (db_part) std::fill_n(db_part + i * out, out, T(0));
     bool first = true;
-    for (int64_t r0 = blocks.begin(i); r0 < blocks.end(i); r0 += kSubRows) {
-      const int64_t len = std::min(blocks.end(i) - r0, kSubRows);
+    tiling.tiles(i, [&](int64_t r0, int64_t len) {
       if (pool) {
-        // dh is zero off the argmax rows; the sparse part is added below.
-        for (int64_t r = 0; r < len; ++r) {
-          const T* zr = z + (r0 + r) * out;
-          T* dz = tile + r * out;
-          for (int64_t j = 0; j < out; ++j) dz[j] = -k[j] * (m1[j] + (zr[j] - mean[j]) * istd[j] * m2[j]);
+        // dh is zero off the argmax rows; the tile lies in one item, whose argmax rows get
+        // their k dh below.
+        dz_rows_pooled(z + r0 * out, tile, len, out, mean, istd, k.data(), m1.data(), m2.data());
+        const int64_t item = r0 / pts, m0 = r0 - item * pts;
+        for (int64_t j = 0; j < out; ++j) {
+          const int64_t m = n.idx[item * out + j] - m0;
+          if (m >= 0 && m < len) tile[m * out + j] += k[j] * dh_pool[item * out + j];
         }
-        for (int64_t item = r0 / pts; item <= (r0 + len - 1) / pts; ++item)
-          for (int64_t j = 0; j < out; ++j) {
-            const int64_t m = item * pts + n.idx[item * out + j];
-            if (m >= r0 && m < r0 + len) tile[(m - r0) * out + j] += k[j] * dh_pool[item * out + j];
-          }
       } else {
-        for (int64_t r = 0; r < len; ++r) {
-          const int64_t o = (r0 + r) * out;
-          T* dz = tile + r * out;
-          for (int64_t j = 0; j < out; ++j) {
-            const T xh = (z[o + j] - mean[j]) * istd[j];
-            const T gg = g[o + j];
-            const T dh = y[o + j] > 0 ? gg : slope * gg;
-            dz[j] = k[j] * (dh - m1[j] - xh * m2[j]);
-          }
-        }
+        dz_rows(z + r0 * out, y + r0 * out, g + r0 * out, tile, len, out, mean, istd, k.data(),
+                m1.data(), m2.data(), slope);
       }
       CMapMat<T> G(tile, len, out);
       if (nx.grad) {
@@ -147,24 +255,25 @@ void fused_backward(ad::Tape<T>& t, const ad::Node<T>& n) {
           for (int64_t j = 0; j < out; ++j) db[j] += tile[r * out + j];
       }
       first = false;
-    }
+    });
   }, detail::serial_below(rows * out * in));
+  // Combine the block partials in block order (each element has one writer).
   if (dw_part)
     parallel_for(0, out, [&](int64_t o) {
       T* dst = nw.grad + o * in;
-      for (int64_t i = 0; i < blocks.count; ++i) {
+      for (int64_t i = 0; i < tiling.count; ++i) {
         const T* src = dw_part + (i * out + o) * in;
         for (int64_t q = 0; q < in; ++q) dst[q] += src[q];
       }
-    }, detail::serial_below(blocks.count * out * in));
+    }, detail::serial_below(tiling.count * out * in));
   if (db_part)
-    for (int64_t i = 0; i < blocks.count; ++i)
+    for (int64_t i = 0; i < tiling.count; ++i)
       for (int64_t j = 0; j < out; ++j) nb.grad[j] += db_part[i * out + j];
 }
 
 template <class T>
 ad::Var<T> fused_impl(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma,
-                      ad::Var<T> beta, Mode mode, std::type_identity_t<BatchNormStats<T>>* running, double slope,
+                      ad::Var<T> beta, Mode mode, BatchNormStats<T>* running, double slope,
                       const BatchNormOptions& opt, bool pool) {
   const char* op = pool ? "dense_bn_lrelu_max" : "dense_bn_lrelu";
   ad::Tape<T>& t = ad::tape_of<T>(op, {x, W, b, gamma, beta});
@@ -190,13 +299,13 @@ ad::Var<T> fused_impl(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma
     ys.dims[ys.rank - 1] = out;
   const uint32_t id = t.add_node(op, ys, {x, W, b, gamma, beta}, &fused_backward<T>);
   ad::Node<T>& n = t.node(id);
+  const int64_t pts = pool ? xs[1] : 0;
   n.ip[kIpMode] = static_cast<int64_t>(mode);
   n.ip[kIpPool] = pool ? 1 : 0;
-  n.ip[kIpPoints] = pool ? xs[1] : 0;
+  n.ip[kIpPoints] = pts;
   n.p[0] = slope;
   n.p[1] = opt.eps;
   n.saved = t.alloc(rows * out + 2 * out);
-  if (pool) n.idx = t.alloc_index(xs[0] * out);
   T* z = n.saved;
   T* mean = z + rows * out;
   T* istd = mean + out;
@@ -205,22 +314,39 @@ ad::Var<T> fused_impl(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma
   const T* gv = t.input(n, 3).value;
   const T* betav = t.input(n, 4).value;
   CMapMat<T> Wm(t.input(n, 1).value, out, in);
-  const detail::RowBlocks blocks = detail::row_blocks(rows);
+  const Tiling tiling = make_tiling(rows, pool, pts);
 
-  // Pass 1: z = x W^T + b per sub-block, reduced to batch statistics while cache-hot.
+  // Pooled form: the running max and min of z per item and channel, with their first
+  // index. y = lrelu(gamma (z - mean) istd + beta) is monotone in z (every rounded step is),
+  // increasing for gamma > 0 and decreasing for gamma < 0, so the max of y over the points is
+  // y at the argmax (gamma > 0) or argmin (gamma < 0) of z: the [b, n, out] activation is
+  // never formed. (Where rounding makes y tie between different z, the gradient goes to the
+  // extreme z rather than the first tied index: an equally valid subgradient.)
+  const int64_t items = pool ? xs[0] : 0;
+  std::vector<T> zmax(items * out, -std::numeric_limits<T>::infinity());
+  std::vector<T> zmin(items * out, std::numeric_limits<T>::infinity());
+  std::vector<int32_t> imax(items * out, 0), imin(items * out, 0);
+
+  // Pass 1: z = x W^T + b per tile, reduced to batch statistics (and the per-item extremes)
+  // while cache-hot.
   const bool train = mode == Mode::kTrain;
-  detail::BlockStats st(train ? blocks.count : 0, out);
-  std::vector<T> scratch(train ? static_cast<size_t>(3 * out * blocks.count) : 0);
-  parallel_for(0, blocks.count, [&](int64_t i) {
-    for (int64_t r0 = blocks.begin(i); r0 < blocks.end(i); r0 += kSubRows) {
-      const int64_t len = std::min(blocks.end(i) - r0, kSubRows);
+  detail::BlockStats st(train ? tiling.count : 0, out);
+  std::vector<T> scratch(train ? static_cast<size_t>(3 * out * tiling.count) : 0);
+  parallel_for(0, tiling.count, [&](int64_t i) {
+    tiling.tiles(i, [&](int64_t r0, int64_t len) {
       MapMat<T> Z(z + r0 * out, len, out);
       Z.noalias() = CMapMat<T>(xv + r0 * in, len, in) * Wm.transpose();
       Z.rowwise() += CMapRowVec<T>(bv, out);
       if (train)
         detail::accumulate_stats(z + r0 * out, len, out, st.n[i], st.mean_of(i), st.m2_of(i),
                                  scratch.data() + 3 * out * i);
-    }
+      if (pool) {
+        const int64_t item = r0 / pts;
+        extremes_rows(z + r0 * out, len, out, static_cast<int32_t>(r0 - item * pts),
+                      zmax.data() + item * out, imax.data() + item * out,
+                      zmin.data() + item * out, imin.data() + item * out);
+      }
+    });
   }, detail::serial_below(rows * out * in));
   if (train) {
     st.finish(opt.eps, opt.momentum, running, mean, istd);
@@ -231,35 +357,26 @@ ad::Var<T> fused_impl(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma
     }
   }
 
-  // Pass 2: y = lrelu(gamma (z - mean) istd + beta), written out or max-pooled per item.
-  // Same expression as batch_norm followed by leaky_relu, so the two agree to the bit.
+  // Pass 2: y = lrelu(gamma (z - mean) istd + beta), the expression batch_norm followed by
+  // leaky_relu evaluates; written out, or evaluated at the pooled point only.
   const T sl = static_cast<T>(slope);
   T* y = n.value;
   if (!pool) {
-    parallel_for(0, blocks.count, [&](int64_t i) {
-      for (int64_t r = blocks.begin(i); r < blocks.end(i); ++r)
-        for (int64_t j = 0; j < out; ++j) {
-          const T h = gv[j] * ((z[r * out + j] - mean[j]) * istd[j]) + betav[j];
-          y[r * out + j] = h > 0 ? h : sl * h;
-        }
+    parallel_for(0, tiling.count, [&](int64_t i) {
+      const int64_t r0 = tiling.begin(i);
+      bn_lrelu_rows(z + r0 * out, y + r0 * out, tiling.end(i) - r0, out, gv, mean, istd, betav, sl);
     }, detail::serial_below(rows * out));
   } else {
-    const int64_t pts = xs[1];
-    int32_t* idx = n.idx;
-    parallel_for(0, xs[0], [&](int64_t i) {
-      T* yi = y + i * out;
-      int32_t* ii = idx + i * out;
-      for (int64_t m = 0; m < pts; ++m) {
-        const T* zr = z + (i * pts + m) * out;
-        for (int64_t j = 0; j < out; ++j) {
-          const T h = gv[j] * ((zr[j] - mean[j]) * istd[j]) + betav[j];
-          const T v = h > 0 ? h : sl * h;
-          const bool gt = m == 0 || v > yi[j];  // first index wins ties
-          yi[j] = gt ? v : yi[j];
-          ii[j] = gt ? static_cast<int32_t>(m) : ii[j];
-        }
+    n.idx = t.alloc_index(items * out);
+    for (int64_t i = 0; i < items; ++i)
+      for (int64_t j = 0; j < out; ++j) {
+        const T a = gv[j] * istd[j];
+        // gamma == 0: y is constant over the points and the first index wins, as in max.
+        const int32_t m = a > 0 ? imax[i * out + j] : (a < 0 ? imin[i * out + j] : 0);
+        const T h = gv[j] * ((z[(i * pts + m) * out + j] - mean[j]) * istd[j]) + betav[j];
+        y[i * out + j] = h > 0 ? h : sl * h;
+        n.idx[i * out + j] = m;
       }
-    }, detail::serial_below(rows * out));
   }
   return t.finish(id);
 }

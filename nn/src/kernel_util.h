@@ -78,10 +78,10 @@ namespace ukmd::nn::detail {
 // deviations from it are summed in T (short sums over at most kSubRows rows, vectorised over
 // channels), the merge is in double.
 template <class T>
-void accumulate_stats(const T* z, int64_t len, int64_t c, double& n, double* mean, double* m2,
-                      T* scratch) {
+void accumulate_stats(const T* __restrict z, int64_t len, int64_t c, double& n,
+                      double* __restrict mean, double* __restrict m2, T* __restrict scratch) {
   if (len <= 0) return;
-  T* s = scratch;
+  T* __restrict s = scratch;
   std::fill_n(s, c, T(0));
   for (int64_t r = 0; r < len; ++r) {
     const T* zr = z + r * c;
@@ -91,8 +91,8 @@ void accumulate_stats(const T* z, int64_t len, int64_t c, double& n, double* mea
   for (int64_t j = 0; j < c; ++j) s[j] *= inv;  // now the sub-block mean
   // Second pass over the (cache-hot) tile for the deviations; the sub-block means are
   // refined by one correction term so that float rounding in the mean does not bias M2.
-  T* d1 = scratch + c;
-  T* d2 = scratch + 2 * c;
+  T* __restrict d1 = scratch + c;
+  T* __restrict d2 = scratch + 2 * c;
   std::fill_n(d1, 2 * c, T(0));
   for (int64_t r = 0; r < len; ++r) {
     const T* zr = z + r * c;

@@ -3,7 +3,7 @@
 #include <cmath>
 
 #include "ukmd/engine/check.h"
-#include "ukmd/nn/dense.h"
+#include "ukmd/autodiff/ops/linalg.h"
 
 namespace ukmd::nn {
 
@@ -28,8 +28,8 @@ Linear<T>::Linear(const std::string& layer_name, int64_t in_features, int64_t ou
 }
 
 template <class T>
-ad::Var<T> Linear<T>::operator()(ad::Tape<T>& t, ad::Var<T> x) {
-  return dense(x, t.param(weight), t.param(bias));
+ad::Var<T> Linear<T>::operator()(ad::Tape<T>& t, ad::Var<T> x, bool track_grad) {
+  return ad::linear(x, use_param(t, weight, track_grad), use_param(t, bias, track_grad));
 }
 
 template <class T>
@@ -55,8 +55,9 @@ BatchNorm1d<T>::BatchNorm1d(const std::string& layer_name, int64_t c, BatchNormO
 }
 
 template <class T>
-ad::Var<T> BatchNorm1d<T>::operator()(ad::Tape<T>& t, ad::Var<T> x, Mode mode) {
-  return batch_norm(x, t.param(weight), t.param(bias), mode, &running, opt);
+ad::Var<T> BatchNorm1d<T>::operator()(ad::Tape<T>& t, ad::Var<T> x, Mode mode, bool track_grad) {
+  return batch_norm(x, use_param(t, weight, track_grad), use_param(t, bias, track_grad), mode,
+                    &running, opt);
 }
 
 template <class T>

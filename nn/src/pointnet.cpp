@@ -1,10 +1,10 @@
 #include "ukmd/nn/pointnet.h"
 
 #include "ukmd/autodiff/ops/elementwise.h"
+#include "ukmd/autodiff/ops/linalg.h"
+#include "ukmd/autodiff/ops/reduce.h"
 #include "ukmd/engine/check.h"
-#include "ukmd/nn/dense.h"
 #include "ukmd/nn/fused.h"
-#include "ukmd/nn/max_pool.h"
 #include "ukmd/nn/state_io.h"
 
 namespace ukmd::nn {
@@ -34,7 +34,8 @@ PointNetEncoder<T>::PointNetEncoder(const PointNetConfig& config, Rng& rng) : cf
 }
 
 template <class T>
-ad::Var<T> PointNetEncoder<T>::operator()(ad::Tape<T>& t, ad::Var<T> points, Mode mode) {
+ad::Var<T> PointNetEncoder<T>::operator()(ad::Tape<T>& t, ad::Var<T> points, Mode mode,
+                                          bool track_grad) {
   const ad::Shape& s = points.shape();
   UKMD_CHECK(s.rank == 3 && s[2] == cfg_.in_channels && s[1] >= 1,
              "[nn] PointNetEncoder: points must be [b, n, " << cfg_.in_channels << "], got " << s.str());
@@ -42,24 +43,24 @@ ad::Var<T> PointNetEncoder<T>::operator()(ad::Tape<T>& t, ad::Var<T> points, Mod
   ad::Var<T> h = points;
   // One layer with BN and activation, fused or composed; pooled when `pool`.
   auto layer = [&](Linear<T>& lin, BatchNorm1d<T>& bn, bool pool) {
-    ad::Var<T> W = t.param(lin.weight), b = t.param(lin.bias);
-    ad::Var<T> gamma = t.param(bn.weight), beta = t.param(bn.bias);
+    ad::Var<T> W = use_param(t, lin.weight, track_grad), b = use_param(t, lin.bias, track_grad);
+    ad::Var<T> gamma = use_param(t, bn.weight, track_grad), beta = use_param(t, bn.bias, track_grad);
     if (cfg_.fused)
       return pool ? dense_bn_lrelu_max(h, W, b, gamma, beta, mode, &bn.running, cfg_.slope, bn.opt)
                   : dense_bn_lrelu(h, W, b, gamma, beta, mode, &bn.running, cfg_.slope, bn.opt);
-    ad::Var<T> y = ad::leaky_relu(batch_norm(dense(h, W, b), gamma, beta, mode, &bn.running, bn.opt),
-                                  cfg_.slope);
-    return pool ? max_over_points(y) : y;
+    ad::Var<T> y = ad::leaky_relu(
+        batch_norm(ad::linear(h, W, b), gamma, beta, mode, &bn.running, bn.opt), cfg_.slope);
+    return pool ? ad::max(y, 1).values : y;
   };
   for (size_t k = 0; k < L; ++k) {
     const bool last = k + 1 == L;
     if (last && cfg_.variant == PointNetVariant::kPaper)
-      h = max_over_points(point_[k](t, h));
+      h = ad::max(point_[k](t, h, track_grad), 1).values;
     else
       h = layer(point_[k], point_bn_[k], last);
   }
   for (size_t k = 0; k < head_.size(); ++k) h = layer(head_[k], head_bn_[k], false);
-  return out_(t, h);
+  return out_(t, h, track_grad);
 }
 
 template <class T>

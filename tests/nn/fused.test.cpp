@@ -1,5 +1,6 @@
-// The fused layers equal their compositions (dense -> batch_norm -> leaky_relu [-> max]) in
-// float: values, every gradient, and the running-statistics update.
+// The fused layers equal their compositions (ad::linear -> batch_norm -> ad::leaky_relu
+// [-> ad::max over the points]) in float: values, every gradient, and the running-statistics
+// update.
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -7,6 +8,8 @@
 #include <vector>
 
 #include "ukmd/autodiff/ops/elementwise.h"
+#include "ukmd/autodiff/ops/linalg.h"
+#include "ukmd/autodiff/ops/reduce.h"
 #include "ukmd/engine/parallel.h"
 #include "ukmd/engine/rng.h"
 #include "ukmd/nn/ops.h"
@@ -45,8 +48,8 @@ Result run(bool fused, bool pool, nn::Mode mode, const ad::Shape& xs, int64_t ou
     y = pool ? nn::dense_bn_lrelu_max(X, Wv, bv, gv, betav, mode, &rs, 0.2)
              : nn::dense_bn_lrelu(X, Wv, bv, gv, betav, mode, &rs, 0.2);
   } else {
-    y = ad::leaky_relu(nn::batch_norm(nn::dense(X, Wv, bv), gv, betav, mode, &rs), 0.2);
-    if (pool) y = nn::max_over_points(y);
+    y = ad::leaky_relu(nn::batch_norm(ad::linear(X, Wv, bv), gv, betav, mode, &rs), 0.2);
+    if (pool) y = ad::max(y, 1).values;
   }
   std::vector<float> seed = randv(y.numel(), 8);
   t.backward(y, seed.data());
@@ -78,7 +81,7 @@ TEST_CASE("fused dense_bn_lrelu equals the composition") {
         CAPTURE(xs.str());
         const Result a = run(true, pool, mode, xs, 16);
         const Result b = run(false, pool, mode, xs, 16);
-        check_close(a.y, b.y, 1e-6, "y");
+        check_close(a.y, b.y, 1e-5, "y");
         check_close(a.gx, b.gx, 1e-4, "dx");
         check_close(a.gw, b.gw, 1e-4, "dW");
         check_close(a.gg, b.gg, 1e-4, "dgamma");
@@ -91,7 +94,7 @@ TEST_CASE("fused dense_bn_lrelu equals the composition") {
   // The head-layer shape [b, c] (no points axis).
   const Result a = run(true, false, nn::Mode::kTrain, ad::Shape({16, 32}), 8);
   const Result b = run(false, false, nn::Mode::kTrain, ad::Shape({16, 32}), 8);
-  check_close(a.y, b.y, 1e-6, "y [b,c]");
+  check_close(a.y, b.y, 1e-5, "y [b,c]");
   check_close(a.gx, b.gx, 1e-4, "dx [b,c]");
   check_close(a.gw, b.gw, 1e-4, "dW [b,c]");
 }

@@ -4,7 +4,6 @@
 #include <memory>
 
 #include "grad_registry.h"
-#include "ukmd/autodiff/ops/elementwise.h"
 #include "ukmd/nn/ops.h"
 #include "ukmd/nn/pointnet.h"
 
@@ -31,18 +30,6 @@ const ad::GradCheckOptions kBiasNoise{.floor = 1e-2};
 
 ad::GradInput positive(const Shape& s, uint64_t seed) { return rand_input(s, seed, 0.5, 1.5); }
 
-UKMD_GRAD_CASE("dense [b,n,in] with bias",
-               [](Tape<double>&, Args x) { return nn::dense(x[0], x[1], x[2]); },
-               {rand_input({2, 5, 3}, 1), rand_input({4, 3}, 2), rand_input({4}, 3)});
-UKMD_GRAD_CASE("dense [b,in] without bias",
-               [](Tape<double>&, Args x) { return nn::dense(x[0], x[1]); },
-               {rand_input({3, 6}, 4), rand_input({2, 6}, 5)});
-UKMD_GRAD_CASE("dense constant input", [](Tape<double>&, Args x) { return nn::dense(x[0], x[1], x[2]); },
-               {rand_input({7, 3}, 6, -1, 1, false), rand_input({4, 3}, 7), rand_input({4}, 8)});
-// Large enough for several row blocks (rows > 256) so the block-partial combine is checked.
-UKMD_GRAD_CASE("dense many rows", [](Tape<double>&, Args x) { return nn::dense(x[0], x[1], x[2]); },
-               {rand_input({2, 300, 3}, 9), rand_input({2, 3}, 10), rand_input({2}, 11)});
-
 UKMD_GRAD_CASE("batch_norm train [b,c]",
                [](Tape<double>&, Args x) {
                  return nn::batch_norm(x[0], x[1], x[2], nn::Mode::kTrain, nullptr);
@@ -59,11 +46,6 @@ UKMD_GRAD_CASE("batch_norm eval [b,n,c]",
                  return nn::batch_norm(x[0], x[1], x[2], nn::Mode::kEval, &s);
                },
                {rand_input({2, 4, 3}, 26), positive({3}, 27), rand_input({3}, 28)});
-
-UKMD_GRAD_CASE("max_over_points", [](Tape<double>&, Args x) { return nn::max_over_points(x[0]); },
-               {rand_input({3, 6, 4}, 30)});
-UKMD_GRAD_CASE("mse_loss", [](Tape<double>&, Args x) { return nn::mse_loss(x[0], x[1]); },
-               {rand_input({3, 4}, 31), rand_input({3, 4}, 32)});
 
 UKMD_GRAD_CASE("dense_bn_lrelu train [b,n,in]",
                [](Tape<double>&, Args x) {
@@ -136,7 +118,6 @@ TEST_CASE("nn ops reject bad shapes with the op's name") {
   Var<float> x = t.constant({2, 3, 4}, 1.0f);
   Var<float> W = t.constant({5, 3}, 1.0f);
   Var<float> b = t.constant({5}, 0.0f);
-  CHECK_THROWS_WITH_AS(nn::dense(x, W, b), doctest::Contains("[nn] dense"), std::invalid_argument);
   Var<float> g = t.constant({4}, 1.0f);
   CHECK_THROWS_WITH_AS(nn::batch_norm(x, g, b, nn::Mode::kTrain, nullptr),
                        doctest::Contains("beta must be [4]"), std::invalid_argument);
@@ -145,6 +126,11 @@ TEST_CASE("nn ops reject bad shapes with the op's name") {
   Var<float> one = t.constant({1, 4}, 1.0f);
   CHECK_THROWS_WITH_AS(nn::batch_norm(one, g, g, nn::Mode::kTrain, nullptr),
                        doctest::Contains("more than 1 value per channel"), std::invalid_argument);
-  CHECK_THROWS_AS(nn::max_over_points(W), std::invalid_argument);
-  CHECK_THROWS_AS(nn::mse_loss(x, W), std::invalid_argument);
+  CHECK_THROWS_WITH_AS(nn::dense_bn_lrelu(x, W, b, b, b, nn::Mode::kTrain, nullptr, 0.2),
+                       doctest::Contains("[nn] dense_bn_lrelu: x [2,3,4] and W [5,3]"), std::invalid_argument);
+  Var<float> W4 = t.constant({5, 4}, 1.0f);
+  CHECK_THROWS_WITH_AS(nn::dense_bn_lrelu_max(one, W4, b, b, b, nn::Mode::kTrain, nullptr, 0.2),
+                       doctest::Contains("x must be [b, n, in]"), std::invalid_argument);
+  CHECK_THROWS_WITH_AS(nn::dense_bn_lrelu(x, W4, b, b, b, nn::Mode::kTrain, nullptr, -1.0),
+                       doctest::Contains("slope must be >= 0"), std::invalid_argument);
 }

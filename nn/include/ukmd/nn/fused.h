@@ -1,7 +1,8 @@
-// Fused layers: dense -> batch_norm -> leaky_relu as one op with one analytic backward, the
+// Fused layers: linear -> batch_norm -> leaky_relu as one op with one analytic backward, the
 // PointNet layer. The same math as the composition
-//   leaky_relu(batch_norm(dense(x, W, b), gamma, beta, mode, running, opt), slope)
-// (and, for the _max form, max_over_points of it), and it passes the same gradient check;
+//   ad::leaky_relu(batch_norm(ad::linear(x, W, b), gamma, beta, mode, running, opt), slope)
+// (and, for the _max form, ad::max of it over the points axis, first index on ties), and it
+// passes the same gradient check;
 // only intermediate buffers and passes over memory are saved. Per row block the GEMM output
 // tile is reduced to batch statistics while it is still in cache, and in backward the
 // pre-activation gradient tile is fed straight to the two GEMMs (dx = dz W, dW += dz^T x).
@@ -30,7 +31,7 @@ ad::Var<T> dense_bn_lrelu(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> g
                           std::type_identity_t<BatchNormStats<T>>* running, double slope,
                           const BatchNormOptions& opt = {});
 
-// The same followed by max_over_points: x [b, n, in] -> [b, out]. The [b, n, out] activation
+// The same followed by the max over the points axis: x [b, n, in] -> [b, out]. The [b, n, out] activation
 // is never stored, and backward scatters the pooled gradient to the argmax rows only.
 template <class T>
 ad::Var<T> dense_bn_lrelu_max(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma,

@@ -4,7 +4,9 @@
 // bias U(-1/sqrt(fan_in), 1/sqrt(fan_in)); BatchNorm gamma = 1, beta = 0, running mean 0 and
 // variance 1. Values are drawn weight first (row-major [out, in]), then bias.
 //
-// Conv1d with kernel 1 is Linear over channels-last features [b, n, c] (see dense.h).
+// Features are channels-last: a point cloud's features are [b, n, c] (PyTorch's Conv1d sees
+// [b, c, n]), so Conv1d with kernel 1 is Linear applied to rows of length c (ad::linear).
+// Weights keep PyTorch's [out, in] layout and can be copied from a state_dict as they are.
 // A layer is used by one thread at a time; its forward on a tape in training mode updates
 // BatchNorm running statistics in place.
 #pragma once
@@ -32,6 +34,12 @@ struct StateEntry {
 template <class T>
 void init_uniform(ad::Parameter<T>& p, double bound, Rng& rng);
 
+// p on the tape: in place with its gradient (track_grad), or as a constant copy.
+template <class T>
+ad::Var<T> use_param(ad::Tape<T>& t, ad::Parameter<T>& p, bool track_grad) {
+  return track_grad ? t.param(p) : t.constant(p.shape, p.value.data());
+}
+
 template <class T>
 struct Linear {
   std::string name;
@@ -41,8 +49,9 @@ struct Linear {
 
   Linear() = default;
   Linear(const std::string& layer_name, int64_t in_features, int64_t out_features, Rng& rng);
-  // x [..., in] -> [..., out].
-  ad::Var<T> operator()(ad::Tape<T>& t, ad::Var<T> x);
+  // x [..., in] -> [..., out] = x W^T + b (ad::linear). track_grad = false enters the
+  // parameters as constants (copies), so nothing upstream of them records a gradient.
+  ad::Var<T> operator()(ad::Tape<T>& t, ad::Var<T> x, bool track_grad = true);
   void collect(std::vector<ad::Parameter<T>*>& params);
   void collect(std::vector<StateEntry<T>>& state);
 };
@@ -63,7 +72,7 @@ struct BatchNorm1d {
   BatchNorm1d(const std::string& layer_name, int64_t channels, BatchNormOptions options = {});
   int64_t channels() const { return weight.numel(); }
   // x [..., c] -> [..., c]; kTrain normalises with batch statistics and updates running.
-  ad::Var<T> operator()(ad::Tape<T>& t, ad::Var<T> x, Mode mode);
+  ad::Var<T> operator()(ad::Tape<T>& t, ad::Var<T> x, Mode mode, bool track_grad = true);
   void collect(std::vector<ad::Parameter<T>*>& params);
   void collect(std::vector<StateEntry<T>>& state);  // weight, bias, running_mean, running_var
 };

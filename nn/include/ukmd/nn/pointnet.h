@@ -11,7 +11,9 @@
 // UKMD never puts the encoder in eval mode (§5.1, G12); forward takes the Mode explicitly.
 // With fused = true each point layer is one dense_bn_lrelu op and the last one is the
 // pooled dense_bn_lrelu_max; fused = false records the layer-by-layer composition instead
-// (dense, batch_norm, leaky_relu, max_over_points): the same function, kept as the oracle.
+// (ad::linear, batch_norm, ad::leaky_relu, ad::max over the points): the same function, kept
+// as the oracle. The head and output layers are ad::linear (+ batch_norm + leaky_relu fused
+// into dense_bn_lrelu for the head when fused).
 #pragma once
 
 #include <cstdint>
@@ -49,7 +51,9 @@ class PointNetEncoder {
 
   // points [b, n, in_channels] -> [b, out_dim]. kTrain uses batch statistics (needs b*n > 1
   // for the point layers and b > 1 for the head) and updates the running statistics.
-  ad::Var<T> operator()(ad::Tape<T>& t, ad::Var<T> points, Mode mode);
+  // track_grad = false is the no_grad forward (encoding only): parameters enter the tape as
+  // constants and no gradient buffers are allocated.
+  ad::Var<T> operator()(ad::Tape<T>& t, ad::Var<T> points, Mode mode, bool track_grad = true);
 
   std::vector<ad::Parameter<T>*> parameters();
   // Parameters and BatchNorm running statistics, in a fixed order, for save/load.
