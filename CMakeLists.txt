@@ -26,6 +26,7 @@ include(cmake/Embree.cmake)
 include(cmake/nanoflann.cmake)
 include(cmake/fmt.cmake)
 include(cmake/nlohmann_json.cmake)
+include(cmake/stb.cmake)
 
 # Compile flags shared by every ukmd target (not exported to consumers).
 add_library(ukmd_flags INTERFACE)
@@ -68,7 +69,9 @@ function(ukmd_library name)
   install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/${name}/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 endfunction()
 
-ukmd_library(engine DEPS Eigen3::Eigen OpenMP::OpenMP_CXX embree nanoflann::nanoflann fmt::fmt)
+# stb_image_write is compiled into render.cpp only: a build-time include path, not exported.
+ukmd_library(engine DEPS Eigen3::Eigen OpenMP::OpenMP_CXX embree nanoflann::nanoflann fmt::fmt
+  PRIVATE_DEPS $<BUILD_INTERFACE:ukmd_stb>)
 ukmd_library(autodiff DEPS ukmd::engine)
 ukmd_library(nn DEPS ukmd::autodiff)
 ukmd_library(pipeline DEPS ukmd::nn nlohmann_json::nlohmann_json)
