@@ -334,9 +334,10 @@ ad::Var<T> fused_impl(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma
   std::vector<T> scratch(train ? static_cast<size_t>(3 * out * tiling.count) : 0);
   parallel_for(0, tiling.count, [&](int64_t i) {
     tiling.tiles(i, [&](int64_t r0, int64_t len) {
+      // Bias first, then accumulate: saves Eigen's zero fill and a second pass for the bias.
       MapMat<T> Z(z + r0 * out, len, out);
-      Z.noalias() = CMapMat<T>(xv + r0 * in, len, in) * Wm.transpose();
-      Z.rowwise() += CMapRowVec<T>(bv, out);
+      Z.rowwise() = CMapRowVec<T>(bv, out);
+      Z.noalias() += CMapMat<T>(xv + r0 * in, len, in) * Wm.transpose();
       if (train)
         detail::accumulate_stats(z + r0 * out, len, out, st.n[i], st.mean_of(i), st.m2_of(i),
                                  scratch.data() + 3 * out * i);

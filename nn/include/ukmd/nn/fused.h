@@ -31,8 +31,12 @@ ad::Var<T> dense_bn_lrelu(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> g
                           std::type_identity_t<BatchNormStats<T>>* running, double slope,
                           const BatchNormOptions& opt = {});
 
-// The same followed by the max over the points axis: x [b, n, in] -> [b, out]. The [b, n, out] activation
-// is never stored, and backward scatters the pooled gradient to the argmax rows only.
+// The same followed by the max over the points axis: x [b, n, in] -> [b, out]. The
+// [b, n, out] activation is never formed: the activation is monotone in z per channel, so
+// the pooled point is the per-item argmax of z (gamma > 0) or argmin (gamma < 0), tracked
+// while z is computed. Backward routes the pooled gradient to that point only. Ties in z go
+// to the first index, like ad::max; where rounding makes y tie between different z the
+// gradient goes to the extreme z (an equally valid subgradient).
 template <class T>
 ad::Var<T> dense_bn_lrelu_max(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma,
                               ad::Var<T> beta, Mode mode,
