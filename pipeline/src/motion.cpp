@@ -51,10 +51,11 @@ struct WorkPool {
   }
 };
 
-// Forward + backward at the current parameters, then one Adam step. `inner`: split the
-// nearest-neighbour and per-pair work over threads (used when there are few runs).
+// Forward + backward at the current parameters, then one Adam step, on the calling thread
+// (an epoch of one run is ~0.1 ms of work: splitting it over threads costs more in forks and
+// barriers than it saves, so parallelism is over runs only).
 void epoch(Run& r, const RunData& d, const MotionConfig& cfg, std::vector<WorkF>& work,
-           std::vector<float>& gsrc, bool inner) {
+           std::vector<float>& gsrc) {
   const int k = static_cast<int>(d.tgts.size());
   const float* sp = r.p.data();
   std::fill(r.g.begin(), r.g.end(), 0.0f);
@@ -68,15 +69,9 @@ void epoch(Run& r, const RunData& d, const MotionConfig& cfg, std::vector<WorkF>
                                     gsrc.data() + i * kSourceParams,
                                     r.g.data() + kSourceParams + i * kPairParams, &r.terms[i]);
   };
-  if (inner) {
-    parallel_for(0, k, prep);
-    parallel_for(0, int64_t(k) * 4, nn);
-    parallel_for(0, k, fin);
-  } else {
-    for (int i = 0; i < k; ++i) prep(i);
-    for (int e = 0; e < 4 * k; ++e) nn(e);
-    for (int i = 0; i < k; ++i) fin(i);
-  }
+  for (int i = 0; i < k; ++i) prep(i);
+  for (int e = 0; e < 4 * k; ++e) nn(e);
+  for (int i = 0; i < k; ++i) fin(i);
   double sum = 0;
   for (int i = 0; i < k; ++i) {  // fixed order: identical for any thread count
     sum += r.pair_loss[i];
@@ -105,22 +100,16 @@ void optimise(std::vector<Run*>& runs, const std::vector<RunData>& data, const M
   size_t kmax = 0;
   for (const auto& d : data) kmax = std::max(kmax, d.tgts.size());
   WorkPool pool(static_cast<int>(kmax));
-  auto run_one = [&](Run& r, const RunData& d, bool inner) {
-    const int t = inner ? 0 : thread_index();
+  auto run_one = [&](Run& r, const RunData& d) {
+    const int t = thread_index();
     for (int e = 0; e < epochs && !r.done; ++e) {
-      epoch(r, d, cfg, pool.per_thread[t], pool.gsrc[t], inner);
+      epoch(r, d, cfg, pool.per_thread[t], pool.gsrc[t]);
       (coarse ? r.epochs_coarse : r.epochs_full) += 1;
       if (converge && converged(r, cfg)) r.done = true;
     }
   };
-  const int nt = num_threads();
-  // Whole runs per thread when they balance; else split each epoch's work (20 items for k = 5).
-  const int nr = static_cast<int>(runs.size());
-  if (nt == 1 || nr >= 4 * nt || (nr >= nt && nr % nt == 0)) {
-    parallel_for(0, int64_t(runs.size()), [&](int64_t i) { run_one(*runs[i], data[i], false); });
-  } else {
-    for (size_t i = 0; i < runs.size(); ++i) run_one(*runs[i], data[i], true);
-  }
+  // Whole runs per thread (static split in run order); a single run stays on this thread.
+  parallel_for(0, int64_t(runs.size()), [&](int64_t i) { run_one(*runs[i], data[i]); }, 2);
 }
 
 Run make_run(int group, int init, int option, int k, const Vec3f& axis, const Vec3f& pivot,
@@ -136,6 +125,7 @@ Run make_run(int group, int init, int option, int k, const Vec3f& axis, const Ve
   if (freeze_source)
     for (int a = 0; a < 3; ++a) r.frozen[pidx::kAxis + a] = 1;
   for (int i = 0; i < k; ++i) {
+    r.p[kSourceParams + i * kPairParams + pidx::kValue] = float(cfg.value_init);
     char* f = r.frozen.data() + kSourceParams + i * kPairParams;
     if (!cfg.free.local)
       for (int a = 0; a < 3; ++a) f[pidx::kLocal + a] = 1;

@@ -3,6 +3,11 @@
 // Rng. Targets are the source articulated by known values, then moved as a whole by a small
 // rotation about +Y and a translation, and mildly scaled; every cloud is sampled afresh, so
 // the Chamfer cannot reach 0.
+// Well-posedness: the cabinet's footprint is a rectangle (0.5 x 0.36) with a plinth in one
+// corner, so pre-alignment about +Y has one answer (a square footprint leaves four nearly
+// equal ones, and at 128 points sampling noise picks a wrong quarter turn); the drawer runs
+// in an opening of the front face, as a real cabinet's does (a closed front face lies inside
+// the drawer's box, so sliding out would count as collision).
 #pragma once
 
 #include <Eigen/Geometry>
@@ -73,15 +78,15 @@ struct SynthOptions {
 inline Synthetic make_synthetic(const SynthOptions& o) {
   Synthetic s;
   Rng rng(o.seed);
-  const Vec3f base_c(0, 0.4f, 0), base_h(0.25f, 0.4f, 0.25f);  // plinth inside
+  const Vec3f base_c(0, 0.4f, 0), base_h(0.25f, 0.4f, 0.18f);  // plinth inside
   Vec3f mov_c, mov_h;
   if (o.hinge) {
-    mov_c = Vec3f(0, 0.4f, 0.25f + o.door_half_thickness), mov_h = Vec3f(0.25f, 0.35f, o.door_half_thickness);
+    mov_c = Vec3f(0, 0.4f, base_h[2] + o.door_half_thickness), mov_h = Vec3f(0.25f, 0.35f, o.door_half_thickness);
     s.axis = Vec3f::UnitY();
-    s.pivot = Vec3f(-0.25f, 0.4f, 0.25f + o.door_half_thickness);
+    s.pivot = Vec3f(-0.25f, 0.4f, base_h[2] + o.door_half_thickness);
     s.values = o.values.empty() ? std::vector<float>{-0.3f, -0.55f, -0.8f, -1.0f, -1.2f} : o.values;
-  } else {
-    mov_c = Vec3f(0, 0.55f, 0.12f), mov_h = Vec3f(0.2f, 0.1f, 0.14f);
+  } else {  // front panel 0.01 proud of the cabinet front
+    mov_c = Vec3f(0, 0.55f, base_h[2] + 0.01f - 0.14f), mov_h = Vec3f(0.2f, 0.1f, 0.14f);
     s.axis = Vec3f::UnitZ();
     s.pivot = mov_c;
     s.values = o.values.empty() ? std::vector<float>{0.08f, 0.13f, 0.18f, 0.23f, 0.28f} : o.values;
@@ -92,9 +97,17 @@ inline Synthetic make_synthetic(const SynthOptions& o) {
     // the cabinet plus a plinth block at its back-left corner: breaks the footprint's
     // symmetry, so that pre-alignment about +Y has one answer
     Points B = box_surface(base_c, base_h, o.points, rng);
+    if (!o.hinge) {  // the drawer's opening: resample front-face points inside its outline
+      auto in_hole = [&](const Vec3f& p) {
+        return std::abs(p[2] - (base_c[2] + base_h[2])) < 1e-6f && std::abs(p[0] - mov_c[0]) < mov_h[0] &&
+               std::abs(p[1] - mov_c[1]) < mov_h[1];
+      };
+      for (Eigen::Index i = 0; i < B.rows(); ++i)
+        while (in_hole(B.row(i).transpose())) B.row(i) = box_surface(base_c, base_h, 1, rng).row(0);
+    }
     {
       const int nb = o.points / 6;
-      const Points blk = box_surface(Vec3f(-0.17f, 0.08f, -0.17f), Vec3f(0.08f, 0.08f, 0.08f), nb, rng);
+      const Points blk = box_surface(Vec3f(-0.17f, 0.08f, -0.10f), Vec3f(0.08f, 0.08f, 0.08f), nb, rng);
       B.bottomRows(nb) = blk;
     }
     if (o.solid_base)

@@ -59,7 +59,8 @@ TEST_CASE("motion loss: gradient of the full loss matches central differences") 
     // a pivot and value where every term is active (detach, collision, centre detach)
     const Vec3f piv = syn.pivot + Vec3f(0.02f, 0.01f, 0.05f);
     std::vector<double> sp = {0.1, 1.0, -0.05, piv[0], piv[1], piv[2]};
-    if (!hinge) sp[0] = 0.05, sp[1] = -0.08, sp[2] = 1.0;
+    // slider: sideways, into the side wall (the drawer runs in an opening of the front face)
+    if (!hinge) sp[0] = 1.0, sp[1] = -0.08, sp[2] = 0.05;
     ad::GradFunction f = [&](ad::Tape<double>& t, std::span<const ad::Var<double>> x) {
       return loss_node(t, syn.joints[0], syn.joints[1], cfg, x[0], x[1]);
     };

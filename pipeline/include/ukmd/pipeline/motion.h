@@ -13,8 +13,8 @@
 //
 // Optimisation unit: one run = one group x initialisation x pre-align option, optimised on its
 // own with the group's mean over k pairs (G18: see MotionConfig::eps_scale to reproduce a
-// batch of G groups exactly). Runs are independent and spread over parallel_for; when there
-// are fewer runs than threads, each epoch's nearest-neighbour work is split instead. Nothing
+// batch of G groups exactly). Runs are independent and spread over parallel_for, whole runs
+// per thread; a single run (fit_motion_run) stays serial: an epoch is too small to split. Nothing
 // is random except the coarse-phase point subsets (seeded per joint), so results are
 // identical for a seed whatever the thread count.
 // The reported loss of a run is the forward value of its last epoch (before the last update,

@@ -100,6 +100,12 @@ struct MotionConfig {
 
   uint64_t seed = 0;           // point subsets of the coarse phase (Rng split per run)
 
+  // Initial joint value q of every pair. 0 in the reference [C]; with abs'(0) = 0 (G16) the
+  // small-motion prior has no gradient at exactly 0, and it is the first Adam step (size lr
+  // whatever the gradient) that moves q off 0 there. Tests set it to lr to isolate the prior
+  // on targets where reconstruction gives no first step (zero motion fits exactly).
+  double value_init = 0;
+
   // The defaults of §11 for a type and profile.
   static MotionConfig make(MotionType type, MotionProfile profile = MotionProfile::Paper) {
     MotionConfig c;
