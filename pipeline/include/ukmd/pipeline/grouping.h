@@ -1,0 +1,72 @@
+// Initial embedding and grouping (ALGORITHM.md §3, [C train.py:pre_train_func,
+// compute_transformation.py]): every ordered pair of joints s -> t (t = s included) is aligned
+// by a rigid model, and each source keeps the 16 joints that align best as its cluster; all
+// later target choices draw from these clusters.
+//
+// Rigid model of a pair (11 parameters x = [u(3), q(4), v(3), phi]), source world frame:
+//   M'  = R(q/|q|) (M_s - mean M_s) + mean M_s + u            (moving part, about its centroid)
+//   X'' = R_y(phi) (X - c) + c + v,  X = [M'; B_s], c = mean X  (whole joint about +Y)
+//   l_st = CD^2(M'', M_t) / |z^m_t|^2 + CD^2(B'', B_t) / |z^b_t|^2
+// with z the target's half-extents (moving OBB, base Y-aligned box). The deformation
+// parameters of the reference never enter its loss and are left out (§3). Forward and backward
+// are fused (rigid_align_loss): chamfer nearest neighbours, then the chain rule by hand.
+// Optimisation per pair: `restarts` Adam runs (lr 0.005, 700 epochs, phi0 = r pi/2, q reset,
+// u and v carried over [C]); the pair's loss is the minimum over restarts of the last forward
+// value. D[s][t] = 1000 (l*_st + 10 [component counts differ]); cluster_s = the 16 t != s with
+// the smallest D[s][t] (ties to the lower index).
+// Threading: pairs are independent and spread over parallel_for; results do not depend on the
+// thread count.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <span>
+#include <vector>
+
+#include "ukmd/engine/chamfer.h"
+#include "ukmd/engine/types.h"
+#include "ukmd/pipeline/joint.h"
+#include "ukmd/pipeline/run_config.h"
+
+namespace ukmd::pipeline {
+
+// One pair's clouds (rows are points, source world frame) and target weights.
+template <class T>
+struct RigidPair {
+  const PointsT<T>* Ms = nullptr;  // #M x 3 source moving cloud
+  const PointsT<T>* Bs = nullptr;  // #B x 3 source base cloud
+  const PointsT<T>* Mt = nullptr;  // target moving cloud
+  const PointsT<T>* Bt = nullptr;  // target base cloud
+  T wm = 1, wb = 1;                // 1 / |z^m_t|^2, 1 / |z^b_t|^2
+};
+
+inline constexpr int kRigidParams = 11;  // u(3) q(4) v(3) phi(1)
+
+// The loss l_st at parameters x; when grad is non-null, also dl/dx (overwritten). float uses
+// the engine chamfer, double the O(nm) reference (gradient checks).
+template <class T>
+T rigid_align_loss(const std::array<T, kRigidParams>& x, const RigidPair<T>& pair,
+                   std::array<T, kRigidParams>* grad);
+
+// Initial parameters: u = v = 0, q = (1, 0, 0, 0), phi = 0.
+std::array<double, kRigidParams> rigid_identity();
+
+// Minimum over restarts of the last-epoch loss of one pair (float clouds).
+double align_pair(const RigidPair<float>& pair, const GroupingConfig& cfg, int64_t* epochs = nullptr);
+
+struct Grouping {
+  int32_t n = 0;
+  std::vector<double> distance;               // n x n row-major: D[s][t]
+  std::vector<std::vector<int32_t>> clusters; // per s: cluster_size nearest t != s, ascending D
+  int64_t epochs = 0;                         // optimiser steps over all pairs and restarts
+};
+
+// progress(done_pairs, total_pairs) is called from the calling thread between blocks of rows.
+Grouping compute_grouping(std::span<const Joint> joints, const GroupingConfig& cfg,
+                          const std::function<void(int64_t, int64_t)>& progress = {});
+
+// The clusters of a distance matrix (n x n row-major): per s, the k smallest t != s.
+std::vector<std::vector<int32_t>> clusters_from_distance(std::span<const double> D, int32_t n, int k);
+
+}  // namespace ukmd::pipeline

@@ -1,0 +1,70 @@
+// Resolution (ALGORITHM.md §6.2 - §6.5, [C resolve.py]): from every iteration's annotation and
+// validation of each joint, pick one potential motion per type, choose the joint's type by
+// confidence, then decide per part of a shape whether it moves at all.
+//   §6.2  per type: the iteration it* >= first_resolve_iteration with the smallest group error
+//         E_g (strict <, so the earliest wins ties); its validation gives range and confidence.
+//   §6.4  rotation if C_rot >= C_trans (rotation wins ties, 0 = 0 included); C* = max.
+//   §6.5  per part j: C_mov = k3 mean(M_mov) + k4 |M_mov| over the C* of the joints whose moving
+//         group holds j, C_base = k3 mean(M_base) + k5 |M_base| over the joints whose base is j
+//         (empty: 1e-13); static when C_base sigma_j > C_mov (sigma_j the mean OBB half-extent of
+//         part j); then the overrides (largest movable -> moving, largest static -> static, last
+//         maximum on ties; then the forced-static part, G7).
+// Part indices are the shape's filtered part ids (0..n-1); joint k of a shape is part k's joint.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "ukmd/engine/types.h"
+#include "ukmd/pipeline/mobility.h"
+#include "ukmd/pipeline/motion_range.h"
+#include "ukmd/pipeline/run_config.h"
+
+namespace ukmd::pipeline {
+
+// One joint's annotation and validation for one type in one iteration.
+struct TypeAnnotation {
+  int iteration = -1;
+  double group_loss = 0;           // E_g of the annotation fit
+  Vec3f axis = Vec3f::UnitY();     // snapped axis
+  Vec3f pivot = Vec3f::Zero();     // hinge pivot; slider: the moving OBB centre (unused, G34)
+  std::vector<int32_t> group;      // [source, targets...] global joint indices of the fit
+  std::vector<float> values;       // validation q_st per cluster member
+  std::vector<float> errors;       // validation 1000 L_st
+  MotionRange range;               // §6.3 from the validation
+};
+
+// §6.2: the annotation of `per_iteration` (index = iteration) with the smallest E_g among
+// iterations >= first; when none is that late, among all. Empty input throws.
+const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_iteration, int first);
+
+struct JointDecision {
+  MotionType type = MotionType::kRotation;  // kRotation or kTranslation (§6.4)
+  double confidence = 0;                     // C* = max(C_rot, C_trans)
+  const TypeAnnotation* rotation = nullptr;
+  const TypeAnnotation* translation = nullptr;
+  const TypeAnnotation& chosen() const { return type == MotionType::kRotation ? *rotation : *translation; }
+};
+
+// §6.4 (rotation wins ties).
+JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& translation);
+
+struct PartStaticInput {
+  std::vector<int32_t> moving_group;  // the part's joint: mov_part_indices (its own id first)
+  int32_t base = -1;                  // the part's joint: base part id
+  double joint_confidence = 0;        // C* of the part's joint
+  double sigma = 1;                   // mean OBB half-extent of the part
+  double area = 0;                    // mesh surface area (ForcedStatic::kLargestArea)
+};
+
+struct PartStaticDecision {
+  bool is_static = false;
+  double c_mov = 0, c_base = 0;
+  double movable = 0, static_score = 0;  // (C_mov / C_base) / sigma, (C_base / C_mov) sigma
+};
+
+// §6.5 over the parts of one shape (index = part id).
+std::vector<PartStaticDecision> decide_static(std::span<const PartStaticInput> parts, const ResolveConfig& cfg);
+
+}  // namespace ukmd::pipeline

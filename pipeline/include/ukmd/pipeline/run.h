@@ -1,0 +1,72 @@
+// The whole method on one category folder, end to end (ALGORITHM.md §1 - §6, §8):
+//   load (dataset.h) -> grouping (§3, grouping.h) -> for it = 0 .. iterations-1, for each type
+//   (rotation, then translation): targets (it 0: the first k cluster members; it >= 1: sampled
+//   with that type's encoder, §5.3), motion fit (§4, motion.h), encoder training (§5.4, it >= 1),
+//   validation against the whole cluster (§6.1) -> resolve (§6.2 - §6.5, resolve.h) -> output.
+// Output folder:
+//   shapes/<shape id>.json   per part: prediction and ground truth, shape frame (README "Output")
+//   run.json                 configuration, seed, versions, counts, drops, timing per stage
+//   checkpoints/             config.json, grouping.json, it<k>_<type>.json (+ .encoder): one per
+//                            stage and iteration, written atomically (temp file + rename)
+// Resume: a run restarted with resume = true loads every checkpoint present and computes the
+// rest; every random choice derives from cfg.seed by stage, so the final output equals that of
+// an uninterrupted run (timings aside). Loading is recomputed (it is deterministic).
+// Frames: everything is in the shape frame of the loaded (pose-perturbed) shape.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "ukmd/engine/check.h"
+#include "ukmd/pipeline/run_config.h"
+
+namespace ukmd::pipeline {
+
+struct RunProgress {
+  std::string stage;      // "load", "grouping", "rotation", "translation", "resolve"
+  int iteration = -1;     // for the motion stages
+  int step = 0, steps = 0;        // checkpointed steps: this one, all
+  int64_t done = 0, total = 0;    // within this step (pairs, groups)
+  double fraction = 0;    // of the whole run, estimated by work
+};
+
+struct RunOptions {
+  bool resume = false;    // continue from the checkpoints in `out`
+  bool force = false;     // replace an existing run in `out`
+  // Test hook: stop (return completed = false) after this many checkpoints were written by
+  // this call; < 0 never.
+  int stop_after_checkpoints = -1;
+  std::function<void(const RunProgress&)> progress;  // called on the calling thread
+  std::function<void(const std::string&)> log;       // one line, no newline
+};
+
+struct RunSummary {
+  bool completed = false;
+  int checkpoints_written = 0, checkpoints_loaded = 0;
+  int shapes = 0, parts = 0, joints = 0;
+  double seconds = 0;
+};
+
+// Thrown when `out` holds a run and neither resume nor force is set, or when resuming with a
+// configuration or input that differs from the checkpointed one.
+struct OutputExists : InputError {
+  using InputError::InputError;
+};
+
+// Runs (or resumes) the method on `input` into `out`. Throws InputError for unusable input,
+// OutputExists as above, std::invalid_argument for a bad cfg.
+RunSummary run_category(const std::filesystem::path& input, const std::filesystem::path& out,
+                        const RunConfig& cfg, const RunOptions& opt = {});
+
+// The input folder and configuration checkpointed in `out` (for resuming with no arguments).
+// Throws InputError when `out` holds none.
+std::pair<std::filesystem::path, RunConfig> checkpointed_run(const std::filesystem::path& out);
+
+// Writes `text` to `path` atomically (sibling temporary file, then rename).
+void write_file_atomic(const std::filesystem::path& path, const std::string& text);
+
+}  // namespace ukmd::pipeline

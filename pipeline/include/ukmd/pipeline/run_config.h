@@ -1,0 +1,118 @@
+// RunConfig: every knob of a whole-category run (ALGORITHM.md §3, §5, §6, §7) in one typed
+// table, built by a tool (ukmd-run) and passed by const&. Libraries never read argv or env.
+// Two profiles:
+//   paper  the released code's schedule exactly (xxh43/UKMD @cfcf14b, the [C] values of §11):
+//          N^2 pre-train pairs x 4 restarts x 700 epochs at 1024 points, 6 iterations, encoders
+//          trained 150 epochs on 2048-point inputs, paper-profile motion fits.
+//   fast   the same method with less work: coarse point counts, fewer epochs with a convergence
+//          stop, fewer iterations and a smaller encoder schedule (values in run_config.cpp).
+// Every place where paper and code disagree (§10, §11.1) is an option whose default is the
+// code's behaviour ("parity"); README.md "ukmd-run" has the full defaults table with sources.
+// JSON: run_config_to_json writes every field; apply_run_config_json overrides the fields it
+// names (unknown keys throw std::invalid_argument naming the key).
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "ukmd/pipeline/load_config.h"
+#include "ukmd/pipeline/motion_config.h"
+#include "ukmd/pipeline/motion_range.h"
+
+namespace ukmd::pipeline {
+
+// §3 initial embedding (rigid pairwise alignment) and clustering.
+struct GroupingConfig {
+  int points = 1024;              // points of each cloud used by the fit (first rows of M, B) [C]
+  int restarts = 4;               // phi0 in {0, pi/2, pi, 3pi/2} [C]
+  int epochs = 700;               // pre_annotate_transformation_max_epoch [C], [S]
+  double lr = 0.005;              // pre_annotate_optim_learning_rate [C]
+  bool warm_start_translations = true;  // [C] quirk: u, v carry over between restarts
+  int converge_window = 0;        // fast: stop a restart when its loss improved by less than
+  double converge_tol = 0;        //   converge_tol (relative) over converge_window epochs
+  int min_epochs = 0;             // never stop a restart before this many epochs
+  double amplifier = 1000;        // recon_error_amplifier [C]
+  double mismatch_penalty = 10;   // +10 when point-component counts differ [C]; [P]: similarity 0
+  int cluster_size = 16;          // joint_cluster_size [C], [P]
+};
+
+// G8 target sampling weights (§5.3).
+enum class SamplingWeights : uint8_t {
+  kSoftmaxExp,   // [C] p = softmax(exp(-d / temperature))
+  kExp,          // [P] p proportional to exp(-d)
+};
+
+// §5 outer loop.
+struct IterationConfig {
+  int iterations = 6;             // annotate_max_iteration [C]: it = 0..5
+  int first_resolve_iteration = 1;  // resolve picks it* among it >= this [C resolve.py]
+  int targets = 5;                // k: annotate_group_size 6 = 1 + k [C], [P]; [S] says group size 4
+  int validation_targets = 16;    // min(17, special_annotate_group_size 24) - 1 [C]
+  int greedy_last = 2;            // `greedy` when it >= iterations - greedy_last [C]
+  SamplingWeights sampling = SamplingWeights::kSoftmaxExp;  // G8
+  double sampling_temperature = 10;  // d / 10 [C]
+  bool train_after_iteration0 = false;  // G11: [C] never trains on the it = 0 errors
+};
+
+// §5.1, §5.4 encoder training (one encoder per motion type, G10).
+struct EncoderTrainConfig {
+  int epochs = 150;               // encoding_training_max_epoch [C]
+  double lr = 0.04;               // encoding_training_learning_rate [C], [S]
+  int batch = 16;                 // sources per Adam step [C]
+  int chunk = 64;                 // encode chunk (BN batch statistics), global index order [C]
+  int points = 1024;              // points per cloud fed to the encoder (M and B each) [C]
+  bool paper_variant = false;     // G37: [S] table without BN + LReLU after the last point layer
+  int enc_dim = 48;               // [C], [P]
+};
+
+// G7 forced-static override (§6.5).
+enum class ForcedStatic : uint8_t {
+  kPartZero,      // [C] largest_as_static labels filtered part index 0 (the index never updates)
+  kLargestArea,   // [P] corrected: the part with the largest mesh surface area
+  kNone,
+};
+
+// §6.3 - §6.5.
+struct ResolveConfig {
+  RangeConfig range;              // valid error 50, lambda1 = 2, lambda2 = 1, N_bin > 2 [C]
+  double k3 = 1, k4_moving = 3, k5_base = 10;  // lambda3, lambda4 (moving / base) [C]
+  bool force_most_movable = true; // override 1 [C]
+  bool force_most_static = true;  // override 2 [C]
+  ForcedStatic forced_static = ForcedStatic::kPartZero;  // override 3, G7
+  int sigma_samples = 1000;       // samples of part j for sigma_j and the eval diagonal (G32)
+};
+
+// §7 evaluation set-up that the run records.
+struct SplitConfig {
+  double train_fraction = 0.6;    // §1.8 60/40 split of shapes [C]
+  uint64_t seed = 0;              // the split's own seed (G6: [C] is unseeded)
+};
+
+struct RunConfig {
+  std::string profile = "paper";  // "paper" | "fast": which defaults this started from
+  uint64_t seed = 0;              // every random choice derives from this (G19)
+  LoadConfig load;
+  GroupingConfig grouping;
+  IterationConfig iteration;
+  EncoderTrainConfig encoder;
+  MotionProfile motion_profile = MotionProfile::Paper;  // MotionConfig::make(type, this)
+  int motion_epochs = 0;          // > 0 overrides both types' epochs and validation epochs
+  ResolveConfig resolve;
+  SplitConfig split;
+
+  // The defaults of a profile ("paper" or "fast"); throws std::invalid_argument otherwise.
+  static RunConfig make(const std::string& profile);
+  // The motion configuration of a type, with motion_epochs and the seed applied.
+  MotionConfig motion(MotionType type) const;
+  // Throws std::invalid_argument for out-of-range values.
+  void validate() const;
+};
+
+nlohmann::json run_config_to_json(const RunConfig& c);
+// Overrides the fields `j` names; unknown keys or wrongly typed values throw
+// std::invalid_argument("[pipeline] config: ...").
+void apply_run_config_json(const nlohmann::json& j, RunConfig& c);
+
+}  // namespace ukmd::pipeline

@@ -1,0 +1,73 @@
+// §6.2 - §6.5 resolution (resolve.h).
+#include "ukmd/pipeline/resolve.h"
+
+#include <stdexcept>
+
+namespace ukmd::pipeline {
+
+const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_iteration, int first) {
+  if (per_iteration.empty()) throw std::logic_error("[pipeline] choose_iteration: no annotation");
+  if (first >= int(per_iteration.size())) first = 0;
+  size_t best = size_t(first);
+  for (size_t i = size_t(first) + 1; i < per_iteration.size(); ++i)
+    if (per_iteration[i].group_loss < per_iteration[best].group_loss) best = i;
+  return per_iteration[best];
+}
+
+JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& translation) {
+  JointDecision d;
+  d.rotation = &rotation;
+  d.translation = &translation;
+  const double cr = rotation.range.confidence, ct = translation.range.confidence;
+  d.type = cr >= ct ? MotionType::kRotation : MotionType::kTranslation;
+  d.confidence = cr >= ct ? cr : ct;
+  return d;
+}
+
+std::vector<PartStaticDecision> decide_static(std::span<const PartStaticInput> parts, const ResolveConfig& cfg) {
+  const size_t n = parts.size();
+  std::vector<PartStaticDecision> out(n);
+  if (n == 0) return out;
+  for (size_t j = 0; j < n; ++j) {
+    double sum_mov = 0, sum_base = 0;
+    int n_mov = 0, n_base = 0;
+    for (const PartStaticInput& k : parts) {
+      for (int32_t m : k.moving_group)
+        if (m == int32_t(j)) {
+          sum_mov += k.joint_confidence;
+          ++n_mov;
+          break;
+        }
+      if (k.base == int32_t(j)) sum_base += k.joint_confidence, ++n_base;
+    }
+    PartStaticDecision& d = out[j];
+    d.c_mov = n_mov ? cfg.k3 * (sum_mov / n_mov) + cfg.k4_moving * n_mov : 1e-13;
+    d.c_base = n_base ? cfg.k3 * (sum_base / n_base) + cfg.k5_base * n_base : 1e-13;
+    d.movable = (d.c_mov / d.c_base) / parts[j].sigma;
+    d.static_score = (d.c_base / d.c_mov) * parts[j].sigma;
+    d.is_static = d.static_score > d.movable;
+  }
+  if (cfg.force_most_movable) {
+    size_t best = 0;
+    for (size_t j = 1; j < n; ++j)
+      if (out[j].movable >= out[best].movable) best = j;  // last maximum [C]
+    out[best].is_static = false;
+  }
+  if (cfg.force_most_static) {
+    size_t best = 0;
+    for (size_t j = 1; j < n; ++j)
+      if (out[j].static_score >= out[best].static_score) best = j;
+    out[best].is_static = true;
+  }
+  if (cfg.forced_static == ForcedStatic::kPartZero) {
+    out[0].is_static = true;  // [C] largest_part_index never leaves 0 (G7)
+  } else if (cfg.forced_static == ForcedStatic::kLargestArea) {
+    size_t best = 0;
+    for (size_t j = 1; j < n; ++j)
+      if (parts[j].area > parts[best].area) best = j;
+    out[best].is_static = true;
+  }
+  return out;
+}
+
+}  // namespace ukmd::pipeline

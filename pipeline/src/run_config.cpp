@@ -1,0 +1,265 @@
+// RunConfig profiles and JSON (run_config.h). One visitor names every field once, so the JSON
+// writer, the reader and the unknown-key check cannot drift apart.
+#include "ukmd/pipeline/run_config.h"
+
+#include <functional>
+#include <map>
+#include <stdexcept>
+#include <string>
+
+namespace ukmd::pipeline {
+
+namespace {
+
+using nlohmann::json;
+
+template <class E>
+struct EnumNames;
+template <>
+struct EnumNames<SamplingWeights> {
+  static constexpr std::pair<SamplingWeights, const char*> v[] = {
+      {SamplingWeights::kSoftmaxExp, "softmax_exp"}, {SamplingWeights::kExp, "exp"}};
+};
+template <>
+struct EnumNames<ForcedStatic> {
+  static constexpr std::pair<ForcedStatic, const char*> v[] = {
+      {ForcedStatic::kPartZero, "part_zero"}, {ForcedStatic::kLargestArea, "largest_area"},
+      {ForcedStatic::kNone, "none"}};
+};
+template <>
+struct EnumNames<MotionProfile> {
+  static constexpr std::pair<MotionProfile, const char*> v[] = {{MotionProfile::Paper, "paper"},
+                                                                {MotionProfile::Fast, "fast"}};
+};
+template <>
+struct EnumNames<PreGraphMethod> {
+  static constexpr std::pair<PreGraphMethod, const char*> v[] = {
+      {PreGraphMethod::kSampled, "sampled"}, {PreGraphMethod::kSstkMesh, "sstk_mesh"}};
+};
+
+template <class E>
+json enum_to_json(E e) {
+  for (const auto& [k, name] : EnumNames<E>::v)
+    if (k == e) return name;
+  return "?";
+}
+template <class E>
+void enum_from_json(const json& j, E& e, const std::string& key) {
+  if (j.is_string())
+    for (const auto& [k, name] : EnumNames<E>::v)
+      if (j.get<std::string>() == name) {
+        e = k;
+        return;
+      }
+  throw std::invalid_argument("[pipeline] config: bad value for " + key + ": " + j.dump());
+}
+
+// Calls v(dotted_key, field) for every field.
+template <class V>
+void visit_fields(RunConfig& c, V&& v) {
+  v("profile", c.profile);
+  v("seed", c.seed);
+  LoadConfig& l = c.load;
+  v("load.category", l.category);
+  v("load.pose_level", l.pose_level);
+  v("load.random_up_rotation", l.random_up_rotation);
+  v("load.fix_slider_child_centre", l.fix_slider_child_centre);
+  v("load.pre_graph", l.pre_graph);
+  v("load.pre_graph_threshold", l.pre_graph_threshold);
+  v("load.pre_graph_samples", l.pre_graph_samples);
+  v("load.root_samples", l.root_samples);
+  v("load.root_band", l.root_band);
+  v("load.relabel_roots_after_filter", l.relabel_roots_after_filter);
+  v("load.filter_samples", l.filter_samples);
+  v("load.small_part_ratio", l.small_part_ratio);
+  v("load.graph_samples", l.graph_samples);
+  v("load.graph_threshold", l.graph_threshold);
+  v("load.graph_fresh_samples", l.graph_fresh_samples);
+  v("load.graph_fallback_all_parts", l.graph_fallback_all_parts);
+  v("load.part_points", l.part_points);
+  v("load.base_neighbours", l.base_neighbours);
+  v("load.base_pool_samples", l.base_pool_samples);
+  v("load.contact_fraction", l.contact_fraction);
+  v("load.contact_step", l.contact_step);
+  v("load.unknown_joint_as_static", l.unknown_joint_as_static);
+  GroupingConfig& g = c.grouping;
+  v("grouping.points", g.points);
+  v("grouping.restarts", g.restarts);
+  v("grouping.epochs", g.epochs);
+  v("grouping.lr", g.lr);
+  v("grouping.warm_start_translations", g.warm_start_translations);
+  v("grouping.converge_window", g.converge_window);
+  v("grouping.converge_tol", g.converge_tol);
+  v("grouping.min_epochs", g.min_epochs);
+  v("grouping.amplifier", g.amplifier);
+  v("grouping.mismatch_penalty", g.mismatch_penalty);
+  v("grouping.cluster_size", g.cluster_size);
+  IterationConfig& it = c.iteration;
+  v("iteration.iterations", it.iterations);
+  v("iteration.first_resolve_iteration", it.first_resolve_iteration);
+  v("iteration.targets", it.targets);
+  v("iteration.validation_targets", it.validation_targets);
+  v("iteration.greedy_last", it.greedy_last);
+  v("iteration.sampling", it.sampling);
+  v("iteration.sampling_temperature", it.sampling_temperature);
+  v("iteration.train_after_iteration0", it.train_after_iteration0);
+  EncoderTrainConfig& e = c.encoder;
+  v("encoder.epochs", e.epochs);
+  v("encoder.lr", e.lr);
+  v("encoder.batch", e.batch);
+  v("encoder.chunk", e.chunk);
+  v("encoder.points", e.points);
+  v("encoder.paper_variant", e.paper_variant);
+  v("encoder.enc_dim", e.enc_dim);
+  v("motion.profile", c.motion_profile);
+  v("motion.epochs", c.motion_epochs);
+  ResolveConfig& r = c.resolve;
+  v("resolve.valid_error", r.range.valid_error);
+  v("resolve.lambda_valid", r.range.lambda_valid);
+  v("resolve.lambda_bins", r.range.lambda_bins);
+  v("resolve.min_bins", r.range.min_bins);
+  v("resolve.k3", r.k3);
+  v("resolve.k4_moving", r.k4_moving);
+  v("resolve.k5_base", r.k5_base);
+  v("resolve.force_most_movable", r.force_most_movable);
+  v("resolve.force_most_static", r.force_most_static);
+  v("resolve.forced_static", r.forced_static);
+  v("resolve.sigma_samples", r.sigma_samples);
+  v("split.train_fraction", c.split.train_fraction);
+  v("split.seed", c.split.seed);
+}
+
+json::json_pointer pointer_of(const std::string& dotted) {
+  std::string p = "/" + dotted;
+  for (char& ch : p)
+    if (ch == '.') ch = '/';
+  return json::json_pointer(p);
+}
+
+template <class T>
+void read_value(const json& j, T& out, const std::string& key) {
+  try {
+    if constexpr (std::is_same_v<T, bool>) {
+      if (!j.is_boolean()) throw std::invalid_argument("not a boolean");
+      out = j.get<bool>();
+    } else if constexpr (std::is_integral_v<T>) {
+      if (!j.is_number_integer()) throw std::invalid_argument("not an integer");
+      out = j.get<T>();
+    } else if constexpr (std::is_floating_point_v<T>) {
+      if (!j.is_number()) throw std::invalid_argument("not a number");
+      out = j.get<T>();
+    } else if constexpr (std::is_same_v<T, std::string>) {
+      if (!j.is_string()) throw std::invalid_argument("not a string");
+      out = j.get<std::string>();
+    } else {
+      enum_from_json(j, out, key);
+    }
+  } catch (const std::invalid_argument&) {
+    throw std::invalid_argument("[pipeline] config: bad value for " + key + ": " + j.dump());
+  } catch (const json::exception&) {
+    throw std::invalid_argument("[pipeline] config: bad value for " + key + ": " + j.dump());
+  }
+}
+
+template <class T>
+json write_value(const T& v) {
+  if constexpr (std::is_arithmetic_v<T> || std::is_same_v<T, std::string>) return v;
+  else return enum_to_json(v);
+}
+
+void flatten(const json& j, const std::string& prefix, std::map<std::string, const json*>& out) {
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    const std::string key = prefix.empty() ? it.key() : prefix + "." + it.key();
+    if (it->is_object()) flatten(*it, key, out);
+    else out[key] = &*it;
+  }
+}
+
+}  // namespace
+
+RunConfig RunConfig::make(const std::string& profile) {
+  RunConfig c;
+  if (profile == "paper") return c;
+  if (profile != "fast") throw std::invalid_argument("[pipeline] unknown profile '" + profile + "' (paper | fast)");
+  c.profile = "fast";
+  // Loading: fewer samples for the graph and filters, 512-point joint clouds.
+  c.load.part_points = 512;
+  c.load.graph_samples = 1024;
+  c.load.pre_graph_samples = 1024;
+  c.load.filter_samples = 1024;
+  c.load.base_pool_samples = 2048;
+  // §3 on 128-point clouds, fewer epochs with a convergence stop.
+  c.grouping.points = 128;
+  c.grouping.epochs = 200;
+  c.grouping.lr = 0.02;
+  c.grouping.converge_window = 25;
+  c.grouping.converge_tol = 1e-3;
+  c.grouping.min_epochs = 50;
+  // §5: iteration 0 and two embedding iterations (sample, then greedy).
+  c.iteration.iterations = 3;
+  c.iteration.greedy_last = 1;
+  c.encoder.epochs = 8;
+  c.encoder.points = 128;
+  c.motion_profile = MotionProfile::Fast;
+  c.resolve.sigma_samples = 1000;
+  return c;
+}
+
+MotionConfig RunConfig::motion(MotionType type) const {
+  MotionConfig m = MotionConfig::make(type, motion_profile);
+  if (motion_epochs > 0) {
+    m.epochs = m.validation_epochs = motion_epochs;
+    m.min_epochs = std::min(m.min_epochs, motion_epochs);
+    m.coarse_epochs = std::min(m.coarse_epochs, motion_epochs / 2);
+  }
+  m.seed = seed;
+  return m;
+}
+
+void RunConfig::validate() const {
+  auto need = [](bool ok, const char* what) {
+    if (!ok) throw std::invalid_argument(std::string("[pipeline] config: ") + what);
+  };
+  load.validate();
+  need(profile == "paper" || profile == "fast", "profile must be paper or fast");
+  need(grouping.points >= 8, "grouping.points must be >= 8");
+  need(grouping.points <= load.part_points, "grouping.points must be <= load.part_points");
+  need(grouping.restarts >= 1 && grouping.epochs >= 1, "grouping.restarts and epochs must be >= 1");
+  need(grouping.cluster_size >= 1, "grouping.cluster_size must be >= 1");
+  need(iteration.iterations >= 1, "iteration.iterations must be >= 1");
+  need(iteration.targets >= 1 && iteration.targets <= grouping.cluster_size,
+       "iteration.targets must be in 1..grouping.cluster_size");
+  need(iteration.validation_targets >= 1 && iteration.validation_targets <= grouping.cluster_size,
+       "iteration.validation_targets must be in 1..grouping.cluster_size");
+  need(iteration.first_resolve_iteration >= 0, "iteration.first_resolve_iteration must be >= 0");
+  need(encoder.epochs >= 0 && encoder.batch >= 1 && encoder.chunk >= 2 && encoder.points >= 2,
+       "encoder: epochs >= 0, batch >= 1, chunk >= 2, points >= 2");
+  need(encoder.points <= load.part_points, "encoder.points must be <= load.part_points");
+  need(split.train_fraction >= 0 && split.train_fraction <= 1, "split.train_fraction must be in [0, 1]");
+  need(resolve.sigma_samples >= 4, "resolve.sigma_samples must be >= 4");
+}
+
+nlohmann::json run_config_to_json(const RunConfig& c_in) {
+  RunConfig c = c_in;
+  json j = json::object();
+  visit_fields(c, [&](const char* key, auto& v) { j[pointer_of(key)] = write_value(v); });
+  return j;
+}
+
+void apply_run_config_json(const nlohmann::json& j, RunConfig& c) {
+  if (!j.is_object()) throw std::invalid_argument("[pipeline] config: the top level must be an object");
+  std::map<std::string, const json*> given;
+  flatten(j, "", given);
+  std::map<std::string, std::function<void(const json&)>> setters;
+  visit_fields(c, [&](const char* key, auto& v) {
+    const std::string k = key;
+    setters[k] = [&v, k](const json& x) { read_value(x, v, k); };
+  });
+  for (const auto& [k, val] : given) {
+    auto it = setters.find(k);
+    if (it == setters.end()) throw std::invalid_argument("[pipeline] config: unknown key " + k);
+    it->second(*val);
+  }
+}
+
+}  // namespace ukmd::pipeline

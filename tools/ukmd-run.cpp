@@ -1,0 +1,226 @@
+// ukmd-run: the whole method on one category folder (ALGORITHM.md §1-§6), see pipeline/run.h.
+//   ukmd-run <category folder> -o <out> [--profile paper|fast] [--config file.json] [--seed S]
+//            [--threads T] [--resume | --force] [common overrides]
+//   ukmd-run --resume -o <out>          continue a killed run (input and config from <out>)
+//   ukmd-run --demo -o <out>            synthetic collection -> run -> evaluation table
+// Precedence: profile defaults < --config file < flags.
+// Exit codes: 0 done, 1 bad input or a failed run, 2 bad usage, 3 stopped by --stop-after.
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <optional>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "ukmd/engine/parallel.h"
+#include "ukmd/pipeline/evaluate.h"
+#include "ukmd/pipeline/run.h"
+#include "ukmd/pipeline/synthetic.h"
+
+namespace fs = std::filesystem;
+using namespace ukmd;
+using namespace ukmd::pipeline;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+struct ProgressPrinter {
+  bool tty = false;
+  bool quiet = false;
+  Clock::time_point start = Clock::now(), last_line = Clock::now() - std::chrono::hours(1);
+  double start_fraction = -1;
+  int last_step = -1;
+  std::string last_stage;
+
+  void operator()(const RunProgress& p) {
+    if (quiet) return;
+    const double el = std::chrono::duration<double>(Clock::now() - start).count();
+    if (start_fraction < 0) start_fraction = p.fraction;
+    const double gained = p.fraction - start_fraction;
+    const double eta = gained > 1e-6 ? el * (1.0 - p.fraction) / gained : -1;
+    char what[96];
+    if (p.iteration >= 0)
+      std::snprintf(what, sizeof what, "%-11s it %d", p.stage.c_str(), p.iteration);
+    else
+      std::snprintf(what, sizeof what, "%-16s", p.stage.c_str());
+    char eta_s[32] = "--:--";
+    if (eta >= 0) std::snprintf(eta_s, sizeof eta_s, "%02d:%02d", int(eta) / 60, int(eta) % 60);
+    if (tty) {
+      const int width = 30, fill = int(p.fraction * width + 0.5);
+      std::string bar(size_t(fill), '#');
+      bar.resize(size_t(width), '.');
+      std::fprintf(stderr, "\r[%s] %5.1f%% %s step %d/%d %lld/%lld  ETA %s   ", bar.c_str(), 100 * p.fraction, what,
+                   p.step + 1, p.steps, (long long)p.done, (long long)p.total, eta_s);
+      std::fflush(stderr);
+      return;
+    }
+    const bool new_step = p.step != last_step || p.stage != last_stage;
+    if (!new_step && std::chrono::duration<double>(Clock::now() - last_line).count() < 10) return;
+    last_step = p.step;
+    last_stage = p.stage;
+    last_line = Clock::now();
+    std::fprintf(stderr, "ukmd-run: %5.1f%% %s step %d/%d %lld/%lld ETA %s\n", 100 * p.fraction, what, p.step + 1,
+                 p.steps, (long long)p.done, (long long)p.total, eta_s);
+  }
+  void end() {
+    if (tty && !quiet) std::fprintf(stderr, "\n");
+  }
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"ukmd-run: unsupervised kinematic motion detection on a part-segmented category"};
+  std::string input, out, config_file, profile = "paper";
+  std::optional<uint64_t> seed;
+  int threads = 0;
+  bool resume = false, force = false, demo = false, quiet = false;
+  int stop_after = -1;
+  std::optional<int> iterations, targets, cluster_size, pose_level, grouping_epochs, grouping_points, encoder_epochs,
+      motion_epochs;
+  std::optional<std::string> forced_static, sampling;
+  std::optional<bool> up_rotation;
+  std::string demo_category = "cabinet";
+  int demo_count = 6;
+  app.add_option("input", input, "category folder (PartNet-Mobility layout)");
+  app.add_option("-o,--out", out, "output folder")->required();
+  app.add_option("--config", config_file, "JSON configuration (keys as in run.json \"config\")");
+  app.add_option("--profile", profile, "paper | fast")->capture_default_str()->check(CLI::IsMember({"paper", "fast"}));
+  app.add_option("--seed", seed, "seed of every random choice");
+  app.add_option("--threads", threads, "threads (0: all cores)")->capture_default_str();
+  app.add_flag("--resume", resume, "continue the run checkpointed in --out");
+  app.add_flag("--force", force, "replace an existing run in --out");
+  app.add_flag("--demo", demo, "generate a synthetic collection into <out>/data, run (fast profile), evaluate");
+  app.add_option("--demo-category", demo_category, "cabinet | laptop | box | bucket")->capture_default_str();
+  app.add_option("--demo-count", demo_count, "shapes the demo generates")->capture_default_str()->check(CLI::Range(2, 100));
+  app.add_flag("-q,--quiet", quiet, "no progress output");
+  app.add_option("--iterations", iterations, "outer iterations (it = 0 .. n-1)");
+  app.add_option("--targets", targets, "targets per source (k)");
+  app.add_option("--cluster-size", cluster_size, "cluster members per joint (16)");
+  app.add_option("--pose-level", pose_level, "pose variation level 0..5");
+  app.add_option("--grouping-epochs", grouping_epochs, "pre-train epochs per restart");
+  app.add_option("--grouping-points", grouping_points, "points per cloud in the pre-train fit");
+  app.add_option("--encoder-epochs", encoder_epochs, "encoder training epochs per iteration");
+  app.add_option("--motion-epochs", motion_epochs, "motion fit and validation epochs (both types)");
+  app.add_option("--forced-static", forced_static, "part_zero | largest_area | none (G7)")
+      ->check(CLI::IsMember({"part_zero", "largest_area", "none"}));
+  app.add_option("--sampling", sampling, "softmax_exp | exp (G8)")->check(CLI::IsMember({"softmax_exp", "exp"}));
+  app.add_option("--up-rotation", up_rotation, "random rotation about +Y per shape (G3)");
+  app.add_option("--stop-after", stop_after, "test hook: stop after this many checkpoints")->group("");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+
+  try {
+    set_num_threads(threads);
+    RunConfig cfg;
+    fs::path in = input;
+    const fs::path outp = out;
+    if (demo) {
+      if (profile == "paper" && !app.count("--profile")) profile = "fast";
+    }
+    if (resume && input.empty() && config_file.empty() && fs::exists(outp / "checkpoints" / "config.json")) {
+      std::tie(in, cfg) = checkpointed_run(outp);
+    } else {
+      if (!config_file.empty()) {
+        std::ifstream f(config_file);
+        if (!f) throw InputError("cannot read " + config_file);
+        const nlohmann::json j = nlohmann::json::parse(f);
+        const std::string p = app.count("--profile") ? profile : j.value("profile", profile);
+        cfg = RunConfig::make(p);
+        apply_run_config_json(j, cfg);
+        if (app.count("--profile")) cfg = [&] { RunConfig c = RunConfig::make(profile); apply_run_config_json(j, c); c.profile = profile; return c; }();
+      } else {
+        cfg = RunConfig::make(profile);
+      }
+      if (demo) {
+        // Small sizes so the whole demo fits in a few minutes on 2 threads.
+        cfg.iteration.iterations = cfg.iteration.iterations > 2 ? 2 : cfg.iteration.iterations;
+        cfg.iteration.greedy_last = 1;
+        cfg.grouping.cluster_size = 8;
+        cfg.iteration.validation_targets = 8;
+        cfg.encoder.epochs = 4;
+        cfg.encoder.points = 64;
+      }
+      if (seed) cfg.seed = *seed;
+      if (iterations) cfg.iteration.iterations = *iterations;
+      if (targets) cfg.iteration.targets = *targets;
+      if (cluster_size) cfg.grouping.cluster_size = *cluster_size, cfg.iteration.validation_targets = std::min(cfg.iteration.validation_targets, *cluster_size);
+      if (pose_level) cfg.load.pose_level = *pose_level;
+      if (grouping_epochs) cfg.grouping.epochs = *grouping_epochs;
+      if (grouping_points) cfg.grouping.points = *grouping_points;
+      if (encoder_epochs) cfg.encoder.epochs = *encoder_epochs;
+      if (motion_epochs) cfg.motion_epochs = *motion_epochs;
+      if (up_rotation) cfg.load.random_up_rotation = *up_rotation;
+      if (forced_static || sampling) {
+        nlohmann::json j = nlohmann::json::object();
+        if (forced_static) j["resolve"]["forced_static"] = *forced_static;
+        if (sampling) j["iteration"]["sampling"] = *sampling;
+        apply_run_config_json(j, cfg);
+      }
+    }
+    const auto t0 = Clock::now();
+    if (demo) {
+      const SynthCategory cat = synth_category_from_string(demo_category);
+      const fs::path data = outp / "data";
+      const fs::path cat_dir = data / std::string(model_cat(cat));
+      if (!fs::exists(cat_dir)) write_synthetic_collection(cat, demo_count, cfg.seed, data);
+      in = cat_dir;
+      std::fprintf(stderr, "ukmd-run --demo: %d synthetic %s shapes in %s, %s profile, %d threads\n", demo_count,
+                   demo_category.c_str(), cat_dir.string().c_str(), cfg.profile.c_str(), num_threads());
+    }
+    if (in.empty()) {
+      std::fprintf(stderr, "ukmd-run: a category folder is required (or --resume / --demo)\n");
+      return 2;
+    }
+    ProgressPrinter pp;
+    pp.tty = isatty(fileno(stderr)) != 0;
+    pp.quiet = quiet;
+    RunOptions opt;
+    opt.resume = resume;
+    opt.force = force || (demo && !resume);
+    opt.stop_after_checkpoints = stop_after;
+    opt.progress = [&](const RunProgress& p) { pp(p); };
+    opt.log = [&](const std::string& s) {
+      if (quiet) return;
+      if (pp.tty) std::fprintf(stderr, "\r\033[K");
+      std::fprintf(stderr, "ukmd-run: %s\n", s.c_str());
+    };
+    const RunSummary sum = run_category(in, outp, cfg, opt);
+    pp.end();
+    if (!sum.completed) {
+      std::fprintf(stderr, "ukmd-run: stopped after %d checkpoint(s) (--stop-after); continue with --resume\n",
+                   sum.checkpoints_written);
+      return 3;
+    }
+    std::fprintf(stderr, "ukmd-run: %d shapes, %d parts, %d joints -> %s (%.1f s, %d checkpoints loaded)\n",
+                 sum.shapes, sum.parts, sum.joints, outp.string().c_str(), sum.seconds, sum.checkpoints_loaded);
+    if (demo) {
+      const std::vector<fs::path> outs = {outp};
+      const nlohmann::json rep = evaluate_runs(outs);
+      const std::string md = evaluation_markdown(rep);
+      std::ofstream(outp / "eval.md") << md;
+      std::ofstream(outp / "eval.json") << rep.dump(1);
+      std::printf("%s", md.c_str());
+      std::printf("\ndemo total %.1f s\n", std::chrono::duration<double>(Clock::now() - t0).count());
+    }
+    return 0;
+  } catch (const OutputExists& e) {
+    std::fprintf(stderr, "ukmd-run: %s\n", e.what());
+    return 1;
+  } catch (const std::invalid_argument& e) {
+    std::fprintf(stderr, "ukmd-run: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "ukmd-run: %s\n", e.what());
+    return 1;
+  }
+}
