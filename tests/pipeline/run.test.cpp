@@ -1,0 +1,121 @@
+// ukmd-run end to end on a tiny synthetic collection (fast profile, small sizes): outputs and
+// their fields, refusal of an existing output, resume after a stop equals an uninterrupted
+// run, and the configuration's JSON round trip.
+#include <doctest/doctest.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "dataset_fixtures.h"
+#include "ukmd/pipeline/run.h"
+#include "ukmd/pipeline/synthetic.h"
+
+using namespace ukmd;
+using namespace ukmd::pipeline;
+using ukmd::pipeline::testing::TempDir;
+namespace fs = std::filesystem;
+
+namespace {
+
+RunConfig tiny_config() {
+  RunConfig c = RunConfig::make("fast");
+  c.seed = 11;
+  c.load.part_points = 128;
+  c.load.graph_samples = 256;
+  c.load.pre_graph_samples = 256;
+  c.load.filter_samples = 256;
+  c.load.base_pool_samples = 512;
+  c.grouping.points = 32;
+  c.grouping.epochs = 30;
+  c.grouping.cluster_size = 4;
+  c.iteration.iterations = 2;
+  c.iteration.targets = 2;
+  c.iteration.validation_targets = 4;
+  c.encoder.epochs = 1;
+  c.encoder.points = 16;
+  c.encoder.chunk = 64;
+  c.motion_epochs = 40;
+  return c;
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+std::map<std::string, std::string> shape_files(const fs::path& out) {
+  std::map<std::string, std::string> m;
+  for (const auto& e : fs::directory_iterator(out / "shapes")) m[e.path().filename().string()] = slurp(e.path());
+  return m;
+}
+
+}  // namespace
+
+TEST_CASE("run_config: JSON round trip, unknown keys refused") {
+  const RunConfig a = tiny_config();
+  RunConfig b = RunConfig::make("fast");
+  apply_run_config_json(run_config_to_json(a), b);
+  CHECK(run_config_to_json(b) == run_config_to_json(a));
+  CHECK_THROWS_AS(apply_run_config_json(nlohmann::json{{"grouping", {{"pointz", 3}}}}, b), std::invalid_argument);
+  CHECK_THROWS_AS(apply_run_config_json(nlohmann::json{{"grouping", {{"points", "x"}}}}, b), std::invalid_argument);
+  CHECK_THROWS_AS(RunConfig::make("slow"), std::invalid_argument);
+}
+
+TEST_CASE("run_category: tiny collection end to end, refusal, resume equality") {
+  TempDir tmp;
+  write_synthetic_collection(SynthCategory::kLaptop, 3, 5, tmp.path / "data");
+  const fs::path in = tmp.path / "data" / "Laptop";
+  const RunConfig cfg = tiny_config();
+
+  const fs::path a = tmp.path / "a";
+  const RunSummary sa = run_category(in, a, cfg);
+  REQUIRE(sa.completed);
+  CHECK(fs::exists(a / "run.json"));
+  const nlohmann::json run = nlohmann::json::parse(slurp(a / "run.json"));
+  CHECK(run["seed"] == 11);
+  CHECK(run["counts"]["joints"] == sa.joints);
+  CHECK(run["timing_seconds"].contains("grouping"));
+  int parts = 0;
+  for (const auto& [name, text] : shape_files(a)) {
+    const nlohmann::json s = nlohmann::json::parse(text);
+    for (const auto& p : s["parts"]) {
+      ++parts;
+      const std::string t = p["type"];
+      CHECK((t == "hinge" || t == "slider" || t == "static"));
+      const Vec3d ax(p["axis"][0].get<double>(), p["axis"][1].get<double>(), p["axis"][2].get<double>());
+      CHECK(ax.norm() == doctest::Approx(1).epsilon(1e-4));
+      CHECK(p["range"][0].get<double>() <= 0);
+      CHECK(p["range"][1].get<double>() >= 0);
+      CHECK(p["gt"].contains("range_rebased"));
+      CHECK(p["part_diag"].get<double>() > 0);
+    }
+    CHECK(s["parts"][0]["type"] == "static");  // [C] part 0 forced static (G7 parity)
+  }
+  CHECK(parts == sa.parts);
+
+  // An existing run is refused without --resume / --force.
+  CHECK_THROWS_AS(run_category(in, a, cfg), OutputExists);
+
+  // Stop after two checkpoints (grouping, it0 rotation), then resume.
+  const fs::path b = tmp.path / "b";
+  RunOptions stop;
+  stop.stop_after_checkpoints = 2;
+  const RunSummary sb = run_category(in, b, cfg, stop);
+  CHECK_FALSE(sb.completed);
+  CHECK(sb.checkpoints_written == 2);
+  CHECK(fs::exists(b / "checkpoints" / "grouping.json"));
+  CHECK_FALSE(fs::exists(b / "shapes"));
+  RunConfig other = cfg;
+  other.seed = 12;
+  RunOptions res;
+  res.resume = true;
+  CHECK_THROWS_AS(run_category(in, b, other, res), OutputExists);  // config differs
+  const RunSummary sr = run_category(in, b, cfg, res);
+  REQUIRE(sr.completed);
+  CHECK(sr.checkpoints_loaded == 2);
+  CHECK(shape_files(b) == shape_files(a));
+  const auto [ci, cc] = checkpointed_run(b);
+  CHECK(run_config_to_json(cc) == run_config_to_json(cfg));
+}
