@@ -149,6 +149,9 @@ int main(int argc, char** argv) {
         cfg.iteration.validation_targets = 8;
         cfg.encoder.epochs = 4;
         cfg.encoder.points = 64;
+        cfg.load.part_points = 256;
+        cfg.load.base_pool_samples = 1024;
+        cfg.motion_epochs = 300;
       }
       if (seed) cfg.seed = *seed;
       if (iterations) cfg.iteration.iterations = *iterations;
