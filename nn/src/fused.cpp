@@ -185,7 +185,7 @@ void fused_backward(ad::Tape<T>& t, const ad::Node<T>& n) {
   } else {
     std::vector<double> part(static_cast<size_t>(2 * tiling.count * out), 0.0);
     std::vector<T> acc(static_cast<size_t>(2 * tiling.count * out));
-    parallel_for(0, tiling.count, [&](int64_t i) {
+    detail::for_blocks(tiling.count, rows * out, [&](int64_t i, int) {
       double* p1 = part.data() + 2 * i * out;
       double* p2 = p1 + out;
       T* a1 = acc.data() + 2 * i * out;
@@ -195,7 +195,7 @@ void fused_backward(ad::Tape<T>& t, const ad::Node<T>& n) {
         dh_sums_rows(z + r0 * out, y + r0 * out, g + r0 * out, len, out, mean, istd, slope, a1, a2);
         for (int64_t j = 0; j < out; ++j) p1[j] += a1[j], p2[j] += a2[j];
       });
-    }, detail::serial_below(rows * out));
+    });
     for (int64_t i = 0; i < tiling.count; ++i)
       for (int64_t j = 0; j < out; ++j)
         s1[j] += part[2 * i * out + j], s2[j] += part[(2 * i + 1) * out + j];
@@ -214,12 +214,13 @@ void fused_backward(ad::Tape<T>& t, const ad::Node<T>& n) {
     m1[j] = train ? static_cast<T>(s1[j] / double(rows)) : T(0);
     m2[j] = train ? static_cast<T>(s2[j] / double(rows)) : T(0);
   }
-  T* tiles = t.alloc(tiling.count * kSubRows * out);
+  const int64_t work2 = rows * out * in;
+  T* tiles = t.alloc(detail::block_workers(tiling.count, work2) * kSubRows * out);  // per worker
   T* dw_part = nw.grad ? t.alloc(tiling.count * out * in) : nullptr;
   T* db_part = nb.grad ? t.alloc(tiling.count * out) : nullptr;
   CMapMat<T> W(nw.value, out, in);
-  parallel_for(0, tiling.count, [&](int64_t i) {
-    T* tile = tiles + i * kSubRows * out;
+  detail::for_blocks(tiling.count, work2, [&](int64_t i, int worker) {
+    T* tile = tiles + worker * kSubRows * out;
     if (db_part) std::fill_n(db_part + i * out, out, T(0));
     bool first = true;
     tiling.tiles(i, [&](int64_t r0, int64_t len) {
@@ -256,7 +257,7 @@ void fused_backward(ad::Tape<T>& t, const ad::Node<T>& n) {
       }
       first = false;
     });
-  }, detail::serial_below(rows * out * in));
+  });
   // Combine the block partials in block order (each element has one writer).
   if (dw_part)
     parallel_for(0, out, [&](int64_t o) {
@@ -332,7 +333,7 @@ ad::Var<T> fused_impl(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma
   const bool train = mode == Mode::kTrain;
   detail::BlockStats st(train ? tiling.count : 0, out);
   std::vector<T> scratch(train ? static_cast<size_t>(3 * out * tiling.count) : 0);
-  parallel_for(0, tiling.count, [&](int64_t i) {
+  detail::for_blocks(tiling.count, rows * out * in, [&](int64_t i, int) {
     tiling.tiles(i, [&](int64_t r0, int64_t len) {
       // Bias first, then accumulate: saves Eigen's zero fill and a second pass for the bias.
       MapMat<T> Z(z + r0 * out, len, out);
@@ -348,7 +349,7 @@ ad::Var<T> fused_impl(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma
                       zmin.data() + item * out, imin.data() + item * out);
       }
     });
-  }, detail::serial_below(rows * out * in));
+  });
   if (train) {
     st.finish(opt.eps, opt.momentum, running, mean, istd);
   } else {
@@ -363,10 +364,10 @@ ad::Var<T> fused_impl(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma
   const T sl = static_cast<T>(slope);
   T* y = n.value;
   if (!pool) {
-    parallel_for(0, tiling.count, [&](int64_t i) {
+    detail::for_blocks(tiling.count, rows * out, [&](int64_t i, int) {
       const int64_t r0 = tiling.begin(i);
       bn_lrelu_rows(z + r0 * out, y + r0 * out, tiling.end(i) - r0, out, gv, mean, istd, betav, sl);
-    }, detail::serial_below(rows * out));
+    });
   } else {
     n.idx = t.alloc_index(items * out);
     for (int64_t i = 0; i < items; ++i)

@@ -1,11 +1,11 @@
-// Private helpers shared by the nn kernels: Eigen views over raw row-major buffers, and the
-// fixed row blocking every reduction over rows uses.
+// Private helpers shared by the nn kernels: Eigen views over raw row-major buffers, the
+// fixed row blocking every reduction over rows uses, and the block scheduler.
 //
 // Row blocking: rows [0, M) are cut into at most kMaxBlocks outer blocks made of whole
 // sub-blocks of kSubRows rows. The cut depends on M only, never on the thread count, so
 // per-block partial sums combined in block order give bit-identical results for any number
 // of threads. Sub-blocks are the unit of cache reuse (a [256, 512] float tile is 512 KiB,
-// L2-resident), outer blocks the unit of parallel work.
+// L2-resident), outer blocks the unit of parallel work, handed out dynamically (for_blocks).
 #pragma once
 
 // GCC 12 reports false -Wmaybe-uninitialized inside Eigen's AVX-512 GEMM kernels (in the
@@ -16,8 +16,11 @@
 #include <Eigen/Core>
 #pragma GCC diagnostic pop
 #include <algorithm>
+#include <atomic>
 #include <cstdint>
 #include <limits>
+
+#include "ukmd/engine/parallel.h"
 
 namespace ukmd::nn::detail {
 
@@ -39,7 +42,32 @@ inline constexpr int64_t kParallelWork = 1 << 21;
 inline int64_t serial_below(int64_t work) {
   return work >= kParallelWork ? 1 : std::numeric_limits<int64_t>::max();
 }
-inline constexpr int64_t kMaxBlocks = 16;
+inline constexpr int64_t kMaxBlocks = 32;
+
+// f(i, worker) for every block i in [0, count), handed out one at a time from an atomic
+// counter to at most num_threads() workers (worker in [0, workers), see block_workers).
+// Blocks write separate slots, so results do not depend on which worker ran which block;
+// and on a busy machine a descheduled thread holds up one block, not a static share.
+// Serial below kParallelWork.
+inline int block_workers(int64_t count, int64_t work) {
+  if (work < kParallelWork) return 1;
+  return static_cast<int>(std::max<int64_t>(1, std::min<int64_t>(num_threads(), count)));
+}
+
+template <class F>
+void for_blocks(int64_t count, int64_t work, F&& f) {
+  const int workers = block_workers(count, work);
+  if (workers <= 1) {
+    for (int64_t i = 0; i < count; ++i) f(i, 0);
+    return;
+  }
+  std::atomic<int64_t> next{0};
+  parallel_chunks(0, workers, [&](int64_t w, int64_t, int) {
+    for (int64_t i = next.fetch_add(1, std::memory_order_relaxed); i < count;
+         i = next.fetch_add(1, std::memory_order_relaxed))
+      f(i, static_cast<int>(w));
+  });
+}
 
 struct RowBlocks {
   int64_t rows = 0, per = 0, count = 0;

@@ -6,7 +6,8 @@
 //
 // Features are channels-last: a point cloud's features are [b, n, c] (PyTorch's Conv1d sees
 // [b, c, n]), so Conv1d with kernel 1 is Linear applied to rows of length c (ad::linear).
-// Weights keep PyTorch's [out, in] layout and can be copied from a state_dict as they are.
+// Weights keep PyTorch's [out, in] layout (Conv1d's [out, in, 1] holds the same values in
+// the same order), so they can be copied from a state_dict as they are.
 // A layer is used by one thread at a time; its forward on a tape in training mode updates
 // BatchNorm running statistics in place.
 #pragma once
