@@ -23,9 +23,12 @@ namespace {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
 constexpr int64_t kLanes = 16;  // AVX-512 float lanes
-constexpr int64_t kTile = 8;    // query points per register tile (one cost unit)
-constexpr int64_t kPad = 16;    // SoA length multiple: whole vectors and whole query tiles
-constexpr int64_t kBlock = 16;  // vectors per min-block (= kLanes: a block's lane is one vector)
+constexpr int64_t kQv = 4;      // query vectors per register tile (AVX-512 kernel)
+constexpr int64_t kTile = kQv * kLanes;  // query points per work unit (one cost unit)
+constexpr int64_t kBlock = 32;  // targets per min-block of the AVX-512 kernel
+constexpr int64_t kPad = kBlock;  // SoA length multiple: whole vectors and whole re-scan blocks
+
+int64_t pad_to(int64_t n, int64_t m) { return (n + m - 1) / m * m; }
 
 // Exact squared distance of the chosen neighbour, from the raw coordinates: the float
 // difference is exact for near points (Sterbenz), products and sum are exact-ish in double,
@@ -37,17 +40,11 @@ inline float exact_sq_dist(const float* a, const float* b) {
 
 // One cloud centred on its pair's mean, structure-of-arrays, padded to kPad with
 // (0, 0, 0, |p|^2 = +inf) so that padding never wins a minimum.
-// After it, the same values in re-scan order: block-major, then lane, then the block's
-// vectors, so that one lane of one block (see brute_avx512) is 16 consecutive floats.
 struct Soa {
   const float* x;
   const float* y;
   const float* z;
   const float* n;  // |p - mu|^2 (+inf for padding)
-  const float* rx;  // re-scan copies, rescan_pad(count) each
-  const float* ry;
-  const float* rz;
-  const float* rn;
   int64_t count;   // real points
   int64_t npad;
 };
@@ -122,84 +119,108 @@ ChamferIsa resolve_isa(ChamferIsa isa) {
 // ---------------------------------------------------------------------------------------
 // Brute-force kernels. Each finds, for query tiles [t0, t1) of Q (kTile points each), the
 // first (smallest) index of the minimum candidate value over T, writing nn[q] for the real
-// queries. Each direction of a pair is its own pass: measured on this machine, two such
-// passes run as fast as one joint pass that also reduces columns, and need no merge.
+// queries. Each direction of a pair is its own pass: with queries in lanes a joint pass
+// would need a horizontal (cross-lane) minimum per target for the column side, and two
+// passes need no merge.
 
 #if defined(__AVX512F__)
-// The block trick: per lane only a running minimum inside a block of kBlock vectors (one op
-// per candidate) and, at block end, (value, block id) of the best block; the winning
-// block's lane is re-scanned for the exact index at the end.
-
-[[gnu::noinline]] void brute_avx512(const Soa& Q, const Soa& T, int64_t t0, int64_t t1, int32_t* nn) {
+// Queries in lanes, targets broadcast: a tile of K x 16 queries keeps its -2q coordinates and
+// per-lane minima in registers, each target costs 3 FMA + 1 min per query vector and its
+// four scalars are broadcast loads (load ports, not the two vector ALU ports), and a lane's
+// minimum is already its query's minimum (no horizontal reduction).
+// The block trick: per lane a running minimum inside a block of kBlock targets (one op per
+// candidate) and, at block end, (value, block id) of the first best block; the exact index is
+// found afterwards by re-scanning only the winning block (two vectors, targets in lanes)
+// with the same fma sequence, so the values compare bit for bit.
+template <int K>
+[[gnu::always_inline]] inline void tile_avx512(const Soa& Q, const Soa& T, int64_t q0, int32_t* nn) {
   // local copies: the compiler cannot keep struct fields in registers across intrinsics
   const float *Tx = T.x, *Ty = T.y, *Tz = T.z, *Tn = T.n;
-  const int64_t nvec = T.npad / kLanes;
-  const int64_t nblk = (nvec + kBlock - 1) / kBlock;
-  const __m512 inf = _mm512_set1_ps(kInf);
+  const int64_t nt = T.count, nfull = nt / kBlock;
+  const __m512 m2 = _mm512_set1_ps(-2.0f);
+  __m512 qx[K], qy[K], qz[K], best[K], bm[K];
+  __m512i bid[K];
+  for (int k = 0; k < K; ++k) {
+    qx[k] = _mm512_mul_ps(m2, _mm512_loadu_ps(Q.x + q0 + k * kLanes));
+    qy[k] = _mm512_mul_ps(m2, _mm512_loadu_ps(Q.y + q0 + k * kLanes));
+    qz[k] = _mm512_mul_ps(m2, _mm512_loadu_ps(Q.z + q0 + k * kLanes));
+    best[k] = _mm512_set1_ps(kInf);
+    bid[k] = _mm512_setzero_si512();
+  }
+  auto cand = [&](int64_t j, bool first) {
+    const __m512 bx = _mm512_set1_ps(Tx[j]), by = _mm512_set1_ps(Ty[j]),
+                 bz = _mm512_set1_ps(Tz[j]), bn = _mm512_set1_ps(Tn[j]);
+    for (int k = 0; k < K; ++k) {
+      __m512 d = _mm512_fmadd_ps(qz[k], bz, bn);
+      d = _mm512_fmadd_ps(qy[k], by, d);
+      d = _mm512_fmadd_ps(qx[k], bx, d);
+      bm[k] = first ? d : _mm512_min_ps(bm[k], d);
+    }
+  };
+  auto block_end = [&](int64_t b) {
+    const __m512i block_id = _mm512_set1_epi32(static_cast<int32_t>(b));
+    for (int k = 0; k < K; ++k) {
+      const __mmask16 m = _mm512_cmp_ps_mask(bm[k], best[k], _CMP_LT_OQ);
+      best[k] = _mm512_mask_mov_ps(best[k], m, bm[k]);
+      bid[k] = _mm512_mask_mov_epi32(bid[k], m, block_id);
+    }
+  };
+  for (int64_t b = 0; b < nfull; ++b) {
+    const int64_t j0 = b * kBlock;
+    cand(j0, true);
+    // fully unrolled: a short loop's exit mispredicts once per block
+#pragma GCC unroll 32
+    for (int64_t i = 1; i < kBlock; ++i) cand(j0 + i, false);
+    block_end(b);
+  }
+  if (nfull * kBlock < nt) {
+    cand(nfull * kBlock, true);
+    for (int64_t j = nfull * kBlock + 1; j < nt; ++j) cand(j, false);
+    block_end(nfull);
+  }
+  alignas(64) float bv[K * kLanes];
+  alignas(64) int32_t bb[K * kLanes];
+  for (int k = 0; k < K; ++k) {
+    _mm512_store_ps(bv + k * kLanes, best[k]);
+    _mm512_store_si512(bb + k * kLanes, bid[k]);
+  }
+  const int64_t nq = std::min<int64_t>(K * kLanes, Q.count - q0);
+  for (int64_t l = 0; l < nq; ++l) {
+    const int64_t q = q0 + l;
+    // the winning block is whole vectors inside the padding (kPad = kBlock); padding is +inf
+    // and only matches a non-finite minimum
+    const int64_t at = int64_t{bb[l]} * kBlock;
+    const __m512 sx = _mm512_set1_ps(-2.0f * Q.x[q]), sy = _mm512_set1_ps(-2.0f * Q.y[q]),
+                 sz = _mm512_set1_ps(-2.0f * Q.z[q]), sm = _mm512_set1_ps(bv[l]);
+    uint32_t hit = 0;
+    for (int h = 0; h < 2; ++h) {
+      const int64_t o = at + h * kLanes;
+      __m512 d = _mm512_fmadd_ps(sz, _mm512_loadu_ps(Tz + o), _mm512_loadu_ps(Tn + o));
+      d = _mm512_fmadd_ps(sy, _mm512_loadu_ps(Ty + o), d);
+      d = _mm512_fmadd_ps(sx, _mm512_loadu_ps(Tx + o), d);
+      hit |= uint32_t{_mm512_cmp_ps_mask(d, sm, _CMP_EQ_OQ)} << (h * kLanes);
+    }
+    const int64_t arg = hit ? at + __builtin_ctz(hit) : nt;
+    nn[q] = arg < nt ? static_cast<int32_t>(arg) : 0;  // 0 only for non-finite input
+  }
+}
+static_assert(kBlock == 2 * kLanes, "the re-scan reads two vectors");
+
+[[gnu::noinline]] void brute_avx512(const Soa& Q, const Soa& T, int64_t t0, int64_t t1, int32_t* nn) {
   for (int64_t tile = t0; tile < t1; ++tile) {
     const int64_t q0 = tile * kTile;
-    __m512 ax[kTile], ay[kTile], az[kTile], best[kTile];
-    __m512i bid[kTile];
-    for (int k = 0; k < kTile; ++k) {
-      ax[k] = _mm512_set1_ps(-2.0f * Q.x[q0 + k]);
-      ay[k] = _mm512_set1_ps(-2.0f * Q.y[q0 + k]);
-      az[k] = _mm512_set1_ps(-2.0f * Q.z[q0 + k]);
-      best[k] = inf;
-      bid[k] = _mm512_setzero_si512();
-    }
-    for (int64_t b = 0; b < nblk; ++b) {
-      const int64_t v0 = b * kBlock, v1 = std::min(nvec, v0 + kBlock);
-      __m512 bm[kTile];
-      for (int k = 0; k < kTile; ++k) bm[k] = inf;
-      auto step = [&](int64_t v) {
-        const int64_t o = v * kLanes;
-        const __m512 tx = _mm512_loadu_ps(Tx + o), ty = _mm512_loadu_ps(Ty + o),
-                     tz = _mm512_loadu_ps(Tz + o), tn = _mm512_loadu_ps(Tn + o);
-        for (int k = 0; k < kTile; ++k) {
-          __m512 d = _mm512_fmadd_ps(az[k], tz, tn);
-          d = _mm512_fmadd_ps(ay[k], ty, d);
-          d = _mm512_fmadd_ps(ax[k], tx, d);
-          bm[k] = _mm512_min_ps(bm[k], d);
-        }
-      };
-      if (v1 - v0 == kBlock) {
-        // fully unrolled: a short loop's exit mispredicts once per block
-#pragma GCC unroll 16
-        for (int64_t i = 0; i < kBlock; ++i) step(v0 + i);
-      } else {
-        for (int64_t v = v0; v < v1; ++v) step(v);
-      }
-      const __m512i block_id = _mm512_set1_epi32(static_cast<int32_t>(b));
-      for (int k = 0; k < kTile; ++k) {
-        const __mmask16 m = _mm512_cmp_ps_mask(bm[k], best[k], _CMP_LT_OQ);
-        best[k] = _mm512_mask_mov_ps(best[k], m, bm[k]);
-        bid[k] = _mm512_mask_mov_epi32(bid[k], m, block_id);
-      }
-    }
-    for (int k = 0; k < kTile; ++k) {
-      const int64_t q = q0 + k;
-      if (q >= Q.count) break;
-      const float m = _mm512_reduce_min_ps(best[k]);
-      uint32_t lanes = _mm512_cmp_ps_mask(best[k], _mm512_set1_ps(m), _CMP_EQ_OQ);
-      alignas(64) int32_t bids[kLanes];
-      _mm512_store_si512(bids, bid[k]);
-      const __m512 sx = _mm512_set1_ps(-2.0f * Q.x[q]), sy = _mm512_set1_ps(-2.0f * Q.y[q]),
-                   sz = _mm512_set1_ps(-2.0f * Q.z[q]), sm = _mm512_set1_ps(m);
-      int64_t arg = std::numeric_limits<int64_t>::max();
-      while (lanes) {  // usually one lane; several only for exact ties
-        const int l = __builtin_ctz(lanes);
-        lanes &= lanes - 1;
-        const int64_t at = (int64_t{bids[l]} * kLanes + l) * kBlock;
-        __m512 d = _mm512_fmadd_ps(sz, _mm512_loadu_ps(T.rz + at), _mm512_loadu_ps(T.rn + at));
-        d = _mm512_fmadd_ps(sy, _mm512_loadu_ps(T.ry + at), d);
-        d = _mm512_fmadd_ps(sx, _mm512_loadu_ps(T.rx + at), d);
-        const uint32_t hit = _mm512_cmp_ps_mask(d, sm, _CMP_EQ_OQ);
-        if (hit) arg = std::min(arg, (int64_t{bids[l]} * kBlock + __builtin_ctz(hit)) * kLanes + l);
-      }
-      nn[q] = arg < T.count ? static_cast<int32_t>(arg) : 0;  // 0 only for non-finite input
+    // the cloud's last tile uses only the query vectors it needs
+    const int64_t nv = std::min<int64_t>(kQv, (Q.count - q0 + kLanes - 1) / kLanes);
+    switch (nv) {
+      case 4: tile_avx512<4>(Q, T, q0, nn); break;
+      case 3: tile_avx512<3>(Q, T, q0, nn); break;
+      case 2: tile_avx512<2>(Q, T, q0, nn); break;
+      case 1: tile_avx512<1>(Q, T, q0, nn); break;
+      default: break;
     }
   }
 }
+static_assert(kQv == 4, "brute_avx512 dispatches K = 1..4");
 #endif
 
 #if defined(__AVX2__) && defined(__FMA__)
@@ -211,7 +232,9 @@ void brute_avx2(const Soa& Q, const Soa& T, int64_t t0, int64_t t1, int32_t* nn)
   const float *Tx = T.x, *Ty = T.y, *Tz = T.z, *Tn = T.n;
   const int64_t nvec = T.npad / 8;
   const __m256 inf = _mm256_set1_ps(kInf);
-  for (int64_t q0 = t0 * kTile; q0 < t1 * kTile; q0 += kSub) {
+  // the tile's end clamped to the padding (kPad, a multiple of kSub) of the last tile
+  const int64_t qend = std::min(t1 * kTile, pad_to(Q.count, kSub));
+  for (int64_t q0 = t0 * kTile; q0 < qend; q0 += kSub) {
     __m256 ax[kSub], ay[kSub], az[kSub], best[kSub], arg[kSub];
     for (int k = 0; k < kSub; ++k) {
       ax[k] = _mm256_set1_ps(-2.0f * Q.x[q0 + k]);
@@ -273,11 +296,8 @@ void brute_scalar(const float* Qraw, int64_t nq, const float* Traw, int64_t nt, 
   }
 }
 
-int64_t pad_to(int64_t n, int64_t m) { return (n + m - 1) / m * m; }
 int64_t soa_pad(int64_t n) { return pad_to(n, kPad); }
-constexpr int64_t kRescanPad = 256;  // kLanes * kBlock: whole re-scan blocks
-int64_t rescan_pad(int64_t n) { return pad_to(n, kRescanPad); }
-int64_t soa_floats(int64_t n) { return 4 * soa_pad(n) + 4 * rescan_pad(n); }
+int64_t soa_floats(int64_t n) { return 4 * soa_pad(n); }
 
 }  // namespace
 
@@ -401,18 +421,6 @@ void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Poin
             s[3 * np + i] = kInf;
           }
         }
-        // re-scan copy: element (vector v, lane l) of block b goes to (b * 16 + l) * 16 + v % 16
-        const int64_t nr = rescan_pad(n);
-        float* r = s + 4 * np;
-        for (int64_t j = 0; j < nr; ++j) {
-          const int64_t v = j / kLanes, l = j % kLanes;
-          const int64_t to = ((v / kBlock) * kLanes + l) * kBlock + v % kBlock;
-          const bool real = j < np;
-          r[to] = real ? s[j] : 0.0f;
-          r[nr + to] = real ? s[np + j] : 0.0f;
-          r[2 * nr + to] = real ? s[2 * np + j] : 0.0f;
-          r[3 * nr + to] = real ? s[3 * np + j] : kInf;
-        }
       };
       fill(xp, nx, ws.x_soa[sp]);
       fill(yp, ny, ws.y_soa[sp]);
@@ -451,10 +459,9 @@ void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Poin
   }
 
   auto soa_of = [&](int64_t at, int64_t n) {
-    const int64_t np = soa_pad(n), nr = rescan_pad(n);
+    const int64_t np = soa_pad(n);
     const float* s = ws.soa.data() + at;
-    const float* r = s + 4 * np;
-    return Soa{s, s + np, s + 2 * np, s + 3 * np, r, r + nr, r + 2 * nr, r + 3 * nr, n, np};
+    return Soa{s, s + np, s + 2 * np, s + 3 * np, n, np};
   };
 
   // Phase 2: the nearest-neighbour work.

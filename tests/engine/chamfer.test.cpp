@@ -210,3 +210,31 @@ TEST_CASE("chamfer backward equals the double reference and central differences"
     CHECK(gY(i, d) == doctest::Approx(fy).epsilon(1e-6));
   }
 }
+
+TEST_CASE("chamfer tile and block edges: counts around 16/32/64, ties across and inside blocks") {
+  // The AVX-512 kernel takes queries 16 per vector, up to 4 vectors per tile, and targets in
+  // min-blocks of 32 with a partial last block; these sizes hit every K and block remainder.
+  ukmd::Rng rng(17);
+  const std::vector<int64_t> counts = {2, 15, 16, 17, 31, 32, 33, 47, 48, 49, 63, 64, 65, 96, 127, 129};
+  for (int64_t nx : counts)
+    for (int64_t ny : {int64_t{1}, int64_t{31}, int64_t{32}, int64_t{33}, int64_t{65}, int64_t{100}}) {
+      const Points X = random_cloud(rng, nx), Y = random_cloud(rng, ny);
+      for (const ChamferOptions& o : all_paths()) check_against_oracle(X, Y, o);
+    }
+  SUBCASE("exact duplicates in different blocks and in the partial last block: smallest index") {
+    const int64_t ny = 100;  // blocks [0, 32), [32, 64), [64, 96) and the partial [96, 100)
+    Points Y = random_cloud(rng, ny, 0.0f, 1.0f);
+    Points X = random_cloud(rng, 70, 5.0f, 0.01f);  // far away: only the planted copies matter
+    const Eigen::RowVector3f near(5.0f, 5.0f, 5.0f);
+    for (int64_t j : {97, 99, 40, 64}) Y.row(j) = near;  // smallest planted index: 40
+    for (const ChamferOptions& o : all_paths()) {
+      const auto r = ukmd::chamfer(X, Y, o);
+      for (int32_t j : r.x_nn) CHECK(j == 40);
+    }
+    Y.row(40) = Y.row(64) = Eigen::RowVector3f(-1.0f, -1.0f, -1.0f);  // now only the last block
+    for (const ChamferOptions& o : all_paths()) {
+      const auto r = ukmd::chamfer(X, Y, o);
+      for (int32_t j : r.x_nn) CHECK(j == 97);
+    }
+  }
+}
