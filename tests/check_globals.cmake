@@ -16,8 +16,9 @@ foreach(lib ${libs})
   foreach(line ${lines})
     # sysv rows: name|value|class|type|size|line|section
     if(line MATCHES "^(.*ukmd::[^|]*)\\|.*\\|(\\.t?bss|\\.t?data)(\\.[^|]*)?[ ]*$")
+      set(symbol "${CMAKE_MATCH_1} (${CMAKE_MATCH_2})")  # the next MATCHES resets CMAKE_MATCH_*
       if(NOT line MATCHES "\\.data\\.rel\\.ro")
-        string(APPEND found "  ${lib}: ${CMAKE_MATCH_1} (${CMAKE_MATCH_2})\n")
+        string(APPEND found "  ${lib}: ${symbol}\n")
       endif()
     endif()
   endforeach()

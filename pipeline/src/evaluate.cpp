@@ -185,8 +185,8 @@ nlohmann::json metrics_row(const std::string& category, const std::string& varia
   return r;
 }
 
-const char* kVariants[] = {"code", "corrected", "test_code", "test_corrected"};
-const char* kFields[] = {"type_acc", "type_acc_no_static", "axis_deg", "pivot_pct", "range_iou"};
+constexpr const char* kVariants[] = {"code", "corrected", "test_code", "test_corrected"};
+constexpr const char* kFields[] = {"type_acc", "type_acc_no_static", "axis_deg", "pivot_pct", "range_iou"};
 }  // namespace
 
 nlohmann::json evaluate_runs(std::span<const std::filesystem::path> outs) {
