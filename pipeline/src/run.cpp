@@ -120,6 +120,12 @@ std::pair<fs::path, RunConfig> checkpointed_run(const fs::path& out) {
   return {fs::path(j.at("input").get<std::string>()), c};
 }
 
+Dataset load_run_dataset(const fs::path& input, const RunConfig& cfg) {
+  LoadConfig lc = cfg.load;
+  lc.seed = cfg.seed;
+  return load_dataset(input, lc);
+}
+
 RunSummary run_category(const fs::path& input, const fs::path& out, const RunConfig& cfg, const RunOptions& opt) {
   cfg.validate();
   const auto t_start = Clock::now();
@@ -187,9 +193,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
   // ---- load
   auto t0 = Clock::now();
   report("load", -1, 0, 0, 1);
-  LoadConfig lc = cfg.load;
-  lc.seed = cfg.seed;
-  const Dataset data = load_dataset(input, lc);
+  const Dataset data = load_run_dataset(input, cfg);
   record_time("load", since(t0));
   const int32_t N = static_cast<int32_t>(data.joints.size());
   sum.shapes = int(data.shapes.size());

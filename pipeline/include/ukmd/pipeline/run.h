@@ -22,6 +22,7 @@
 #include <nlohmann/json.hpp>
 
 #include "ukmd/engine/check.h"
+#include "ukmd/pipeline/dataset.h"
 #include "ukmd/pipeline/run_config.h"
 
 namespace ukmd::pipeline {
@@ -65,6 +66,10 @@ RunSummary run_category(const std::filesystem::path& input, const std::filesyste
 // The input folder and configuration checkpointed in `out` (for resuming with no arguments).
 // Throws InputError when `out` holds none.
 std::pair<std::filesystem::path, RunConfig> checkpointed_run(const std::filesystem::path& out);
+
+// The dataset exactly as run_category loads it for `cfg` (cfg.load with cfg.seed): the same
+// input and configuration give the same posed shapes (for tools that need a run's geometry).
+Dataset load_run_dataset(const std::filesystem::path& input, const RunConfig& cfg);
 
 // Writes `text` to `path` atomically (sibling temporary file, then rename).
 void write_file_atomic(const std::filesystem::path& path, const std::string& text);

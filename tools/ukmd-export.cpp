@@ -1,0 +1,57 @@
+// ukmd-export: kinematics files, pictures and an offline HTML report of a ukmd-run output folder
+// (see pipeline/export.h; geometry is reloaded from the run's input with the run's configuration).
+//   ukmd-export <out> [--urdf] [--mobility] [--png] [--report] [--gt] [--threads N]
+// With none of --urdf/--mobility/--png/--report, all four. --gt also writes the ground truth's
+// URDF and mobility_v2.json under <out>/export/gt/ (pictures show the GT whenever it is known).
+// Exit codes: 0 done, 1 unreadable run / input or a failed export, 2 bad usage.
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <string>
+
+#include "ukmd/engine/parallel.h"
+#include "ukmd/pipeline/export.h"
+
+using namespace ukmd;
+using namespace ukmd::pipeline;
+
+int main(int argc, char** argv) {
+  CLI::App app{"ukmd-export: URDF, mobility_v2.json, pictures and report.html of a ukmd-run output"};
+  std::string out;
+  bool urdf = false, mobility = false, png = false, report = false, gt = false, quiet = false;
+  int threads = 0;
+  ExportOptions opt;
+  app.add_option("out", out, "ukmd-run output folder")->required();
+  app.add_flag("--urdf", urdf, "one URDF per shape (export/urdf/<id>/)");
+  app.add_flag("--mobility", mobility, "one mobility_v2.json per shape (export/mobility/<id>/)");
+  app.add_flag("--png", png, "pictures (export/png/)");
+  app.add_flag("--report", report, "<out>/report.html");
+  app.add_flag("--gt", gt, "also export the ground truth's URDF / mobility (export/gt/)");
+  app.add_option("--threads", threads, "threads (0: all cores)")->capture_default_str()->check(CLI::NonNegativeNumber);
+  app.add_option("--size", opt.image_size, "per-shape picture size")->capture_default_str()->check(CLI::Range(16, 4096));
+  app.add_option("--frame-size", opt.frame_size, "strip frame size")->capture_default_str()->check(CLI::Range(16, 4096));
+  app.add_option("--frames", opt.frames, "frames per strip")->capture_default_str()->check(CLI::Range(1, 32));
+  app.add_flag("-q,--quiet", quiet, "no progress lines");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  if (urdf || mobility || png || report) {
+    opt.urdf = urdf;
+    opt.mobility = mobility;
+    opt.png = png;
+    opt.report = report;
+  }
+  opt.gt_files = gt;
+  if (!quiet) opt.log = [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); };
+  set_num_threads(threads);
+  try {
+    const ExportSummary s = export_run(out, opt);
+    std::printf("%d shapes: %d URDF, %d mobility_v2.json, %d PNG%s%s\n", s.shapes, s.urdf_files, s.mobility_files,
+                s.pngs, s.report.empty() ? "" : ", ", s.report.empty() ? "" : s.report.string().c_str());
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "ukmd-export: %s\n", e.what());
+    return 1;
+  }
+}
