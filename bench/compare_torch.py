@@ -65,6 +65,12 @@ ROWS = [
         [{"bench": "adam", "n_params": n}], "adam", flops=False,
         notes="torch.optim.Adam.step(), foreach False and True, fastest kept")
     for n in (1000, 100000, 10000000)
+] + [
+    Row(f"PointNet {phase} B={b} x 1024 pts", f"BM_PointNet{bm}/{b}/1024/{{t}}", "bench_pointnet",
+        {"batches": [16, 64], "variants": ["ukmd"]},
+        [{"bench": "pointnet", "variant": "ukmd", "phase": phase, "B": b}], "pointnet",
+        notes="the released code's encoder (BN+LReLU after conv3); train step = fwd+bwd+Adam")
+    for b in (16, 64) for phase, bm in (("fwd", "Forward"), ("train_step", "TrainStep"))
 ]
 
 PEER_RUNNER = r"""
