@@ -156,7 +156,7 @@ std::string range_str(MotionType t, double lo, double hi) {
 }
 
 std::string eval_table_html(const json& rep) {
-  static const char* kF[] = {"type_acc", "type_acc_no_static", "axis_deg", "pivot_pct", "range_iou"};
+  static constexpr const char* kF[] = {"type_acc", "type_acc_no_static", "axis_deg", "pivot_pct", "range_iou"};
   std::ostringstream s;
   s << "<table class=\"eval\"><tr><th>category</th><th>variant</th><th>shapes</th><th>TypeAcc</th>"
        "<th>TypeAcc w/o static</th><th>Axis&deg;</th><th>Centre %</th><th>RangeIoU</th><th>paper TypeAcc</th>"
@@ -175,7 +175,7 @@ std::string eval_table_html(const json& rep) {
 }  // namespace
 
 std::string base64(std::string_view bytes) {
-  static const char* kA = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  static constexpr const char* kA = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
   std::string o;
   o.reserve((bytes.size() + 2) / 3 * 4);
   size_t i = 0;
