@@ -34,7 +34,10 @@ target_compile_options(ukmd_flags INTERFACE -Wall -Wextra -Wpedantic -Wshadow
   -Wno-unknown-pragmas $<$<BOOL:${UKMD_WERROR}>:-Werror>
   # GCC 12 reports impossible memcpy overlaps inside std::string concatenation at -O3
   # (GCC bug 105329); the warning is noise there.
-  $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>)
+  $<$<CXX_COMPILER_ID:GNU>:-Wno-restrict>
+  # No errno from sqrt and friends: nothing reads it, and setting it keeps loops such as the
+  # Adam update from vectorising. Results are unchanged (invalid input still gives NaN).
+  -fno-math-errno)
 if(UKMD_NATIVE)
   target_compile_options(ukmd_flags INTERFACE -march=native)
 endif()
