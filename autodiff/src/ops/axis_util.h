@@ -132,3 +132,27 @@ void for_rows(const RowBroadcast& m, bool exclusive, int64_t row_cost, F&& f) {
 }
 
 }  // namespace ukmd::ad::detail
+
+namespace ukmd::ad::detail {
+
+// A strided walk over an input seen through an output of rank <= 4 (padded with leading 1s):
+// od are the output dims, st the input stride along each output axis (0 where it stretches).
+// Transpose and expand are both such views.
+struct StridedView {
+  int64_t od[4];
+  int64_t st[4];
+};
+
+// f(i_out, i_in) for every output element, in output order.
+template <class F>
+void for_each_strided(const StridedView& v, F&& f) {
+  int64_t i = 0;
+  for (int64_t i0 = 0; i0 < v.od[0]; ++i0)
+    for (int64_t i1 = 0; i1 < v.od[1]; ++i1)
+      for (int64_t i2 = 0; i2 < v.od[2]; ++i2) {
+        const int64_t base = i0 * v.st[0] + i1 * v.st[1] + i2 * v.st[2];
+        for (int64_t i3 = 0; i3 < v.od[3]; ++i3, ++i) f(i, base + i3 * v.st[3]);
+      }
+}
+
+}  // namespace ukmd::ad::detail

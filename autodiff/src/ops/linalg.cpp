@@ -23,6 +23,8 @@ using detail::leading;
 using detail::RowBroadcast;
 using detail::row_broadcast;
 using detail::shape_error;
+using detail::for_each_strided;
+using detail::StridedView;
 
 constexpr int64_t kParallelMin = 1 << 15;  // elements (or flops) below which we stay serial
 
@@ -134,18 +136,13 @@ Var<T> linear_impl(Var<T> x, Var<T> w, const Var<T>* bias) {
 
 // ---- transpose: a permuted copy. Dimensions are padded in front to rank 4; ip[0], ip[1] are
 // the swapped padded axes. y[i] = x[src(i)], so dx[src(i)] += g[i] (one-to-one) ----
-struct Perm {
-  int64_t od[4];  // output dims
-  int64_t st[4];  // input stride for each output axis
-};
-
-inline Perm make_perm(const Shape& in, int p0, int p1) {
+inline StridedView make_perm(const Shape& in, int p0, int p1) {
   int64_t id[4], ist[4];
   const int pad = 4 - in.rank;
   for (int k = 0; k < 4; ++k) id[k] = k < pad ? 1 : in.dims[k - pad];
   int64_t s = 1;
   for (int k = 3; k >= 0; --k) ist[k] = s, s *= id[k];
-  Perm p{};
+  StridedView p{};
   for (int k = 0; k < 4; ++k) {
     const int src = k == p0 ? p1 : (k == p1 ? p0 : k);
     p.od[k] = id[src];
@@ -154,25 +151,14 @@ inline Perm make_perm(const Shape& in, int p0, int p1) {
   return p;
 }
 
-template <class F>
-void for_each_perm(const Perm& p, F&& f) {
-  int64_t i = 0;
-  for (int64_t i0 = 0; i0 < p.od[0]; ++i0)
-    for (int64_t i1 = 0; i1 < p.od[1]; ++i1)
-      for (int64_t i2 = 0; i2 < p.od[2]; ++i2) {
-        const int64_t base = i0 * p.st[0] + i1 * p.st[1] + i2 * p.st[2];
-        for (int64_t i3 = 0; i3 < p.od[3]; ++i3, ++i) f(i, base + i3 * p.st[3]);
-      }
-}
-
 template <class T>
 void transpose_backward(Tape<T>& t, const Node<T>& n) {
   const Node<T>& in = t.input(n, 0);
   if (!in.grad) return;
-  const Perm p = make_perm(in.shape, static_cast<int>(n.ip[0]), static_cast<int>(n.ip[1]));
+  const StridedView p = make_perm(in.shape, static_cast<int>(n.ip[0]), static_cast<int>(n.ip[1]));
   const T* g = n.grad;
   T* gx = in.grad;
-  for_each_perm(p, [&](int64_t i, int64_t src) { gx[src] += g[i]; });
+  for_each_strided(p, [&](int64_t i, int64_t src) { gx[src] += g[i]; });
 }
 
 template <class T>
@@ -187,10 +173,10 @@ Var<T> transpose_impl(Var<T> x, int d0, int d1) {
   Node<T>& n = t.node(id);
   const int pad = 4 - s.rank;
   n.ip[0] = a0 + pad, n.ip[1] = a1 + pad;
-  const Perm p = make_perm(s, a0 + pad, a1 + pad);
+  const StridedView p = make_perm(s, a0 + pad, a1 + pad);
   const T* xv = t.input(n, 0).value;
   T* y = n.value;
-  for_each_perm(p, [&](int64_t i, int64_t src) { y[i] = xv[src]; });
+  for_each_strided(p, [&](int64_t i, int64_t src) { y[i] = xv[src]; });
   return t.finish(id);
 }
 

@@ -13,6 +13,8 @@ namespace {
 
 using detail::axis_view;
 using detail::AxisView;
+using detail::for_each_strided;
+using detail::StridedView;
 using detail::normalize_axis;
 using detail::shape_error;
 
@@ -225,13 +227,8 @@ Var<T> gather_impl(Var<T> x, int axis, std::span<const int32_t> index, const Sha
 
 // ---- expand: y[i] = x[src(i)] with stride 0 on stretched dimensions;
 // dx[src(i)] += g[i] (serial: a stretched element collects many gradients) ----
-struct Stretch {
-  int64_t od[4];
-  int64_t st[4];
-};
-
-Stretch make_stretch(const Shape& in, const Shape& out) {
-  Stretch m{};
+StridedView make_stretch(const Shape& in, const Shape& out) {
+  StridedView m{};
   int64_t stride = 1;
   for (int k = 0; k < 4; ++k) {  // from the back
     const int64_t d_in = k < in.rank ? in.dims[in.rank - 1 - k] : 1;
@@ -242,24 +239,13 @@ Stretch make_stretch(const Shape& in, const Shape& out) {
   return m;
 }
 
-template <class F>
-void for_each_stretch(const Stretch& m, F&& f) {
-  int64_t i = 0;
-  for (int64_t i0 = 0; i0 < m.od[0]; ++i0)
-    for (int64_t i1 = 0; i1 < m.od[1]; ++i1)
-      for (int64_t i2 = 0; i2 < m.od[2]; ++i2) {
-        const int64_t base = i0 * m.st[0] + i1 * m.st[1] + i2 * m.st[2];
-        for (int64_t i3 = 0; i3 < m.od[3]; ++i3, ++i) f(i, base + i3 * m.st[3]);
-      }
-}
-
 template <class T>
 void expand_backward(Tape<T>& t, const Node<T>& n) {
   const Node<T>& in = t.input(n, 0);
   if (!in.grad) return;
   const T* g = n.grad;
   T* gx = in.grad;
-  for_each_stretch(make_stretch(in.shape, n.shape), [&](int64_t i, int64_t src) { gx[src] += g[i]; });
+  for_each_strided(make_stretch(in.shape, n.shape), [&](int64_t i, int64_t src) { gx[src] += g[i]; });
 }
 
 template <class T>
@@ -272,7 +258,7 @@ Var<T> expand_impl(Var<T> x, const Shape& shape) {
   Node<T>& n = t.node(id);
   const T* xv = t.input(n, 0).value;
   T* y = n.value;
-  for_each_stretch(make_stretch(x.shape(), shape), [&](int64_t i, int64_t src) { y[i] = xv[src]; });
+  for_each_strided(make_stretch(x.shape(), shape), [&](int64_t i, int64_t src) { y[i] = xv[src]; });
   return t.finish(id);
 }
 
