@@ -6,6 +6,8 @@
 #include <memory>
 #include <numeric>
 
+#include <Eigen/Geometry>
+
 #include "motion_loss_impl.h"
 #include "ukmd/engine/adam_kernel.h"
 #include "ukmd/engine/check.h"
@@ -86,6 +88,68 @@ void epoch(Run& r, const RunData& d, const MotionConfig& cfg, std::vector<WorkF>
   r.hist.push_back(r.loss);
 }
 
+// The group loss at the current parameters (no gradients, no step).
+double group_loss(const Run& r, const RunData& d, const MotionConfig& cfg, std::vector<WorkF>& work) {
+  const int k = static_cast<int>(d.tgts.size());
+  const float* sp = r.p.data();
+  double sum = 0;
+  for (int i = 0; i < k; ++i) {
+    const float* pp = r.p.data() + kSourceParams + i * kPairParams;
+    detail::prepare(*d.src, *d.tgts[i], cfg, sp, pp, work[i]);
+    for (int e = 0; e < 4; ++e) detail::nearest(*d.src, *d.tgts[i], work[i], e);
+    sum += detail::finish<float>(*d.src, *d.tgts[i], cfg, sp, pp, work[i], 1.0f / float(k),
+                          static_cast<float*>(nullptr), static_cast<float*>(nullptr), nullptr);
+  }
+  return sum / k;
+}
+
+// Hinge pivot re-centring (a deviation from the reference, MotionConfig::pivot_recentre).
+// Rotating about c + delta and translating by l_t - (I - R_t) delta moves every point exactly
+// as rotating about c and translating by l_t does, so reconstruction cannot see the pivot
+// inside that valley: only 0.0025 |l_t| and the path terms choose it, and Adam crawls along
+// it (measured: 16.6% of the diagonal off after 500 epochs). This jumps to the delta
+// perpendicular to the axis minimising sum_t |l_t - (I - R_t) delta| (IRLS; with
+// A_t = I - R_t, A_t^T A_t = 2 (1 - cos q_t) (I - u u^T)), and keeps the jump only when the
+// whole loss (path terms included) does not rise.
+void recentre_pivot(Run& r, const RunData& d, const MotionConfig& cfg, std::vector<WorkF>& work) {
+  const int k = static_cast<int>(d.tgts.size());
+  const Vec3f u = Vec3f(r.p[pidx::kAxis], r.p[pidx::kAxis + 1], r.p[pidx::kAxis + 2]).normalized();
+  if (!u.allFinite()) return;
+  std::vector<Mat3f> R(static_cast<size_t>(k));
+  std::vector<Vec3f> l(static_cast<size_t>(k));
+  for (int i = 0; i < k; ++i) {
+    const float* pp = r.p.data() + kSourceParams + i * kPairParams;
+    R[i] = Eigen::AngleAxisf(pp[pidx::kValue], u).toRotationMatrix();
+    l[i] = Vec3f(pp[pidx::kLocal], pp[pidx::kLocal + 1], pp[pidx::kLocal + 2]);
+  }
+  Vec3f delta = Vec3f::Zero();
+  for (int it = 0; it < 20; ++it) {
+    Vec3f num = Vec3f::Zero();
+    float den = 0;
+    for (int i = 0; i < k; ++i) {
+      const Mat3f A = Mat3f::Identity() - R[i];
+      const float w = 1.0f / std::max((l[i] - A * delta).norm(), 1e-6f);
+      num += w * (A.transpose() * l[i]);
+      den += w * 2.0f * (1.0f - std::cos(r.p[kSourceParams + i * kPairParams + pidx::kValue]));
+    }
+    if (!(den > 1e-8f)) return;  // no target rotates: the pivot is not observable here
+    const Vec3f next = num / den;
+    const bool still = (next - delta).norm() < 1e-7f;
+    delta = next;
+    if (still) break;
+  }
+  delta -= delta.dot(u) * u;
+  if (!delta.allFinite() || delta.norm() < 1e-6f) return;
+  const double before = group_loss(r, d, cfg, work);
+  std::vector<float> saved = r.p;
+  for (int a = 0; a < 3; ++a) r.p[pidx::kPivot + a] += delta[a];
+  for (int i = 0; i < k; ++i) {
+    const Vec3f nl = l[i] - (Mat3f::Identity() - R[i]) * delta;
+    for (int a = 0; a < 3; ++a) r.p[kSourceParams + i * kPairParams + pidx::kLocal + a] = nl[a];
+  }
+  if (!(group_loss(r, d, cfg, work) <= before)) r.p = std::move(saved);
+}
+
 bool converged(const Run& r, const MotionConfig& cfg) {
   if (cfg.converge_window <= 0 || r.step < cfg.min_epochs) return false;
   if (static_cast<int>(r.hist.size()) <= cfg.converge_window) return false;
@@ -100,9 +164,13 @@ void optimise(std::vector<Run*>& runs, const std::vector<RunData>& data, const M
   size_t kmax = 0;
   for (const auto& d : data) kmax = std::max(kmax, d.tgts.size());
   WorkPool pool(static_cast<int>(kmax));
+  const bool recentre = cfg.type == MotionType::kRotation && cfg.free.local && cfg.pivot_recentre_every > 0;
   auto run_one = [&](Run& r, const RunData& d) {
     const int t = thread_index();
     for (int e = 0; e < epochs && !r.done; ++e) {
+      // before an epoch, so that the last forward (the returned loss) sees the jumped pivot
+      if (recentre && r.step > 0 && r.step % cfg.pivot_recentre_every == 0 && !r.frozen[pidx::kPivot])
+        recentre_pivot(r, d, cfg, pool.per_thread[t]);
       epoch(r, d, cfg, pool.per_thread[t], pool.gsrc[t]);
       (coarse ? r.epochs_coarse : r.epochs_full) += 1;
       if (converge && converged(r, cfg)) r.done = true;

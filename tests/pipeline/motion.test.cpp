@@ -64,33 +64,87 @@ void report(const char* what, const MotionFit& f, const test::Synthetic& s) {
 
 }  // namespace
 
-TEST_CASE("motion fit: hinge recovered from a jittered, scaled door (option 1, 15 inits)") {
-  const Case c = make_case(true);
-  MotionConfig cfg = MotionConfig::make(MotionType::kRotation);
-  cfg.prealign_option2 = false;  // option 2 is checked on its own below
-  cfg.epochs = 500;              // short schedule for the test (800 in the benchmark)
-  const MotionFit f = fit_motion(c.syn.joints, c.groups, cfg)[0];
-  report("hinge option 1", f, c.syn);
-  REQUIRE(f.run_loss.size() == 15);
-  CHECK(test::axis_error_deg(f.axis, c.syn.axis) < 1.0f);
-  CHECK(value_error(f, c.syn) < 0.04f);
-  // NOT the 2%: the pivot is only weakly determined by this loss. Rotating about a
-  // parallel line and translating by l gives exactly the same clouds, so only 0.0025 |l| (and
-  // collision / contacts, which a thin door on a hollow cabinet barely feel) choose it, and
-  // Adam does not travel that valley in 500-4000 epochs. Measured 16.6% of the diagonal; this
-  // bound is a regression guard (a pivot on the far edge is ~58%), not the target.
-  CHECK(test::line_distance(f.pivot, c.syn.pivot, c.syn.axis) < 0.2f * c.syn.diag);
-  CHECK(std::abs(f.axis_snapped.dot(Vec3f::UnitY())) == doctest::Approx(1.0f));
+// 768 points: at 384 the Chamfer's sampling noise alone lets the optimum tilt the axis by
+// ~1 degree (the door's point spacing is ~4 cm there), which is the size of the bound.
+TEST_CASE("motion fit: hinge recovered from a jittered, scaled door, each pre-align option") {
+  const Case c = make_case(true, 768);
+  for (int option : {1, 2}) {
+    CAPTURE(option);
+    MotionConfig cfg = MotionConfig::make(MotionType::kRotation);
+    cfg.prealign_option1 = option == 1, cfg.prealign_option2 = option == 2;
+    cfg.epochs = 500;  // short schedule for the test (800 in the benchmark)
+    const MotionFit f = fit_motion(c.syn.joints, c.groups, cfg)[0];
+    report(option == 1 ? "hinge option 1" : "hinge option 2", f, c.syn);
+    REQUIRE(f.run_loss.size() == 15);
+    CHECK(f.prealign_option == option);
+    CHECK(test::axis_error_deg(f.axis, c.syn.axis) < 1.0f);
+    // Per-target values: 0.058 rad off at most with option 1 (the 1.2 rad target: the fit
+    // splits that target's 0.06 rad jitter about +Y between phi and theta). Option 2 aligns
+    // the moving parts first, so a target whose door is open far is turned with it and its
+    // value comes out relative (measured: one of five at +0.40 for -1.20); that is why the
+    // reference runs both options and keeps the better, which is option 1 here.
+    if (option == 1) CHECK(value_error(f, c.syn) < 0.07f);
+    // The pivot lies in a valley that only the penalties see (|l|, path terms); without the
+    // re-centring jump (pivot_recentre_every = 0) this case ends 16.6% of the diagonal off.
+    CHECK(test::line_distance(f.pivot, c.syn.pivot, c.syn.axis) < 0.02f * c.syn.diag);
+    CHECK(std::abs(f.axis_snapped.dot(Vec3f::UnitY())) == doctest::Approx(1.0f));
+  }
 }
 
-TEST_CASE("motion fit: slider recovered from a jittered drawer (paper profile)") {
+TEST_CASE("motion fit: without pivot re-centring the hinge pivot drifts (the reference's behaviour)") {
+  const Case c = make_case(true, 384);
+  MotionConfig cfg = MotionConfig::make(MotionType::kRotation);
+  cfg.prealign_option2 = false, cfg.hinge_pivots = 1, cfg.epochs = 500;
+  cfg.pivot_recentre_every = 0;
+  const MotionFit off = fit_motion(c.syn.joints, c.groups, cfg)[0];
+  cfg.pivot_recentre_every = 50;
+  const MotionFit on = fit_motion(c.syn.joints, c.groups, cfg)[0];
+  const float e_off = test::line_distance(off.pivot, c.syn.pivot, c.syn.axis) / c.syn.diag;
+  const float e_on = test::line_distance(on.pivot, c.syn.pivot, c.syn.axis) / c.syn.diag;
+  MESSAGE("pivot error: re-centring off " << 100 * e_off << "%, on " << 100 * e_on << "%; E_g " << off.group_loss << " vs " << on.group_loss);
+  CHECK(e_on < 0.5f * e_off);
+  CHECK(on.group_loss <= off.group_loss);  // the jump only ever lowers the loss
+}
+
+TEST_CASE("motion fit: slider recovered from a jittered drawer; fast reaches paper's answer") {
   const Case s = make_case(false, 512);
-  const MotionFit fs = fit_motion(s.syn.joints, s.groups, MotionConfig::make(MotionType::kTranslation))[0];
+  MotionStats ps, fs_stats;
+  const MotionFit fs = fit_motion(s.syn.joints, s.groups, MotionConfig::make(MotionType::kTranslation), &ps)[0];
   report("slider paper", fs, s.syn);
   REQUIRE(fs.run_loss.size() == 2);
   CHECK(test::axis_error_deg(fs.axis, s.syn.axis) < 1.0f);
   CHECK(value_error(fs, s.syn) < 0.01f);
   CHECK((fs.axis_snapped - Vec3f::UnitZ()).norm() < 1e-6f);
+  const MotionFit ff = fit_motion(s.syn.joints, s.groups,
+                                  MotionConfig::make(MotionType::kTranslation, MotionProfile::Fast), &fs_stats)[0];
+  report("slider fast", ff, s.syn);
+  CHECK(ff.axis_snapped == fs.axis_snapped);
+  CHECK(test::axis_error_deg(ff.axis, fs.axis) < 0.5f);
+  CHECK(value_error(ff, s.syn) < 0.01f);
+  CHECK(ff.group_loss == doctest::Approx(fs.group_loss).epsilon(0.02));
+  CHECK(fs_stats.pair_epochs < ps.pair_epochs);
+}
+
+// The paper profile's full schedule (30 runs x 800 epochs) against fast (coarse phase on 256
+// points, best 3 inits kept, early stop): same snapped axis, pivot and loss.
+TEST_CASE("motion fit: hinge, fast profile reaches the paper profile's answer") {
+  const Case c = make_case(true, 512);
+  MotionStats ps, fstats;
+  const MotionFit p = fit_motion(c.syn.joints, c.groups, MotionConfig::make(MotionType::kRotation), &ps)[0];
+  const MotionFit f = fit_motion(c.syn.joints, c.groups,
+                                 MotionConfig::make(MotionType::kRotation, MotionProfile::Fast), &fstats)[0];
+  report("hinge paper", p, c.syn);
+  report("hinge fast", f, c.syn);
+  MESSAGE("pair-epochs: paper " << ps.pair_epochs << ", fast " << fstats.pair_epochs << " + "
+                                << fstats.coarse_pair_epochs << " coarse");
+  REQUIRE(p.run_loss.size() == 30);
+  CHECK(f.axis_snapped == p.axis_snapped);
+  CHECK(test::axis_error_deg(f.axis, p.axis) < 1.0f);
+  CHECK(test::line_distance(f.pivot, p.pivot, p.axis) < 0.02f * c.syn.diag);
+  CHECK(test::line_distance(p.pivot, c.syn.pivot, c.syn.axis) < 0.02f * c.syn.diag);
+  CHECK(value_error(f, c.syn) < 0.07f);
+  CHECK(f.group_loss == doctest::Approx(p.group_loss).epsilon(0.02));
+  CHECK(fstats.pair_epochs < ps.pair_epochs / 4);
 }
 
 TEST_CASE("motion fit: the wrong motion type fits measurably worse") {

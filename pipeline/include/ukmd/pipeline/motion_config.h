@@ -84,6 +84,13 @@ struct MotionConfig {
   int hinge_axes = 3, hinge_pivots = 5;  // initial axes x pivots (§4.8)
   int slider_axes = 2;
 
+  // Hinge pivot re-centring every this many epochs (0: off, the reference). Not in [C]: the
+  // local translation l makes the pivot a flat valley of the reconstruction, which Adam barely
+  // travels; the jump (motion.cpp recentre_pivot) moves c and every l_t together so that no
+  // point moves, to where sum_t |l_t| is least, and is kept only if the whole loss does not
+  // rise. Synthetic door: the pivot 16.6% of the diagonal off without it.
+  int pivot_recentre_every = 50;
+
   // G18: the reference averages over all G groups of a batch, which scales each group's
   // gradients by 1/G; Adam only sees that through eps. We optimise each group on its own
   // (mean over its k pairs) and reproduce the batch exactly by eps_scale = G (Adam with
