@@ -14,6 +14,7 @@ over BM_PeakFMA at the same thread count, measured in the same run.
 import argparse
 import json
 import os
+import re
 import subprocess
 import sys
 from dataclasses import dataclass, field
@@ -31,6 +32,7 @@ class Row:
     group: str = "misc"
     flops: bool = True        # our benchmark reports GFLOPS
     notes: str = ""
+    extra: object = None      # (ours record, peer record) -> str appended to notes
 
 
 def chamfer_keys(phase, n, b):
@@ -71,6 +73,13 @@ ROWS = [
         [{"bench": "pointnet", "variant": "ukmd", "phase": phase, "B": b}], "pointnet",
         notes="the released code's encoder (BN+LReLU after conv3); train step = fwd+bwd+Adam")
     for b in (16, 64) for phase, bm in (("fwd", "Forward"), ("train_step", "TrainStep"))
+] + [
+    Row(f"motion proxy, 1 hinge group, k=5 x 1024 pts, 800 epochs (peer {v})", "BM_MotionProxy/800", "bench_motion",
+        {"groups": [1], "reps": reps, "variant": v}, [{"bench": "motion_proxy", "chamfer_variant": v}], "motion",
+        flops=False,
+        extra=lambda o, p: (f"final mean Chamfer ours {o['final_chamfer']:.4e} / peer {p['final_loss']:.4e}; "
+                            f"axis error ours {o['axis_err_deg']:.2f} / peer {p['axis_err_deg_final_median']:.2f} deg"))
+    for v, reps in (("literal_mm", 2), ("nn_gather_mm", 3))
 ]
 
 PEER_RUNNER = r"""
@@ -97,9 +106,10 @@ def run_ours(bench, threads, reps, names):
     for b in json.loads(out)["benchmarks"]:
         if b.get("aggregate_name") != "median":
             continue
-        name = b["run_name"].replace("/real_time", "")
+        name = re.sub(r"/iterations:\d+", "", b["run_name"].replace("/real_time", ""))
         scale = {"ns": 1e-9, "us": 1e-6, "ms": 1e-3, "s": 1.0}[b["time_unit"]]
-        res[name] = {"s": b["real_time"] * scale, "gflops": b.get("GFLOPS")}
+        res[name] = {"s": b["real_time"] * scale, "gflops": b.get("GFLOPS"),
+                     **{k: v for k, v in b.items() if k in ("final_chamfer", "axis_err_deg")}}
     return res
 
 
@@ -116,6 +126,8 @@ def match(rec, key):
 
 
 def fmt_time(s):
+    if s >= 1.0:
+        return f"{s:.2f} s"
     return f"{s * 1e3:.3f} ms" if s >= 1e-3 else f"{s * 1e6:.1f} us"
 
 
@@ -156,7 +168,8 @@ def main():
         gf = f"{o['gflops']:.1f}" if (o and r.flops and o.get("gflops")) else "-"
         pct = f"{100 * o['gflops'] / peak:.0f}%" if (o and r.flops and o.get("gflops") and peak) else "-"
         pv = f"{fmt_time(p['median_s'])} ({p.get('variant', p.get('bench'))})" if p else "-"
-        print(f"| {r.label} | {fmt_time(o['s']) if o else '-'} | {pv} | {ratio} | {gf} | {pct} | {r.notes} |")
+        notes = r.notes + (r.extra(o, p) if (r.extra and o and p) else "")
+        print(f"| {r.label} | {fmt_time(o['s']) if o else '-'} | {pv} | {ratio} | {gf} | {pct} | {notes} |")
 
 
 if __name__ == "__main__":

@@ -1,11 +1,13 @@
 // ukmd-demo: the engine end to end on an embedded default, with no outside data.
-// Generates a seeded synthetic category in the PartNet-Mobility layout, loads it (joints,
-// clouds, boxes, contacts), then fits each movable joint's motion to five other joints of the
-// same ground-truth type with the motion optimisation (pre-alignment, all initialisations,
-// priors, snapping) and prints what it found beside the ground truth.
+// Generates a seeded synthetic category in the PartNet-Mobility layout (or, with --input,
+// reads a real category folder), loads it (joints, clouds, boxes, contacts), then fits each
+// movable joint's motion to the k joints of the same ground-truth type nearest by the §3
+// rigid joint alignment, with the motion optimisation (pre-alignment, all initialisations,
+// priors, snapping), and prints what it found beside the ground truth.
 // Types are taken from the ground truth here: this demo shows the fitting machinery; the
 // unsupervised type and static decisions belong to ukmd-run.
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -15,8 +17,10 @@
 
 #include "ukmd/engine/parallel.h"
 #include "ukmd/pipeline/dataset.h"
+#include "ukmd/pipeline/grouping.h"
 #include "ukmd/pipeline/motion.h"
 #include "ukmd/pipeline/motion_joint.h"
+#include "ukmd/pipeline/run_config.h"
 #include "ukmd/pipeline/synthetic.h"
 
 namespace fs = std::filesystem;
@@ -52,7 +56,8 @@ int main(int argc, char** argv) {
   int threads = 0;
   int targets = 5;
   std::string profile = "fast";
-  std::string out;
+  std::string out, input;
+  int max_joints = 0;
   app.add_option("--category", category, "cabinet | laptop | box | bucket")->capture_default_str();
   app.add_option("--count", count, "shapes to generate")->capture_default_str()->check(CLI::Range(2, 200));
   app.add_option("--seed", seed, "seed of generation, sampling and pose variation")->capture_default_str();
@@ -60,21 +65,27 @@ int main(int argc, char** argv) {
   app.add_option("--targets", targets, "targets per source joint (k)")->capture_default_str()->check(CLI::Range(1, 16));
   app.add_option("--profile", profile, "fast | paper")->capture_default_str()->check(CLI::IsMember({"fast", "paper"}));
   app.add_option("-o,--out", out, "folder for the generated category (default: a temporary folder)");
+  app.add_option("--input", input, "a real category folder (PartNet-Mobility layout) instead of a synthetic one");
+  app.add_option("--max-joints", max_joints, "fit at most this many joints of each type (0: all)")->check(CLI::NonNegativeNumber);
   CLI11_PARSE(app, argc, argv);
 
   try {
     set_num_threads(threads);
-    const SynthCategory cat = synth_category_from_string(category);
-    const fs::path dir = out.empty() ? fs::temp_directory_path() / ("ukmd-demo-" + std::to_string(seed)) : fs::path(out);
-    fs::remove_all(dir / std::string(model_cat(cat)));
     const auto t0 = std::chrono::steady_clock::now();
-    write_synthetic_collection(cat, count, seed, dir);
+    fs::path folder = input;
+    if (input.empty()) {
+      const SynthCategory cat = synth_category_from_string(category);
+      const fs::path dir = out.empty() ? fs::temp_directory_path() / ("ukmd-demo-" + std::to_string(seed)) : fs::path(out);
+      fs::remove_all(dir / std::string(model_cat(cat)));
+      write_synthetic_collection(cat, count, seed, dir);
+      folder = dir / std::string(model_cat(cat));
+    }
     LoadConfig load;
     load.seed = seed;
-    const Dataset data = load_dataset(dir / std::string(model_cat(cat)), load);
-    std::printf("ukmd demo: %d synthetic %s shapes in %s, %zu joints loaded (%zu drops) in %.1f s, %d threads\n",
-                count, std::string(category).c_str(), dir.string().c_str(), data.joints.size(),
-                data.drops.size(), seconds_since(t0), num_threads());
+    const Dataset data = load_dataset(folder, load);
+    std::printf("ukmd demo: %zu %s shapes in %s, %zu joints loaded (%zu drops) in %.1f s, %d threads\n",
+                data.shapes.size(), input.empty() ? "synthetic" : "real", folder.string().c_str(),
+                data.joints.size(), data.drops.size(), seconds_since(t0), num_threads());
 
     std::vector<MotionJoint> joints;
     joints.reserve(data.joints.size());
@@ -84,17 +95,25 @@ int main(int argc, char** argv) {
     std::printf("\n%-8s %-5s %-11s %-26s %9s %9s %-s\n", "shape", "part", "type", "axis (snapped)",
                 "axis err", "pivot err", "values per target");
     double sum_axis = 0, sum_pivot = 0;
+    std::vector<double> axis_errs, pivot_errs;
     int n_fit = 0, n_hinge = 0;
     for (MotionType type : {MotionType::kRotation, MotionType::kTranslation}) {
       std::vector<int32_t> of_type;
       for (const Joint& j : data.joints)
         if (j.gt.type == type) of_type.push_back(j.index);
       if (of_type.size() < 2) continue;
+      // Targets: the k joints of this type nearest by the rigid joint alignment of §3 (the
+      // method's own grouping, fast settings); the type comes from the ground truth.
+      std::vector<Joint> sub;
+      for (int32_t i : of_type) sub.push_back(data.joints[size_t(i)]);
+      GroupingConfig gc = RunConfig::make("fast").grouping;
+      gc.cluster_size = std::min<int>(targets, int(sub.size()) - 1);
+      const Grouping grp = compute_grouping(sub, gc);
       std::vector<MotionGroup> groups;
-      for (size_t i = 0; i < of_type.size(); ++i) {
+      const size_t n_src = max_joints > 0 ? std::min(of_type.size(), size_t(max_joints)) : of_type.size();
+      for (size_t i = 0; i < n_src; ++i) {
         MotionGroup g{of_type[i], {}};
-        for (size_t k = 1; k <= of_type.size() - 1 && int(g.targets.size()) < targets; ++k)
-          g.targets.push_back(of_type[(i + k) % of_type.size()]);
+        for (int32_t t : grp.clusters[i]) g.targets.push_back(of_type[size_t(t)]);
         groups.push_back(std::move(g));
       }
       const auto tf = std::chrono::steady_clock::now();
@@ -113,12 +132,14 @@ int main(int argc, char** argv) {
           const double p = pivot_error_pct(f.pivot.cast<double>(), j.gt.center, j.gt.axis, ext.cast<double>().norm());
           std::snprintf(pe, sizeof pe, "%8.2f%%", p);
           sum_pivot += p;
+          pivot_errs.push_back(p);
           ++n_hinge;
         }
         std::printf("%-8s %-5d %-11s (%6.3f, %6.3f, %6.3f)    %8.2f° %9s %s\n", j.shape_id.c_str(),
                     j.part_id, type == MotionType::kRotation ? "hinge" : "slider", axis.x(), axis.y(),
                     axis.z(), ae, pe, values.c_str());
         sum_axis += ae;
+        axis_errs.push_back(ae);
         ++n_fit;
       }
       std::printf("  (%zu %s groups fitted in %.1f s, %s profile)\n", groups.size(),
@@ -131,6 +152,13 @@ int main(int argc, char** argv) {
     std::printf("\nmean axis error %.2f° over %d joints", sum_axis / n_fit, n_fit);
     if (n_hinge) std::printf(", mean pivot error %.2f%% of the part diagonal over %d hinges", sum_pivot / n_hinge, n_hinge);
     std::printf("; total %.1f s\n", seconds_since(t0));
+    auto median = [](std::vector<double> v) {
+      std::sort(v.begin(), v.end());
+      return v.empty() ? 0.0 : (v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]));
+    };
+    std::printf("median axis error %.2f°", median(axis_errs));
+    if (n_hinge) std::printf(", median pivot error %.2f%%", median(pivot_errs));
+    std::printf("\n");
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "ukmd-demo: %s\n", e.what());

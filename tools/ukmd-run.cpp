@@ -77,7 +77,7 @@ struct ProgressPrinter {
 
 int main(int argc, char** argv) {
   CLI::App app{"ukmd-run: unsupervised kinematic motion detection on a part-segmented category"};
-  std::string input, out, config_file, profile = "paper";
+  std::string input, out, config_file, profile = "fast";
   std::optional<uint64_t> seed;
   int threads = 0;
   bool resume = false, force = false, demo = false, quiet = false;
@@ -86,12 +86,12 @@ int main(int argc, char** argv) {
       motion_epochs;
   std::optional<std::string> forced_static, sampling;
   std::optional<bool> up_rotation;
-  std::string demo_category = "cabinet";
+  std::string demo_category = "laptop";
   int demo_count = 6;
   app.add_option("input", input, "category folder (PartNet-Mobility layout)");
   app.add_option("-o,--out", out, "output folder")->required();
   app.add_option("--config", config_file, "JSON configuration (keys as in run.json \"config\")");
-  app.add_option("--profile", profile, "paper | fast")->capture_default_str()->check(CLI::IsMember({"paper", "fast"}));
+  app.add_option("--profile", profile, "fast (default: minutes) | paper (the released code's schedule: hours)")->capture_default_str()->check(CLI::IsMember({"paper", "fast"}));
   app.add_option("--seed", seed, "seed of every random choice");
   app.add_option("--threads", threads, "threads (0: all cores)")->capture_default_str();
   app.add_flag("--resume", resume, "continue the run checkpointed in --out");
@@ -124,9 +124,6 @@ int main(int argc, char** argv) {
     RunConfig cfg;
     fs::path in = input;
     const fs::path outp = out;
-    if (demo) {
-      if (profile == "paper" && !app.count("--profile")) profile = "fast";
-    }
     if (resume && input.empty() && config_file.empty() && fs::exists(outp / "checkpoints" / "config.json")) {
       std::tie(in, cfg) = checkpointed_run(outp);
     } else {
@@ -141,18 +138,7 @@ int main(int argc, char** argv) {
       } else {
         cfg = RunConfig::make(profile);
       }
-      if (demo) {
-        // Small sizes so the whole demo fits in a few minutes on 2 threads.
-        cfg.iteration.iterations = cfg.iteration.iterations > 2 ? 2 : cfg.iteration.iterations;
-        cfg.iteration.greedy_last = 1;
-        cfg.grouping.cluster_size = 8;
-        cfg.iteration.validation_targets = 8;
-        cfg.encoder.epochs = 4;
-        cfg.encoder.points = 64;
-        cfg.load.part_points = 256;
-        cfg.load.base_pool_samples = 1024;
-        cfg.motion_epochs = 300;
-      }
+      if (demo) apply_demo_sizes(cfg);  // the whole demo in well under a minute on 2 threads
       if (seed) cfg.seed = *seed;
       if (iterations) cfg.iteration.iterations = *iterations;
       if (targets) cfg.iteration.targets = *targets;

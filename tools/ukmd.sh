@@ -41,7 +41,8 @@ case "${1:-}" in
   demo)
     build
     shift
-    exec "build/$preset/tools/ukmd-demo" "$@"
+    # the whole method, unsupervised, on 6 synthetic laptops: run, evaluate, print the table
+    exec "build/$preset/tools/ukmd-run" --demo -o "${UKMD_DEMO_OUT:-/tmp/ukmd-run-demo}" "$@"
     ;;
   test)
     build

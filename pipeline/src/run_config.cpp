@@ -205,6 +205,17 @@ RunConfig RunConfig::make(const std::string& profile) {
   return c;
 }
 
+void apply_demo_sizes(RunConfig& c) {
+  // Point counts and motion epochs stay those of the profile: at 256 points and 300 epochs
+  // the hinge axes of synthetic laptops and buckets came out 8-15 degrees off on average.
+  c.iteration.iterations = std::min(c.iteration.iterations, 2);
+  c.iteration.greedy_last = 1;
+  c.grouping.cluster_size = 8;
+  c.iteration.validation_targets = 8;
+  c.encoder.epochs = 4;
+  c.encoder.points = 64;
+}
+
 MotionConfig RunConfig::motion(MotionType type) const {
   MotionConfig m = MotionConfig::make(type, motion_profile);
   if (motion_epochs > 0) {

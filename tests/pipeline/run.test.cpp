@@ -1,12 +1,13 @@
 // ukmd-run end to end on a tiny synthetic collection (fast profile, small sizes): outputs and
 // their fields, refusal of an existing output, resume after a stop equals an uninterrupted
-// run, and the configuration's JSON round trip.
+// run, and the configuration's JSON round trip; then the accuracy of a demo-sized run.
 #include <doctest/doctest.h>
 
 #include <fstream>
 #include <sstream>
 
 #include "dataset_fixtures.h"
+#include "ukmd/pipeline/evaluate.h"
 #include "ukmd/pipeline/run.h"
 #include "ukmd/pipeline/synthetic.h"
 
@@ -35,6 +36,7 @@ RunConfig tiny_config() {
   c.encoder.points = 16;
   c.encoder.chunk = 64;
   c.motion_epochs = 40;
+  c.resolve.forced_static = ForcedStatic::kPartZero;  // checked below
   return c;
 }
 
@@ -91,7 +93,7 @@ TEST_CASE("run_category: tiny collection end to end, refusal, resume equality") 
       CHECK(p["gt"].contains("range_rebased"));
       CHECK(p["part_diag"].get<double>() > 0);
     }
-    CHECK(s["parts"][0]["type"] == "static");  // [C] part 0 forced static (G7 parity)
+    CHECK(s["parts"][0]["type"] == "static");  // part_zero: [C]'s part 0 forced static (G7)
   }
   CHECK(parts == sa.parts);
 
@@ -118,4 +120,43 @@ TEST_CASE("run_category: tiny collection end to end, refusal, resume equality") 
   CHECK(shape_files(b) == shape_files(a));
   const auto [ci, cc] = checkpointed_run(b);
   CHECK(run_config_to_json(cc) == run_config_to_json(cfg));
+}
+
+// The method unsupervised, at the sizes of `ukmd-run --demo` (fast profile): 4 synthetic
+// laptops, 8 joints (each part once as the moving one). Asserted: every lid's motion type
+// comes out hinge with its axis within 3 degrees, and each shape gets one moving and one
+// static part. NOT asserted: which of the two is the static one. For a two-part shape the
+// relative motion is symmetric, and §6.5 decides from confidences and part sizes, which are
+// alike for base and lid; measured on 5 laptops the base was called the moving part in 3
+// (type accuracy 0.40; the paper reports 0.53 on Laptop for the same reason).
+TEST_CASE("run_category: demo-sized synthetic laptops, lids found as hinges with axes within 3 degrees") {
+  TempDir tmp;
+  write_synthetic_collection(SynthCategory::kLaptop, 4, 3, tmp.path / "data");
+  RunConfig cfg = RunConfig::make("fast");
+  apply_demo_sizes(cfg);
+  cfg.seed = 3;
+  const fs::path out = tmp.path / "out";
+  const RunSummary s = run_category(tmp.path / "data" / "Laptop", out, cfg);
+  REQUIRE(s.completed);
+  REQUIRE(s.joints == 8);
+  const std::vector<fs::path> outs{out};
+  MESSAGE(evaluation_markdown(evaluate_runs(outs)));
+  int lids = 0;
+  for (const auto& [name, text] : shape_files(out)) {
+    const nlohmann::json sh = nlohmann::json::parse(text);
+    int moving = 0;
+    for (const auto& p : sh["parts"]) {
+      moving += p["type"] != "static";
+      if (p["gt"]["type"] != "hinge") continue;
+      ++lids;
+      CAPTURE(name);
+      CHECK(p["motion"] == "hinge");
+      const auto v = [&](const char* k, const nlohmann::json& j) {
+        return Vec3d(j[k][0].get<double>(), j[k][1].get<double>(), j[k][2].get<double>());
+      };
+      CHECK(axis_error_deg(v("axis", p), v("axis", p["gt"])) < 3.0);
+    }
+    CHECK(moving == 1);
+  }
+  CHECK(lids == 4);
 }

@@ -80,7 +80,12 @@ struct ResolveConfig {
   double k3 = 1, k4_moving = 3, k5_base = 10;  // lambda3, lambda4 (moving / base) [C]
   bool force_most_movable = true; // override 1 [C]
   bool force_most_static = true;  // override 2 [C]
-  ForcedStatic forced_static = ForcedStatic::kPartZero;  // override 3, G7
+  // override 3, G7. Default none, not parity: overrides 1 and 2 already leave every shape one
+  // moving and one static part, and a third one contradicts them where the moving part is
+  // the first listed or the larger. Same fits, type accuracy without static parts: Knife
+  // 0.00 part_zero (every blade forced static), 0.38 largest_area, 0.38 none; synthetic
+  // laptops 1.00 part_zero, 0.00 largest_area (the lid with its screen has more area), 1.00 none.
+  ForcedStatic forced_static = ForcedStatic::kNone;
   int sigma_samples = 1000;       // samples of part j for sigma_j and the eval diagonal (G32)
 };
 
@@ -109,6 +114,12 @@ struct RunConfig {
   // Throws std::invalid_argument for out-of-range values.
   void validate() const;
 };
+
+// The sizes of `ukmd-run --demo` (and of the end-to-end accuracy test), applied on top of a
+// profile: 8 cluster members (8 validation targets), iteration 0 and one embedding
+// iteration, a small encoder schedule; with the fast profile 6 synthetic laptops run in
+// about 1.5 minutes at 2 threads.
+void apply_demo_sizes(RunConfig& c);
 
 nlohmann::json run_config_to_json(const RunConfig& c);
 // Overrides the fields `j` names; unknown keys or wrongly typed values throw
