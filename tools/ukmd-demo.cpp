@@ -1,9 +1,10 @@
 // ukmd-demo: the engine end to end on an embedded default, with no outside data.
 // Generates a seeded synthetic category in the PartNet-Mobility layout (or, with --input,
 // reads a real category folder), loads it (joints, clouds, boxes, contacts), then fits each
-// movable joint's motion to the k joints of the same ground-truth type nearest by the §3
-// rigid joint alignment, with the motion optimisation (pre-alignment, all initialisations,
-// priors, snapping), and prints what it found beside the ground truth.
+// movable joint's motion to k other joints of the same ground-truth type (the next in
+// loading order, or the nearest by the §3 rigid joint alignment) with the motion
+// optimisation (pre-alignment, all initialisations, priors, snapping), and prints what it
+// found beside the ground truth.
 // Types are taken from the ground truth here: this demo shows the fitting machinery; the
 // unsupervised type and static decisions belong to ukmd-run.
 #include <CLI/CLI.hpp>
@@ -58,6 +59,7 @@ int main(int argc, char** argv) {
   std::string profile = "fast";
   std::string out, input;
   int max_joints = 0;
+  std::string targets_by = "next";
   app.add_option("--category", category, "cabinet | laptop | box | bucket")->capture_default_str();
   app.add_option("--count", count, "shapes to generate")->capture_default_str()->check(CLI::Range(2, 200));
   app.add_option("--seed", seed, "seed of generation, sampling and pose variation")->capture_default_str();
@@ -67,6 +69,8 @@ int main(int argc, char** argv) {
   app.add_option("-o,--out", out, "folder for the generated category (default: a temporary folder)");
   app.add_option("--input", input, "a real category folder (PartNet-Mobility layout) instead of a synthetic one");
   app.add_option("--max-joints", max_joints, "fit at most this many joints of each type (0: all)")->check(CLI::NonNegativeNumber);
+  app.add_option("--targets-by", targets_by, "next (in loading order) | nearest (§3 joint alignment)")
+      ->capture_default_str()->check(CLI::IsMember({"next", "nearest"}));
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -102,18 +106,27 @@ int main(int argc, char** argv) {
       for (const Joint& j : data.joints)
         if (j.gt.type == type) of_type.push_back(j.index);
       if (of_type.size() < 2) continue;
-      // Targets: the k joints of this type nearest by the rigid joint alignment of §3 (the
-      // method's own grouping, fast settings); the type comes from the ground truth.
-      std::vector<Joint> sub;
-      for (int32_t i : of_type) sub.push_back(data.joints[size_t(i)]);
-      GroupingConfig gc = RunConfig::make("fast").grouping;
-      gc.cluster_size = std::min<int>(targets, int(sub.size()) - 1);
-      const Grouping grp = compute_grouping(sub, gc);
+      // Targets of the GT type: the next k in loading order (`next`), or the k nearest by the
+      // rigid joint alignment of §3 (`nearest`, the method's grouping at fast settings; on
+      // StorageFurniture it picks the mirrored door of the same cabinet more often).
+      Grouping grp;
+      if (targets_by == "nearest") {
+        std::vector<Joint> sub;
+        for (int32_t i : of_type) sub.push_back(data.joints[size_t(i)]);
+        GroupingConfig gc = RunConfig::make("fast").grouping;
+        gc.cluster_size = std::min<int>(targets, int(sub.size()) - 1);
+        grp = compute_grouping(sub, gc);
+      }
       std::vector<MotionGroup> groups;
       const size_t n_src = max_joints > 0 ? std::min(of_type.size(), size_t(max_joints)) : of_type.size();
       for (size_t i = 0; i < n_src; ++i) {
         MotionGroup g{of_type[i], {}};
-        for (int32_t t : grp.clusters[i]) g.targets.push_back(of_type[size_t(t)]);
+        if (targets_by == "nearest") {
+          for (int32_t t : grp.clusters[i]) g.targets.push_back(of_type[size_t(t)]);
+        } else {
+          for (size_t k = 1; k <= of_type.size() - 1 && int(g.targets.size()) < targets; ++k)
+            g.targets.push_back(of_type[(i + k) % of_type.size()]);
+        }
         groups.push_back(std::move(g));
       }
       const auto tf = std::chrono::steady_clock::now();
