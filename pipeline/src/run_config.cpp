@@ -182,11 +182,10 @@ RunConfig RunConfig::make(const std::string& profile) {
   if (profile == "paper") return c;
   if (profile != "fast") throw std::invalid_argument("[pipeline] unknown profile '" + profile + "' (paper | fast)");
   c.profile = "fast";
-  // Loading: fewer samples for the graph and filters, 512-point joint clouds.
+  // Loading: 512-point joint clouds. The part graph and the filters keep the paper's sample
+  // counts: with 1024 filter samples sparse sampling split parts into several point components,
+  // and Dishwasher lost 4 of its 7 shapes to the multi-component filter (loading is seconds).
   c.load.part_points = 512;
-  c.load.graph_samples = 1024;
-  c.load.pre_graph_samples = 1024;
-  c.load.filter_samples = 1024;
   c.load.base_pool_samples = 2048;
   // §3 on 128-point clouds, fewer epochs with a convergence stop.
   c.grouping.points = 128;
