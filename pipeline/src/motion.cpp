@@ -103,7 +103,7 @@ double group_loss(const Run& r, const RunData& d, const MotionConfig& cfg, std::
   return sum / k;
 }
 
-// Hinge pivot re-centring (a deviation from the reference, MotionConfig::pivot_recentre).
+// Hinge pivot re-centring (a deviation from the reference, MotionConfig::pivot_recentre_every).
 // Rotating about c + delta and translating by l_t - (I - R_t) delta moves every point exactly
 // as rotating about c and translating by l_t does, so reconstruction cannot see the pivot
 // inside that valley: only 0.0025 |l_t| and the path terms choose it, and Adam crawls along
