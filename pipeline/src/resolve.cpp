@@ -1,26 +1,54 @@
 // §6.2 - §6.5 resolution (resolve.h).
 #include "ukmd/pipeline/resolve.h"
 
+#include <algorithm>
 #include <stdexcept>
 
 namespace ukmd::pipeline {
 
-const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_iteration, int first) {
+namespace {
+// Lower is better. The validation errors cover the same cluster members in every iteration;
+// the better half ignores members that no motion of this type explains.
+double iteration_score(const TypeAnnotation& a, IterationChoice how) {
+  if (how == IterationChoice::kGroupLoss || a.errors.empty()) return a.group_loss;
+  std::vector<float> e = a.errors;
+  const size_t half = (e.size() + 1) / 2;
+  std::partial_sort(e.begin(), e.begin() + std::ptrdiff_t(half), e.end());
+  double s = 0;
+  for (size_t i = 0; i < half; ++i) s += e[i];
+  return s / double(half);
+}
+}  // namespace
+
+const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_iteration, int first,
+                                       IterationChoice how) {
   if (per_iteration.empty()) throw std::logic_error("[pipeline] choose_iteration: no annotation");
   if (first >= int(per_iteration.size())) first = 0;
   size_t best = size_t(first);
-  for (size_t i = size_t(first) + 1; i < per_iteration.size(); ++i)
-    if (per_iteration[i].group_loss < per_iteration[best].group_loss) best = i;
+  double best_score = iteration_score(per_iteration[best], how);
+  for (size_t i = size_t(first) + 1; i < per_iteration.size(); ++i) {
+    const double sc = iteration_score(per_iteration[i], how);
+    if (sc < best_score) best = i, best_score = sc;
+  }
   return per_iteration[best];
 }
 
-JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& translation) {
+JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& translation,
+                          const ResolveConfig& cfg) {
   JointDecision d;
   d.rotation = &rotation;
   d.translation = &translation;
   const double cr = rotation.range.confidence, ct = translation.range.confidence;
-  d.type = cr >= ct ? MotionType::kRotation : MotionType::kTranslation;
-  d.confidence = cr >= ct ? cr : ct;
+  bool rot = cr >= ct;
+  if (cfg.type_valid_error > 0) {
+    RangeConfig strict = cfg.range;
+    strict.valid_error = cfg.type_valid_error;
+    const double sr = motion_range(MotionType::kRotation, rotation.values, rotation.errors, strict).confidence;
+    const double st = motion_range(MotionType::kTranslation, translation.values, translation.errors, strict).confidence;
+    if (sr > 0 || st > 0) rot = sr >= st;
+  }
+  d.type = rot ? MotionType::kRotation : MotionType::kTranslation;
+  d.confidence = rot ? cr : ct;
   return d;
 }
 

@@ -70,7 +70,9 @@ json annotation_json(const TypeAnnotation& a) {
                      {"n_bins", a.range.n_bins}, {"confidence", a.range.confidence}}}};
 }
 
-TypeAnnotation annotation_from(const json& j) {
+// The range and confidence are derived again from the stored values and errors with the
+// current resolve settings, so a resumed run may change them without re-fitting.
+TypeAnnotation annotation_from(const json& j, MotionType type, const RangeConfig& range_cfg) {
   TypeAnnotation a;
   a.iteration = j.at("iteration").get<int>();
   a.group_loss = j.at("group_loss").get<double>();
@@ -79,12 +81,7 @@ TypeAnnotation annotation_from(const json& j) {
   a.group = j.at("group").get<std::vector<int32_t>>();
   a.values = j.at("values").get<std::vector<float>>();
   a.errors = j.at("errors").get<std::vector<float>>();
-  const json& r = j.at("range");
-  a.range.lo = r.at("lo").get<double>();
-  a.range.hi = r.at("hi").get<double>();
-  a.range.n_valid = r.at("n_valid").get<int>();
-  a.range.n_bins = r.at("n_bins").get<int>();
-  a.range.confidence = r.at("confidence").get<double>();
+  a.range = motion_range(type, a.values, a.errors, range_cfg);
   return a;
 }
 
@@ -147,10 +144,18 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
     fs::remove(out / "run.json");
   }
   if (opt.resume && fs::exists(ck / "config.json")) {
-    const json old = read_json(ck / "config.json");
-    if (old != stored)
+    // Resolve settings act only after the last checkpoint, so they may change on resume.
+    json old = read_json(ck / "config.json"), now = stored;
+    const bool resolve_changed = old.contains("config") && old["config"].value("resolve", json()) != now["config"]["resolve"];
+    if (old.contains("config")) old["config"].erase("resolve");
+    now["config"].erase("resolve");
+    if (old != now)
       throw OutputExists("[pipeline] --resume: the input or configuration differs from the checkpointed run in " +
                          out.string());
+    if (resolve_changed) {
+      log("resolve settings differ from the checkpointed run: resolving the stored fits again");
+      write_file_atomic(ck / "config.json", stored.dump(1));
+    }
   }
   fs::create_directories(ck);
   if (!fs::exists(ck / "config.json")) write_file_atomic(ck / "config.json", stored.dump(1));
@@ -256,7 +261,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
       if (fs::exists(jf)) {
         const json j = read_json(jf);
         std::vector<TypeAnnotation> a;
-        for (const json& x : j.at("joints")) a.push_back(annotation_from(x));
+        for (const json& x : j.at("joints")) a.push_back(annotation_from(x, type, cfg.resolve.range));
         ann[ti].push_back(std::move(a));
         if (j.contains("alpha")) {
           enc_file[ti] = ef;
@@ -355,7 +360,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
       write_file_atomic(jf, step_json.dump());
       // Reload through JSON so a resumed and an uninterrupted run hold identical values.
       std::vector<TypeAnnotation> back;
-      for (const json& x : step_json["joints"]) back.push_back(annotation_from(x));
+      for (const json& x : step_json["joints"]) back.push_back(annotation_from(x, type, cfg.resolve.range));
       ann[ti].push_back(std::move(back));
       record_time(name, since(t0));
       log(name + " done");
@@ -383,9 +388,9 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
         rot.push_back(ann[0][size_t(it)][size_t(jg)]);
         tra.push_back(ann[1][size_t(it)][size_t(jg)]);
       }
-      rsel[size_t(p)] = choose_iteration(rot, cfg.iteration.first_resolve_iteration);
-      tsel[size_t(p)] = choose_iteration(tra, cfg.iteration.first_resolve_iteration);
-      dec[size_t(p)] = choose_type(rsel[size_t(p)], tsel[size_t(p)]);
+      rsel[size_t(p)] = choose_iteration(rot, cfg.resolve.first_iteration, cfg.resolve.iteration_choice);
+      tsel[size_t(p)] = choose_iteration(tra, cfg.resolve.first_iteration, cfg.resolve.iteration_choice);
+      dec[size_t(p)] = choose_type(rsel[size_t(p)], tsel[size_t(p)], cfg.resolve);
       const Joint& J = data.joints[size_t(jg)];
       const auto [sigma, dg] = part_measures(sh.parts[size_t(p)].mesh, cfg.resolve.sigma_samples, mr.split(uint64_t(p)));
       sin[size_t(p)] = {J.mov_part_indices, J.base_part_indices.empty() ? -1 : J.base_part_indices[0],

@@ -27,6 +27,11 @@ struct EnumNames<ForcedStatic> {
       {ForcedStatic::kNone, "none"}};
 };
 template <>
+struct EnumNames<IterationChoice> {
+  static constexpr std::pair<IterationChoice, const char*> v[] = {
+      {IterationChoice::kGroupLoss, "group_loss"}, {IterationChoice::kValidationHalf, "validation_half"}};
+};
+template <>
 struct EnumNames<MotionProfile> {
   static constexpr std::pair<MotionProfile, const char*> v[] = {{MotionProfile::Paper, "paper"},
                                                                 {MotionProfile::Fast, "fast"}};
@@ -96,7 +101,6 @@ void visit_fields(RunConfig& c, V&& v) {
   v("grouping.cluster_size", g.cluster_size);
   IterationConfig& it = c.iteration;
   v("iteration.iterations", it.iterations);
-  v("iteration.first_resolve_iteration", it.first_resolve_iteration);
   v("iteration.targets", it.targets);
   v("iteration.validation_targets", it.validation_targets);
   v("iteration.greedy_last", it.greedy_last);
@@ -114,6 +118,8 @@ void visit_fields(RunConfig& c, V&& v) {
   v("motion.profile", c.motion_profile);
   v("motion.epochs", c.motion_epochs);
   ResolveConfig& r = c.resolve;
+  v("resolve.iteration_choice", r.iteration_choice);
+  v("resolve.first_iteration", r.first_iteration);
   v("resolve.valid_error", r.range.valid_error);
   v("resolve.lambda_valid", r.range.lambda_valid);
   v("resolve.lambda_bins", r.range.lambda_bins);
@@ -125,6 +131,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.force_most_static", r.force_most_static);
   v("resolve.forced_static", r.forced_static);
   v("resolve.sigma_samples", r.sigma_samples);
+  v("resolve.type_valid_error", r.type_valid_error);
   v("split.train_fraction", c.split.train_fraction);
   v("split.seed", c.split.seed);
 }
@@ -241,12 +248,13 @@ void RunConfig::validate() const {
        "iteration.targets must be in 1..grouping.cluster_size");
   need(iteration.validation_targets >= 1 && iteration.validation_targets <= grouping.cluster_size,
        "iteration.validation_targets must be in 1..grouping.cluster_size");
-  need(iteration.first_resolve_iteration >= 0, "iteration.first_resolve_iteration must be >= 0");
+  need(resolve.first_iteration >= 0, "resolve.first_iteration must be >= 0");
   need(encoder.epochs >= 0 && encoder.batch >= 1 && encoder.chunk >= 2 && encoder.points >= 2,
        "encoder: epochs >= 0, batch >= 1, chunk >= 2, points >= 2");
   need(encoder.points <= load.part_points, "encoder.points must be <= load.part_points");
   need(split.train_fraction >= 0 && split.train_fraction <= 1, "split.train_fraction must be in [0, 1]");
   need(resolve.sigma_samples >= 4, "resolve.sigma_samples must be >= 4");
+  need(resolve.type_valid_error >= 0, "resolve.type_valid_error must be >= 0");
 }
 
 nlohmann::json run_config_to_json(const RunConfig& c_in) {

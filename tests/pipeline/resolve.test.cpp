@@ -15,6 +15,43 @@ TEST_CASE("choose_iteration skips it = 0 and keeps the earliest minimum") {
   CHECK(choose_iteration(std::span<const TypeAnnotation>(a).first(1), 1).iteration == 0);  // fallback
 }
 
+TEST_CASE("choose_iteration by validation: the better half of the errors, not E_g") {
+  std::vector<TypeAnnotation> a(3);
+  for (int i = 0; i < 3; ++i) a[size_t(i)].iteration = i;
+  a[0].group_loss = 0.01, a[0].errors = {40, 30, 9, 50};   // better half {9, 30}: 19.5
+  a[1].group_loss = 0.02, a[1].errors = {10, 12, 90, 99};  // {10, 12}: 11, the two bad ones ignored
+  a[2].group_loss = 0.03, a[2].errors = {11, 11, 11, 11};  // 11: a tie, the earlier wins
+  CHECK(choose_iteration(a, 0, IterationChoice::kGroupLoss).iteration == 0);
+  CHECK(choose_iteration(a, 0, IterationChoice::kValidationHalf).iteration == 1);
+  a[2].errors = {11, 10.5f, 80, 80};
+  CHECK(choose_iteration(a, 0, IterationChoice::kValidationHalf).iteration == 2);
+  a[2].errors.clear();  // no validation: E_g (0.03) against 19.5 and 11
+  CHECK(choose_iteration(a, 2, IterationChoice::kValidationHalf).iteration == 2);
+}
+
+TEST_CASE("choose_type with a stricter type valid error") {
+  // Both types explain all 6 targets under 50; the hinge's values spread over more bins,
+  // so [C]'s rule picks it, but only the slider explains them well.
+  TypeAnnotation r, t;
+  r.values = {-0.6f, -0.4f, -0.2f, 0.2f, 0.4f, 0.6f};
+  r.errors = {30, 25, 35, 28, 40, 33};
+  t.values = {-0.04f, -0.04f, 0.0f, 0.0f, 0.04f, 0.04f};
+  t.errors = {4, 6, 3, 5, 30, 7};
+  ResolveConfig cfg;
+  r.range = motion_range(MotionType::kRotation, r.values, r.errors, cfg.range);
+  t.range = motion_range(MotionType::kTranslation, t.values, t.errors, cfg.range);
+  REQUIRE(r.range.confidence > t.range.confidence);  // 2*6 + 6 bins against 2*6 + 3 bins
+  cfg.type_valid_error = 0;
+  CHECK(choose_type(r, t, cfg).type == MotionType::kRotation);
+  cfg.type_valid_error = 10;  // the slider keeps 5 valid in 3 bins (13), the hinge none (0)
+  const JointDecision d = choose_type(r, t, cfg);
+  CHECK(d.type == MotionType::kTranslation);
+  CHECK(d.confidence == t.range.confidence);  // C* stays the range confidence at 50
+  // Neither type under 10: [C]'s rule decides.
+  t.errors = {20, 20, 20, 20, 20, 20};
+  CHECK(choose_type(r, t, cfg).type == MotionType::kRotation);
+}
+
 TEST_CASE("choose_type: rotation wins ties, including 0 = 0") {
   TypeAnnotation r, t;
   CHECK(choose_type(r, t).type == MotionType::kRotation);

@@ -120,6 +120,23 @@ TEST_CASE("run_category: tiny collection end to end, refusal, resume equality") 
   CHECK(shape_files(b) == shape_files(a));
   const auto [ci, cc] = checkpointed_run(b);
   CHECK(run_config_to_json(cc) == run_config_to_json(cfg));
+
+  // Resolve settings may change on resume: the stored fits are resolved again, nothing is
+  // re-fitted, and going back restores the first output.
+  RunConfig strict = cfg;
+  strict.resolve.range.valid_error = 1e-9;  // no validation target is valid
+  const RunSummary ss = run_category(in, a, strict, res);
+  REQUIRE(ss.completed);
+  CHECK(ss.checkpoints_written == 0);
+  CHECK(ss.checkpoints_loaded == 1 + 2 * cfg.iteration.iterations);
+  for (const auto& [name, text] : shape_files(a))
+    for (const auto& p : nlohmann::json::parse(text)["parts"]) {
+      CHECK(p["n_valid"] == 0);
+      CHECK(p["range"][0].get<double>() == 0);
+      CHECK(p["range"][1].get<double>() == 0);
+    }
+  CHECK(run_category(in, a, cfg, res).completed);
+  CHECK(shape_files(a) == shape_files(b));
 }
 
 // The method unsupervised, at the sizes of `ukmd-run --demo` (fast profile): 4 synthetic

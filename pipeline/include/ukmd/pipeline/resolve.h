@@ -1,9 +1,10 @@
 // Resolution (ALGORITHM.md §6.2 - §6.5, [C resolve.py]): from every iteration's annotation and
 // validation of each joint, pick one potential motion per type, choose the joint's type by
 // confidence, then decide per part of a shape whether it moves at all.
-//   §6.2  per type: the iteration it* >= first_resolve_iteration with the smallest group error
-//         E_g (strict <, so the earliest wins ties); its validation gives range and confidence.
-//   §6.4  rotation if C_rot >= C_trans (rotation wins ties, 0 = 0 included); C* = max.
+//   §6.2  per type: the iteration it* >= first_iteration with the smallest group error E_g [C]
+//         or validation score (ResolveConfig); its validation gives range and confidence.
+//   §6.4  rotation if C_rot >= C_trans (rotation wins ties, 0 = 0 included), optionally with
+//         confidences recounted at a stricter valid error; C* = the chosen type's confidence.
 //   §6.5  per part j: C_mov = k3 mean(M_mov) + k4 |M_mov| over the C* of the joints whose moving
 //         group holds j, C_base = k3 mean(M_base) + k5 |M_base| over the joints whose base is j
 //         (empty: 1e-13); static when C_base sigma_j > C_mov (sigma_j the mean OBB half-extent of
@@ -35,9 +36,12 @@ struct TypeAnnotation {
   MotionRange range;               // §6.3 from the validation
 };
 
-// §6.2: the annotation of `per_iteration` (index = iteration) with the smallest E_g among
-// iterations >= first; when none is that late, among all. Empty input throws.
-const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_iteration, int first);
+// §6.2: the annotation of `per_iteration` (index = iteration) with the best score among
+// iterations >= first (when none is that late, among all; strict <, so the earliest wins
+// ties). Score: E_g ([C], kGroupLoss) or the mean of the better half (ceil(n/2)) of the
+// validation errors (kValidationHalf; E_g when there are none). Empty input throws.
+const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_iteration, int first,
+                                       IterationChoice how = IterationChoice::kGroupLoss);
 
 struct JointDecision {
   MotionType type = MotionType::kRotation;  // kRotation or kTranslation (§6.4)
@@ -47,8 +51,11 @@ struct JointDecision {
   const TypeAnnotation& chosen() const { return type == MotionType::kRotation ? *rotation : *translation; }
 };
 
-// §6.4 (rotation wins ties).
-JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& translation);
+// §6.4 (rotation wins ties). With cfg.type_valid_error > 0 the comparison uses confidences
+// recounted at that valid error (range.h), unless both are 0; `confidence` is always the chosen
+// type's range confidence.
+JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& translation,
+                          const ResolveConfig& cfg = {});
 
 struct PartStaticInput {
   std::vector<int32_t> moving_group;  // the part's joint: mov_part_indices (its own id first)

@@ -47,7 +47,6 @@ enum class SamplingWeights : uint8_t {
 // §5 outer loop.
 struct IterationConfig {
   int iterations = 6;             // annotate_max_iteration [C]: it = 0..5
-  int first_resolve_iteration = 1;  // resolve picks it* among it >= this [C resolve.py]
   int targets = 5;                // k: annotate_group_size 6 = 1 + k [C], [P]; [S] says group size 4
   int validation_targets = 16;    // min(17, special_annotate_group_size 24) - 1 [C]
   int greedy_last = 2;            // `greedy` when it >= iterations - greedy_last [C]
@@ -74,8 +73,21 @@ enum class ForcedStatic : uint8_t {
   kNone,
 };
 
-// §6.3 - §6.5.
+// §6.2: how resolve ranks one type's iterations for a joint.
+enum class IterationChoice : uint8_t {
+  kGroupLoss,       // [C] the smallest E_g of the annotation fit
+  kValidationHalf,  // the smallest mean of the better half of the validation errors
+};
+
+// §6.2 - §6.5. These act only after the last checkpoint, so `--resume` may change them.
 struct ResolveConfig {
+  // §6.2 deviations, both measured on the same fits of 9 categories (README "Resolve"): E_g
+  // is not comparable across iterations (each fit has its own 5 targets), while every
+  // iteration's validation covers the same 16 cluster members; and the embedding-sampled
+  // targets of it >= 1 were often worse than it = 0's nearest ones (fast profile).
+  // Mean axis error 16.5 -> 12.4 degrees, pivot 12.6 -> 10.5 %. Parity: kGroupLoss, 1.
+  IterationChoice iteration_choice = IterationChoice::kValidationHalf;
+  int first_iteration = 0;        // it* among it >= this; [C resolve.py] 1
   RangeConfig range;              // valid error 50, lambda1 = 2, lambda2 = 1, N_bin > 2 [C]
   double k3 = 1, k4_moving = 3, k5_base = 10;  // lambda3, lambda4 (moving / base) [C]
   bool force_most_movable = true; // override 1 [C]
@@ -87,6 +99,12 @@ struct ResolveConfig {
   // laptops 1.00 part_zero, 0.00 largest_area (the lid with its screen has more area), 1.00 none.
   ForcedStatic forced_static = ForcedStatic::kNone;
   int sigma_samples = 1000;       // samples of part j for sigma_j and the eval diagonal (G32)
+  // §6.4 type choice. 0: by the confidences above [C]. > 0: by confidences counted with this
+  // stricter valid error, falling back to the above when both are 0; ranges and C* still use
+  // valid_error. Why: at 50 nearly every validation target passes for both types, so the
+  // confidences saturate and the finer bins decide (Knife's sliding blades came out hinges;
+  // type accuracy without static parts 0.38 -> 0.75). Parity: 0.
+  double type_valid_error = 10;
 };
 
 // §7 evaluation set-up that the run records.
