@@ -19,6 +19,7 @@
 #include "ukmd/pipeline/motion.h"
 #include "ukmd/pipeline/motion_joint.h"
 #include "ukmd/pipeline/resolve.h"
+#include "ukmd/pipeline/symmetry.h"
 
 namespace ukmd::pipeline {
 
@@ -380,6 +381,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
     std::vector<JointDecision> dec(static_cast<size_t>(n));
     std::vector<PartStaticInput> sin(static_cast<size_t>(n));
     std::vector<double> diag(static_cast<size_t>(n));
+    std::vector<char> symmetric(static_cast<size_t>(n), 0);
     const Rng mr = Rng(cfg.seed).split(kKeyMeasure).split(shape_stream(sh.id));
     for (int32_t p = 0; p < n; ++p) {
       const int32_t jg = sh.first_joint + p;
@@ -392,6 +394,14 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
       tsel[size_t(p)] = choose_iteration(tra, cfg.resolve.first_iteration, cfg.resolve.iteration_choice);
       dec[size_t(p)] = choose_type(rsel[size_t(p)], tsel[size_t(p)], cfg.resolve);
       const Joint& J = data.joints[size_t(jg)];
+      if (cfg.resolve.symmetric_hinge_axis && dec[size_t(p)].type == MotionType::kRotation) {
+        const int k = symmetry_axis(J.mov_pc, J.mov_box);
+        if (k >= 0) {
+          rsel[size_t(p)].axis = J.mov_box.R.col(k).normalized();
+          rsel[size_t(p)].pivot = J.mov_box.c;
+          symmetric[size_t(p)] = true;
+        }
+      }
       const auto [sigma, dg] = part_measures(sh.parts[size_t(p)].mesh, cfg.resolve.sigma_samples, mr.split(uint64_t(p)));
       sin[size_t(p)] = {J.mov_part_indices, J.base_part_indices.empty() ? -1 : J.base_part_indices[0],
                         dec[size_t(p)].confidence, sigma, sh.parts[size_t(p)].area};
@@ -423,6 +433,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
                        {"axis", vec(c.axis)},
                        {"origin", vec(c.pivot)},
                        {"origin_used", d.type == MotionType::kRotation},
+                       {"symmetry_axis", bool(symmetric[size_t(p)])},
                        {"range", {c.range.lo, c.range.hi}},
                        {"units", d.type == MotionType::kRotation ? "radians" : "length"},
                        {"moving_group", mov},

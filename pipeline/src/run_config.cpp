@@ -132,6 +132,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.forced_static", r.forced_static);
   v("resolve.sigma_samples", r.sigma_samples);
   v("resolve.type_valid_error", r.type_valid_error);
+  v("resolve.symmetric_hinge_axis", r.symmetric_hinge_axis);
   v("split.train_fraction", c.split.train_fraction);
   v("split.seed", c.split.seed);
 }

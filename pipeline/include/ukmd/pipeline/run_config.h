@@ -105,6 +105,11 @@ struct ResolveConfig {
   // confidences saturate and the finer bins decide (Knife's sliding blades came out hinges;
   // type accuracy without static parts 0.38 -> 0.75). Parity: 0.
   double type_valid_error = 10;
+  // A hinge part rotationally symmetric about one box axis (symmetry.h: a knob, a turntable)
+  // gets that axis through its box centre: turning about it changes no geometry, so the fit's
+  // own axis is arbitrary there (Microwave turntables came out 60-90 degrees off). A round lid
+  // hinged at its rim would be mislabelled. Not in the paper or the code ([C]: false).
+  bool symmetric_hinge_axis = true;
 };
 
 // §7 evaluation set-up that the run records.

@@ -1,0 +1,25 @@
+// Rotational symmetry of a part about one of its box axes. A part that is symmetric about an
+// axis (a knob, a turntable) can turn about it without changing its geometry, so the motion
+// fits see no hinge for it and lock onto an arbitrary one; the symmetry axis is then the only
+// hinge the geometry allows. Not in the paper or the released code: resolve uses it only for
+// hinges whose confidence is 0 (ResolveConfig::symmetric_hinge_axis).
+#pragma once
+
+#include "ukmd/engine/types.h"
+
+namespace ukmd::pipeline {
+
+// `P` #P x 3 samples of the part, `box` its oriented box. For each box axis k (through box.c)
+// the cloud is turned by 0.7, 1.6 and 2.5 rad; the score is the largest mean distance from the
+// turned points to their nearest original point, divided by the mean distance of a point to
+// its nearest other point (the sampling spacing). Symmetric about k when the score < tolerance
+// and the two other half-extents differ by less than `extent_ratio` (a flat plate turned in
+// its plane mostly lands on itself: real doors and lids scored 1.3-2.1, turntables and a
+// round knob 1.00-1.10). Returns k (0..2) when exactly one axis is symmetric, else -1 (none,
+// or a sphere-like part).
+int symmetry_axis(const Points& P, const Box& box, double tolerance = 1.2, double extent_ratio = 0.1);
+
+// The score above for one axis k (1 for a perfectly symmetric, densely sampled cloud).
+double symmetry_score(const Points& P, const Box& box, int k);
+
+}  // namespace ukmd::pipeline
