@@ -48,7 +48,7 @@ JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& 
     if (sr > 0 || st > 0) rot = sr >= st;
   }
   d.type = rot ? MotionType::kRotation : MotionType::kTranslation;
-  d.confidence = rot ? cr : ct;
+  d.confidence = std::max(cr, ct);
   return d;
 }
 

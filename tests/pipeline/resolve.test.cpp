@@ -46,7 +46,7 @@ TEST_CASE("choose_type with a stricter type valid error") {
   cfg.type_valid_error = 10;  // the slider keeps 5 valid in 3 bins (13), the hinge none (0)
   const JointDecision d = choose_type(r, t, cfg);
   CHECK(d.type == MotionType::kTranslation);
-  CHECK(d.confidence == t.range.confidence);  // C* stays the range confidence at 50
+  CHECK(d.confidence == r.range.confidence);  // C* stays max(C_rot, C_trans) at 50
   // Neither type under 10: [C]'s rule decides.
   t.errors = {20, 20, 20, 20, 20, 20};
   CHECK(choose_type(r, t, cfg).type == MotionType::kRotation);

@@ -4,7 +4,7 @@
 //   §6.2  per type: the iteration it* >= first_iteration with the smallest group error E_g [C]
 //         or validation score (ResolveConfig); its validation gives range and confidence.
 //   §6.4  rotation if C_rot >= C_trans (rotation wins ties, 0 = 0 included), optionally with
-//         confidences recounted at a stricter valid error; C* = the chosen type's confidence.
+//         confidences recounted at a stricter valid error; C* = max(C_rot, C_trans).
 //   §6.5  per part j: C_mov = k3 mean(M_mov) + k4 |M_mov| over the C* of the joints whose moving
 //         group holds j, C_base = k3 mean(M_base) + k5 |M_base| over the joints whose base is j
 //         (empty: 1e-13); static when C_base sigma_j > C_mov (sigma_j the mean OBB half-extent of
@@ -52,8 +52,8 @@ struct JointDecision {
 };
 
 // §6.4 (rotation wins ties). With cfg.type_valid_error > 0 the comparison uses confidences
-// recounted at that valid error (range.h), unless both are 0; `confidence` is always the chosen
-// type's range confidence.
+// recounted at that valid error (motion_range.h), unless both are 0; `confidence` is always
+// C* = max(C_rot, C_trans) of the range confidences (§6.4), which §6.5 uses.
 JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& translation,
                           const ResolveConfig& cfg = {});
 

@@ -81,11 +81,11 @@ enum class IterationChoice : uint8_t {
 
 // §6.2 - §6.5. These act only after the last checkpoint, so `--resume` may change them.
 struct ResolveConfig {
-  // §6.2 deviations, both measured on the same fits of 9 categories (README "Resolve"): E_g
-  // is not comparable across iterations (each fit has its own 5 targets), while every
+  // §6.2 deviations, measured on the same fits of 10 categories (README "ukmd-run"): E_g is
+  // not comparable across iterations (each fit has its own 5 targets), while every
   // iteration's validation covers the same 16 cluster members; and the embedding-sampled
   // targets of it >= 1 were often worse than it = 0's nearest ones (fast profile).
-  // Mean axis error 16.5 -> 12.4 degrees, pivot 12.6 -> 10.5 %. Parity: kGroupLoss, 1.
+  // Mean axis error 14.1 -> 11.0 degrees, pivot 10.9 -> 9.8 %. Parity: kGroupLoss, 1.
   IterationChoice iteration_choice = IterationChoice::kValidationHalf;
   int first_iteration = 0;        // it* among it >= this; [C resolve.py] 1
   RangeConfig range;              // valid error 50, lambda1 = 2, lambda2 = 1, N_bin > 2 [C]
@@ -100,10 +100,10 @@ struct ResolveConfig {
   ForcedStatic forced_static = ForcedStatic::kNone;
   int sigma_samples = 1000;       // samples of part j for sigma_j and the eval diagonal (G32)
   // §6.4 type choice. 0: by the confidences above [C]. > 0: by confidences counted with this
-  // stricter valid error, falling back to the above when both are 0; ranges and C* still use
-  // valid_error. Why: at 50 nearly every validation target passes for both types, so the
-  // confidences saturate and the finer bins decide (Knife's sliding blades came out hinges;
-  // type accuracy without static parts 0.38 -> 0.75). Parity: 0.
+  // stricter valid error, falling back to the above when both are 0; ranges and C* = max of
+  // both still use valid_error. Why: at 50 nearly every validation target passes for both
+  // types, so the confidences saturate and the finer bins decide (Knife's sliding blades came
+  // out hinges; Knife type accuracy 0.62 -> 0.88, no other category changes). Parity: 0.
   double type_valid_error = 10;
   // A hinge part rotationally symmetric about one box axis (symmetry.h: a knob, a turntable)
   // gets that axis through its box centre: turning about it changes no geometry, so the fit's
