@@ -66,12 +66,10 @@ Vec3f vec3f(const json& j) { return {j.at(0).get<float>(), j.at(1).get<float>(),
 json annotation_json(const TypeAnnotation& a) {
   return {{"iteration", a.iteration}, {"group_loss", a.group_loss}, {"axis", vec(a.axis)},
           {"pivot", vec(a.pivot)},   {"group", a.group},            {"values", a.values},
-          {"errors", a.errors},
-          {"range", {{"lo", a.range.lo}, {"hi", a.range.hi}, {"n_valid", a.range.n_valid},
-                     {"n_bins", a.range.n_bins}, {"confidence", a.range.confidence}}}};
+          {"errors", a.errors}};
 }
 
-// The range and confidence are derived again from the stored values and errors with the
+// The range and confidence are derived from the stored values and errors with the
 // current resolve settings, so a resumed run may change them without re-fitting.
 TypeAnnotation annotation_from(const json& j, MotionType type, const RangeConfig& range_cfg) {
   TypeAnnotation a;
@@ -354,7 +352,6 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
         for (int32_t t : groups[size_t(s)].targets) x.group.push_back(t);
         x.values = vals[size_t(s)].values;
         x.errors = vals[size_t(s)].errors;
-        x.range = vals[size_t(s)].range;
         arr.push_back(annotation_json(x));
       }
       step_json["joints"] = std::move(arr);
