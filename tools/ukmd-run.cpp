@@ -2,6 +2,8 @@
 //   ukmd-run <category folder> -o <out> [--profile paper|fast] [--config file.json] [--seed S]
 //            [--threads T] [--resume | --force] [common overrides]
 //   ukmd-run --resume -o <out>          continue a killed run (input and config from <out>)
+//   ukmd-run --resume -o <out> --config resolve.json   resolve the stored fits again with
+//                                       other resolve settings (nothing is re-fitted)
 //   ukmd-run --demo -o <out>            synthetic collection -> run -> evaluation table
 // Precedence: profile defaults < --config file < flags.
 // Exit codes: 0 done, 1 bad input or a failed run, 2 bad usage, 3 stopped by --stop-after.
@@ -124,13 +126,20 @@ int main(int argc, char** argv) {
     RunConfig cfg;
     fs::path in = input;
     const fs::path outp = out;
-    if (resume && input.empty() && config_file.empty() && fs::exists(outp / "checkpoints" / "config.json")) {
+    auto read_config_file = [&] {
+      std::ifstream f(config_file);
+      if (!f) throw InputError("cannot read " + config_file);
+      return nlohmann::json::parse(f);
+    };
+    if (resume && input.empty() && fs::exists(outp / "checkpoints" / "config.json")) {
+      // Over the checkpointed configuration, --config (it may hold only some keys) and
+      // --forced-static may change the resolve settings; the run refuses any other change.
       std::tie(in, cfg) = checkpointed_run(outp);
+      if (!config_file.empty()) apply_run_config_json(read_config_file(), cfg);
+      if (forced_static) apply_run_config_json({{"resolve", {{"forced_static", *forced_static}}}}, cfg);
     } else {
       if (!config_file.empty()) {
-        std::ifstream f(config_file);
-        if (!f) throw InputError("cannot read " + config_file);
-        const nlohmann::json j = nlohmann::json::parse(f);
+        const nlohmann::json j = read_config_file();
         const std::string p = app.count("--profile") ? profile : j.value("profile", profile);
         cfg = RunConfig::make(p);
         apply_run_config_json(j, cfg);
