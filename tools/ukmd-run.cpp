@@ -48,11 +48,13 @@ struct ProgressPrinter {
     const double eta = gained > 1e-6 ? el * (1.0 - p.fraction) / gained : -1;
     char what[96];
     if (p.iteration >= 0)
-      std::snprintf(what, sizeof what, "%-11s it %d", p.stage.c_str(), p.iteration);
+      std::snprintf(what, sizeof what, "%-19s it %d", p.stage.c_str(), p.iteration);
     else
       std::snprintf(what, sizeof what, "%-16s", p.stage.c_str());
-    char eta_s[32] = "--:--";
-    if (eta >= 0) std::snprintf(eta_s, sizeof eta_s, "%02d:%02d", int(eta) / 60, int(eta) % 60);
+    char eta_s[32] = "--:--";  // m:ss, or h:mm:ss from an hour on
+    if (eta >= 0 && eta < 3600) std::snprintf(eta_s, sizeof eta_s, "%02d:%02d", int(eta) / 60, int(eta) % 60);
+    else if (eta >= 3600)
+      std::snprintf(eta_s, sizeof eta_s, "%d:%02d:%02d", int(eta) / 3600, int(eta) / 60 % 60, int(eta) % 60);
     if (tty) {
       const int width = 30, fill = int(p.fraction * width + 0.5);
       std::string bar(size_t(fill), '#');

@@ -165,19 +165,21 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
     write_file_atomic(ck / "timing.json", timing.dump(1));
   };
 
-  // Work estimate for the progress fraction: grouping ~ N^2 restarts epochs, each motion
-  // step ~ N (fit + validation), in arbitrary but consistent units.
+  // Progress fraction: steps weighted by their expected work (run_step_work), set once the
+  // joint count is known.
   const int iters = cfg.iteration.iterations;
   const int steps = 1 + 2 * iters;
-  double w_group = 0, w_step = 0;
+  std::vector<StepWork> work;
+  // `within` is the work of `step` already done, in run_step_work's units.
   auto fraction = [&](int step, double within) {
-    const double total = w_group + w_step * 2 * iters;
+    double total = 0, before = 0;
+    for (size_t i = 0; i < work.size(); ++i) total += work[i].total(), before += int(i) < step ? work[i].total() : 0.0;
     if (total <= 0) return 0.0;
-    const double before = step == 0 ? 0 : w_group + w_step * (step - 1);
-    const double cur = step == 0 ? w_group : w_step;
-    return std::clamp((before + cur * within) / total, 0.0, 1.0);
+    return std::clamp((before + within) / total, 0.0, 1.0);
   };
-  auto report = [&](const std::string& stage, int it, int step, int64_t done, int64_t total) {
+  // done / total count pairs or groups; `within` (see fraction) defaults to that share of the
+  // step's fit work.
+  auto report = [&](const std::string& stage, int it, int step, int64_t done, int64_t total, double within = -1) {
     if (!opt.progress) return;
     RunProgress p;
     p.stage = stage;
@@ -186,7 +188,9 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
     p.steps = steps;
     p.done = done;
     p.total = total;
-    p.fraction = fraction(step, total > 0 ? double(done) / double(total) : 0.0);
+    if (within < 0 && size_t(step) < work.size())
+      within = total > 0 ? work[size_t(step)].fit * double(done) / double(total) : 0.0;
+    p.fraction = fraction(step, std::max(within, 0.0));
     opt.progress(p);
   };
   auto checkpoint_hit = [&]() {
@@ -207,8 +211,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
       std::to_string(data.drops.size()) + " drops");
   if (N < 2) throw InputError("[pipeline] the category has fewer than 2 joints");
   const int cluster = std::min(cfg.grouping.cluster_size, N - 1);
-  w_group = double(N) * N * cfg.grouping.restarts * cfg.grouping.epochs * cfg.grouping.points * 1e-3;
-  w_step = double(N) * (cfg.iteration.targets + cfg.iteration.validation_targets) * 400.0 * 0.5;
+  work = run_step_work(cfg, N);
 
   // ---- grouping (§3)
   Grouping grouping;
@@ -299,11 +302,12 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
         const int64_t e = std::min<int64_t>(N, b + block);
         std::vector<MotionFit> f = fit_motion(mj, std::span<const MotionGroup>(groups).subspan(size_t(b), size_t(e - b)), mc);
         for (auto& x : f) fits.push_back(std::move(x));
-        report(type_key(type), it, step, e, 2 * int64_t(N));
+        report(type_key(type), it, step, e, 2 * int64_t(N), work[size_t(step)].fit * double(e) / double(N));
       }
       // Encoder training on this iteration's errors (§5.4; it = 0 only with G11).
       json step_json = json::object();
       if (it >= 1 || cfg.iteration.train_after_iteration0) {
+        report(std::string(type_key(type)) + " encoder", it, step, N, 2 * int64_t(N), work[size_t(step)].fit);
         ensure_encoder(ti);
         std::vector<int32_t> src(static_cast<size_t>(N));
         std::vector<std::vector<int32_t>> tg(static_cast<size_t>(N));
@@ -338,7 +342,8 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
                                  std::span<const Vec3f>(axes).subspan(bb, e - bb),
                                  std::span<const Vec3f>(pivots).subspan(bb, e - bb), mc, cfg.resolve.range);
         for (auto& x : v) vals.push_back(std::move(x));
-        report(type_key(type), it, step, N + int64_t(e), 2 * int64_t(N));
+        report(type_key(type), it, step, N + int64_t(e), 2 * int64_t(N),
+               work[size_t(step)].fit + work[size_t(step)].encoder + work[size_t(step)].validation * double(e) / double(N));
       }
       std::vector<TypeAnnotation> a(static_cast<size_t>(N));
       json arr = json::array();
@@ -368,7 +373,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
 
   // ---- resolve (§6.2 - §6.5) and output
   t0 = Clock::now();
-  report("resolve", -1, steps - 1, 0, 1);
+  report("resolve", -1, steps - 1, 1, 1, work.empty() ? 0.0 : work.back().total());
   fs::create_directories(out / "shapes");
   std::map<std::string, int> predicted;
   for (size_t si = 0; si < data.shapes.size(); ++si) {
@@ -392,9 +397,9 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
       dec[size_t(p)] = choose_type(rsel[size_t(p)], tsel[size_t(p)], cfg.resolve);
       const Joint& J = data.joints[size_t(jg)];
       if (cfg.resolve.symmetric_hinge_axis && dec[size_t(p)].type == MotionType::kRotation) {
-        const int k = symmetry_axis(J.mov_pc, J.mov_box);
-        if (k >= 0) {
-          rsel[size_t(p)].axis = J.mov_box.R.col(k).normalized();
+        const int sym = symmetry_axis(J.mov_pc, J.mov_box);
+        if (sym >= 0) {
+          rsel[size_t(p)].axis = J.mov_box.R.col(sym).normalized();
           rsel[size_t(p)].pivot = J.mov_box.c;
           symmetric[size_t(p)] = true;
         }

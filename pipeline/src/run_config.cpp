@@ -2,6 +2,10 @@
 // writer, the reader and the unknown-key check cannot drift apart.
 #include "ukmd/pipeline/run_config.h"
 
+#include "ukmd/nn/pointnet.h"
+
+#include <algorithm>
+#include <cmath>
 #include <functional>
 #include <map>
 #include <stdexcept>
@@ -232,6 +236,53 @@ MotionConfig RunConfig::motion(MotionType type) const {
   }
   m.seed = seed;
   return m;
+}
+
+namespace {
+
+// A run of `epochs` epochs that may stop on convergence after min_epochs.
+double expected_epochs(const MotionConfig& m, int epochs) {
+  return m.converge_window > 0 ? 0.5 * (std::min(m.min_epochs, epochs) + epochs) : double(epochs);
+}
+
+// Brute-force nearest neighbours dominate an epoch: work ~ points of one cloud x the other's.
+double motion_fit_work(const MotionConfig& m, double points) {
+  const bool hinge = m.type == MotionType::kRotation;
+  const int options = hinge ? int(m.prealign_option1) + int(m.prealign_option2) : 1;
+  const int inits = options * (hinge ? std::min(m.hinge_axes, 3) * std::min(m.hinge_pivots, 7) : std::min(m.slider_axes, 3));
+  if (m.profile == MotionProfile::Fast && m.coarse_points > 0 && m.coarse_epochs > 0) {
+    const int coarse = std::min(m.coarse_epochs, m.epochs);
+    const int kept = m.keep_inits > 0 ? std::min(m.keep_inits, inits) : inits;
+    return inits * double(coarse) * m.coarse_points * m.coarse_points +
+           kept * expected_epochs(m, m.epochs - coarse) * points * points;
+  }
+  return inits * expected_epochs(m, m.epochs) * points * points;
+}
+
+}  // namespace
+
+std::vector<StepWork> run_step_work(const RunConfig& c, int joints) {
+  const double n = std::max(joints, 0);
+  const int cluster = std::max(1, std::min(c.grouping.cluster_size, joints - 1));
+  const int k = std::min(c.iteration.targets, cluster), kv = std::min(c.iteration.validation_targets, cluster);
+  const GroupingConfig& g = c.grouping;
+  const double g_epochs = g.converge_window > 0 ? 0.5 * (std::min(g.min_epochs, g.epochs) + g.epochs) : g.epochs;
+  std::vector<StepWork> w{{n * n * g.restarts * g_epochs * double(g.points) * g.points, 0, 0}};
+  nn::PointNetConfig pc;
+  pc.out_dim = c.encoder.enc_dim;
+  const double steps_per_epoch = std::ceil(n / std::max(1, c.encoder.batch));
+  // Every Adam step encodes all joints forward and backward (about 3x the forward flops).
+  const double encoder = c.encoder.epochs * steps_per_epoch * n * 3.0 *
+                         nn::PointNetEncoder<float>::forward_flops(pc, 2 * int64_t(c.encoder.points)) / kEncoderFlopsPerUnit;
+  for (int it = 0; it < c.iteration.iterations; ++it)
+    for (MotionType t : {MotionType::kRotation, MotionType::kTranslation}) {
+      const MotionConfig m = c.motion(t);
+      const bool trains = it >= 1 || c.iteration.train_after_iteration0;
+      const double pts = c.load.part_points;
+      w.push_back({n * k * motion_fit_work(m, pts), trains ? encoder : 0.0,
+                   n * kv * expected_epochs(m, m.validation_epochs) * pts * pts});
+    }
+  return w;
 }
 
 void RunConfig::validate() const {

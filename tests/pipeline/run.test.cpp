@@ -3,6 +3,7 @@
 // run, and the configuration's JSON round trip; then the accuracy of a demo-sized run.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <fstream>
 #include <sstream>
 
@@ -72,8 +73,16 @@ TEST_CASE("run_category: tiny collection end to end, refusal, resume equality") 
   const RunConfig cfg = tiny_config();
 
   const fs::path a = tmp.path / "a";
-  const RunSummary sa = run_category(in, a, cfg);
+  std::vector<double> fractions;
+  RunOptions watch;
+  watch.progress = [&](const RunProgress& p) { fractions.push_back(p.fraction); };
+  const RunSummary sa = run_category(in, a, cfg, watch);
   REQUIRE(sa.completed);
+  // The progress fraction never goes back and ends at 1.
+  REQUIRE(fractions.size() > 2);
+  CHECK(std::is_sorted(fractions.begin(), fractions.end()));
+  CHECK(fractions.front() == 0.0);
+  CHECK(fractions.back() == doctest::Approx(1.0));
   CHECK(fs::exists(a / "run.json"));
   const nlohmann::json run = nlohmann::json::parse(slurp(a / "run.json"));
   CHECK(run["seed"] == 11);
@@ -137,6 +146,28 @@ TEST_CASE("run_category: tiny collection end to end, refusal, resume equality") 
     }
   CHECK(run_category(in, a, cfg, res).completed);
   CHECK(shape_files(a) == shape_files(b));
+}
+
+// The progress model against stage times measured on Bucket (47 joints, 2 threads): each ratio
+// of one stage's time to another's is predicted within a factor of 2.
+TEST_CASE("run_step_work: stage weights follow the measured stage times") {
+  auto ratio = [](const StepWork& a, const StepWork& b) { return a.total() / b.total(); };
+  auto within2 = [](double model, double measured) { return model > measured / 2 && model < measured * 2; };
+  const RunConfig fast = RunConfig::make("fast");
+  const auto wf = run_step_work(fast, 47);
+  REQUIRE(wf.size() == size_t(1 + 2 * fast.iteration.iterations));
+  CHECK(wf[1].encoder == 0);  // it 0 trains no encoder (G11)
+  CHECK(wf[3].encoder > 0);
+  // fast: grouping 10.6 s, it0 rotation 125.7 s, it0 translation 100.1 s, it1 rotation 107.9 s
+  CHECK(within2(ratio(wf[1], wf[0]), 125.7 / 10.6));
+  CHECK(within2(ratio(wf[2], wf[1]), 100.1 / 125.7));
+  CHECK(within2(ratio(wf[3], wf[1]), 107.9 / 125.7));
+  // paper: grouping 918 s, it0 rotation 1461.0 s, it0 translation 561.0 s
+  const RunConfig paper = RunConfig::make("paper");
+  const auto wp = run_step_work(paper, 47);
+  REQUIRE(wp.size() == size_t(1 + 2 * paper.iteration.iterations));
+  CHECK(within2(ratio(wp[1], wp[0]), 1461.0 / 918.0));
+  CHECK(within2(ratio(wp[2], wp[1]), 561.0 / 1461.0));
 }
 
 // The method unsupervised, at the sizes of `ukmd-run --demo` (fast profile): 4 synthetic

@@ -28,7 +28,8 @@
 namespace ukmd::pipeline {
 
 struct RunProgress {
-  std::string stage;      // "load", "grouping", "rotation", "translation", "resolve"
+  std::string stage;      // "load", "grouping", "rotation", "translation", "<type> encoder"
+                          // (its training), "resolve"
   int iteration = -1;     // for the motion stages
   int step = 0, steps = 0;        // checkpointed steps: this one, all
   int64_t done = 0, total = 0;    // within this step (pairs, groups)

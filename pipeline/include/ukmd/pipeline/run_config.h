@@ -14,6 +14,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -143,6 +144,21 @@ struct RunConfig {
 // iteration, a small encoder schedule; with the fast profile 6 synthetic laptops run in
 // about 1.5 minutes at 2 threads.
 void apply_demo_sizes(RunConfig& c);
+
+// Expected work of each checkpointed step of a run on `joints` joints, for the progress
+// fraction (and the ETA drawn from it): [0] the grouping, then it0 rotation, it0 translation,
+// it1 rotation, ... (1 + 2 * iterations entries). The unit is one point-to-point distance of a
+// pair-epoch's brute-force nearest neighbours (points x points per cloud pair); a motion step counts its fit (every initialisation and pre-align option, the fast
+// profile's coarse phase and pruning), then, where it trains, its encoder (dense-layer flops,
+// converted at kEncoderFlopsPerUnit), then its validation, in the order they run.
+// Convergence stops are taken to end a run half-way between min_epochs and epochs.
+// Checked against stage times measured on Bucket at 2 threads (tests/pipeline/run.test.cpp).
+struct StepWork {
+  double fit = 0, encoder = 0, validation = 0;  // the grouping is all `fit`
+  double total() const { return fit + encoder + validation; }
+};
+std::vector<StepWork> run_step_work(const RunConfig& c, int joints);
+inline constexpr double kEncoderFlopsPerUnit = 15;
 
 nlohmann::json run_config_to_json(const RunConfig& c);
 // Overrides the fields `j` names; unknown keys or wrongly typed values throw
