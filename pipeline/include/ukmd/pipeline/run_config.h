@@ -147,12 +147,13 @@ void apply_demo_sizes(RunConfig& c);
 
 // Expected work of each checkpointed step of a run on `joints` joints, for the progress
 // fraction (and the ETA drawn from it): [0] the grouping, then it0 rotation, it0 translation,
-// it1 rotation, ... (1 + 2 * iterations entries). The unit is one point-to-point distance of a
-// pair-epoch's brute-force nearest neighbours (points x points per cloud pair); a motion step counts its fit (every initialisation and pre-align option, the fast
-// profile's coarse phase and pruning), then, where it trains, its encoder (dense-layer flops,
-// converted at kEncoderFlopsPerUnit), then its validation, in the order they run.
-// Convergence stops are taken to end a run half-way between min_epochs and epochs.
-// Checked against stage times measured on Bucket at 2 threads (tests/pipeline/run.test.cpp).
+// it1 rotation, ... (1 + 2 * iterations entries). The unit is one point-to-point distance of
+// a pair-epoch's brute-force nearest neighbours (points x points per cloud pair). A motion
+// step counts its fit (every initialisation and pre-align option, the fast profile's coarse
+// phase and pruning), then, where it trains, its encoder (dense-layer flops, converted at
+// kEncoderFlopsPerUnit), then its validation, in the order they run. Convergence stops are
+// taken to end a run half-way between min_epochs and epochs. Checked against stage times
+// measured on Bucket at 2 threads (tests/pipeline/run.test.cpp).
 struct StepWork {
   double fit = 0, encoder = 0, validation = 0;  // the grouping is all `fit`
   double total() const { return fit + encoder + validation; }
