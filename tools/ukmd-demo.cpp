@@ -71,6 +71,10 @@ int main(int argc, char** argv) {
   app.add_option("--max-joints", max_joints, "fit at most this many joints of each type (0: all)")->check(CLI::NonNegativeNumber);
   app.add_option("--targets-by", targets_by, "next (in loading order) | nearest (§3 joint alignment)")
       ->capture_default_str()->check(CLI::IsMember({"next", "nearest"}));
+  bool slider_box_axes = false;
+  std::string types = "both";
+  app.add_option("--types", types, "hinge | slider | both")->capture_default_str()->check(CLI::IsMember({"hinge", "slider", "both"}));
+  app.add_flag("--slider-box-axes", slider_box_axes, "slider directions held at the moving part's box axes");
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -102,6 +106,7 @@ int main(int argc, char** argv) {
     std::vector<double> axis_errs, pivot_errs;
     int n_fit = 0, n_hinge = 0;
     for (MotionType type : {MotionType::kRotation, MotionType::kTranslation}) {
+      if (types != "both" && (type == MotionType::kRotation) != (types == "hinge")) continue;
       std::vector<int32_t> of_type;
       for (const Joint& j : data.joints)
         if (j.gt.type == type) of_type.push_back(j.index);
@@ -130,7 +135,8 @@ int main(int argc, char** argv) {
         groups.push_back(std::move(g));
       }
       const auto tf = std::chrono::steady_clock::now();
-      const MotionConfig cfg = MotionConfig::make(type, prof);
+      MotionConfig cfg = MotionConfig::make(type, prof);
+      cfg.slider_box_axes = slider_box_axes;
       const std::vector<MotionFit> fits = fit_motion(joints, groups, cfg);
       for (size_t g = 0; g < groups.size(); ++g) {
         const Joint& j = data.joints[groups[g].source];

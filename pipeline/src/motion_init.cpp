@@ -35,6 +35,8 @@ std::vector<MotionInit> motion_inits(const MotionJoint& joint, const MotionConfi
     const auto keys = key_points(joint.moving_box);
     for (int i = 0; i < std::min<int>(cfg.hinge_axes, 3); ++i)
       for (int j = 0; j < std::min<int>(cfg.hinge_pivots, 7); ++j) out.push_back({axes[i], keys[j]});
+  } else if (cfg.slider_box_axes) {
+    for (const Vec3f& a : axes_by_extent(joint.moving_box)) out.push_back({a, joint.moving_box.c});
   } else {
     for (int i = 0; i < std::min<int>(cfg.slider_axes, 3); ++i)
       out.push_back({axes[i], joint.moving_box.c});

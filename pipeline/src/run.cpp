@@ -450,6 +450,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
                        {"group", c.group},
                        {"n_valid", c.range.n_valid},
                        {"n_bins", c.range.n_bins},
+                       {"root", part.is_root},
                        {"sigma", sin[size_t(p)].sigma},
                        {"part_diag", diag[size_t(p)]},
                        {"pose_offset", g.pose_offset},

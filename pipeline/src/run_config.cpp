@@ -121,6 +121,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("encoder.enc_dim", e.enc_dim);
   v("motion.profile", c.motion_profile);
   v("motion.epochs", c.motion_epochs);
+  v("motion.slider_box_axes", c.motion_slider_box_axes);
   ResolveConfig& r = c.resolve;
   v("resolve.iteration_choice", r.iteration_choice);
   v("resolve.first_iteration", r.first_iteration);
@@ -229,6 +230,7 @@ void apply_demo_sizes(RunConfig& c) {
 
 MotionConfig RunConfig::motion(MotionType type) const {
   MotionConfig m = MotionConfig::make(type, motion_profile);
+  m.slider_box_axes = motion_slider_box_axes;
   if (motion_epochs > 0) {
     m.epochs = m.validation_epochs = motion_epochs;
     m.min_epochs = std::min(m.min_epochs, motion_epochs);
@@ -249,7 +251,7 @@ double expected_epochs(const MotionConfig& m, int epochs) {
 double motion_fit_work(const MotionConfig& m, double points) {
   const bool hinge = m.type == MotionType::kRotation;
   const int options = hinge ? int(m.prealign_option1) + int(m.prealign_option2) : 1;
-  const int inits = options * (hinge ? std::min(m.hinge_axes, 3) * std::min(m.hinge_pivots, 7) : std::min(m.slider_axes, 3));
+  const int inits = options * (hinge ? std::min(m.hinge_axes, 3) * std::min(m.hinge_pivots, 7) : (m.slider_box_axes ? 3 : std::min(m.slider_axes, 3)));
   if (m.profile == MotionProfile::Fast && m.coarse_points > 0 && m.coarse_epochs > 0) {
     const int coarse = std::min(m.coarse_epochs, m.epochs);
     const int kept = m.keep_inits > 0 ? std::min(m.keep_inits, inits) : inits;

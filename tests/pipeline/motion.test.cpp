@@ -125,6 +125,25 @@ TEST_CASE("motion fit: slider recovered from a jittered drawer; fast reaches pap
   CHECK(fs_stats.pair_epochs < ps.pair_epochs);
 }
 
+// slider_box_axes: the direction is held at each axis of the drawer's box in turn; the runner
+// axis (+Z) wins and is returned exactly, with the displacements.
+TEST_CASE("motion fit: slider held at the moving part's box axes") {
+  const Case s = make_case(false, 512);
+  MotionConfig cfg = MotionConfig::make(MotionType::kTranslation, MotionProfile::Fast);
+  cfg.slider_box_axes = true;
+  const auto inits = motion_inits(s.syn.joints[0], cfg);
+  REQUIRE(inits.size() == 3);
+  const MotionFit f = fit_motion(s.syn.joints, s.groups, cfg)[0];
+  report("slider box axes", f, s.syn);
+  REQUIRE(f.run_loss.size() == 3);
+  REQUIRE(f.init >= 0);
+  CHECK((f.axis - inits[size_t(f.init)].axis).norm() < 1e-6f);  // held, not optimised
+  CHECK(test::axis_error_deg(f.axis, s.syn.axis) < 0.5f);
+  CHECK(value_error(f, s.syn) < 0.01f);
+  for (size_t i = 0; i < f.run_loss.size(); ++i)
+    if (int(i) != f.init) CHECK(f.run_loss[i] > f.group_loss);
+}
+
 // The paper profile's full schedule (30 runs x 800 epochs) against fast (coarse phase on 256
 // points, best 3 inits kept, early stop): same snapped axis, pivot and loss.
 TEST_CASE("motion fit: hinge, fast profile reaches the paper profile's answer") {

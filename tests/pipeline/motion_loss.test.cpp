@@ -187,6 +187,16 @@ TEST_CASE("motion inits and axis snapping (§4.8, §4.9)") {
   const auto kp = key_points(j.moving_box);
   CHECK((kp[1] - j.moving_box.c).norm() >= (kp[3] - j.moving_box.c).norm());
   CHECK((si[1].pivot - j.moving_box.c).norm() < 1e-6f);
+  // slider_box_axes: the 3 axes of the moving part's minimum-volume box, longest first
+  MotionConfig sb = MotionConfig::make(MotionType::kTranslation);
+  sb.slider_box_axes = true;
+  const auto bi = motion_inits(j, sb);
+  REQUIRE(bi.size() == 3);
+  for (int k = 0; k < 3; ++k) {
+    CHECK((bi[size_t(k)].pivot - j.moving_box.c).norm() < 1e-6f);
+    CHECK(std::abs(bi[size_t(k)].axis.dot(bi[size_t((k + 1) % 3)].axis)) < 1e-5f);
+  }
+  CHECK(std::abs(bi[0].axis.dot(axes_by_extent(j.moving_box)[0])) > 1 - 1e-6f);
   // snapping: near-Y snaps to world Y (sign of the candidate), a 30 degree tilt does not
   const Vec3f snapped = snap_axis(Vec3f(0.05f, -1.0f, 0.02f), j);
   CHECK(std::abs(std::abs(snapped.dot(Vec3f::UnitY())) - 1) < 1e-6f);

@@ -83,6 +83,11 @@ struct MotionConfig {
   bool prealign_option2 = true;
   int hinge_axes = 3, hinge_pivots = 5;  // initial axes x pivots (§4.8)
   int slider_axes = 2;
+  // Slider direction: optimised from the 2 longest axes of the moving part's Y-aligned box
+  // (false, the reference), or held at each of the 3 axes of its minimum-volume box in turn,
+  // the best E_g kept (true). Free, the direction tilts towards where the targets' parts sit:
+  // a local translation perpendicular to it costs 0.005 |l|, tilting costs nothing.
+  bool slider_box_axes = false;
 
   // Hinge pivot re-centring every this many epochs (0: off, the reference). Not in [C]: the
   // local translation l makes the pivot a flat valley of the reconstruction, which Adam barely

@@ -128,6 +128,7 @@ struct RunConfig {
   EncoderTrainConfig encoder;
   MotionProfile motion_profile = MotionProfile::Paper;  // MotionConfig::make(type, this)
   int motion_epochs = 0;          // > 0 overrides both types' epochs and validation epochs
+  bool motion_slider_box_axes = false;  // MotionConfig::slider_box_axes (false: the reference)
   ResolveConfig resolve;
   SplitConfig split;
 
