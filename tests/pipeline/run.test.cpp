@@ -162,12 +162,15 @@ TEST_CASE("run_step_work: stage weights follow the measured stage times") {
   CHECK(within2(ratio(wf[1], wf[0]), 125.7 / 10.6));
   CHECK(within2(ratio(wf[2], wf[1]), 100.1 / 125.7));
   CHECK(within2(ratio(wf[3], wf[1]), 107.9 / 125.7));
-  // paper: grouping 918 s, it0 rotation 1461.0 s, it0 translation 561.0 s
+  // paper: grouping 918 s, it0 rotation 1461 s, it0 translation 561 s, it1 rotation 1603 s
+  // and translation 706 s (each with its encoder training, about 145 s)
   const RunConfig paper = RunConfig::make("paper");
   const auto wp = run_step_work(paper, 47);
   REQUIRE(wp.size() == size_t(1 + 2 * paper.iteration.iterations));
   CHECK(within2(ratio(wp[1], wp[0]), 1461.0 / 918.0));
   CHECK(within2(ratio(wp[2], wp[1]), 561.0 / 1461.0));
+  CHECK(within2(wp[3].encoder / wp[1].total(), 145.0 / 1461.0));
+  CHECK(within2(ratio(wp[4], wp[2]), 706.0 / 561.0));
 }
 
 // The method unsupervised, at the sizes of `ukmd-run --demo` (fast profile): 4 synthetic

@@ -160,7 +160,7 @@ struct StepWork {
   double total() const { return fit + encoder + validation; }
 };
 std::vector<StepWork> run_step_work(const RunConfig& c, int joints);
-inline constexpr double kEncoderFlopsPerUnit = 15;
+inline constexpr double kEncoderFlopsPerUnit = 30;
 
 nlohmann::json run_config_to_json(const RunConfig& c);
 // Overrides the fields `j` names; unknown keys or wrongly typed values throw
