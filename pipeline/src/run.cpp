@@ -145,6 +145,18 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
   if (opt.resume && fs::exists(ck / "config.json")) {
     // Resolve settings act only after the last checkpoint, so they may change on resume.
     json old = read_json(ck / "config.json"), now = stored;
+    // Read back through the current reader: a key added since the checkpoint was written
+    // takes its default, which is the behaviour the checkpoint was computed with.
+    if (old.contains("config")) {
+      try {
+        RunConfig was = RunConfig::make(old["config"].at("profile").get<std::string>());
+        apply_run_config_json(old["config"], was);
+        old["config"] = run_config_to_json(was);
+      } catch (const std::exception& e) {
+        throw OutputExists("[pipeline] --resume: unreadable configuration in " + (ck / "config.json").string() + ": " +
+                           e.what());
+      }
+    }
     const bool resolve_changed = old.contains("config") && old["config"].value("resolve", json()) != now["config"]["resolve"];
     if (old.contains("config")) old["config"].erase("resolve");
     now["config"].erase("resolve");

@@ -130,6 +130,18 @@ TEST_CASE("run_category: tiny collection end to end, refusal, resume equality") 
   const auto [ci, cc] = checkpointed_run(b);
   CHECK(run_config_to_json(cc) == run_config_to_json(cfg));
 
+  // A checkpoint written before a configuration key existed resumes with its default.
+  {
+    nlohmann::json stored = nlohmann::json::parse(slurp(b / "checkpoints" / "config.json"));
+    REQUIRE(stored["config"]["motion"].contains("slider_box_axes"));
+    stored["config"]["motion"].erase("slider_box_axes");
+    write_file_atomic(b / "checkpoints" / "config.json", stored.dump(1));
+    const RunSummary so = run_category(in, b, cfg, res);
+    CHECK(so.completed);
+    CHECK(so.checkpoints_written == 0);
+    CHECK(shape_files(b) == shape_files(a));
+  }
+
   // Resolve settings may change on resume: the stored fits are resolved again, nothing is
   // re-fitted, and going back restores the first output.
   RunConfig strict = cfg;
