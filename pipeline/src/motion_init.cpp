@@ -28,6 +28,11 @@ std::vector<Vec3f> key_points(const Box& box) {
   return out;
 }
 
+int motion_init_count(const MotionConfig& cfg) {
+  if (cfg.type == MotionType::kRotation) return std::clamp(cfg.hinge_axes, 0, 3) * std::clamp(cfg.hinge_pivots, 0, 7);
+  return cfg.slider_box_axes ? 3 : std::clamp(cfg.slider_axes, 0, 3);
+}
+
 std::vector<MotionInit> motion_inits(const MotionJoint& joint, const MotionConfig& cfg) {
   const auto axes = axes_by_extent(joint.moving_ybox);
   std::vector<MotionInit> out;

@@ -3,6 +3,7 @@
 #include "ukmd/pipeline/run_config.h"
 
 #include "ukmd/nn/pointnet.h"
+#include "ukmd/pipeline/motion_init.h"
 
 #include <algorithm>
 #include <cmath>
@@ -251,7 +252,7 @@ double expected_epochs(const MotionConfig& m, int epochs) {
 double motion_fit_work(const MotionConfig& m, double points) {
   const bool hinge = m.type == MotionType::kRotation;
   const int options = hinge ? int(m.prealign_option1) + int(m.prealign_option2) : 1;
-  const int inits = options * (hinge ? std::min(m.hinge_axes, 3) * std::min(m.hinge_pivots, 7) : (m.slider_box_axes ? 3 : std::min(m.slider_axes, 3)));
+  const int inits = options * motion_init_count(m);
   if (m.profile == MotionProfile::Fast && m.coarse_points > 0 && m.coarse_epochs > 0) {
     const int coarse = std::min(m.coarse_epochs, m.epochs);
     const int kept = m.keep_inits > 0 ? std::min(m.keep_inits, inits) : inits;

@@ -197,6 +197,15 @@ TEST_CASE("motion inits and axis snapping (§4.8, §4.9)") {
     CHECK(std::abs(bi[size_t(k)].axis.dot(bi[size_t((k + 1) % 3)].axis)) < 1e-5f);
   }
   CHECK(std::abs(bi[0].axis.dot(axes_by_extent(j.moving_box)[0])) > 1 - 1e-6f);
+  // motion_init_count (the work model's count) agrees with motion_inits on every setting
+  for (MotionType t : {MotionType::kRotation, MotionType::kTranslation})
+    for (int a : {0, 1, 2, 3, 5})
+      for (int p : {0, 1, 5, 9})
+        for (bool box : {false, true}) {
+          MotionConfig c = MotionConfig::make(t);
+          c.hinge_axes = a, c.slider_axes = a, c.hinge_pivots = p, c.slider_box_axes = box;
+          CHECK(motion_init_count(c) == int(motion_inits(j, c).size()));
+        }
   // snapping: near-Y snaps to world Y (sign of the candidate), a 30 degree tilt does not
   const Vec3f snapped = snap_axis(Vec3f(0.05f, -1.0f, 0.02f), j);
   CHECK(std::abs(std::abs(snapped.dot(Vec3f::UnitY())) - 1) < 1e-6f);

@@ -28,8 +28,12 @@ std::vector<Vec3f> axes_by_extent(const Box& box);
 std::vector<Vec3f> key_points(const Box& box);
 
 // §4.8, in the reference's loop order (axis-major): hinge: axis i, pivot j for i < hinge_axes,
-// j < hinge_pivots; slider: axis i < slider_axes with the OBB centre.
+// j < hinge_pivots; slider: axis i < slider_axes with the OBB centre, or with slider_box_axes
+// the moving OBB's 3 axes by descending extent (each then held fixed).
 std::vector<MotionInit> motion_inits(const MotionJoint& joint, const MotionConfig& cfg);
+
+// motion_inits(joint, cfg).size() without a joint: the work model counts fits with it.
+int motion_init_count(const MotionConfig& cfg);
 
 // §4.9. `axis` the optimised axis (any length); returns the snapped unit axis, or axis/|axis|
 // when no candidate passes `threshold`.
