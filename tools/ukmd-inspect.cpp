@@ -121,29 +121,6 @@ void write_atomic(const fs::path& path, const std::string& text) {
   fs::rename(tmp, path);
 }
 
-bool is_object_folder(const fs::path& p) {
-  std::error_code ec;
-  return fs::is_regular_file(p / "mobility_v2.json", ec);
-}
-
-// A folder of category folders: no subfolder is an object folder, but some sub-subfolder is.
-std::vector<fs::path> category_folders(const fs::path& root) {
-  std::vector<fs::path> cats;
-  std::error_code ec;
-  if (is_object_folder(root)) return cats;
-  for (const auto& e : fs::directory_iterator(root, ec)) {
-    if (!e.is_directory(ec)) continue;
-    if (is_object_folder(e.path())) return {};
-    for (const auto& f : fs::directory_iterator(e.path(), ec))
-      if (f.is_directory(ec) && is_object_folder(f.path())) {
-        cats.push_back(e.path());
-        break;
-      }
-  }
-  std::sort(cats.begin(), cats.end());
-  return cats;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {

@@ -1,6 +1,8 @@
 // ukmd-run: the whole method on one category folder (ALGORITHM.md §1-§6), see pipeline/run.h.
 //   ukmd-run <category folder> -o <out> [--profile paper|fast] [--config file.json] [--seed S]
 //            [--threads T] [--resume | --force] [common overrides]
+//   ukmd-run <folder of categories> -o <out> [--categories A,B]   each category into
+//                                       <out>/<name> (resumable), then the evaluation of all
 //   ukmd-run --resume -o <out>          continue a killed run (input and config from <out>)
 //   ukmd-run --resume -o <out> --config resolve.json   resolve the stored fits again with
 //                                       other resolve settings (nothing is re-fitted)
@@ -38,19 +40,26 @@ struct ProgressPrinter {
   Clock::time_point start = Clock::now(), last_line = Clock::now() - std::chrono::hours(1);
   double start_fraction = -1;
   int last_step = -1;
-  std::string last_stage;
+  std::string last_stage, last_category;
 
   void operator()(const RunProgress& p) {
     if (quiet) return;
+    if (p.category != last_category) {  // a sweep's next category: its own ETA
+      last_category = p.category;
+      start = Clock::now();
+      start_fraction = -1;
+      last_step = -1;
+    }
     const double el = std::chrono::duration<double>(Clock::now() - start).count();
     if (start_fraction < 0) start_fraction = p.fraction;
     const double gained = p.fraction - start_fraction;
     const double eta = gained > 1e-6 ? el * (1.0 - p.fraction) / gained : -1;
-    char what[96];
+    char what[160];
+    const std::string cat = p.category.empty() ? "" : "[" + p.category + "] ";
     if (p.iteration >= 0)
-      std::snprintf(what, sizeof what, "%-19s it %d", p.stage.c_str(), p.iteration);
+      std::snprintf(what, sizeof what, "%s%-19s it %d", cat.c_str(), p.stage.c_str(), p.iteration);
     else
-      std::snprintf(what, sizeof what, "%-16s", p.stage.c_str());
+      std::snprintf(what, sizeof what, "%s%-16s", cat.c_str(), p.stage.c_str());
     char eta_s[32] = "--:--";  // m:ss, or h:mm:ss from an hour on
     if (eta >= 0 && eta < 3600) std::snprintf(eta_s, sizeof eta_s, "%02d:%02d", int(eta) / 60, int(eta) % 60);
     else if (eta >= 3600)
@@ -77,6 +86,40 @@ struct ProgressPrinter {
   }
 };
 
+// A folder of categories: each into out/<name>, then a summary and the evaluation of all.
+int run_sweep(const fs::path& in, const fs::path& out, const RunConfig& cfg, const RunOptions& opt,
+              const std::vector<std::string>& only, ProgressPrinter& pp) {
+  const std::vector<CategoryOutcome> res = run_categories(in, out, cfg, opt, only);
+  pp.end();
+  std::vector<fs::path> done;
+  bool stopped = false;
+  std::fprintf(stderr, "ukmd-run: sweep of %zu categories -> %s\n", res.size(), out.string().c_str());
+  for (const CategoryOutcome& o : res) {
+    if (o.completed) {
+      done.push_back(o.out);
+      std::fprintf(stderr, "  %-20s done    %4d shapes %5d joints %8.1f s\n", o.name.c_str(), o.summary.shapes,
+                   o.summary.joints, o.summary.seconds);
+    } else if (!o.error.empty()) {
+      std::fprintf(stderr, "  %-20s failed  %s\n", o.name.c_str(), o.error.c_str());
+    } else {
+      stopped = true;
+      std::fprintf(stderr, "  %-20s not finished\n", o.name.c_str());
+    }
+  }
+  if (stopped) {
+    std::fprintf(stderr, "ukmd-run: stopped (--stop-after); continue with --resume -o %s\n", out.string().c_str());
+    return 3;
+  }
+  if (!done.empty()) {
+    const nlohmann::json rep = evaluate_runs(done);
+    const std::string md = evaluation_markdown(rep);
+    write_file_atomic(out / "eval.md", md);
+    write_file_atomic(out / "eval.json", rep.dump(1));
+    std::printf("%s", md.c_str());
+  }
+  return done.size() == res.size() ? 0 : 1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -92,7 +135,10 @@ int main(int argc, char** argv) {
   std::optional<bool> up_rotation;
   std::string demo_category = "laptop";
   int demo_count = 6;
-  app.add_option("input", input, "category folder (PartNet-Mobility layout)");
+  std::vector<std::string> categories;
+  app.add_option("input", input, "category folder (PartNet-Mobility layout), or a folder of category folders");
+  app.add_option("--categories", categories, "with a folder of categories: only these (folder names, comma-separated)")
+      ->delimiter(',');
   app.add_option("-o,--out", out, "output folder")->required();
   app.add_option("--config", config_file, "JSON configuration (keys as in run.json \"config\")");
   app.add_option("--profile", profile, "fast (default: minutes) | paper (the released code's schedule: hours)")->capture_default_str()->check(CLI::IsMember({"paper", "fast"}));
@@ -133,10 +179,26 @@ int main(int argc, char** argv) {
       if (!f) throw InputError("cannot read " + config_file);
       return nlohmann::json::parse(f);
     };
-    if (resume && input.empty() && fs::exists(outp / "checkpoints" / "config.json")) {
+    // A sweep resumed with no input: its root and categories from sweep.json, the
+    // configuration from the first category that checkpointed one.
+    fs::path ck_run = outp;
+    if (resume && input.empty()) {
+      if (const auto sw = sweep_input(outp)) {
+        in = sw->root;
+        if (categories.empty()) categories = sw->categories;
+        for (const std::string& c : sw->categories)
+          if (fs::exists(outp / c / "checkpoints" / "config.json")) {
+            ck_run = outp / c;
+            break;
+          }
+      }
+    }
+    if (resume && input.empty() && fs::exists(ck_run / "checkpoints" / "config.json")) {
       // Over the checkpointed configuration, --config (it may hold only some keys) and
       // --forced-static may change the resolve settings; the run refuses any other change.
-      std::tie(in, cfg) = checkpointed_run(outp);
+      const fs::path sweep_root = in;
+      std::tie(in, cfg) = checkpointed_run(ck_run);
+      if (ck_run != outp) in = sweep_root;
       if (!config_file.empty()) apply_run_config_json(read_config_file(), cfg);
       if (forced_static) apply_run_config_json({{"resolve", {{"forced_static", *forced_static}}}}, cfg);
     } else {
@@ -194,6 +256,7 @@ int main(int argc, char** argv) {
       if (pp.tty) std::fprintf(stderr, "\r\033[K");
       std::fprintf(stderr, "ukmd-run: %s\n", s.c_str());
     };
+    if (!demo && !category_folders(in).empty()) return run_sweep(in, outp, cfg, opt, categories, pp);
     const RunSummary sum = run_category(in, outp, cfg, opt);
     pp.end();
     if (!sum.completed) {

@@ -258,3 +258,31 @@ Dataset load_dataset(const fs::path& root, const LoadConfig& cfg) {
 }
 
 }  // namespace ukmd::pipeline
+
+namespace ukmd::pipeline {
+
+namespace {
+bool is_object_folder(const fs::path& p) {
+  std::error_code ec;
+  return fs::is_regular_file(p / "mobility_v2.json", ec);
+}
+}  // namespace
+
+std::vector<fs::path> category_folders(const fs::path& root) {
+  std::vector<fs::path> cats;
+  std::error_code ec;
+  if (is_object_folder(root)) return cats;
+  for (const auto& e : fs::directory_iterator(root, ec)) {
+    if (!e.is_directory(ec)) continue;
+    if (is_object_folder(e.path())) return {};  // root is a category folder
+    for (const auto& f : fs::directory_iterator(e.path(), ec))
+      if (f.is_directory(ec) && is_object_folder(f.path())) {
+        cats.push_back(e.path());
+        break;
+      }
+  }
+  std::sort(cats.begin(), cats.end());
+  return cats;
+}
+
+}  // namespace ukmd::pipeline

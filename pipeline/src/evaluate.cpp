@@ -80,7 +80,10 @@ double range_iou(MotionType type, double lo, double hi, double gt_lo, double gt_
 Metrics evaluate_parts(std::span<const EvalPart> parts, bool with_static, bool rebased) {
   Metrics m;
   double sum_axis = 0, sum_pivot = 0, sum_iou = 0;
+  int a5 = 0, a10 = 0, p10 = 0, p25 = 0;
   for (const EvalPart& p : parts) {
+    m.gt_moving += p.gt != MotionType::kStatic;
+    m.gt_hinges += p.gt == MotionType::kRotation;
     if (!with_static && p.gt == MotionType::kStatic) continue;
     ++m.parts;
     if (p.pred != p.gt) continue;
@@ -88,10 +91,14 @@ Metrics evaluate_parts(std::span<const EvalPart> parts, bool with_static, bool r
     if (p.gt == MotionType::kStatic) continue;
     ++m.moving_correct;
     const double dot = std::clamp(p.axis.normalized().dot(p.gt_axis.normalized()), -1.0, 1.0);
-    sum_axis += axis_error_deg(p.axis, p.gt_axis);
+    const double ae = axis_error_deg(p.axis, p.gt_axis);
+    sum_axis += ae;
+    a5 += ae <= 5, a10 += ae <= 10;
     if (p.gt == MotionType::kRotation) {
       ++m.hinge_correct;
-      sum_pivot += pivot_error_pct(p.origin, p.gt_origin, p.gt_axis, p.diag);
+      const double pe = pivot_error_pct(p.origin, p.gt_origin, p.gt_axis, p.diag);
+      sum_pivot += pe;
+      p10 += pe <= 10, p25 += pe <= 25;
     }
     const double s = rebased ? p.pose_offset : 0.0;
     bool zu = false;
@@ -102,6 +109,8 @@ Metrics evaluate_parts(std::span<const EvalPart> parts, bool with_static, bool r
   m.axis_deg = m.moving_correct ? sum_axis / m.moving_correct : 0;
   m.range_iou = m.moving_correct ? sum_iou / m.moving_correct : 0;
   m.pivot_pct = m.hinge_correct ? sum_pivot / m.hinge_correct : 0;
+  if (m.gt_moving) m.axis_within_5 = double(a5) / m.gt_moving, m.axis_within_10 = double(a10) / m.gt_moving;
+  if (m.gt_hinges) m.pivot_within_10 = double(p10) / m.gt_hinges, m.pivot_within_25 = double(p25) / m.gt_hinges;
   return m;
 }
 
@@ -170,15 +179,17 @@ nlohmann::json read_json_file(const std::filesystem::path& p) {
 }
 
 nlohmann::json metrics_row(const std::string& category, const std::string& variant, std::span<const EvalPart> parts,
-                           bool rebased, int shapes) {
+                           bool rebased, int shapes, double seconds) {
   const Metrics a = evaluate_parts(parts, true, rebased);
   const Metrics b = evaluate_parts(parts, false, rebased);
   nlohmann::json r = {{"category", category}, {"variant", variant}, {"shapes", shapes},
                       {"parts", a.parts}, {"moving_parts", b.parts},
                       {"type_acc", a.type_acc}, {"type_acc_no_static", b.type_acc},
                       {"axis_deg", a.axis_deg}, {"pivot_pct", a.pivot_pct}, {"range_iou", a.range_iou},
+                      {"axis_within_5", a.axis_within_5}, {"axis_within_10", a.axis_within_10},
+                      {"pivot_within_10", a.pivot_within_10}, {"pivot_within_25", a.pivot_within_25},
                       {"moving_correct", a.moving_correct}, {"hinge_correct", a.hinge_correct},
-                      {"zero_unions", a.zero_unions}};
+                      {"gt_hinges", a.gt_hinges}, {"zero_unions", a.zero_unions}, {"seconds", seconds}};
   if (auto p = paper_figures(category))
     r["paper"] = {{"type_acc", p->type_acc}, {"type_acc_no_static", p->type_acc_no_static},
                   {"axis_deg", p->axis_deg}, {"pivot_pct", p->pivot_pct}, {"range_iou", p->range_iou}};
@@ -186,13 +197,37 @@ nlohmann::json metrics_row(const std::string& category, const std::string& varia
 }
 
 constexpr const char* kVariants[] = {"code", "corrected", "test_code", "test_corrected"};
-constexpr const char* kFields[] = {"type_acc", "type_acc_no_static", "axis_deg", "pivot_pct", "range_iou"};
+constexpr const char* kPaperFields[] = {"type_acc", "type_acc_no_static", "axis_deg", "pivot_pct", "range_iou"};
+constexpr const char* kFields[] = {"type_acc",        "type_acc_no_static", "axis_deg",       "pivot_pct",
+                                   "range_iou",       "axis_within_5",      "axis_within_10", "pivot_within_10",
+                                   "pivot_within_25"};
+
+// A sweep folder (ukmd-run over a folder of categories) stands for its category runs.
+std::vector<std::filesystem::path> expand_sweeps(std::span<const std::filesystem::path> outs) {
+  std::vector<std::filesystem::path> r;
+  for (const auto& o : outs) {
+    if (std::filesystem::exists(o / "run.json") || !std::filesystem::exists(o / "sweep.json")) {
+      r.push_back(o);
+      continue;
+    }
+    const nlohmann::json sw = read_json_file(o / "sweep.json");
+    try {
+      for (const auto& c : sw.at("categories"))
+        if (c.value("completed", false)) r.push_back(o / c.at("out").get<std::string>());
+    } catch (const nlohmann::json::exception& e) {
+      throw std::invalid_argument("[pipeline] malformed " + (o / "sweep.json").string() + ": " + e.what());
+    }
+  }
+  return r;
+}
 }  // namespace
 
-nlohmann::json evaluate_runs(std::span<const std::filesystem::path> outs) {
+nlohmann::json evaluate_runs(std::span<const std::filesystem::path> outs_given) {
   nlohmann::json rows = nlohmann::json::array();
+  const std::vector<std::filesystem::path> outs = expand_sweeps(outs_given);
   for (const auto& out : outs) {
     const nlohmann::json run = read_json_file(out / "run.json");
+    const double seconds = run.value("timing_total_seconds", 0.0);
     const std::string category = run.value("category", std::string("?"));
     const double frac = run.at("config").at("split").at("train_fraction").get<double>();
     const uint64_t seed = run.at("config").at("split").at("seed").get<uint64_t>();
@@ -212,21 +247,22 @@ nlohmann::json evaluate_runs(std::span<const std::filesystem::path> outs) {
     std::vector<EvalPart> tparts;
     for (const EvalPart& p : all)
       if (test.count(p.shape_id)) tparts.push_back(p);
-    rows.push_back(metrics_row(category, "code", all, false, int(ids.size())));
-    rows.push_back(metrics_row(category, "corrected", all, true, int(ids.size())));
-    rows.push_back(metrics_row(category, "test_code", tparts, false, int(test.size())));
-    rows.push_back(metrics_row(category, "test_corrected", tparts, true, int(test.size())));
+    rows.push_back(metrics_row(category, "code", all, false, int(ids.size()), seconds));
+    rows.push_back(metrics_row(category, "corrected", all, true, int(ids.size()), seconds));
+    rows.push_back(metrics_row(category, "test_code", tparts, false, int(test.size()), seconds));
+    rows.push_back(metrics_row(category, "test_corrected", tparts, true, int(test.size()), seconds));
   }
   // Mean over folders per variant (and the paper's mean row beside it).
   const auto paper_mean = paper_figures("Mean");
   for (const char* v : kVariants) {
-    nlohmann::json m = {{"category", "Mean"}, {"variant", v}, {"runs", 0}};
+    nlohmann::json m = {{"category", "Mean"}, {"variant", v}, {"runs", 0}, {"seconds", 0.0}};
     for (const char* f : kFields) m[f] = 0.0;
     int n = 0;
     for (const auto& r : rows)
       if (r["variant"] == v && r["category"] != "Mean") {
         ++n;
         for (const char* f : kFields) m[f] = m[f].get<double>() + r[f].get<double>();
+        m["seconds"] = m["seconds"].get<double>() + r["seconds"].get<double>();  // the sum, not a mean
       }
     if (n == 0) continue;
     for (const char* f : kFields) m[f] = m[f].get<double>() / n;
@@ -241,25 +277,26 @@ nlohmann::json evaluate_runs(std::span<const std::filesystem::path> outs) {
 
 std::string evaluation_markdown(const nlohmann::json& report) {
   std::ostringstream s;
-  s << "| category | variant | shapes | TypeAcc | TypeAcc w/o static | Axis° | Centre % | RangeIoU |"
-       " paper TypeAcc | paper w/o static | paper Axis° | paper Centre % | paper IoU |\n";
-  s << "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  s << "| category | variant | shapes | time (min) | TypeAcc | w/o static | Axis° | Pivot % | IoU |"
+       " Axis ≤5° | ≤10° | Pivot ≤10 % | ≤25 % | paper TypeAcc / w/o static / Axis° / Pivot % / IoU |\n";
+  s << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   char buf[512];
   for (const auto& r : report.at("rows")) {
-    std::snprintf(buf, sizeof buf, "| %s | %s | %d | %.2f | %.2f | %.2f | %.2f | %.2f |",
+    std::snprintf(buf, sizeof buf, "| %s | %s | %d | %.1f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f |",
                   r["category"].get<std::string>().c_str(), r["variant"].get<std::string>().c_str(),
-                  r.value("shapes", r.value("runs", 0)), r["type_acc"].get<double>(),
+                  r.value("shapes", r.value("runs", 0)), r.value("seconds", 0.0) / 60.0, r["type_acc"].get<double>(),
                   r["type_acc_no_static"].get<double>(), r["axis_deg"].get<double>(), r["pivot_pct"].get<double>(),
-                  r["range_iou"].get<double>());
+                  r["range_iou"].get<double>(), r["axis_within_5"].get<double>(), r["axis_within_10"].get<double>(),
+                  r["pivot_within_10"].get<double>(), r["pivot_within_25"].get<double>());
     s << buf;
     if (r.contains("paper")) {
       const auto& p = r["paper"];
-      std::snprintf(buf, sizeof buf, " %.2f | %.2f | %.2f | %.2f | %.2f |\n", p["type_acc"].get<double>(),
+      std::snprintf(buf, sizeof buf, " %.2f / %.2f / %.2f / %.2f / %.2f |\n", p["type_acc"].get<double>(),
                     p["type_acc_no_static"].get<double>(), p["axis_deg"].get<double>(),
                     p["pivot_pct"].get<double>(), p["range_iou"].get<double>());
       s << buf;
     } else {
-      s << " - | - | - | - | - |\n";
+      s << " - |\n";
     }
   }
   return s.str();
@@ -267,13 +304,15 @@ std::string evaluation_markdown(const nlohmann::json& report) {
 
 std::string evaluation_csv(const nlohmann::json& report) {
   std::ostringstream s;
-  s << "category,variant,shapes,type_acc,type_acc_no_static,axis_deg,pivot_pct,range_iou,"
-       "paper_type_acc,paper_type_acc_no_static,paper_axis_deg,paper_pivot_pct,paper_range_iou\n";
+  s << "category,variant,shapes,seconds";
+  for (const char* f : kFields) s << ',' << f;
+  for (const char* f : kPaperFields) s << ",paper_" << f;
+  s << '\n';
   for (const auto& r : report.at("rows")) {
     s << r["category"].get<std::string>() << ',' << r["variant"].get<std::string>() << ','
-      << r.value("shapes", r.value("runs", 0));
+      << r.value("shapes", r.value("runs", 0)) << ',' << r.value("seconds", 0.0);
     for (const char* f : kFields) s << ',' << r[f].get<double>();
-    for (const char* f : kFields) {
+    for (const char* f : kPaperFields) {
       s << ',';
       if (r.contains("paper")) s << r["paper"][f].get<double>();
     }

@@ -168,9 +168,6 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
       write_file_atomic(ck / "config.json", stored.dump(1));
     }
   }
-  fs::create_directories(ck);
-  if (!fs::exists(ck / "config.json")) write_file_atomic(ck / "config.json", stored.dump(1));
-
   json timing = fs::exists(ck / "timing.json") ? read_json(ck / "timing.json") : json::object();
   auto record_time = [&](const std::string& stage, double s) {
     timing[stage] = s;
@@ -214,6 +211,10 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
   auto t0 = Clock::now();
   report("load", -1, 0, 0, 1);
   const Dataset data = load_run_dataset(input, cfg);
+  if (data.joints.size() < 2) throw InputError("[pipeline] " + input.string() + ": the category has fewer than 2 joints");
+  // Only now does `out` become a run: input that does not load leaves nothing behind.
+  fs::create_directories(ck);
+  if (!fs::exists(ck / "config.json")) write_file_atomic(ck / "config.json", stored.dump(1));
   record_time("load", since(t0));
   const int32_t N = static_cast<int32_t>(data.joints.size());
   sum.shapes = int(data.shapes.size());
@@ -221,7 +222,6 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
   for (const Shape& s : data.shapes) sum.parts += int(s.parts.size());
   log("loaded " + std::to_string(sum.shapes) + " shapes, " + std::to_string(N) + " joints, " +
       std::to_string(data.drops.size()) + " drops");
-  if (N < 2) throw InputError("[pipeline] the category has fewer than 2 joints");
   const int cluster = std::min(cfg.grouping.cluster_size, N - 1);
   work = run_step_work(cfg, N);
 

@@ -65,6 +65,32 @@ TEST_CASE("evaluate_parts: type accuracy with and without static, metrics on cor
   CHECK(b.parts == 2);
   CHECK(b.type_acc == doctest::Approx(0.5));
   CHECK(b.range_iou == doctest::Approx(0.5));  // [0, 1] vs rebased [-1, 1]
+  // thresholds: 2 GT-moving parts, one right within 5 degrees; 1 GT hinge, pivot 10 % off
+  CHECK(a.gt_moving == 2);
+  CHECK(a.gt_hinges == 1);
+  CHECK(a.axis_within_5 == doctest::Approx(0.5));
+  CHECK(a.axis_within_10 == doctest::Approx(0.5));
+  CHECK(a.pivot_within_10 == doctest::Approx(1.0));
+  CHECK(a.pivot_within_25 == doctest::Approx(1.0));
+}
+
+TEST_CASE("evaluate_parts: threshold accuracies count each bound inclusively, over GT-moving parts") {
+  std::vector<EvalPart> p(3);
+  for (auto& x : p) x.gt = x.pred = MotionType::kRotation, x.gt_axis = {0, 1, 0}, x.diag = 1;
+  const double d = std::numbers::pi / 180;
+  p[0].axis = {std::sin(4 * d), std::cos(4 * d), 0};    // 4 degrees
+  p[1].axis = {std::sin(8 * d), std::cos(8 * d), 0};    // 8 degrees
+  p[2].axis = {std::sin(30 * d), std::cos(30 * d), 0};  // 30 degrees
+  p[0].origin = {0.05, 0, 0}, p[1].origin = {0.2, 0, 0}, p[2].origin = {0.5, 0, 0};  // 5, 20, 50 %
+  const Metrics m = evaluate_parts(p, true, false);
+  CHECK(m.axis_within_5 == doctest::Approx(1.0 / 3));
+  CHECK(m.axis_within_10 == doctest::Approx(2.0 / 3));
+  CHECK(m.pivot_within_10 == doctest::Approx(1.0 / 3));
+  CHECK(m.pivot_within_25 == doctest::Approx(2.0 / 3));
+  p[2].pred = MotionType::kTranslation;  // wrongly typed: still in the denominators
+  const Metrics w = evaluate_parts(p, true, false);
+  CHECK(w.axis_within_10 == doctest::Approx(2.0 / 3));
+  CHECK(w.gt_moving == 3);
 }
 
 TEST_CASE("test_split: seeded, 40 % of the shapes, order-independent") {

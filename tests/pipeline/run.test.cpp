@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <fstream>
+#include <set>
 #include <sstream>
 
 #include "dataset_fixtures.h"
@@ -158,6 +159,76 @@ TEST_CASE("run_category: tiny collection end to end, refusal, resume equality") 
     }
   CHECK(run_category(in, a, cfg, res).completed);
   CHECK(shape_files(a) == shape_files(b));
+}
+
+TEST_CASE("run_category: input that does not load leaves no run behind") {
+  TempDir tmp;
+  const fs::path out = tmp.path / "out";
+  CHECK_THROWS_AS(run_category(tmp.path / "missing", out, tiny_config()), InputError);
+  CHECK_FALSE(fs::exists(out / "checkpoints"));
+  // so a correct run into the same folder is not refused
+  write_synthetic_collection(SynthCategory::kLaptop, 2, 5, tmp.path / "data");
+  CHECK(run_category(tmp.path / "data" / "Laptop", out, tiny_config()).completed);
+}
+
+TEST_CASE("run_categories: a folder of categories, one failing, stop and resume, evaluation over the sweep") {
+  TempDir tmp;
+  const fs::path data = tmp.path / "data";
+  write_synthetic_collection(SynthCategory::kLaptop, 3, 5, data);
+  // a second category folder (its own shapes under another folder name)
+  write_synthetic_collection(SynthCategory::kLaptop, 2, 5, tmp.path / "more");
+  fs::rename(tmp.path / "more" / "Laptop", data / "Box");
+  // A category whose only object has a malformed mobility_v2.json: no shape loads.
+  fs::create_directories(data / "Broken" / "obj1");
+  testing::write_text(data / "Broken" / "obj1" / "mobility_v2.json", "[{");
+  REQUIRE(category_folders(data).size() == 3);
+  CHECK(category_folders(data / "Laptop").empty());
+  const RunConfig cfg = tiny_config();
+
+  const fs::path a = tmp.path / "a";
+  const auto ra = run_categories(data, a, cfg, {});
+  REQUIRE(ra.size() == 3);
+  CHECK(ra[0].name == "Box");
+  CAPTURE(ra[0].error);
+  CHECK(ra[1].name == "Broken");
+  CHECK_FALSE(ra[1].completed);
+  CHECK(ra[1].error.find("no loadable shape") != std::string::npos);
+  CHECK_FALSE(fs::exists(a / "Broken" / "checkpoints"));
+  CHECK(ra[0].completed);
+  CHECK(ra[2].completed);
+  CHECK(fs::exists(a / "Laptop" / "run.json"));
+  const auto sw = sweep_input(a);
+  REQUIRE(sw);
+  CHECK(sw->categories == std::vector<std::string>{"Box", "Broken", "Laptop"});
+  CHECK_FALSE(sweep_input(a / "Laptop"));
+  CHECK_THROWS_AS(run_categories(data, tmp.path / "x", cfg, {}, {"Chair"}), InputError);
+
+  // Stopped after 3 checkpoints (Box's grouping and it0 of both types), then resumed: the same
+  // shapes as the uninterrupted sweep.
+  const fs::path b = tmp.path / "b";
+  RunOptions stop;
+  stop.stop_after_checkpoints = 3;
+  const auto rb = run_categories(data, b, cfg, stop, {"Box", "Laptop"});
+  REQUIRE(rb.size() == 2);
+  CHECK_FALSE(rb[0].completed);
+  CHECK_FALSE(fs::exists(b / "Laptop"));
+  RunOptions res;
+  res.resume = true;
+  const auto rr = run_categories(data, b, cfg, res, {"Box", "Laptop"});
+  CHECK(rr[0].completed);
+  CHECK(rr[1].completed);
+  CHECK(rr[0].summary.checkpoints_loaded == 3);
+  CHECK(shape_files(b / "Box") == shape_files(a / "Box"));
+  CHECK(shape_files(b / "Laptop") == shape_files(a / "Laptop"));
+
+  // ukmd-eval over the sweep folder evaluates its completed categories.
+  const std::vector<fs::path> outs{a};
+  const nlohmann::json rep = evaluate_runs(outs);
+  std::set<std::string> cats;
+  for (const auto& r : rep["rows"]) cats.insert(r["category"].get<std::string>());
+  CHECK(cats == std::set<std::string>{"Laptop", "Mean"});
+  CHECK(rep["rows"].size() == 3 * 4);  // two categories and the mean, four variants each
+  for (const auto& r : rep["rows"]) CHECK(r["seconds"].get<double>() > 0);
 }
 
 // The progress model against stage times measured on Bucket (47 joints, 2 threads): each ratio

@@ -62,6 +62,10 @@ bool load_shape(const std::filesystem::path& dir, const LoadConfig& cfg, Shape& 
 // shape loads (the message counts the drops by reason); std::invalid_argument for a bad cfg.
 Dataset load_dataset(const std::filesystem::path& root, const LoadConfig& cfg);
 
+// A folder of category folders (e.g. data/partnet-mobility): the subfolders of `root` that
+// hold object folders, sorted; empty when `root` is itself an object or category folder.
+std::vector<std::filesystem::path> category_folders(const std::filesystem::path& root);
+
 // The stream seed of a shape id (FNV-1a 64 of the id): shape streams are Rng(seed).split(this).
 uint64_t shape_stream(const std::string& id);
 

@@ -8,6 +8,10 @@
 //   range IoU       mirrored to [-hi, -lo] when a . g < 0; hinges: lo < -2pi -> lo mod -2pi,
 //                   hi > 2pi -> hi mod 2pi, GT clipped to [-2pi, 2pi]; IoU clipped at 0; a zero
 //                   union counts as 0 and is counted (G31)
+//   thresholds      (beyond §7, as the articulation literature reports them) the share of
+//                   GT-moving parts whose type is right and whose axis error is <= 5 / 10
+//                   degrees, and of GT hinges typed hinge with pivot error <= 10 / 25 %; a
+//                   mean hides what these show (one 90-degree drawer against ten exact ones)
 // Two GT conventions (G4): `parity` uses the GT range as the released code keeps it (relative
 // to the unperturbed rest pose), `rebased` shifts it by the pose offset s ([min - s, max - s]).
 // Two evaluation sets (G6): all shapes ([C]) or the test 40 % of a seeded 60/40 shape split.
@@ -47,6 +51,8 @@ struct Metrics {
   int hinge_correct = 0;       // correctly typed hinges (pivot average)
   int zero_unions = 0;
   double type_acc = 0, axis_deg = 0, pivot_pct = 0, range_iou = 0;  // NaN-free: 0 when empty
+  int gt_moving = 0, gt_hinges = 0;  // threshold denominators (static parts never count)
+  double axis_within_5 = 0, axis_within_10 = 0, pivot_within_10 = 0, pivot_within_25 = 0;
 };
 
 double axis_error_deg(const Vec3d& a, const Vec3d& g);

@@ -17,7 +17,9 @@
 #include <cstdint>
 #include <filesystem>
 #include <functional>
+#include <optional>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -34,6 +36,7 @@ struct RunProgress {
   int step = 0, steps = 0;        // checkpointed steps: this one, all
   int64_t done = 0, total = 0;    // within this step (pairs, groups)
   double fraction = 0;    // of the whole run, estimated by work
+  std::string category;   // run_categories: "<name> <i>/<n>"; empty for a single category
 };
 
 struct RunOptions {
@@ -63,6 +66,30 @@ struct OutputExists : InputError {
 // OutputExists as above, std::invalid_argument for a bad cfg.
 RunSummary run_category(const std::filesystem::path& input, const std::filesystem::path& out,
                         const RunConfig& cfg, const RunOptions& opt = {});
+
+// A folder of categories (category_folders, dataset.h) run one after another, each into
+// out/<category name> exactly as run_category would (each resumable on its own). `only`, when
+// not empty, names the categories to run (folder names); an unknown name throws InputError.
+// A category that fails (bad input, fewer than 2 joints) is recorded with its error and the
+// rest go on. out/sweep.json (written first, updated after each category) holds the input, the
+// categories and each one's outcome, so `resume` needs no input: sweep_input(out) reads it.
+struct CategoryOutcome {
+  std::string name;               // folder name
+  std::filesystem::path out;      // out/<name>
+  bool completed = false;
+  std::string error;              // why it failed (empty when completed)
+  RunSummary summary;
+};
+std::vector<CategoryOutcome> run_categories(const std::filesystem::path& root, const std::filesystem::path& out,
+                                            const RunConfig& cfg, const RunOptions& opt,
+                                            const std::vector<std::string>& only = {});
+
+// The input root and categories of a sweep in `out`; nullopt when `out` holds no sweep.json.
+struct SweepInput {
+  std::filesystem::path root;
+  std::vector<std::string> categories;
+};
+std::optional<SweepInput> sweep_input(const std::filesystem::path& out);
 
 // The input folder and configuration checkpointed in `out` (for resuming with no arguments).
 // Throws InputError when `out` holds none.
