@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "ukmd/engine/parallel.h"
+#include "ukmd/pipeline/clearance.h"
 #include "ukmd/pipeline/dataset.h"
 #include "ukmd/pipeline/grouping.h"
 #include "ukmd/pipeline/motion.h"
@@ -75,6 +76,9 @@ int main(int argc, char** argv) {
   std::string types = "both";
   app.add_option("--types", types, "hinge | slider | both")->capture_default_str()->check(CLI::IsMember({"hinge", "slider", "both"}));
   app.add_flag("--slider-box-axes", slider_box_axes, "slider directions held at the moving part's box axes");
+  bool slider_clearance = false, hinge_box_axes = false;
+  app.add_flag("--hinge-box-axes", hinge_box_axes, "hinge axes held at the moving part's box axes");
+  app.add_flag("--slider-clearance", slider_clearance, "with --slider-box-axes: only the axes the part can slide along");
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -98,6 +102,7 @@ int main(int argc, char** argv) {
     std::vector<MotionJoint> joints;
     joints.reserve(data.joints.size());
     for (const Joint& j : data.joints) joints.push_back(motion_joint_from(j));
+    if (slider_clearance) measure_clearance(data, joints);
 
     const MotionProfile prof = profile == "paper" ? MotionProfile::Paper : MotionProfile::Fast;
     std::printf("\n%-8s %-5s %-11s %-26s %9s %9s %-s\n", "shape", "part", "type", "axis (snapped)",
@@ -137,6 +142,8 @@ int main(int argc, char** argv) {
       const auto tf = std::chrono::steady_clock::now();
       MotionConfig cfg = MotionConfig::make(type, prof);
       cfg.slider_box_axes = slider_box_axes;
+      cfg.slider_clearance = slider_clearance;
+      cfg.hinge_box_axes = hinge_box_axes;
       const std::vector<MotionFit> fits = fit_motion(joints, groups, cfg);
       for (size_t g = 0; g < groups.size(); ++g) {
         const Joint& j = data.joints[groups[g].source];

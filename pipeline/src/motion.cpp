@@ -190,7 +190,7 @@ Run make_run(int group, int init, int option, int k, const Vec3f& axis, const Ve
   for (int a = 0; a < 3; ++a) r.p[pidx::kAxis + a] = axis[a], r.p[pidx::kPivot + a] = pivot[a];
   if (freeze_source || cfg.type == MotionType::kTranslation)  // slider pivot: fixed OBB centre
     for (int a = 0; a < 3; ++a) r.frozen[pidx::kPivot + a] = 1;
-  if (freeze_source || (cfg.type == MotionType::kTranslation && cfg.slider_box_axes))
+  if (freeze_source || (cfg.type == MotionType::kTranslation ? cfg.slider_box_axes : cfg.hinge_box_axes))
     for (int a = 0; a < 3; ++a) r.frozen[pidx::kAxis + a] = 1;
   for (int i = 0; i < k; ++i) {
     r.p[kSourceParams + i * kPairParams + pidx::kValue] = float(cfg.value_init);

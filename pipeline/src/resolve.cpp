@@ -40,7 +40,12 @@ JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& 
   d.translation = &translation;
   const double cr = rotation.range.confidence, ct = translation.range.confidence;
   bool rot = cr >= ct;
-  if (cfg.type_valid_error > 0) {
+  if (cfg.type_valid_error > 0 && cfg.type_by_count) {
+    auto below = [&](const TypeAnnotation& a) {
+      return std::count_if(a.errors.begin(), a.errors.end(), [&](float e) { return e < cfg.type_valid_error; });
+    };
+    rot = below(rotation) >= below(translation);
+  } else if (cfg.type_valid_error > 0) {
     RangeConfig strict = cfg.range;
     strict.valid_error = cfg.type_valid_error;
     const double sr = motion_range(MotionType::kRotation, rotation.values, rotation.errors, strict).confidence;

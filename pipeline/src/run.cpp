@@ -13,6 +13,7 @@
 #include "ukmd/engine/mesh.h"
 #include "ukmd/engine/parallel.h"
 #include "ukmd/engine/sampling.h"
+#include "ukmd/pipeline/clearance.h"
 #include "ukmd/pipeline/dataset.h"
 #include "ukmd/pipeline/embedding.h"
 #include "ukmd/pipeline/grouping.h"
@@ -252,6 +253,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
   std::vector<MotionJoint> mj;
   mj.reserve(static_cast<size_t>(N));
   for (const Joint& j : data.joints) mj.push_back(motion_joint_from(j));
+  if (cfg.motion_slider_clearance) measure_clearance(data, mj);
   // ann[type][it][joint]
   std::vector<std::vector<TypeAnnotation>> ann[2];
   std::unique_ptr<JointEmbedding> enc[2];

@@ -123,6 +123,8 @@ void visit_fields(RunConfig& c, V&& v) {
   v("motion.profile", c.motion_profile);
   v("motion.epochs", c.motion_epochs);
   v("motion.slider_box_axes", c.motion_slider_box_axes);
+  v("motion.slider_clearance", c.motion_slider_clearance);
+  v("motion.hinge_box_axes", c.motion_hinge_box_axes);
   ResolveConfig& r = c.resolve;
   v("resolve.iteration_choice", r.iteration_choice);
   v("resolve.first_iteration", r.first_iteration);
@@ -138,6 +140,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.forced_static", r.forced_static);
   v("resolve.sigma_samples", r.sigma_samples);
   v("resolve.type_valid_error", r.type_valid_error);
+  v("resolve.type_by_count", r.type_by_count);
   v("resolve.symmetric_hinge_axis", r.symmetric_hinge_axis);
   v("split.train_fraction", c.split.train_fraction);
   v("split.seed", c.split.seed);
@@ -232,6 +235,8 @@ void apply_demo_sizes(RunConfig& c) {
 MotionConfig RunConfig::motion(MotionType type) const {
   MotionConfig m = MotionConfig::make(type, motion_profile);
   m.slider_box_axes = motion_slider_box_axes;
+  m.slider_clearance = motion_slider_clearance;
+  m.hinge_box_axes = motion_hinge_box_axes;
   if (motion_epochs > 0) {
     m.epochs = m.validation_epochs = motion_epochs;
     m.min_epochs = std::min(m.min_epochs, motion_epochs);
@@ -310,6 +315,7 @@ void RunConfig::validate() const {
   need(split.train_fraction >= 0 && split.train_fraction <= 1, "split.train_fraction must be in [0, 1]");
   need(resolve.sigma_samples >= 4, "resolve.sigma_samples must be >= 4");
   need(resolve.type_valid_error >= 0, "resolve.type_valid_error must be >= 0");
+  need(!motion_slider_clearance || motion_slider_box_axes, "motion.slider_clearance needs motion.slider_box_axes");
 }
 
 nlohmann::json run_config_to_json(const RunConfig& c_in) {

@@ -144,6 +144,42 @@ TEST_CASE("motion fit: slider held at the moving part's box axes") {
     if (int(i) != f.init) CHECK(f.run_loss[i] > f.group_loss);
 }
 
+// slider_clearance: with the blocked shares measured, only the axes within clearance_ratio
+// (least + clearance_floor) are tried.
+TEST_CASE("motion inits: slider_clearance keeps only the axes the part can slide along") {
+  const Case s = make_case(false, 128);
+  MotionConfig cfg = MotionConfig::make(MotionType::kTranslation, MotionProfile::Fast);
+  cfg.slider_box_axes = true;
+  MotionJoint j = s.syn.joints[0];
+  const auto all = motion_inits(j, cfg);
+  REQUIRE(all.size() == 3);
+  cfg.slider_clearance = true;
+  CHECK(motion_inits(j, cfg).size() == 3);  // not measured: every axis
+  j.axis_blocked = {0.5f, 0.0f, 0.4f};       // bound 2 (0 + 0.01) = 0.02
+  auto kept = motion_inits(j, cfg);
+  REQUIRE(kept.size() == 1);
+  CHECK((kept[0].axis - all[1].axis).norm() < 1e-6f);
+  j.axis_blocked = {0.0f, 0.015f, 0.2f};
+  CHECK(motion_inits(j, cfg).size() == 2);
+  j.axis_blocked = {0.3f, 0.25f, 0.6f};       // bound 0.52: a part that meets something every way
+  CHECK(motion_inits(j, cfg).size() == 2);
+}
+
+// hinge_box_axes: every run keeps its initial axis; the door's vertical hinge is among them
+// and wins, with the pivot still optimised onto the hinge line.
+TEST_CASE("motion fit: hinge axes held at the moving part's box axes") {
+  const Case c = make_case(true, 384);
+  MotionConfig cfg = MotionConfig::make(MotionType::kRotation, MotionProfile::Fast);
+  cfg.hinge_box_axes = true;
+  const auto inits = motion_inits(c.syn.joints[0], cfg);
+  const MotionFit f = fit_motion(c.syn.joints, c.groups, cfg)[0];
+  report("hinge box axes", f, c.syn);
+  REQUIRE(f.init >= 0);
+  CHECK((f.axis - inits[size_t(f.init)].axis.normalized()).norm() < 1e-6f);  // held
+  CHECK(test::axis_error_deg(f.axis, c.syn.axis) < 0.5f);
+  CHECK(test::line_distance(f.pivot, c.syn.pivot, c.syn.axis) / c.syn.diag < 0.05f);
+}
+
 // The paper profile's full schedule (30 runs x 800 epochs) against fast (coarse phase on 256
 // points, best 3 inits kept, early stop): same snapped axis, pivot and loss.
 TEST_CASE("motion fit: hinge, fast profile reaches the paper profile's answer") {

@@ -38,6 +38,7 @@ TEST_CASE("choose_type with a stricter type valid error") {
   t.values = {-0.04f, -0.04f, 0.0f, 0.0f, 0.04f, 0.04f};
   t.errors = {4, 6, 3, 5, 30, 7};
   ResolveConfig cfg;
+  cfg.type_by_count = false;  // the recounted confidences
   r.range = motion_range(MotionType::kRotation, r.values, r.errors, cfg.range);
   t.range = motion_range(MotionType::kTranslation, t.values, t.errors, cfg.range);
   REQUIRE(r.range.confidence > t.range.confidence);  // 2*6 + 6 bins against 2*6 + 3 bins
@@ -54,12 +55,39 @@ TEST_CASE("choose_type with a stricter type valid error") {
 
 TEST_CASE("choose_type: rotation wins ties, including 0 = 0") {
   TypeAnnotation r, t;
-  CHECK(choose_type(r, t).type == MotionType::kRotation);
+  ResolveConfig paper;
+  paper.type_valid_error = 0;  // by the confidences at valid_error [C]
+  CHECK(choose_type(r, t, paper).type == MotionType::kRotation);
   t.range.confidence = 12;
-  CHECK(choose_type(r, t).type == MotionType::kTranslation);
-  CHECK(choose_type(r, t).confidence == 12);
+  CHECK(choose_type(r, t, paper).type == MotionType::kTranslation);
+  CHECK(choose_type(r, t, paper).confidence == 12);
   r.range.confidence = 12;
-  CHECK(choose_type(r, t).type == MotionType::kRotation);
+  CHECK(choose_type(r, t, paper).type == MotionType::kRotation);
+  ResolveConfig counts;
+  counts.type_by_count = true;
+  CHECK(choose_type(r, t, counts).type == MotionType::kRotation);  // 0 = 0
+}
+
+TEST_CASE("choose_type by count: the type with more validation errors below type_valid_error") {
+  // The hinge explains 4 members closely with nearly equal values (one bin: confidence 0 at
+  // 10); the slider explains 3, spread over 3 bins (confidence 9 at 10).
+  TypeAnnotation r, t;
+  r.values = {0.01f, 0.02f, 0.0f, 0.01f, 1.0f, 2.0f};
+  r.errors = {4, 5, 6, 7, 60, 70};
+  t.values = {0.0f, 0.1f, 0.2f, 0.3f, 0.4f, 0.5f};
+  t.errors = {8, 9, 9.5f, 30, 40, 45};
+  ResolveConfig cfg;
+  cfg.type_by_count = true;  // type_valid_error 10
+  r.range = motion_range(MotionType::kRotation, r.values, r.errors, cfg.range);
+  t.range = motion_range(MotionType::kTranslation, t.values, t.errors, cfg.range);
+  CHECK(choose_type(r, t, cfg).type == MotionType::kRotation);  // 4 against 3
+  cfg.type_by_count = false;
+  CHECK(choose_type(r, t, cfg).type == MotionType::kTranslation);  // confidences 0 against 9
+  cfg.type_by_count = true;
+  t.errors = {8, 9, 9.5f, 9.9f, 9.9f, 45};  // 5 against 4
+  CHECK(choose_type(r, t, cfg).type == MotionType::kTranslation);
+  r.errors[4] = 9;  // 5 against 5: rotation wins the tie
+  CHECK(choose_type(r, t, cfg).type == MotionType::kRotation);
 }
 
 TEST_CASE("decide_static: C_base sigma > C_mov, overrides in order") {

@@ -88,6 +88,19 @@ struct MotionConfig {
   // the best E_g kept (true). Free, the direction tilts towards where the targets' parts sit:
   // a local translation perpendicular to it costs 0.005 |l|, tilting costs nothing.
   bool slider_box_axes = false;
+  // With slider_box_axes: skip the held axes along which the part cannot slide without
+  // passing through the rest of its shape (MotionJoint::axis_blocked, clearance.h): an axis
+  // is tried only when its blocked share is <= clearance_ratio (least share + clearance_floor).
+  // The reconstruction then chooses among the free axes. Why: a drawer held at a
+  // perpendicular axis can reconstruct targets whose drawers sit higher or lower and win on
+  // E_g by a small margin; that axis drives it into the carcass or the next drawer.
+  bool slider_clearance = false;
+  // Hinge axes held at their initial values (the moving part's Y-aligned box axes, every
+  // pivot and pre-align option as usual): only the pivot and the per-target values are
+  // optimised, and the best E_g over the held axes wins. Free (false, the reference), the
+  // axis can drift to an oblique direction that the deformers and alignments make up for.
+  bool hinge_box_axes = false;
+  double clearance_ratio = 2.0, clearance_floor = 0.01;
 
   // Hinge pivot re-centring every this many epochs (0: off, the reference). Not in [C]: the
   // local translation l makes the pivot a flat valley of the reconstruction, which Adam barely

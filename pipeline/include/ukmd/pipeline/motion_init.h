@@ -29,10 +29,12 @@ std::vector<Vec3f> key_points(const Box& box);
 
 // §4.8, in the reference's loop order (axis-major): hinge: axis i, pivot j for i < hinge_axes,
 // j < hinge_pivots; slider: axis i < slider_axes with the OBB centre, or with slider_box_axes
-// the moving OBB's 3 axes by descending extent (each then held fixed).
+// the moving OBB's 3 axes by descending extent (each then held fixed), with slider_clearance
+// only those the part can slide along (MotionConfig::slider_clearance).
 std::vector<MotionInit> motion_inits(const MotionJoint& joint, const MotionConfig& cfg);
 
-// motion_inits(joint, cfg).size() without a joint: the work model counts fits with it.
+// motion_inits(joint, cfg).size() without a joint (an upper bound under slider_clearance): the
+// work model counts fits with it.
 int motion_init_count(const MotionConfig& cfg);
 
 // §4.9. `axis` the optimised axis (any length); returns the snapped unit axis, or axis/|axis|

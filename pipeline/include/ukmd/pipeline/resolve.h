@@ -51,9 +51,10 @@ struct JointDecision {
   const TypeAnnotation& chosen() const { return type == MotionType::kRotation ? *rotation : *translation; }
 };
 
-// §6.4 (rotation wins ties). With cfg.type_valid_error > 0 the comparison uses confidences
-// recounted at that valid error (motion_range.h), unless both are 0; `confidence` is always
-// C* = max(C_rot, C_trans) of the range confidences (§6.4), which §6.5 uses.
+// §6.4 (rotation wins ties). With cfg.type_valid_error > 0 the comparison uses the counts of
+// validation errors below it (cfg.type_by_count), or the confidences recounted at it
+// (motion_range.h) unless both are 0; `confidence` is always C* = max(C_rot, C_trans) of the
+// range confidences (§6.4), which §6.5 uses.
 JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& translation,
                           const ResolveConfig& cfg = {});
 

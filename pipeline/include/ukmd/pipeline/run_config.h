@@ -106,6 +106,14 @@ struct ResolveConfig {
   // types, so the confidences saturate and the finer bins decide (Knife's sliding blades came
   // out hinges; Knife type accuracy 0.62 -> 0.88, no other category changes). Parity: 0.
   double type_valid_error = 10;
+  // With type_valid_error > 0: compare the counts of validation targets below it (rotation
+  // wins ties, 0 = 0 included), not the confidences recounted there. Why: the confidence is
+  // 0 unless 3 bins are hit and otherwise adds the bins, so a type that explains most members
+  // with nearly equal values loses to one that explains fewer, spread wider (Box lids called
+  // sliders). Same fits of 7 categories: 111 of 113 moving parts of the right motion type
+  // against 105 (README "Resolve"). false: the recounted confidences, falling back to the
+  // released rule when both are 0.
+  bool type_by_count = false;
   // A hinge part rotationally symmetric about one box axis (symmetry.h: a knob, a turntable)
   // gets that axis through its box centre: turning about it changes no geometry, so the fit's
   // own axis is arbitrary there (Microwave turntables came out 60-90 degrees off). A round lid
@@ -129,6 +137,8 @@ struct RunConfig {
   MotionProfile motion_profile = MotionProfile::Paper;  // MotionConfig::make(type, this)
   int motion_epochs = 0;          // > 0 overrides both types' epochs and validation epochs
   bool motion_slider_box_axes = false;  // MotionConfig::slider_box_axes (false: the reference)
+  bool motion_slider_clearance = false; // MotionConfig::slider_clearance (needs slider_box_axes)
+  bool motion_hinge_box_axes = false;   // MotionConfig::hinge_box_axes (false: the reference)
   ResolveConfig resolve;
   SplitConfig split;
 
