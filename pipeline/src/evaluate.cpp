@@ -80,8 +80,14 @@ double range_iou(MotionType type, double lo, double hi, double gt_lo, double gt_
 Metrics evaluate_parts(std::span<const EvalPart> parts, bool with_static, bool rebased) {
   Metrics m;
   double sum_axis = 0, sum_pivot = 0, sum_iou = 0;
-  int a5 = 0, a10 = 0, p10 = 0, p25 = 0;
+  int a5 = 0, a10 = 0, p10 = 0, p25 = 0, right_above = 0, right_below = 0;
   for (const EvalPart& p : parts) {
+    if (p.pred != MotionType::kStatic) {
+      const bool right = p.pred == p.gt && axis_error_deg(p.axis, p.gt_axis) <= 10;
+      ++m.predicted_moving;
+      if (p.trust >= kTrustLine) ++m.trusted, right_above += right;
+      else right_below += right;
+    }
     m.gt_moving += p.gt != MotionType::kStatic;
     m.gt_hinges += p.gt == MotionType::kRotation;
     if (!with_static && p.gt == MotionType::kStatic) continue;
@@ -110,6 +116,8 @@ Metrics evaluate_parts(std::span<const EvalPart> parts, bool with_static, bool r
   m.range_iou = m.moving_correct ? sum_iou / m.moving_correct : 0;
   m.pivot_pct = m.hinge_correct ? sum_pivot / m.hinge_correct : 0;
   if (m.gt_moving) m.axis_within_5 = double(a5) / m.gt_moving, m.axis_within_10 = double(a10) / m.gt_moving;
+  if (m.trusted) m.trusted_acc = double(right_above) / m.trusted;
+  if (m.predicted_moving > m.trusted) m.untrusted_acc = double(right_below) / (m.predicted_moving - m.trusted);
   if (m.gt_hinges) m.pivot_within_10 = double(p10) / m.gt_hinges, m.pivot_within_25 = double(p25) / m.gt_hinges;
   return m;
 }
@@ -129,6 +137,7 @@ std::vector<EvalPart> parts_from_shape_json(const nlohmann::json& shape) {
       e.hi = p.at("range").at(1).get<double>();
       e.diag = p.at("part_diag").get<double>();
       e.pose_offset = p.at("pose_offset").get<double>();
+      if (p.contains("trust")) e.trust = p.at("trust").at("value").get<double>();
       const auto& g = p.at("gt");
       e.gt = type_from_name(g.at("type").get<std::string>());
       e.gt_axis = vec3(g.at("axis"));
@@ -189,7 +198,10 @@ nlohmann::json metrics_row(const std::string& category, const std::string& varia
                       {"axis_within_5", a.axis_within_5}, {"axis_within_10", a.axis_within_10},
                       {"pivot_within_10", a.pivot_within_10}, {"pivot_within_25", a.pivot_within_25},
                       {"moving_correct", a.moving_correct}, {"hinge_correct", a.hinge_correct},
-                      {"gt_hinges", a.gt_hinges}, {"zero_unions", a.zero_unions}, {"seconds", seconds}};
+                      {"gt_hinges", a.gt_hinges}, {"zero_unions", a.zero_unions}, {"seconds", seconds},
+                      {"predicted_moving", a.predicted_moving},
+                      {"trusted_share", a.predicted_moving ? double(a.trusted) / a.predicted_moving : 0.0},
+                      {"trusted_acc", a.trusted_acc}, {"untrusted_acc", a.untrusted_acc}};
   if (auto p = paper_figures(category))
     r["paper"] = {{"type_acc", p->type_acc}, {"type_acc_no_static", p->type_acc_no_static},
                   {"axis_deg", p->axis_deg}, {"pivot_pct", p->pivot_pct}, {"range_iou", p->range_iou}};
@@ -198,9 +210,9 @@ nlohmann::json metrics_row(const std::string& category, const std::string& varia
 
 constexpr const char* kVariants[] = {"code", "corrected", "test_code", "test_corrected"};
 constexpr const char* kPaperFields[] = {"type_acc", "type_acc_no_static", "axis_deg", "pivot_pct", "range_iou"};
-constexpr const char* kFields[] = {"type_acc",        "type_acc_no_static", "axis_deg",       "pivot_pct",
+constexpr const char* kFields[] = {"type_acc",        "type_acc_no_static", "axis_deg",      "pivot_pct",
                                    "range_iou",       "axis_within_5",      "axis_within_10", "pivot_within_10",
-                                   "pivot_within_25"};
+                                   "pivot_within_25", "trusted_share",      "trusted_acc",    "untrusted_acc"};
 
 // A sweep folder (ukmd-run over a folder of categories) stands for its category runs.
 std::vector<std::filesystem::path> expand_sweeps(std::span<const std::filesystem::path> outs) {
@@ -278,8 +290,9 @@ nlohmann::json evaluate_runs(std::span<const std::filesystem::path> outs_given) 
 std::string evaluation_markdown(const nlohmann::json& report) {
   std::ostringstream s;
   s << "| category | variant | shapes | time (min) | TypeAcc | w/o static | Axis° | Pivot % | IoU |"
-       " Axis ≤5° | ≤10° | Pivot ≤10 % | ≤25 % | paper TypeAcc / w/o static / Axis° / Pivot % / IoU |\n";
-  s << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+       " Axis ≤5° | ≤10° | Pivot ≤10 % | ≤25 % | trusted share / right / others right |"
+       " paper TypeAcc / w/o static / Axis° / Pivot % / IoU |\n";
+  s << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   char buf[512];
   for (const auto& r : report.at("rows")) {
     std::snprintf(buf, sizeof buf, "| %s | %s | %d | %.1f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f |",
@@ -288,6 +301,9 @@ std::string evaluation_markdown(const nlohmann::json& report) {
                   r["type_acc_no_static"].get<double>(), r["axis_deg"].get<double>(), r["pivot_pct"].get<double>(),
                   r["range_iou"].get<double>(), r["axis_within_5"].get<double>(), r["axis_within_10"].get<double>(),
                   r["pivot_within_10"].get<double>(), r["pivot_within_25"].get<double>());
+    s << buf;
+    std::snprintf(buf, sizeof buf, " %.2f / %.2f / %.2f |", r["trusted_share"].get<double>(),
+                  r["trusted_acc"].get<double>(), r["untrusted_acc"].get<double>());
     s << buf;
     if (r.contains("paper")) {
       const auto& p = r["paper"];

@@ -2,6 +2,7 @@
 #include "ukmd/pipeline/resolve.h"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 
 namespace ukmd::pipeline {
@@ -18,7 +19,43 @@ double iteration_score(const TypeAnnotation& a, IterationChoice how) {
   for (size_t i = 0; i < half; ++i) s += e[i];
   return s / double(half);
 }
+// Mean of the best quarter (at least one) of a validation's errors less the small-motion prior.
+double best_quarter(const TypeAnnotation& a, const SmallMotionPrior& prior) {
+  if (a.errors.empty()) return 1000.0 * a.group_loss;
+  std::vector<double> e(a.errors.size());
+  for (size_t i = 0; i < e.size(); ++i)
+    e[i] = a.errors[i] - 1000.0 * prior.weight * std::max(0.0, prior.tau - std::abs(double(a.values[i])));
+  const size_t n = std::max<size_t>(1, (e.size() + 2) / 4);
+  std::partial_sort(e.begin(), e.begin() + std::ptrdiff_t(n), e.end());
+  double s = 0;
+  for (size_t i = 0; i < n; ++i) s += e[i];
+  return s / double(n);
+}
+
+double angle_deg(const Vec3f& a, const Vec3f& b) {
+  const double c = std::clamp(std::abs(double(a.normalized().dot(b.normalized()))), 0.0, 1.0);
+  return std::acos(c) * 180.0 / 3.14159265358979323846;
+}
 }  // namespace
+
+JointTrust joint_trust(std::span<const TypeAnnotation> rotation_iterations,
+                       std::span<const TypeAnnotation> translation_iterations, const JointDecision& d,
+                       bool symmetry_axis, const SmallMotionPrior& rotation_prior,
+                       const SmallMotionPrior& translation_prior, double fit_scale) {
+  JointTrust t;
+  const bool rot = d.type == MotionType::kRotation;
+  const auto iters = rot ? rotation_iterations : translation_iterations;
+  const TypeAnnotation& c = d.chosen();
+  int agree = 0;
+  for (const TypeAnnotation& a : iters) agree += angle_deg(a.axis, c.axis) <= 10.0;
+  t.agreement = symmetry_axis ? 1.0 : iters.empty() ? 0.0 : double(agree) / double(iters.size());
+  const double qr = std::max(best_quarter(*d.rotation, rotation_prior), 0.1);
+  const double qt = std::max(best_quarter(*d.translation, translation_prior), 0.1);
+  t.margin = std::min(1.0, std::abs(std::log(qr / qt)) / std::log(2.0));
+  t.fit = std::exp(-(rot ? qr : qt) / fit_scale);
+  t.value = t.agreement * (0.5 + 0.5 * t.margin) * t.fit;
+  return t;
+}
 
 const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_iteration, int first,
                                        IterationChoice how) {

@@ -390,6 +390,8 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
   report("resolve", -1, steps - 1, 1, 1, work.empty() ? 0.0 : work.back().total());
   fs::create_directories(out / "shapes");
   std::map<std::string, int> predicted;
+  const MotionWeights wr = cfg.motion(MotionType::kRotation).w, wt = cfg.motion(MotionType::kTranslation).w;
+  const SmallMotionPrior prior_r{wr.small, wr.small_tau}, prior_t{wt.small, wt.small_tau};
   for (size_t si = 0; si < data.shapes.size(); ++si) {
     const Shape& sh = data.shapes[si];
     const int32_t n = int32_t(sh.parts.size());
@@ -398,6 +400,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
     std::vector<PartStaticInput> sin(static_cast<size_t>(n));
     std::vector<double> diag(static_cast<size_t>(n));
     std::vector<char> symmetric(static_cast<size_t>(n), 0);
+    std::vector<JointTrust> trust(static_cast<size_t>(n));
     const Rng mr = Rng(cfg.seed).split(kKeyMeasure).split(shape_stream(sh.id));
     for (int32_t p = 0; p < n; ++p) {
       const int32_t jg = sh.first_joint + p;
@@ -418,6 +421,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
           symmetric[size_t(p)] = true;
         }
       }
+      trust[size_t(p)] = joint_trust(rot, tra, dec[size_t(p)], symmetric[size_t(p)], prior_r, prior_t);
       const auto [sigma, dg] = part_measures(sh.parts[size_t(p)].mesh, cfg.resolve.sigma_samples, mr.split(uint64_t(p)));
       sin[size_t(p)] = {J.mov_part_indices, J.base_part_indices.empty() ? -1 : J.base_part_indices[0],
                         dec[size_t(p)].confidence, sigma, sh.parts[size_t(p)].area};
@@ -460,6 +464,11 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
                          {"joint", d.confidence},
                          {"moving", st[size_t(p)].c_mov},
                          {"base", st[size_t(p)].c_base}}},
+                       {"trust",
+                        {{"value", trust[size_t(p)].value},
+                         {"agreement", trust[size_t(p)].agreement},
+                         {"margin", trust[size_t(p)].margin},
+                         {"fit", trust[size_t(p)].fit}}},
                        {"chosen_iteration", {{"rotation", rsel[size_t(p)].iteration}, {"translation", tsel[size_t(p)].iteration}}},
                        {"group", c.group},
                        {"n_valid", c.range.n_valid},

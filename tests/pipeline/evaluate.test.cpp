@@ -103,3 +103,17 @@ TEST_CASE("test_split: seeded, 40 % of the shapes, order-independent") {
   CHECK(paper_figures("Laptop")->axis_deg == doctest::Approx(0.02));
   CHECK_FALSE(paper_figures("Nope").has_value());
 }
+
+TEST_CASE("evaluate_parts: accuracy of the parts predicted moving above and below the trust line") {
+  std::vector<EvalPart> p(5);
+  for (auto& x : p) x.gt = x.pred = MotionType::kRotation, x.gt_axis = x.axis = {0, 1, 0};
+  p[0].trust = 0.9, p[1].trust = 0.6;                 // trusted, right
+  p[2].trust = 0.7, p[2].axis = {1, 0, 0};            // trusted, 90 degrees off
+  p[3].trust = 0.2;                                   // below, right
+  p[4].trust = 0.9, p[4].pred = MotionType::kStatic;  // static: not counted
+  const Metrics m = evaluate_parts(p, true, false);
+  CHECK(m.predicted_moving == 4);
+  CHECK(m.trusted == 3);
+  CHECK(m.trusted_acc == doctest::Approx(2.0 / 3));
+  CHECK(m.untrusted_acc == doctest::Approx(1.0));
+}

@@ -1,6 +1,8 @@
 // §6.2 - §6.5 on hand-made inputs: iteration choice, type ties, static decision and overrides.
 #include <doctest/doctest.h>
 
+#include <cmath>
+
 #include "ukmd/pipeline/resolve.h"
 
 using namespace ukmd;
@@ -123,4 +125,32 @@ TEST_CASE("decide_static: C_base sigma > C_mov, overrides in order") {
   cfg.forced_static = ForcedStatic::kPartZero;
   d = decide_static(p, cfg);
   CHECK(d[0].is_static);
+}
+
+TEST_CASE("joint_trust: agreement over iterations, type margin, fit") {
+  std::vector<TypeAnnotation> rot(3), tra(3);
+  for (int i = 0; i < 3; ++i) {
+    rot[size_t(i)].iteration = tra[size_t(i)].iteration = i;
+    rot[size_t(i)].values = tra[size_t(i)].values = std::vector<float>(8, 0.0f);
+    rot[size_t(i)].errors = std::vector<float>(8, 13.0f);  // less the prior pi: 9.86 at q = 0
+    tra[size_t(i)].errors = std::vector<float>(8, 30.0f);  // less 1: 29
+  }
+  rot[0].axis = Vec3f::UnitY();
+  rot[1].axis = Vec3f(0.1f, 1.0f, 0.0f).normalized();  // 5.7 degrees: agrees
+  rot[2].axis = Vec3f::UnitX();                         // 90 degrees: does not
+  const SmallMotionPrior pr{0.001, 3.14159265358979}, pt{0.001, 1.0};
+  const JointDecision d = choose_type(rot[0], tra[0]);
+  REQUIRE(d.type == MotionType::kRotation);
+  const JointTrust t = joint_trust(rot, tra, d, false, pr, pt);
+  CHECK(t.agreement == doctest::Approx(2.0 / 3));
+  const double qr = 13.0 - 3.14159265358979, qt = 29.0;
+  CHECK(t.margin == doctest::Approx(std::min(1.0, std::log(qt / qr) / std::log(2.0))));
+  CHECK(t.fit == doctest::Approx(std::exp(-qr / 20.0)));
+  CHECK(t.value == doctest::Approx(t.agreement * (0.5 + 0.5 * t.margin) * t.fit));
+  CHECK(joint_trust(rot, tra, d, true, pr, pt).agreement == 1.0);  // the symmetry axis
+  // Types alike: no margin, lower trust.
+  for (auto& a : tra) a.errors = std::vector<float>(8, 13.0f - 3.14159265f + 1.0f);
+  const JointTrust u = joint_trust(rot, tra, d, false, pr, pt);
+  CHECK(u.margin == doctest::Approx(0).epsilon(1e-6));
+  CHECK(u.value < t.value);
 }

@@ -12,6 +12,9 @@
 //                   GT-moving parts whose type is right and whose axis error is <= 5 / 10
 //                   degrees, and of GT hinges typed hinge with pivot error <= 10 / 25 %; a
 //                   mean hides what these show (one 90-degree drawer against ten exact ones)
+//   trust           over the parts predicted moving: the share with trust >= kTrustLine (the
+//                   run's own per-part score, resolve.h joint_trust) and how often those, and
+//                   the rest, are right (type right and axis within 10 degrees)
 // Two GT conventions (G4): `parity` uses the GT range as the released code keeps it (relative
 // to the unperturbed rest pose), `rebased` shifts it by the pose offset s ([min - s, max - s]).
 // Two evaluation sets (G6): all shapes ([C]) or the test 40 % of a seeded 60/40 shape split.
@@ -42,7 +45,10 @@ struct EvalPart {
   double gt_min = 0, gt_max = 0;     // as the released code keeps it (unrebased)
   double pose_offset = 0;            // s
   double diag = 1;                   // AABB diagonal of the part's own mesh samples
+  double trust = -1;                 // the run's trust score (-1: not recorded)
 };
+
+inline constexpr double kTrustLine = 0.5;
 
 struct Metrics {
   int parts = 0;               // evaluated for type accuracy
@@ -53,6 +59,8 @@ struct Metrics {
   double type_acc = 0, axis_deg = 0, pivot_pct = 0, range_iou = 0;  // NaN-free: 0 when empty
   int gt_moving = 0, gt_hinges = 0;  // threshold denominators (static parts never count)
   double axis_within_5 = 0, axis_within_10 = 0, pivot_within_10 = 0, pivot_within_25 = 0;
+  int predicted_moving = 0, trusted = 0;   // predicted moving; of those, trust >= kTrustLine
+  double trusted_acc = 0, untrusted_acc = 0;  // right (type, axis <= 10 deg) above / below the line
 };
 
 double axis_error_deg(const Vec3d& a, const Vec3d& g);

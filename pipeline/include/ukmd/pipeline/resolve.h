@@ -58,6 +58,29 @@ struct JointDecision {
 JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& translation,
                           const ResolveConfig& cfg = {});
 
+// Trust: how far a user can believe one joint's answer, in [0, 1], from what the run saw
+// without labels. Three factors, each in [0, 1], multiplied:
+//   agreement  the share of iterations whose fit of the chosen type has its axis within 10
+//              degrees of the chosen axis (1 when the symmetric-part rule set the axis): an
+//              answer that other targets reproduce
+//   margin     how clearly the two types differ: |ln(q_rot / q_trans)| / ln 2, clipped to 1,
+//              q = the mean of the best quarter of a type's validation errors less its
+//              small-motion prior (the type-specific term every near-rest target pays)
+//   fit        exp(-q_chosen / trust_fit_scale): how well the chosen type explains its best
+//              cluster members
+// value = agreement (0.5 + 0.5 margin) fit. Measured on the shared categories (README
+// "Trust"): parts above 0.5 are right far more often than those below.
+struct SmallMotionPrior {
+  double weight = 0.001, tau = 0;  // err units: 1000 weight relu(tau - |q|) (MotionWeights)
+};
+struct JointTrust {
+  double agreement = 0, margin = 0, fit = 0, value = 0;
+};
+JointTrust joint_trust(std::span<const TypeAnnotation> rotation_iterations,
+                       std::span<const TypeAnnotation> translation_iterations, const JointDecision& d,
+                       bool symmetry_axis, const SmallMotionPrior& rotation_prior,
+                       const SmallMotionPrior& translation_prior, double fit_scale = 20.0);
+
 struct PartStaticInput {
   std::vector<int32_t> moving_group;  // the part's joint: mov_part_indices (its own id first)
   int32_t base = -1;                  // the part's joint: base part id
