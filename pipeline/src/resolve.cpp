@@ -19,7 +19,8 @@ double iteration_score(const TypeAnnotation& a, IterationChoice how) {
   for (size_t i = 0; i < half; ++i) s += e[i];
   return s / double(half);
 }
-// Mean of the best quarter (at least one) of a validation's errors less the small-motion prior.
+}  // namespace
+
 double best_quarter(const TypeAnnotation& a, const SmallMotionPrior& prior) {
   if (a.errors.empty()) return 1000.0 * a.group_loss;
   std::vector<double> e(a.errors.size());
@@ -32,6 +33,7 @@ double best_quarter(const TypeAnnotation& a, const SmallMotionPrior& prior) {
   return s / double(n);
 }
 
+namespace {
 double angle_deg(const Vec3f& a, const Vec3f& b) {
   const double c = std::clamp(std::abs(double(a.normalized().dot(b.normalized()))), 0.0, 1.0);
   return std::acos(c) * 180.0 / 3.14159265358979323846;
@@ -71,23 +73,31 @@ const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_itera
 }
 
 JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& translation,
-                          const ResolveConfig& cfg) {
+                          const ResolveConfig& cfg, const SmallMotionPrior& rotation_prior,
+                          const SmallMotionPrior& translation_prior) {
   JointDecision d;
   d.rotation = &rotation;
   d.translation = &translation;
   const double cr = rotation.range.confidence, ct = translation.range.confidence;
-  bool rot = cr >= ct;
-  if (cfg.type_valid_error > 0 && cfg.type_by_count) {
-    auto below = [&](const TypeAnnotation& a) {
-      return std::count_if(a.errors.begin(), a.errors.end(), [&](float e) { return e < cfg.type_valid_error; });
-    };
-    rot = below(rotation) >= below(translation);
-  } else if (cfg.type_valid_error > 0) {
-    RangeConfig strict = cfg.range;
-    strict.valid_error = cfg.type_valid_error;
-    const double sr = motion_range(MotionType::kRotation, rotation.values, rotation.errors, strict).confidence;
-    const double st = motion_range(MotionType::kTranslation, translation.values, translation.errors, strict).confidence;
-    if (sr > 0 || st > 0) rot = sr >= st;
+  bool rot = cr >= ct;  // TypeChoice::kConfidence
+  auto below = [&](const TypeAnnotation& a) {
+    return std::count_if(a.errors.begin(), a.errors.end(), [&](float e) { return e < cfg.type_valid_error; });
+  };
+  switch (cfg.type_choice) {
+    case TypeChoice::kConfidence: break;
+    case TypeChoice::kStrictConfidence: {
+      RangeConfig strict = cfg.range;
+      strict.valid_error = cfg.type_valid_error;
+      const double sr = motion_range(MotionType::kRotation, rotation.values, rotation.errors, strict).confidence;
+      const double st = motion_range(MotionType::kTranslation, translation.values, translation.errors, strict).confidence;
+      if (sr > 0 || st > 0) rot = sr >= st;
+      break;
+    }
+    case TypeChoice::kStrictCount: rot = below(rotation) >= below(translation); break;
+    case TypeChoice::kBestQuarter: rot = best_quarter(rotation, {}) <= best_quarter(translation, {}); break;
+    case TypeChoice::kBestQuarterAdjusted:
+      rot = best_quarter(rotation, rotation_prior) <= best_quarter(translation, translation_prior);
+      break;
   }
   d.type = rot ? MotionType::kRotation : MotionType::kTranslation;
   d.confidence = std::max(cr, ct);

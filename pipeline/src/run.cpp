@@ -411,7 +411,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
       }
       rsel[size_t(p)] = choose_iteration(rot, cfg.resolve.first_iteration, cfg.resolve.iteration_choice);
       tsel[size_t(p)] = choose_iteration(tra, cfg.resolve.first_iteration, cfg.resolve.iteration_choice);
-      dec[size_t(p)] = choose_type(rsel[size_t(p)], tsel[size_t(p)], cfg.resolve);
+      dec[size_t(p)] = choose_type(rsel[size_t(p)], tsel[size_t(p)], cfg.resolve, prior_r, prior_t);
       const Joint& J = data.joints[size_t(jg)];
       if (cfg.resolve.symmetric_hinge_axis && dec[size_t(p)].type == MotionType::kRotation) {
         const int sym = symmetry_axis(J.mov_pc, J.mov_box);

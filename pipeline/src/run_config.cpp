@@ -37,6 +37,15 @@ struct EnumNames<IterationChoice> {
       {IterationChoice::kGroupLoss, "group_loss"}, {IterationChoice::kValidationHalf, "validation_half"}};
 };
 template <>
+struct EnumNames<TypeChoice> {
+  static constexpr std::pair<TypeChoice, const char*> v[] = {
+      {TypeChoice::kConfidence, "confidence"},
+      {TypeChoice::kStrictConfidence, "strict_confidence"},
+      {TypeChoice::kStrictCount, "strict_count"},
+      {TypeChoice::kBestQuarter, "best_quarter"},
+      {TypeChoice::kBestQuarterAdjusted, "best_quarter_adjusted"}};
+};
+template <>
 struct EnumNames<MotionProfile> {
   static constexpr std::pair<MotionProfile, const char*> v[] = {{MotionProfile::Paper, "paper"},
                                                                 {MotionProfile::Fast, "fast"}};
@@ -140,7 +149,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.forced_static", r.forced_static);
   v("resolve.sigma_samples", r.sigma_samples);
   v("resolve.type_valid_error", r.type_valid_error);
-  v("resolve.type_by_count", r.type_by_count);
+  v("resolve.type_choice", r.type_choice);
   v("resolve.symmetric_hinge_axis", r.symmetric_hinge_axis);
   v("split.train_fraction", c.split.train_fraction);
   v("split.seed", c.split.seed);
@@ -315,6 +324,8 @@ void RunConfig::validate() const {
   need(split.train_fraction >= 0 && split.train_fraction <= 1, "split.train_fraction must be in [0, 1]");
   need(resolve.sigma_samples >= 4, "resolve.sigma_samples must be >= 4");
   need(resolve.type_valid_error >= 0, "resolve.type_valid_error must be >= 0");
+  need(resolve.type_choice != TypeChoice::kStrictCount || resolve.type_valid_error > 0,
+       "resolve.type_choice strict_count needs resolve.type_valid_error > 0");
   need(!motion_slider_clearance || motion_slider_box_axes, "motion.slider_clearance needs motion.slider_box_axes");
 }
 

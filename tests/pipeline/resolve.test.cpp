@@ -40,12 +40,12 @@ TEST_CASE("choose_type with a stricter type valid error") {
   t.values = {-0.04f, -0.04f, 0.0f, 0.0f, 0.04f, 0.04f};
   t.errors = {4, 6, 3, 5, 30, 7};
   ResolveConfig cfg;
-  cfg.type_by_count = false;  // the recounted confidences
   r.range = motion_range(MotionType::kRotation, r.values, r.errors, cfg.range);
   t.range = motion_range(MotionType::kTranslation, t.values, t.errors, cfg.range);
   REQUIRE(r.range.confidence > t.range.confidence);  // 2*6 + 6 bins against 2*6 + 3 bins
-  cfg.type_valid_error = 0;
+  cfg.type_choice = TypeChoice::kConfidence;
   CHECK(choose_type(r, t, cfg).type == MotionType::kRotation);
+  cfg.type_choice = TypeChoice::kStrictConfidence;
   cfg.type_valid_error = 10;  // the slider keeps 5 valid in 3 bins (13), the hinge none (0)
   const JointDecision d = choose_type(r, t, cfg);
   CHECK(d.type == MotionType::kTranslation);
@@ -58,7 +58,7 @@ TEST_CASE("choose_type with a stricter type valid error") {
 TEST_CASE("choose_type: rotation wins ties, including 0 = 0") {
   TypeAnnotation r, t;
   ResolveConfig paper;
-  paper.type_valid_error = 0;  // by the confidences at valid_error [C]
+  paper.type_choice = TypeChoice::kConfidence;
   CHECK(choose_type(r, t, paper).type == MotionType::kRotation);
   t.range.confidence = 12;
   CHECK(choose_type(r, t, paper).type == MotionType::kTranslation);
@@ -66,7 +66,7 @@ TEST_CASE("choose_type: rotation wins ties, including 0 = 0") {
   r.range.confidence = 12;
   CHECK(choose_type(r, t, paper).type == MotionType::kRotation);
   ResolveConfig counts;
-  counts.type_by_count = true;
+  counts.type_choice = TypeChoice::kStrictCount;
   CHECK(choose_type(r, t, counts).type == MotionType::kRotation);  // 0 = 0
 }
 
@@ -79,13 +79,13 @@ TEST_CASE("choose_type by count: the type with more validation errors below type
   t.values = {0.0f, 0.1f, 0.2f, 0.3f, 0.4f, 0.5f};
   t.errors = {8, 9, 9.5f, 30, 40, 45};
   ResolveConfig cfg;
-  cfg.type_by_count = true;  // type_valid_error 10
+  cfg.type_choice = TypeChoice::kStrictCount;  // type_valid_error 10
   r.range = motion_range(MotionType::kRotation, r.values, r.errors, cfg.range);
   t.range = motion_range(MotionType::kTranslation, t.values, t.errors, cfg.range);
   CHECK(choose_type(r, t, cfg).type == MotionType::kRotation);  // 4 against 3
-  cfg.type_by_count = false;
+  cfg.type_choice = TypeChoice::kStrictConfidence;
   CHECK(choose_type(r, t, cfg).type == MotionType::kTranslation);  // confidences 0 against 9
-  cfg.type_by_count = true;
+  cfg.type_choice = TypeChoice::kStrictCount;
   t.errors = {8, 9, 9.5f, 9.9f, 9.9f, 45};  // 5 against 4
   CHECK(choose_type(r, t, cfg).type == MotionType::kTranslation);
   r.errors[4] = 9;  // 5 against 5: rotation wins the tie
@@ -153,4 +153,25 @@ TEST_CASE("joint_trust: agreement over iterations, type margin, fit") {
   const JointTrust u = joint_trust(rot, tra, d, false, pr, pt);
   CHECK(u.margin == doctest::Approx(0).epsilon(1e-6));
   CHECK(u.value < t.value);
+}
+
+TEST_CASE("choose_type by the best quarter of the errors, raw or less the small-motion priors") {
+  // 8 members each. Best quarter (2): hinge {6, 6} at q = 0 pays the prior pi each; slider
+  // {7, 7} at d = 0 pays 1 each.
+  TypeAnnotation r, t;
+  r.values = t.values = std::vector<float>(8, 0.0f);
+  r.errors = {6, 6, 20, 30, 40, 50, 60, 70};
+  t.errors = {7, 7, 9, 9, 9, 9, 9, 9};
+  ResolveConfig cfg;
+  cfg.type_choice = TypeChoice::kBestQuarter;
+  const SmallMotionPrior pr{0.001, 3.14159265358979}, pt{0.001, 1.0};
+  CHECK(best_quarter(r, {}) == doctest::Approx(6));
+  CHECK(best_quarter(r, pr) == doctest::Approx(6 - 3.14159265358979));
+  CHECK(choose_type(r, t, cfg, pr, pt).type == MotionType::kRotation);  // 6 against 7
+  t.errors[0] = t.errors[1] = 5;
+  CHECK(choose_type(r, t, cfg, pr, pt).type == MotionType::kTranslation);  // 6 against 5
+  cfg.type_choice = TypeChoice::kBestQuarterAdjusted;
+  CHECK(choose_type(r, t, cfg, pr, pt).type == MotionType::kRotation);  // 2.86 against 4
+  t.errors[0] = t.errors[1] = 3;
+  CHECK(choose_type(r, t, cfg, pr, pt).type == MotionType::kTranslation);  // 2.86 against 2
 }

@@ -65,6 +65,17 @@ TEST_CASE("run_config: JSON round trip, unknown keys refused") {
   CHECK_THROWS_AS(apply_run_config_json(nlohmann::json{{"grouping", {{"pointz", 3}}}}, b), std::invalid_argument);
   CHECK_THROWS_AS(apply_run_config_json(nlohmann::json{{"grouping", {{"points", "x"}}}}, b), std::invalid_argument);
   CHECK_THROWS_AS(RunConfig::make("slow"), std::invalid_argument);
+  // Enum keys by name; combinations that cannot work are refused with the key named.
+  apply_run_config_json(nlohmann::json{{"resolve", {{"type_choice", "strict_count"}}}}, b);
+  CHECK(b.resolve.type_choice == TypeChoice::kStrictCount);
+  CHECK_THROWS_AS(apply_run_config_json(nlohmann::json{{"resolve", {{"type_choice", "counts"}}}}, b),
+                  std::invalid_argument);
+  b.resolve.type_valid_error = 0;
+  CHECK_THROWS_WITH_AS(b.validate(), doctest::Contains("type_valid_error"), std::invalid_argument);
+  b = RunConfig::make("fast");
+  b.motion_slider_clearance = true;
+  b.motion_slider_box_axes = false;
+  CHECK_THROWS_WITH_AS(b.validate(), doctest::Contains("slider_box_axes"), std::invalid_argument);
 }
 
 TEST_CASE("run_category: tiny collection end to end, refusal, resume equality") {

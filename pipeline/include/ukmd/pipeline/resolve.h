@@ -43,6 +43,13 @@ struct TypeAnnotation {
 const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_iteration, int first,
                                        IterationChoice how = IterationChoice::kGroupLoss);
 
+// The small-motion prior of a type in validation-error units: 1000 weight relu(tau - |q|)
+// (MotionWeights::small, small_tau): every near-rest target pays it, a hinge up to 3.1 and a
+// slider up to 1, so comparisons between the types may leave it out.
+struct SmallMotionPrior {
+  double weight = 0.001, tau = 0;  // err units: 1000 weight relu(tau - |q|) (MotionWeights)
+};
+
 struct JointDecision {
   MotionType type = MotionType::kRotation;  // kRotation or kTranslation (§6.4)
   double confidence = 0;                     // C* = max(C_rot, C_trans)
@@ -51,12 +58,17 @@ struct JointDecision {
   const TypeAnnotation& chosen() const { return type == MotionType::kRotation ? *rotation : *translation; }
 };
 
-// §6.4 (rotation wins ties). With cfg.type_valid_error > 0 the comparison uses the counts of
-// validation errors below it (cfg.type_by_count), or the confidences recounted at it
-// (motion_range.h) unless both are 0; `confidence` is always C* = max(C_rot, C_trans) of the
-// range confidences (§6.4), which §6.5 uses.
+// §6.4 by cfg.type_choice (TypeChoice, run_config.h; rotation wins ties). The priors serve
+// kBestQuarterAdjusted. `confidence` is always C* = max(C_rot, C_trans) of the range
+// confidences (§6.4), which §6.5 uses.
 JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& translation,
-                          const ResolveConfig& cfg = {});
+                          const ResolveConfig& cfg = {}, const SmallMotionPrior& rotation_prior = {},
+                          const SmallMotionPrior& translation_prior = {});
+
+// The mean of the best quarter (at least one) of a validation's errors, each less its
+// small-motion prior 1000 weight relu(tau - |q|) (tau 0: the raw errors); E_g (x 1000)
+// when there is no validation.
+double best_quarter(const TypeAnnotation& a, const SmallMotionPrior& prior);
 
 // Trust: how far a user can believe one joint's answer, in [0, 1], from what the run saw
 // without labels. Three factors, each in [0, 1], multiplied:
@@ -70,9 +82,6 @@ JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& 
 //              cluster members
 // value = agreement (0.5 + 0.5 margin) fit. Measured on the shared categories (README
 // "Trust"): parts above 0.5 are right far more often than those below.
-struct SmallMotionPrior {
-  double weight = 0.001, tau = 0;  // err units: 1000 weight relu(tau - |q|) (MotionWeights)
-};
 struct JointTrust {
   double agreement = 0, margin = 0, fit = 0, value = 0;
 };

@@ -67,6 +67,16 @@ struct EncoderTrainConfig {
   int enc_dim = 48;               // [C], [P]
 };
 
+// §6.4: how a joint's type is chosen from its two validations (rotation wins every tie).
+enum class TypeChoice : uint8_t {
+  kConfidence,         // [C] C_rot >= C_trans at valid_error (50): both saturate there, so the
+                       // finer bins decide (Knife's sliding blades came out hinges)
+  kStrictConfidence,   // the confidences recounted at type_valid_error; [C]'s rule when both 0
+  kStrictCount,        // the counts of validation errors below type_valid_error (no bins)
+  kBestQuarter,        // the mean of the best quarter of each type's validation errors
+  kBestQuarterAdjusted,  // the same, less each type's small-motion prior (resolve.h)
+};
+
 // G7 forced-static override (§6.5).
 enum class ForcedStatic : uint8_t {
   kPartZero,      // [C] largest_as_static labels filtered part index 0 (the index never updates)
@@ -100,20 +110,10 @@ struct ResolveConfig {
   // laptops 1.00 part_zero, 0.00 largest_area (the lid with its screen has more area), 1.00 none.
   ForcedStatic forced_static = ForcedStatic::kNone;
   int sigma_samples = 1000;       // samples of part j for sigma_j and the eval diagonal (G32)
-  // §6.4 type choice. 0: by the confidences above [C]. > 0: by confidences counted with this
-  // stricter valid error, falling back to the above when both are 0; ranges and C* = max of
-  // both still use valid_error. Why: at 50 nearly every validation target passes for both
-  // types, so the confidences saturate and the finer bins decide (Knife's sliding blades came
-  // out hinges; Knife type accuracy 0.62 -> 0.88, no other category changes). Parity: 0.
+  // §6.4 type choice (TypeChoice); type_valid_error is the stricter valid error of the
+  // kStrict* rules. README "Resolve" has the measurements behind the default.
+  TypeChoice type_choice = TypeChoice::kStrictConfidence;
   double type_valid_error = 10;
-  // With type_valid_error > 0: compare the counts of validation targets below it (rotation
-  // wins ties, 0 = 0 included), not the confidences recounted there. Why: the confidence is
-  // 0 unless 3 bins are hit and otherwise adds the bins, so a type that explains most members
-  // with nearly equal values loses to one that explains fewer, spread wider (Box lids called
-  // sliders). Same fits of 7 categories: 111 of 113 moving parts of the right motion type
-  // against 105 (README "Resolve"). false: the recounted confidences, falling back to the
-  // released rule when both are 0.
-  bool type_by_count = false;
   // A hinge part rotationally symmetric about one box axis (symmetry.h: a knob, a turntable)
   // gets that axis through its box centre: turning about it changes no geometry, so the fit's
   // own axis is arbitrary there (Microwave turntables came out 60-90 degrees off). A round lid
