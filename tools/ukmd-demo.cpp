@@ -64,7 +64,7 @@ int main(int argc, char** argv) {
   app.add_option("--category", category, "cabinet | laptop | box | bucket")->capture_default_str();
   app.add_option("--count", count, "shapes to generate")->capture_default_str()->check(CLI::Range(2, 200));
   app.add_option("--seed", seed, "seed of generation, sampling and pose variation")->capture_default_str();
-  app.add_option("--threads", threads, "threads (0: all cores)")->capture_default_str();
+  app.add_option("--threads", threads, "threads (0: all cores)")->check(CLI::Range(0, ukmd::kMaxThreads))->capture_default_str();
   app.add_option("--targets", targets, "targets per source joint (k)")->capture_default_str()->check(CLI::Range(1, 16));
   app.add_option("--profile", profile, "fast | paper")->capture_default_str()->check(CLI::IsMember({"fast", "paper"}));
   app.add_option("-o,--out", out, "folder for the generated category (default: a temporary folder)");

@@ -26,7 +26,7 @@ int main(int argc, char** argv) {
   app.add_flag("--png", png, "pictures (export/png/)");
   app.add_flag("--report", report, "<out>/report.html");
   app.add_flag("--gt", gt, "also export the ground truth's URDF / mobility (export/gt/)");
-  app.add_option("--threads", threads, "threads (0: all cores)")->capture_default_str()->check(CLI::NonNegativeNumber);
+  app.add_option("--threads", threads, "threads (0: all cores)")->capture_default_str()->check(CLI::Range(0, ukmd::kMaxThreads));
   app.add_option("--size", opt.image_size, "per-shape picture size")->capture_default_str()->check(CLI::Range(16, 4096));
   app.add_option("--frame-size", opt.frame_size, "strip frame size")->capture_default_str()->check(CLI::Range(16, 4096));
   app.add_option("--frames", opt.frames, "frames per strip")->capture_default_str()->check(CLI::Range(1, 32));

@@ -134,7 +134,7 @@ int main(int argc, char** argv) {
   app.add_option("-o,--output", out_file, "write the report to this file (atomically) instead of stdout");
   app.add_option("--pose-level", cfg.pose_level, "pose variation level 0..5 (ALGORITHM.md §1.5)")->check(CLI::Range(0, 5));
   app.add_option("--seed", cfg.seed, "random seed");
-  app.add_option("--threads", threads, "worker threads (0: all cores)");
+  app.add_option("--threads", threads, "worker threads (0: all cores)")->check(CLI::Range(0, ukmd::kMaxThreads));
   app.add_option("--category", cfg.category, "expected meta.json model_cat (default: any)");
   app.add_option("--pre-graph", pre_graph, "pose-variation graph: sampled | sstk")->check(CLI::IsMember({"sampled", "sstk"}));
   app.add_flag("--up-rotation", up_rotation, "randomly rotate each shape about +Y (G3)");

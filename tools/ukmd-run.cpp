@@ -143,7 +143,7 @@ int main(int argc, char** argv) {
   app.add_option("--config", config_file, "JSON configuration (keys as in run.json \"config\")");
   app.add_option("--profile", profile, "fast (default: minutes) | paper (the released code's schedule: hours)")->capture_default_str()->check(CLI::IsMember({"paper", "fast"}));
   app.add_option("--seed", seed, "seed of every random choice");
-  app.add_option("--threads", threads, "threads (0: all cores)")->capture_default_str();
+  app.add_option("--threads", threads, "threads (0: all cores)")->check(CLI::Range(0, ukmd::kMaxThreads))->capture_default_str();
   app.add_flag("--resume", resume, "continue the run checkpointed in --out");
   app.add_flag("--force", force, "replace an existing run in --out");
   app.add_flag("--demo", demo, "generate a synthetic collection into <out>/data, run (fast profile), evaluate");

@@ -43,3 +43,15 @@ TEST_CASE("Rng is reproducible and split streams differ") {
   CHECK(lo >= 0.0);
   CHECK(hi < 1.0);
 }
+
+TEST_CASE("set_num_threads refuses counts outside [0, kMaxThreads] and keeps the old count") {
+  const int saved = ukmd::num_threads();
+  CHECK_THROWS_AS(ukmd::set_num_threads(100000), std::invalid_argument);
+  CHECK_THROWS_AS(ukmd::set_num_threads(-1), std::invalid_argument);
+  CHECK(ukmd::num_threads() == saved);
+  ukmd::set_num_threads(ukmd::kMaxThreads);  // the largest count allowed runs
+  std::vector<int> hits(ukmd::kMaxThreads * 2, 0);
+  ukmd::parallel_for(0, int64_t(hits.size()), [&](int64_t i) { hits[size_t(i)] += 1; });
+  for (int h : hits) CHECK(h == 1);
+  ukmd::set_num_threads(saved);
+}
