@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <charconv>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -124,6 +125,16 @@ int run_sweep(const fs::path& in, const fs::path& out, const RunConfig& cfg, con
 
 int main(int argc, char** argv) {
   CLI::App app{"ukmd-run: unsupervised kinematic motion detection on a part-segmented category"};
+  // A decimal 0 .. 2^64-1 and nothing else: the integer conversion would wrap "-1" and
+  // saturate "2^64" to the same 18446744073709551615.
+  const CLI::Validator unsigned_64(
+      [](std::string& s) -> std::string {
+        uint64_t v = 0;
+        const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
+        if (s.empty() || ec != std::errc() || end != s.data() + s.size()) return "not an integer in 0 .. 2^64-1: " + s;
+        return {};
+      },
+      "UINT64");
   std::string input, out, config_file, profile = "fast";
   std::optional<uint64_t> seed;
   int threads = 0;
@@ -142,7 +153,7 @@ int main(int argc, char** argv) {
   app.add_option("-o,--out", out, "output folder")->required();
   app.add_option("--config", config_file, "JSON configuration (keys as in run.json \"config\")");
   app.add_option("--profile", profile, "fast (default: minutes) | paper (the released code's schedule: hours)")->capture_default_str()->check(CLI::IsMember({"paper", "fast"}));
-  app.add_option("--seed", seed, "seed of every random choice");
+  app.add_option("--seed", seed, "seed of every random choice (0 .. 2^64-1)")->check(unsigned_64);
   app.add_option("--threads", threads, "threads (0: all cores)")->check(CLI::Range(0, ukmd::kMaxThreads))->capture_default_str();
   app.add_flag("--resume", resume, "continue the run checkpointed in --out");
   app.add_flag("--force", force, "replace an existing run in --out");
@@ -150,14 +161,14 @@ int main(int argc, char** argv) {
   app.add_option("--demo-category", demo_category, "cabinet | laptop | box | bucket")->capture_default_str();
   app.add_option("--demo-count", demo_count, "shapes the demo generates")->capture_default_str()->check(CLI::Range(2, 100));
   app.add_flag("-q,--quiet", quiet, "no progress output");
-  app.add_option("--iterations", iterations, "outer iterations (it = 0 .. n-1)");
-  app.add_option("--targets", targets, "targets per source (k)");
-  app.add_option("--cluster-size", cluster_size, "cluster members per joint (16)");
-  app.add_option("--pose-level", pose_level, "pose variation level 0..5");
-  app.add_option("--grouping-epochs", grouping_epochs, "pre-train epochs per restart");
-  app.add_option("--grouping-points", grouping_points, "points per cloud in the pre-train fit");
-  app.add_option("--encoder-epochs", encoder_epochs, "encoder training epochs per iteration");
-  app.add_option("--motion-epochs", motion_epochs, "motion fit and validation epochs (both types)");
+  app.add_option("--iterations", iterations, "outer iterations (it = 0 .. n-1)")->check(CLI::PositiveNumber);
+  app.add_option("--targets", targets, "targets per source (k)")->check(CLI::PositiveNumber);
+  app.add_option("--cluster-size", cluster_size, "cluster members per joint (16)")->check(CLI::PositiveNumber);
+  app.add_option("--pose-level", pose_level, "pose variation level 0..5")->check(CLI::Range(0, 5));
+  app.add_option("--grouping-epochs", grouping_epochs, "pre-train epochs per restart")->check(CLI::NonNegativeNumber);
+  app.add_option("--grouping-points", grouping_points, "points per cloud in the pre-train fit")->check(CLI::PositiveNumber);
+  app.add_option("--encoder-epochs", encoder_epochs, "encoder training epochs per iteration")->check(CLI::NonNegativeNumber);
+  app.add_option("--motion-epochs", motion_epochs, "motion fit and validation epochs (both types; 0: the profile's)")->check(CLI::NonNegativeNumber);
   app.add_option("--forced-static", forced_static, "part_zero | largest_area | none (G7)")
       ->check(CLI::IsMember({"part_zero", "largest_area", "none"}));
   app.add_option("--sampling", sampling, "softmax_exp | exp (G8)")->check(CLI::IsMember({"softmax_exp", "exp"}));
@@ -179,6 +190,24 @@ int main(int argc, char** argv) {
       if (!f) throw InputError("cannot read " + config_file);
       return nlohmann::json::parse(f);
     };
+    auto apply_flags = [&](RunConfig& c) {
+      if (seed) c.seed = *seed;
+      if (iterations) c.iteration.iterations = *iterations;
+      if (targets) c.iteration.targets = *targets;
+      if (cluster_size) c.grouping.cluster_size = *cluster_size, c.iteration.validation_targets = std::min(c.iteration.validation_targets, *cluster_size);
+      if (pose_level) c.load.pose_level = *pose_level;
+      if (grouping_epochs) c.grouping.epochs = *grouping_epochs;
+      if (grouping_points) c.grouping.points = *grouping_points;
+      if (encoder_epochs) c.encoder.epochs = *encoder_epochs;
+      if (motion_epochs) c.motion_epochs = *motion_epochs;
+      if (up_rotation) c.load.random_up_rotation = *up_rotation;
+      if (forced_static || sampling) {
+        nlohmann::json j = nlohmann::json::object();
+        if (forced_static) j["resolve"]["forced_static"] = *forced_static;
+        if (sampling) j["iteration"]["sampling"] = *sampling;
+        apply_run_config_json(j, c);
+      }
+    };
     // A sweep resumed with no input: its root and categories from sweep.json, the
     // configuration from the first category that checkpointed one.
     fs::path ck_run = outp;
@@ -199,8 +228,13 @@ int main(int argc, char** argv) {
       const fs::path sweep_root = in;
       std::tie(in, cfg) = checkpointed_run(ck_run);
       if (ck_run != outp) in = sweep_root;
+      // The flags apply over it as they would with the input given, so run_category refuses
+      // a change of any non-resolve key the same way in both.
+      if (app.count("--profile") && profile != cfg.profile)
+        throw std::runtime_error("--profile " + profile + ": the run in " + ck_run.string() + " was checkpointed with " +
+                                    cfg.profile + "; start a new run (or --force) to change it");
       if (!config_file.empty()) apply_run_config_json(read_config_file(), cfg);
-      if (forced_static) apply_run_config_json({{"resolve", {{"forced_static", *forced_static}}}}, cfg);
+      apply_flags(cfg);
     } else {
       if (!config_file.empty()) {
         const nlohmann::json j = read_config_file();
@@ -212,22 +246,7 @@ int main(int argc, char** argv) {
         cfg = RunConfig::make(profile);
       }
       if (demo) apply_demo_sizes(cfg);  // the whole demo in well under a minute on 2 threads
-      if (seed) cfg.seed = *seed;
-      if (iterations) cfg.iteration.iterations = *iterations;
-      if (targets) cfg.iteration.targets = *targets;
-      if (cluster_size) cfg.grouping.cluster_size = *cluster_size, cfg.iteration.validation_targets = std::min(cfg.iteration.validation_targets, *cluster_size);
-      if (pose_level) cfg.load.pose_level = *pose_level;
-      if (grouping_epochs) cfg.grouping.epochs = *grouping_epochs;
-      if (grouping_points) cfg.grouping.points = *grouping_points;
-      if (encoder_epochs) cfg.encoder.epochs = *encoder_epochs;
-      if (motion_epochs) cfg.motion_epochs = *motion_epochs;
-      if (up_rotation) cfg.load.random_up_rotation = *up_rotation;
-      if (forced_static || sampling) {
-        nlohmann::json j = nlohmann::json::object();
-        if (forced_static) j["resolve"]["forced_static"] = *forced_static;
-        if (sampling) j["iteration"]["sampling"] = *sampling;
-        apply_run_config_json(j, cfg);
-      }
+      apply_flags(cfg);
     }
     const auto t0 = Clock::now();
     if (demo) {

@@ -1,0 +1,53 @@
+// ukmd-run's command line, run as a user would: flags that cannot change a checkpointed run are
+// refused on --resume with or without the input, and out-of-range values never reach the run.
+#include <doctest/doctest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include <sys/wait.h>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kBin = fs::path(UKMD_BINARY_DIR) / "tools";
+
+// Exit status of a tool run through the shell, output discarded.
+int run(const std::string& tool, const std::string& args) {
+  const std::string cmd = (kBin / tool).string() + " " + args + " > /dev/null 2>&1";
+  const int st = std::system(cmd.c_str());
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+}  // namespace
+
+TEST_CASE("ukmd-run --resume refuses a changed non-resolve flag with or without the input") {
+  const fs::path dir = fs::temp_directory_path() / "ukmd-tools-resume";
+  fs::remove_all(dir);
+  REQUIRE(run("ukmd-gen", "--category laptop --count 3 --seed 1 -o " + (dir / "data").string()) == 0);
+  const std::string in = (dir / "data" / "Laptop").string(), out = (dir / "out").string();
+  // A run stopped after its grouping checkpoint (tiny sizes: a fraction of a second).
+  const std::string sizes = " --iterations 1 --grouping-epochs 5 --grouping-points 32 --cluster-size 2 --targets 1 --threads 1 -q";
+  REQUIRE(run("ukmd-run", in + " -o " + out + " --stop-after 1" + sizes) == 3);
+  for (const std::string flag : {"--seed 5", "--encoder-epochs 3", "--pose-level 3", "--profile paper"}) {
+    CAPTURE(flag);
+    CHECK(run("ukmd-run", "--resume -o " + out + " " + flag + " -q --stop-after 1") == 1);
+    CHECK(run("ukmd-run", in + " --resume -o " + out + sizes + " " + flag + " --stop-after 1") == 1);
+  }
+  // The unchanged flags resume (and stop again after one more checkpoint).
+  CHECK(run("ukmd-run", "--resume -o " + out + " --seed 0 -q --stop-after 1") == 3);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("ukmd-run refuses out-of-range numbers before anything runs") {
+  const fs::path out = fs::temp_directory_path() / "ukmd-tools-range";
+  fs::remove_all(out);
+  for (const std::string args : {"--threads 100000", "--threads -1", "--seed -1", "--seed 18446744073709551616",
+                           "--seed 12x", "--motion-epochs -3", "--iterations 0", "--pose-level 6"}) {
+    CAPTURE(args);
+    CHECK(run("ukmd-run", "/nonexistent -o " + out.string() + " " + args) == 2);
+    CHECK_FALSE(fs::exists(out));
+  }
+}
