@@ -421,7 +421,8 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
           symmetric[size_t(p)] = true;
         }
       }
-      trust[size_t(p)] = joint_trust(rot, tra, dec[size_t(p)], symmetric[size_t(p)], prior_r, prior_t);
+      trust[size_t(p)] = joint_trust(rot, tra, dec[size_t(p)], symmetric[size_t(p)], prior_r, prior_t,
+                                     cfg.resolve.trust_fit_scale);
       const auto [sigma, dg] = part_measures(sh.parts[size_t(p)].mesh, cfg.resolve.sigma_samples, mr.split(uint64_t(p)));
       sin[size_t(p)] = {J.mov_part_indices, J.base_part_indices.empty() ? -1 : J.base_part_indices[0],
                         dec[size_t(p)].confidence, sigma, sh.parts[size_t(p)].area};

@@ -145,7 +145,8 @@ TEST_CASE("joint_trust: agreement over iterations, type margin, fit") {
   CHECK(t.agreement == doctest::Approx(2.0 / 3));
   const double qr = 13.0 - 3.14159265358979, qt = 29.0;
   CHECK(t.margin == doctest::Approx(std::min(1.0, std::log(qt / qr) / std::log(2.0))));
-  CHECK(t.fit == doctest::Approx(std::exp(-qr / 20.0)));
+  CHECK(t.fit == doctest::Approx(std::exp(-qr / 40.0)));  // the default fit scale
+  CHECK(joint_trust(rot, tra, d, false, pr, pt, 20.0).fit == doctest::Approx(std::exp(-qr / 20.0)));
   CHECK(t.value == doctest::Approx(t.agreement * (0.5 + 0.5 * t.margin) * t.fit));
   CHECK(joint_trust(rot, tra, d, true, pr, pt).agreement == 1.0);  // the symmetry axis
   // Types alike: no margin, lower trust.

@@ -78,7 +78,7 @@ double best_quarter(const TypeAnnotation& a, const SmallMotionPrior& prior);
 //   margin     how clearly the two types differ: |ln(q_rot / q_trans)| / ln 2, clipped to 1,
 //              q = the mean of the best quarter of a type's validation errors less its
 //              small-motion prior (the type-specific term every near-rest target pays)
-//   fit        exp(-q_chosen / trust_fit_scale): how well the chosen type explains its best
+//   fit        exp(-q_chosen / fit_scale): how well the chosen type explains its best
 //              cluster members
 // value = agreement (0.5 + 0.5 margin) fit. Measured on the shared categories (README
 // "Trust"): parts above 0.5 are right far more often than those below.
@@ -88,7 +88,7 @@ struct JointTrust {
 JointTrust joint_trust(std::span<const TypeAnnotation> rotation_iterations,
                        std::span<const TypeAnnotation> translation_iterations, const JointDecision& d,
                        bool symmetry_axis, const SmallMotionPrior& rotation_prior,
-                       const SmallMotionPrior& translation_prior, double fit_scale = 20.0);
+                       const SmallMotionPrior& translation_prior, double fit_scale = 40.0);
 
 struct PartStaticInput {
   std::vector<int32_t> moving_group;  // the part's joint: mov_part_indices (its own id first)

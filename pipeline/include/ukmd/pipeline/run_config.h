@@ -112,13 +112,17 @@ struct ResolveConfig {
   int sigma_samples = 1000;       // samples of part j for sigma_j and the eval diagonal (G32)
   // §6.4 type choice (TypeChoice); type_valid_error is the stricter valid error of the
   // kStrict* rules. README "Resolve" has the measurements behind the default.
-  TypeChoice type_choice = TypeChoice::kStrictConfidence;
+  TypeChoice type_choice = TypeChoice::kBestQuarterAdjusted;
   double type_valid_error = 10;
   // A hinge part rotationally symmetric about one box axis (symmetry.h: a knob, a turntable)
   // gets that axis through its box centre: turning about it changes no geometry, so the fit's
   // own axis is arbitrary there (Microwave turntables came out 60-90 degrees off). A round lid
   // hinged at its rim would be mislabelled. Not in the paper or the code ([C]: false).
   bool symmetric_hinge_axis = true;
+  // The error scale of trust's fit factor, exp(-q / scale) (resolve.h joint_trust). 40: on
+  // the shared categories 43 % of the moving answers are then above the trust line, 94 % of
+  // them right, against 64 % of the rest (20: 23 % above, 98 % right).
+  double trust_fit_scale = 40;
 };
 
 // §7 evaluation set-up that the run records.
@@ -136,9 +140,11 @@ struct RunConfig {
   EncoderTrainConfig encoder;
   MotionProfile motion_profile = MotionProfile::Paper;  // MotionConfig::make(type, this)
   int motion_epochs = 0;          // > 0 overrides both types' epochs and validation epochs
-  bool motion_slider_box_axes = false;  // MotionConfig::slider_box_axes (false: the reference)
-  bool motion_slider_clearance = false; // MotionConfig::slider_clearance (needs slider_box_axes)
-  bool motion_hinge_box_axes = false;   // MotionConfig::hinge_box_axes (false: the reference)
+  // Box-held axes and the slider clearance gate (MotionConfig; README "Motion optimisation"
+  // has the measurements). true is not parity: the released code optimises both axes freely.
+  bool motion_slider_box_axes = true;   // MotionConfig::slider_box_axes
+  bool motion_slider_clearance = true;  // MotionConfig::slider_clearance (needs slider_box_axes)
+  bool motion_hinge_box_axes = true;    // MotionConfig::hinge_box_axes
   ResolveConfig resolve;
   SplitConfig split;
 
