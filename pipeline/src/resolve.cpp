@@ -104,6 +104,15 @@ JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& 
   return d;
 }
 
+bool prefer_unblocked(JointDecision& d, double blocked_rotation, double blocked_translation, double margin) {
+  if (!(margin > 0)) return false;
+  const bool rot = d.type == MotionType::kRotation;
+  const double mine = rot ? blocked_rotation : blocked_translation, other = rot ? blocked_translation : blocked_rotation;
+  if (mine - other < margin) return false;
+  d.type = rot ? MotionType::kTranslation : MotionType::kRotation;
+  return true;
+}
+
 std::vector<PartStaticDecision> decide_static(std::span<const PartStaticInput> parts, const ResolveConfig& cfg) {
   const size_t n = parts.size();
   std::vector<PartStaticDecision> out(n);

@@ -2,6 +2,7 @@
 #include "ukmd/pipeline/run.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -392,6 +393,8 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
   std::map<std::string, int> predicted;
   const MotionWeights wr = cfg.motion(MotionType::kRotation).w, wt = cfg.motion(MotionType::kTranslation).w;
   const SmallMotionPrior prior_r{wr.small, wr.small_tau}, prior_t{wt.small, wt.small_tau};
+  std::optional<EmbreeDevice> embree;  // for the blocked shares of type_blocked_margin
+  if (cfg.resolve.type_blocked_margin > 0) embree.emplace();
   for (size_t si = 0; si < data.shapes.size(); ++si) {
     const Shape& sh = data.shapes[si];
     const int32_t n = int32_t(sh.parts.size());
@@ -401,6 +404,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
     std::vector<double> diag(static_cast<size_t>(n));
     std::vector<char> symmetric(static_cast<size_t>(n), 0);
     std::vector<JointTrust> trust(static_cast<size_t>(n));
+    std::vector<std::array<double, 2>> blocked(static_cast<size_t>(n), {0.0, 0.0});  // rotation, translation
     const Rng mr = Rng(cfg.seed).split(kKeyMeasure).split(shape_stream(sh.id));
     for (int32_t p = 0; p < n; ++p) {
       const int32_t jg = sh.first_joint + p;
@@ -413,8 +417,18 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
       tsel[size_t(p)] = choose_iteration(tra, cfg.resolve.first_iteration, cfg.resolve.iteration_choice);
       dec[size_t(p)] = choose_type(rsel[size_t(p)], tsel[size_t(p)], cfg.resolve, prior_r, prior_t);
       const Joint& J = data.joints[size_t(jg)];
-      if (cfg.resolve.symmetric_hinge_axis && dec[size_t(p)].type == MotionType::kRotation) {
-        const int sym = symmetry_axis(J.mov_pc, J.mov_box);
+      const int sym = cfg.resolve.symmetric_hinge_axis ? symmetry_axis(J.mov_pc, J.mov_box) : -1;
+      if (embree) {
+        // A symmetric part turns in place about its symmetry axis (set below if it stays a hinge).
+        const TriangleBvh bvh(*embree, joint_obstacles(sh, J));
+        const TypeAnnotation &r = rsel[size_t(p)], &t = tsel[size_t(p)];
+        const Vec3f ra = sym >= 0 ? Vec3f(J.mov_box.R.col(sym)) : r.axis, rp = sym >= 0 ? J.mov_box.c : r.pivot;
+        blocked[size_t(p)] = {
+            range_blocked_fraction(bvh, J, MotionType::kRotation, ra, rp, r.range.lo, r.range.hi),
+            range_blocked_fraction(bvh, J, MotionType::kTranslation, t.axis, t.pivot, t.range.lo, t.range.hi)};
+        prefer_unblocked(dec[size_t(p)], blocked[size_t(p)][0], blocked[size_t(p)][1], cfg.resolve.type_blocked_margin);
+      }
+      if (dec[size_t(p)].type == MotionType::kRotation) {
         if (sym >= 0) {
           rsel[size_t(p)].axis = J.mov_box.R.col(sym).normalized();
           rsel[size_t(p)].pivot = J.mov_box.c;
@@ -479,6 +493,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
                        {"part_diag", diag[size_t(p)]},
                        {"pose_offset", g.pose_offset},
                        {"gt", gt}});
+      if (embree) parts.back()["blocked"] = {{"rotation", blocked[size_t(p)][0]}, {"translation", blocked[size_t(p)][1]}};
     }
     const json doc = {{"shape_id", sh.id}, {"category", sh.category}, {"up_rotation", sh.up_rotation},
                       {"frame", "shape frame after pose variation (+Y up); range 0 = this pose"},

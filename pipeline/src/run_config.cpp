@@ -152,6 +152,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.type_choice", r.type_choice);
   v("resolve.symmetric_hinge_axis", r.symmetric_hinge_axis);
   v("resolve.trust_fit_scale", r.trust_fit_scale);
+  v("resolve.type_blocked_margin", r.type_blocked_margin);
   v("split.train_fraction", c.split.train_fraction);
   v("split.seed", c.split.seed);
 }
@@ -326,6 +327,7 @@ void RunConfig::validate() const {
   need(resolve.sigma_samples >= 4, "resolve.sigma_samples must be >= 4");
   need(resolve.type_valid_error >= 0, "resolve.type_valid_error must be >= 0");
   need(resolve.trust_fit_scale > 0, "resolve.trust_fit_scale must be > 0");
+  need(resolve.type_blocked_margin >= 0 && resolve.type_blocked_margin <= 1, "resolve.type_blocked_margin must be in [0, 1]");
   need(resolve.type_choice != TypeChoice::kStrictCount || resolve.type_valid_error > 0,
        "resolve.type_choice strict_count needs resolve.type_valid_error > 0");
   need(!motion_slider_clearance || motion_slider_box_axes, "motion.slider_clearance needs motion.slider_box_axes");

@@ -88,3 +88,27 @@ TEST_CASE("clearance: the drawers of synthetic cabinets at rest are free only al
   }
   CHECK(drawers >= 2);
 }
+
+TEST_CASE("clearance: swept motions; a drawer turned through its carcass is blocked, slid out it is not") {
+  EmbreeDevice dev;
+  const TriangleBvh bvh(dev, carcass());
+  Rng rng(5);
+  Joint j;
+  j.mov_pc = sample_surface(box_mesh({-0.4f, -0.2f, -0.45f}, {0.4f, 0.2f, 0.48f}), 600, rng);
+  j.mov_box = min_volume_box(j.mov_pc);
+  const Vec3f up(0, 1, 0), front(0, 0, 1), hinge_at_front(-0.4f, 0, 0.48f);
+  // Slides: out of the open front free, into the back wall blocked; q = 0 moves nothing.
+  CHECK(motion_blocked_fraction(bvh, j.mov_pc, MotionType::kTranslation, front, {}, 0.5, 1) == 0.0);
+  CHECK(motion_blocked_fraction(bvh, j.mov_pc, MotionType::kTranslation, front, {}, -0.5, 1) > 0.3);
+  CHECK(motion_blocked_fraction(bvh, j.mov_pc, MotionType::kTranslation, front, {}, 0.0, 1) == 0.0);
+  // Turned like a door about its front-left edge: the back of the drawer swings into the left wall.
+  const double b_turn = motion_blocked_fraction(bvh, j.mov_pc, MotionType::kRotation, up, hinge_at_front, -1.2, 8);
+  CHECK(b_turn > 0.3);
+  // A scalar twin: the same arcs cut into 64 chords block about as many samples.
+  CHECK(std::abs(motion_blocked_fraction(bvh, j.mov_pc, MotionType::kRotation, up, hinge_at_front, -1.2, 64) - b_turn) < 0.1);
+  // Over a range: the freer of the two ends; an end too short to move anything is ignored.
+  CHECK(range_blocked_fraction(bvh, j, MotionType::kTranslation, front, {}, -0.5, 0.5) == 0.0);
+  CHECK(range_blocked_fraction(bvh, j, MotionType::kTranslation, front, {}, -0.5, 0.001) > 0.3);
+  CHECK(range_blocked_fraction(bvh, j, MotionType::kTranslation, front, {}, -0.001, 0.001) == 0.0);
+  CHECK(range_blocked_fraction(bvh, j, MotionType::kRotation, up, hinge_at_front, -1.2, 0.0) > 0.3);
+}

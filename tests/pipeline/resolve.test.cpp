@@ -176,3 +176,16 @@ TEST_CASE("choose_type by the best quarter of the errors, raw or less the small-
   t.errors[0] = t.errors[1] = 3;
   CHECK(choose_type(r, t, cfg, pr, pt).type == MotionType::kTranslation);  // 2.86 against 2
 }
+
+TEST_CASE("prefer_unblocked: the other type only when the chosen one is blocked by the margin more") {
+  TypeAnnotation r, t;
+  JointDecision d = choose_type(r, t);
+  REQUIRE(d.type == MotionType::kRotation);
+  CHECK_FALSE(prefer_unblocked(d, 0.9, 0.0, 0.0));  // margin 0: off
+  CHECK_FALSE(prefer_unblocked(d, 0.3, 0.1, 0.25));
+  CHECK(d.type == MotionType::kRotation);
+  CHECK(prefer_unblocked(d, 0.6, 0.1, 0.25));
+  CHECK(d.type == MotionType::kTranslation);
+  CHECK(&d.chosen() == &t);
+  CHECK_FALSE(prefer_unblocked(d, 0.6, 0.1, 0.25));  // the slider is the freer one: stays
+}

@@ -65,6 +65,11 @@ JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& 
                           const ResolveConfig& cfg = {}, const SmallMotionPrior& rotation_prior = {},
                           const SmallMotionPrior& translation_prior = {});
 
+// The other type when the chosen one's blocked share (clearance.h range_blocked_fraction, in
+// [0, 1]) exceeds the other's by at least `margin` (> 0); `d` unchanged otherwise. Returns
+// whether it switched.
+bool prefer_unblocked(JointDecision& d, double blocked_rotation, double blocked_translation, double margin);
+
 // The mean of the best quarter (at least one) of a validation's errors, each less its
 // small-motion prior 1000 weight relu(tau - |q|) (tau 0: the raw errors); E_g (x 1000)
 // when there is no validation.

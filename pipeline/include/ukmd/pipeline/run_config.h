@@ -123,6 +123,11 @@ struct ResolveConfig {
   // the shared categories 43 % of the moving answers are then above the trust line, 94 % of
   // them right, against 64 % of the rest (20: 23 % above, 98 % right).
   double trust_fit_scale = 40;
+  // > 0: after the type rule, a type whose motion over its own fitted range carries at least
+  // this share more of the part through the rest of its shape than the other type's does is
+  // replaced by the other (clearance.h range_blocked_fraction). Why: a drawer's hinge fit can
+  // reconstruct its targets by turning it 90 degrees through its carcass. 0: off ([C]).
+  double type_blocked_margin = 0;
 };
 
 // §7 evaluation set-up that the run records.
