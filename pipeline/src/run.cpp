@@ -86,6 +86,25 @@ TypeAnnotation annotation_from(const json& j, MotionType type, const RangeConfig
   return a;
 }
 
+// A checkpoint that does not fit this run (another run's, or damaged) is refused, naming it.
+[[noreturn]] void bad_checkpoint(const fs::path& p, const std::string& why) {
+  throw InputError("[pipeline] --resume: " + p.string() + " " + why + " (start again with --force)");
+}
+
+// f() reading the parsed checkpoint `p`; a missing key or a value of the wrong kind names it.
+template <class F>
+auto checkpoint_field(const fs::path& p, F&& f) {
+  try {
+    return f();
+  } catch (const json::exception& e) {
+    bad_checkpoint(p, std::string("is malformed: ") + e.what());
+  }
+}
+
+bool indices_in_range(const std::vector<int32_t>& v, int32_t n) {
+  return std::all_of(v.begin(), v.end(), [&](int32_t i) { return i >= 0 && i < n; });
+}
+
 // Sigma (mean OBB half-extent) and AABB diagonal of `samples` surface samples of a mesh.
 std::pair<double, double> part_measures(const Mesh& mesh, int samples, Rng rng) {
   if (mesh.F.rows() == 0) return {1.0, 1.0};
@@ -230,12 +249,21 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
   // ---- grouping (§3)
   Grouping grouping;
   if (fs::exists(ck / "grouping.json")) {
-    const json g = read_json(ck / "grouping.json");
-    grouping.n = g.at("n").get<int32_t>();
-    grouping.distance = g.at("distance").get<std::vector<double>>();
-    grouping.clusters = g.at("clusters").get<std::vector<std::vector<int32_t>>>();
-    grouping.epochs = g.at("epochs").get<int64_t>();
-    if (grouping.n != N) throw OutputExists("[pipeline] --resume: grouping checkpoint has a different joint count");
+    const fs::path gf = ck / "grouping.json";
+    const json g = read_json(gf);
+    grouping = checkpoint_field(gf, [&] {
+      Grouping x;
+      x.n = g.at("n").get<int32_t>();
+      x.distance = g.at("distance").get<std::vector<double>>();
+      x.clusters = g.at("clusters").get<std::vector<std::vector<int32_t>>>();
+      x.epochs = g.at("epochs").get<int64_t>();
+      return x;
+    });
+    if (grouping.n != N) bad_checkpoint(gf, "has " + std::to_string(grouping.n) + " joints, the run " + std::to_string(N));
+    if (grouping.distance.size() != size_t(N) * size_t(N) || grouping.clusters.size() != size_t(N))
+      bad_checkpoint(gf, "does not hold N x N distances and N clusters");
+    for (const auto& c : grouping.clusters)
+      if (!indices_in_range(c, N)) bad_checkpoint(gf, "has a cluster member outside 0.." + std::to_string(N - 1));
     ++sum.checkpoints_loaded;
   } else {
     t0 = Clock::now();
@@ -277,12 +305,19 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
       const fs::path jf = ck / (name + ".json"), ef = ck / (name + ".encoder");
       if (fs::exists(jf)) {
         const json j = read_json(jf);
-        std::vector<TypeAnnotation> a;
-        for (const json& x : j.at("joints")) a.push_back(annotation_from(x, type, cfg.resolve.range));
+        std::vector<TypeAnnotation> a = checkpoint_field(jf, [&] {
+          std::vector<TypeAnnotation> v;
+          for (const json& e : j.at("joints")) v.push_back(annotation_from(e, type, cfg.resolve.range));
+          return v;
+        });
+        if (a.size() != size_t(N)) bad_checkpoint(jf, "has " + std::to_string(a.size()) + " joints, the run " + std::to_string(N));
+        for (const TypeAnnotation& x : a)
+          if (!indices_in_range(x.group, N) || x.values.size() != x.errors.size() || x.values.empty())
+            bad_checkpoint(jf, "has a joint whose group or validation does not fit the run");
         ann[ti].push_back(std::move(a));
         if (j.contains("alpha")) {
           enc_file[ti] = ef;
-          enc_alpha[ti] = j.at("alpha").get<double>();
+          enc_alpha[ti] = checkpoint_field(jf, [&] { return j.at("alpha").get<double>(); });
           enc[ti].reset();  // reloaded from this checkpoint when next needed
         }
         ++sum.checkpoints_loaded;

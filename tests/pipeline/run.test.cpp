@@ -172,6 +172,46 @@ TEST_CASE("run_category: tiny collection end to end, refusal, resume equality") 
   CHECK(shape_files(a) == shape_files(b));
 }
 
+// A checkpoint that does not fit the run (emptied, from a run with other joints, damaged) is
+// refused with its file named, before anything is written; the intact run then resumes.
+TEST_CASE("run_category: --resume refuses checkpoints that do not fit the run, naming them") {
+  TempDir tmp;
+  write_synthetic_collection(SynthCategory::kLaptop, 3, 5, tmp.path / "data");
+  const fs::path in = tmp.path / "data" / "Laptop", out = tmp.path / "out", ck = out / "checkpoints";
+  RunConfig cfg = tiny_config();
+  cfg.iteration.iterations = 1;
+  RunOptions stop;
+  stop.stop_after_checkpoints = 3;  // grouping, it0_rotation, it0_translation
+  REQUIRE_FALSE(run_category(in, out, cfg, stop).completed);
+  const std::string grouping = slurp(ck / "grouping.json"), rot = slurp(ck / "it0_rotation.json");
+  RunOptions res;
+  res.resume = true;
+  const auto refused = [&](const char* file, const std::string& text) {
+    CAPTURE(file);
+    write_file_atomic(ck / file, text);
+    CHECK_THROWS_WITH_AS(run_category(in, out, cfg, res), doctest::Contains(file), InputError);
+    CHECK_FALSE(fs::exists(out / "run.json"));
+    CHECK_FALSE(fs::exists(out / "shapes"));
+  };
+  refused("it0_rotation.json", R"({"joints": []})");
+  nlohmann::json j = nlohmann::json::parse(rot);
+  j["joints"].erase(j["joints"].begin());  // one joint fewer: another run's
+  refused("it0_rotation.json", j.dump());
+  j = nlohmann::json::parse(rot);
+  j["joints"][0]["group"][1] = 99;  // a target that is not a joint of this run
+  refused("it0_rotation.json", j.dump());
+  refused("it0_rotation.json", R"({"joints": [{"axis": "up"}]})");
+  write_file_atomic(ck / "it0_rotation.json", rot);
+  j = nlohmann::json::parse(grouping);
+  j["n"] = j["n"].get<int>() + 2;
+  refused("grouping.json", j.dump());
+  j = nlohmann::json::parse(grouping);
+  j["clusters"][0][0] = -1;
+  refused("grouping.json", j.dump());
+  write_file_atomic(ck / "grouping.json", grouping);
+  CHECK(run_category(in, out, cfg, res).completed);
+}
+
 TEST_CASE("run_category: input that does not load leaves no run behind") {
   TempDir tmp;
   const fs::path out = tmp.path / "out";
