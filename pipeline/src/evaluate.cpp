@@ -249,8 +249,21 @@ nlohmann::json evaluate_runs(std::span<const std::filesystem::path> outs_given) 
     for (const auto& e : std::filesystem::directory_iterator(out / "shapes"))
       if (e.path().extension() == ".json") files.push_back(e.path());
     std::sort(files.begin(), files.end());
+    // Every shape the run wrote, or no figures: a missing file would silently drop its parts.
+    const int counted = run.contains("counts") ? run["counts"].value("shapes", -1) : -1;
+    if (counted >= 0 && counted != int(files.size()))
+      throw InputError("[pipeline] " + (out / "run.json").string() + " counts " + std::to_string(counted) +
+                       " shapes, " + (out / "shapes").string() + " holds " + std::to_string(files.size()));
     for (const auto& f : files) {
-      auto parts = parts_from_shape_json(read_json_file(f));
+      std::vector<EvalPart> parts;
+      try {
+        parts = parts_from_shape_json(read_json_file(f));
+      } catch (const nlohmann::json::exception& e) {
+        throw InputError("[pipeline] " + f.string() + ": " + e.what());
+      }
+      for (const EvalPart& p : parts)
+        if (p.pred != MotionType::kStatic && !(p.axis.allFinite() && p.axis.norm() > 0))
+          throw InputError("[pipeline] " + f.string() + ": a moving part with axis of zero length");
       if (!parts.empty()) ids.push_back(parts[0].shape_id);
       for (auto& p : parts) all.push_back(std::move(p));
     }

@@ -172,6 +172,53 @@ std::string eval_table_html(const json& rep) {
   return s.str();
 }
 
+struct ShapeViews {
+  std::string id;
+  const Shape* shape = nullptr;
+  std::vector<PartView> views;
+  bool has_gt = false;
+};
+
+// One shapes/<id>.json against the reloaded shapes: its parts' predictions and ground truth.
+ShapeViews shape_views(const json& doc, const std::map<std::string, const Shape*>& by_id, const fs::path& input) {
+  const std::string id = doc.at("shape_id").get<std::string>();
+  const auto it = by_id.find(id);
+  if (it == by_id.end()) throw InputError("[export] shape " + id + " did not reload from " + input.string());
+  const Shape& sh = *it->second;
+  std::vector<PartView> views;
+  bool has_gt = false;
+  for (const json& p : doc.at("parts")) {
+    PartView v;
+    v.doc = p;
+    v.mobility_index = p.at("mobility_index").get<int32_t>();
+    const int32_t fi = p.at("filtered_index").get<int32_t>();
+    if (fi < 0 || size_t(fi) >= sh.parts.size() || sh.parts[size_t(fi)].mobility_index != v.mobility_index)
+      throw InputError("[export] shape " + id + ": reloaded parts differ from the run's (part " + std::to_string(fi) + ")");
+    v.part = &sh.parts[size_t(fi)];
+    if (v.part->mesh.F.rows() == 0) throw InputError("[export] shape " + id + ": reloaded without meshes");
+    v.pred.type = type_of(p.at("type").get<std::string>());
+    v.pred.axis = vec3(p.at("axis"));
+    v.pred.center = vec3(p.at("origin"));
+    v.pred.min = p.at("range").at(0).get<double>();
+    v.pred.max = p.at("range").at(1).get<double>();
+    if (p.contains("gt")) {
+      has_gt = true;
+      const json& g = p.at("gt");
+      v.gt.type = type_of(g.at("type").get<std::string>());
+      v.gt.axis = vec3(g.at("axis"));
+      v.gt.center = vec3(g.at("origin"));
+      const json& r = g.contains("range_rebased") ? g.at("range_rebased") : g.at("range");
+      v.gt.min = r.at(0).get<double>();
+      v.gt.max = r.at(1).get<double>();
+      if (v.gt.movable() && v.gt.axis.norm() == 0) v.gt.type = MotionType::kStatic;
+    }
+    if (v.pred.movable() && !(v.pred.axis.allFinite() && v.pred.axis.norm() > 0))
+      throw InputError("[export] shape " + id + ": part " + std::to_string(fi) + " moves about an axis of zero length");
+    views.push_back(std::move(v));
+  }
+  return {id, &sh, std::move(views), has_gt};
+}
+
 }  // namespace
 
 std::string base64(std::string_view bytes) {
@@ -239,42 +286,23 @@ ExportSummary export_run(const fs::path& out, const ExportOptions& opt) {
   std::vector<std::string> sheet_labels;
   std::ostringstream shapes_html;
 
+  // Every shape file is read and checked before anything is written, so a bad one leaves no
+  // partial export behind; errors name the file.
+  std::vector<ShapeViews> all;
   for (const fs::path& f : files) {
-    const json doc = json::parse(read_text_file(f));
-    const std::string id = doc.at("shape_id").get<std::string>();
-    const auto it = by_id.find(id);
-    if (it == by_id.end()) throw InputError("[export] shape " + id + " did not reload from " + input.string());
-    const Shape& sh = *it->second;
-    std::vector<PartView> views;
-    bool has_gt = false;
-    for (const json& p : doc.at("parts")) {
-      PartView v;
-      v.doc = p;
-      v.mobility_index = p.at("mobility_index").get<int32_t>();
-      const int32_t fi = p.at("filtered_index").get<int32_t>();
-      if (fi < 0 || size_t(fi) >= sh.parts.size() || sh.parts[size_t(fi)].mobility_index != v.mobility_index)
-        throw InputError("[export] shape " + id + ": reloaded parts differ from the run's (part " + std::to_string(fi) + ")");
-      v.part = &sh.parts[size_t(fi)];
-      if (v.part->mesh.F.rows() == 0) throw InputError("[export] shape " + id + ": reloaded without meshes");
-      v.pred.type = type_of(p.at("type").get<std::string>());
-      v.pred.axis = vec3(p.at("axis"));
-      v.pred.center = vec3(p.at("origin"));
-      v.pred.min = p.at("range").at(0).get<double>();
-      v.pred.max = p.at("range").at(1).get<double>();
-      if (p.contains("gt")) {
-        has_gt = true;
-        const json& g = p.at("gt");
-        v.gt.type = type_of(g.at("type").get<std::string>());
-        v.gt.axis = vec3(g.at("axis"));
-        v.gt.center = vec3(g.at("origin"));
-        const json& r = g.contains("range_rebased") ? g.at("range_rebased") : g.at("range");
-        v.gt.min = r.at(0).get<double>();
-        v.gt.max = r.at(1).get<double>();
-        if (v.gt.movable() && v.gt.axis.norm() == 0) v.gt.type = MotionType::kStatic;
-      }
-      if (v.pred.movable() && v.pred.axis.norm() == 0) v.pred.type = MotionType::kStatic;
-      views.push_back(std::move(v));
+    try {
+      all.push_back(shape_views(json::parse(read_text_file(f)), by_id, input));
+    } catch (const json::exception& e) {
+      throw InputError("[export] malformed " + f.string() + ": " + e.what());
+    } catch (const InputError& e) {
+      throw InputError(std::string(e.what()) + " (" + f.string() + ")");
     }
+  }
+  for (ShapeViews& one : all) {
+    const std::string& id = one.id;
+    const Shape& sh = *one.shape;
+    std::vector<PartView>& views = one.views;
+    const bool has_gt = one.has_gt;
     if (views.empty()) continue;
     ++sum.shapes;
     sum.has_gt = sum.has_gt || has_gt;

@@ -119,6 +119,32 @@ TEST_CASE("export_run: URDF, mobility round trip, deterministic PNGs, offline re
   CHECK(html.find("src=\"") != std::string::npos);
 }
 
+// A damaged or axis-less shape file is refused with its name before anything is written.
+TEST_CASE("export_run: a bad shape file names itself and leaves no partial export") {
+  TempDir tmp;
+  write_synthetic_collection(SynthCategory::kLaptop, 3, 7, tmp.path / "data");
+  const fs::path out = tmp.path / "run";
+  REQUIRE(run_category(tmp.path / "data" / "Laptop", out, tiny_export_config()).completed);
+  std::vector<fs::path> files;
+  for (const auto& e : fs::directory_iterator(out / "shapes")) files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  REQUIRE_FALSE(files.empty());
+  const fs::path f = files.back();  // the last read: any others would already be written
+  const std::string text = read_text_file(f);
+  ExportOptions opt;
+  opt.png = opt.report = false;
+  write_file_atomic(f, text.substr(0, text.size() / 2));
+  CHECK_THROWS_WITH_AS(export_run(out, opt), doctest::Contains(f.filename().string().c_str()), InputError);
+  CHECK_FALSE(fs::exists(out / "export"));
+  nlohmann::json doc = nlohmann::json::parse(text);
+  for (auto& p : doc["parts"]) p["type"] = "slider", p["axis"] = {0.0, 0.0, 0.0};
+  write_file_atomic(f, doc.dump());
+  CHECK_THROWS_WITH_AS(export_run(out, opt), doctest::Contains("zero length"), InputError);
+  CHECK_FALSE(fs::exists(out / "export"));
+  write_file_atomic(f, text);
+  CHECK(export_run(out, opt).shapes == int(files.size()));
+}
+
 TEST_CASE("export: base64 and a folder without a run") {
   CHECK(base64("") == "");
   CHECK(base64("f") == "Zg==");

@@ -210,6 +210,23 @@ TEST_CASE("run_category: --resume refuses checkpoints that do not fit the run, n
   refused("grouping.json", j.dump());
   write_file_atomic(ck / "grouping.json", grouping);
   CHECK(run_category(in, out, cfg, res).completed);
+
+  // ukmd-eval over the finished run: a missing, damaged or axis-less shape file is an error
+  // that names it, not a silently smaller table.
+  const std::vector<fs::path> outs{out};
+  CHECK_NOTHROW(evaluate_runs(outs));
+  const auto files = shape_files(out);
+  REQUIRE_FALSE(files.empty());
+  const auto& [name, text] = *files.begin();
+  const fs::path f = out / "shapes" / name;
+  fs::remove(f);
+  CHECK_THROWS_WITH_AS(evaluate_runs(outs), doctest::Contains("counts"), InputError);
+  write_file_atomic(f, text.substr(0, text.size() / 2));
+  CHECK_THROWS_WITH(evaluate_runs(outs), doctest::Contains(name.c_str()));
+  nlohmann::json sh = nlohmann::json::parse(text);
+  for (auto& p : sh["parts"]) p["type"] = "hinge", p["axis"] = {0.0, 0.0, 0.0};
+  write_file_atomic(f, sh.dump());
+  CHECK_THROWS_WITH_AS(evaluate_runs(outs), doctest::Contains("zero length"), InputError);
 }
 
 TEST_CASE("run_category: input that does not load leaves no run behind") {
