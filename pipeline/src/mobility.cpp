@@ -86,12 +86,20 @@ bool flag(const json& obj, const char* key, const std::string& file, const std::
   malformed(file, where + "." + key + " is not a boolean");
 }
 
+// An integer that fits int32: a larger one would wrap (4294967297 read as 1).
+int32_t as_int32(const json& v, const std::string& file, const std::string& what) {
+  if (!v.is_number_integer()) malformed(file, what + " is not an integer");
+  const bool fits = v.is_number_unsigned() ? v.get<uint64_t>() <= uint64_t(INT32_MAX)
+                                           : v.get<int64_t>() >= INT32_MIN && v.get<int64_t>() <= INT32_MAX;
+  if (!fits) malformed(file, what + " " + v.dump() + " is out of range");
+  return v.get<int32_t>();
+}
+
 int32_t int_field(const json& obj, const char* key, int32_t fallback, const std::string& file,
                   const std::string& where) {
   const json* v = member(obj, key);
   if (!v) return fallback;
-  if (!v->is_number_integer()) malformed(file, where + "." + key + " is not an integer");
-  return v->get<int32_t>();
+  return as_int32(*v, file, where + "." + key);
 }
 
 // hinge, slider and the static kinds that occur in PartNet-Mobility.
@@ -124,7 +132,7 @@ std::vector<MobilityEntry> parse_mobility(std::string_view text, const std::stri
     for (const json& p : *parts) {
       if (!p.is_object() || !member(p, "id") || !p["id"].is_number_integer())
         malformed(file, where + ".parts has an element without an integer 'id'");
-      m.node_ids.push_back(p["id"].get<int32_t>());
+      m.node_ids.push_back(as_int32(p["id"], file, where + ".parts id"));
     }
 
     if (m.joint == "hinge") {
@@ -205,8 +213,7 @@ std::unordered_map<int32_t, std::vector<std::string>> parse_result_objs(std::str
       }
     }
     if (const json* id = member(node, "id")) {
-      if (!id->is_number_integer()) malformed(file, "a node 'id' is not an integer");
-      out.emplace(id->get<int32_t>(), objs);  // first occurrence wins
+      out.emplace(as_int32(*id, file, "a node 'id'"), objs);  // first occurrence wins
     }
     return objs;
   };
@@ -276,6 +283,9 @@ RawShape read_raw_shape(const fs::path& dir, bool unknown_joint_as_static) {
       }
       if (!meshes.back().V.allFinite())  // the reader rejects these; kept as a second guard
         throw ShapeSkipped(DropReason::kBadMesh, obj.string() + ": non-finite vertex");
+      // An empty or unreadable file (random bytes parse to no face) is damage, not a part's
+      // geometry: none of the 11334 OBJs of the shared data has no face.
+      if (meshes.back().F.rows() == 0) throw ShapeSkipped(DropReason::kBadMesh, obj.string() + ": no faces");
     }
     part.mesh = merge_meshes(std::span<const Mesh>(meshes));
     if (part.mesh.F.rows() == 0 || !(surface_area(part.mesh) > 0.0))

@@ -209,6 +209,8 @@ TEST_CASE("bad input: each broken shape is skipped with the right reason, the re
     write_synthetic_shape(flat, dir / "800006");
   }
   fs::create_directories(dir / "800008");                                         // empty folder
+  write_text(clone("800009") / "textured_objs" / "new-0.obj", "");                 // empty OBJ
+  write_text(clone("800010") / "textured_objs" / "new-0.obj", std::string("\x7f\x01\xfe binary \x02\n\x03", 13));
   const auto before = snapshot(tmp.path);
   const Dataset ds = load_dataset(dir, LoadConfig{});
   CHECK(snapshot(tmp.path) == before);
@@ -217,7 +219,8 @@ TEST_CASE("bad input: each broken shape is skipped with the right reason, the re
       {"800001", DropReason::kMalformedFile},     {"800002", DropReason::kMissingFile},
       {"800003", DropReason::kBadMesh},           {"800004", DropReason::kUnknownJointType},
       {"800005", DropReason::kMissingFile},       {"800006", DropReason::kBadMesh},
-      {"800008", DropReason::kMissingFile}};
+      {"800008", DropReason::kMissingFile},       {"800009", DropReason::kBadMesh},
+      {"800010", DropReason::kBadMesh}};
   for (const auto& [id, reason] : want) {
     CAPTURE(id);
     const Drop* d = find_drop(ds, id);
@@ -229,6 +232,8 @@ TEST_CASE("bad input: each broken shape is skipped with the right reason, the re
   CHECK(find_drop(ds, "800003")->detail.find("new-0.obj") != std::string::npos);
   CHECK(find_drop(ds, "800004")->detail.find("spiral") != std::string::npos);
   CHECK(find_drop(ds, "800005")->detail.find("meta.json") != std::string::npos);
+  CHECK(find_drop(ds, "800009")->detail.find("new-0.obj") != std::string::npos);
+  CHECK(find_drop(ds, "800010")->detail.find("new-0.obj") != std::string::npos);
 
   // Category filter, and a folder with nothing loadable.
   LoadConfig cat;

@@ -89,6 +89,16 @@ TEST_CASE("parse_mobility rejects bad input with the right reason") {
   CHECK(skip_reason(R"([{"joint":"wobble","parts":[{"id":1}],"jointData":{}}])") == DropReason::kUnknownJointType);
   const auto e = parse_mobility(R"([{"joint":"wobble","parts":[{"id":1}],"jointData":{}}])", "m.json", true);
   CHECK(e.at(0).gt.type == MotionType::kStatic);
+  // Integers beyond int32 are refused, not wrapped (4294967297 would read as 1).
+  for (const char* text : {R"([{"id":4294967297,"joint":"free","parts":[{"id":1}],"jointData":{}}])",
+                           R"([{"parent":-4294967297,"joint":"free","parts":[{"id":1}],"jointData":{}}])",
+                           R"([{"joint":"free","parts":[{"id":4294967297}],"jointData":{}}])"}) {
+    CAPTURE(text);
+    CHECK(skip_reason(text) == DropReason::kMalformedFile);
+  }
+  CHECK(parse_mobility(R"([{"id":2147483647,"joint":"free","parts":[{"id":1}],"jointData":{}}])", "m.json").at(0).id ==
+        2147483647);
+  CHECK_THROWS_AS(parse_result_objs(R"([{"id":4294967297,"objs":["a"]}])", "r.json"), ShapeSkipped);
 }
 
 TEST_CASE("parse_result_objs collects objs over whole subtrees") {
