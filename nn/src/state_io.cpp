@@ -1,18 +1,13 @@
 #include "ukmd/nn/state_io.h"
 
-#include <fcntl.h>
-#include <unistd.h>
-
-#include <cerrno>
 #include <cstring>
 #include <fstream>
-#include <functional>
 #include <string>
-#include <system_error>
-#include <thread>
+#include <string_view>
 #include <vector>
 
 #include "ukmd/engine/check.h"
+#include "ukmd/engine/file.h"
 
 namespace ukmd::nn {
 namespace {
@@ -57,38 +52,6 @@ struct Reader {
   }
 };
 
-// Writes bytes to path.tmp.<pid>.<thread>, fsyncs, and renames it over path.
-void write_atomic(const std::filesystem::path& path, const std::vector<unsigned char>& bytes) {
-  const std::filesystem::path tmp =
-      path.string() + ".tmp." + std::to_string(::getpid()) + "." +
-      std::to_string(std::hash<std::thread::id>{}(std::this_thread::get_id()));
-  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) fail(path, std::string("cannot create temporary file: ") + std::strerror(errno));
-  size_t done = 0;
-  while (done < bytes.size()) {
-    const ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
-    if (w < 0 && errno == EINTR) continue;
-    if (w <= 0) {
-      const std::string err = std::strerror(errno);
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      fail(path, "write failed: " + err);
-    }
-    done += static_cast<size_t>(w);
-  }
-  if (::fsync(fd) != 0 || ::close(fd) != 0) {
-    const std::string err = std::strerror(errno);
-    ::unlink(tmp.c_str());
-    fail(path, "flush failed: " + err);
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    ::unlink(tmp.c_str());
-    fail(path, "rename failed: " + ec.message());
-  }
-}
-
 }  // namespace
 
 template <class T>
@@ -105,7 +68,7 @@ void save_state(const std::filesystem::path& path, std::span<const StateEntry<T>
     for (int64_t i = 0; i < e.shape.numel(); ++i) put<float>(buf, static_cast<float>(e.data[i]));
   }
   put<uint64_t>(buf, fnv1a(buf.data(), buf.size()));
-  write_atomic(path, buf);
+  write_file_durable(path, std::string_view(reinterpret_cast<const char*>(buf.data()), buf.size()));
 }
 
 template <class T>

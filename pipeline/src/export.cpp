@@ -11,6 +11,7 @@
 
 #include "ukmd/engine/bvh.h"
 #include "ukmd/engine/check.h"
+#include "ukmd/engine/file.h"
 #include "ukmd/engine/render.h"
 #include "ukmd/pipeline/evaluate.h"
 #include "ukmd/pipeline/run.h"
@@ -134,10 +135,10 @@ std::vector<MobilityEntry> mobility_entries(const std::vector<PartView>& views,
   return out;
 }
 
-// write_text_atomic after creating the parent folder.
+// write_file_durable after creating the parent folder.
 void put(const fs::path& path, std::string_view text) {
   fs::create_directories(path.parent_path());
-  write_text_atomic(path, text);
+  write_file_durable(path, text);
 }
 
 std::string png_bytes(const Image& img) {

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "ukmd/engine/box.h"
+#include "ukmd/engine/file.h"
 #include "ukmd/engine/mesh.h"
 #include "ukmd/engine/parallel.h"
 #include "ukmd/engine/sampling.h"
@@ -116,17 +117,7 @@ std::pair<double, double> part_measures(const Mesh& mesh, int samples, Rng rng) 
 
 }  // namespace
 
-void write_file_atomic(const fs::path& path, const std::string& text) {
-  const fs::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) throw std::runtime_error("[pipeline] cannot write " + tmp.string());
-    f << text;
-    f.flush();
-    if (!f) throw std::runtime_error("[pipeline] write failed: " + tmp.string());
-  }
-  fs::rename(tmp, path);
-}
+void write_file_atomic(const fs::path& path, const std::string& text) { write_file_durable(path, text); }
 
 std::pair<fs::path, RunConfig> checkpointed_run(const fs::path& out) {
   const fs::path p = out / "checkpoints" / "config.json";

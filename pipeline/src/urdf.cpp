@@ -12,6 +12,8 @@
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
+#include "ukmd/engine/file.h"
+
 namespace ukmd::pipeline {
 
 namespace fs = std::filesystem;
@@ -97,22 +99,6 @@ KinJoint joint_for(const GroundTruth& m, std::string name, int32_t parent, int32
 
 }  // namespace
 
-void write_text_atomic(const fs::path& path, std::string_view text) {
-  fs::path tmp = path;
-  tmp += ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) throw std::runtime_error("[export] cannot write " + tmp.string());
-    f.write(text.data(), static_cast<std::streamsize>(text.size()));
-    if (!f) throw std::runtime_error("[export] write failed: " + tmp.string());
-  }
-  std::error_code ec;
-  fs::rename(tmp, path, ec);
-  if (ec) {
-    fs::remove(tmp, ec);
-    throw std::runtime_error("[export] cannot rename " + tmp.string() + " to " + path.string());
-  }
-}
 
 void check_kinematics(const Kinematics& k) {
   if (!valid_name(k.name)) bad("robot name '" + k.name + "' must be non-empty [A-Za-z0-9_.-]");
@@ -261,7 +247,7 @@ std::vector<fs::path> write_urdf(const fs::path& dir, const Kinematics& k) {
     written.push_back(obj);
   }
   // The URDF last: a reader that finds it finds its meshes too.
-  write_text_atomic(written[0], urdf_xml(k, files));
+  write_file_durable(written[0], urdf_xml(k, files));
   return written;
 }
 
@@ -316,7 +302,7 @@ std::string mobility_json(std::span<const MobilityEntry> entries) {
 }
 
 void write_mobility(const fs::path& path, std::span<const MobilityEntry> entries) {
-  write_text_atomic(path, mobility_json(entries));
+  write_file_durable(path, mobility_json(entries));
 }
 
 }  // namespace ukmd::pipeline

@@ -91,8 +91,4 @@ std::string mobility_json(std::span<const MobilityEntry> entries);
 // Writes mobility_json(entries) to `path` atomically.
 void write_mobility(const std::filesystem::path& path, std::span<const MobilityEntry> entries);
 
-// Writes `text` to `path` atomically (temporary "<path>.tmp", then rename); throws
-// std::runtime_error naming the file on failure.
-void write_text_atomic(const std::filesystem::path& path, std::string_view text);
-
 }  // namespace ukmd::pipeline
