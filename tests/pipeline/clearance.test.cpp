@@ -25,15 +25,20 @@ Mesh carcass() {
                         box_mesh({-0.45f, -0.25f, -0.5f - t}, {0.45f, 0.25f, -0.5f})};             // back
   return merge_meshes(walls);
 }
+// A drawer inside the carcass: its surface samples and their box.
+Joint drawer(uint64_t seed) {
+  Rng rng(seed);
+  Joint j;
+  j.mov_pc = sample_surface(box_mesh({-0.4f, -0.2f, -0.45f}, {0.4f, 0.2f, 0.48f}), 600, rng);
+  j.mov_box = min_volume_box(j.mov_pc);
+  return j;
+}
 }  // namespace
 
 TEST_CASE("clearance: a drawer slides out of an open-front carcass, not sideways, up or back") {
   EmbreeDevice dev;
   const TriangleBvh bvh(dev, carcass());
-  Rng rng(3);
-  Joint j;
-  j.mov_pc = sample_surface(box_mesh({-0.4f, -0.2f, -0.45f}, {0.4f, 0.2f, 0.48f}), 600, rng);
-  j.mov_box = min_volume_box(j.mov_pc);
+  const Joint j = drawer(3);
   const float d = 0.5f;
   CHECK(blocked_fraction(bvh, j.mov_pc, {0, 0, 1}, d) == 0.0);
   CHECK(blocked_fraction(bvh, j.mov_pc, {0, 0, -1}, d) > 0.3);
@@ -92,10 +97,7 @@ TEST_CASE("clearance: the drawers of synthetic cabinets at rest are free only al
 TEST_CASE("clearance: swept motions; a drawer turned through its carcass is blocked, slid out it is not") {
   EmbreeDevice dev;
   const TriangleBvh bvh(dev, carcass());
-  Rng rng(5);
-  Joint j;
-  j.mov_pc = sample_surface(box_mesh({-0.4f, -0.2f, -0.45f}, {0.4f, 0.2f, 0.48f}), 600, rng);
-  j.mov_box = min_volume_box(j.mov_pc);
+  const Joint j = drawer(5);
   const Vec3f up(0, 1, 0), front(0, 0, 1), hinge_at_front(-0.4f, 0, 0.48f);
   // Slides: out of the open front free, into the back wall blocked; q = 0 moves nothing.
   CHECK(motion_blocked_fraction(bvh, j.mov_pc, MotionType::kTranslation, front, {}, 0.5, 1) == 0.0);
