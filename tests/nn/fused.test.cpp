@@ -33,10 +33,11 @@ Result run(bool fused, bool pool, nn::Mode mode, const ad::Shape& xs, int64_t ou
   const int64_t in = xs[-1];
   std::vector<float> x = randv(xs.numel(), 1, -2, 3);  // offset inputs: non-zero means
   ad::Parameter<float> W("W", {out, in}), b("b", {out}), g("g", {out}), beta("beta", {out});
-  W.value = randv(out * in, 2);
-  b.value = randv(out, 3);
-  g.value = randv(out, 4, -1.5, 1.5);  // negative gammas too: the max flips to the argmin
-  beta.value = randv(out, 5);
+  auto set = [](ad::Parameter<float>& p, const std::vector<float>& v) { p.value.assign(v.begin(), v.end()); };
+  set(W, randv(out * in, 2));
+  set(b, randv(out, 3));
+  set(g, randv(out, 4, -1.5, 1.5));  // negative gammas too: the max flips to the argmin
+  set(beta, randv(out, 5));
   nn::BatchNormStats<float> rs(out);
   rs.mean = randv(out, 6);
   rs.var = randv(out, 7, 0.5, 2);
@@ -56,7 +57,8 @@ Result run(bool fused, bool pool, nn::Mode mode, const ad::Shape& xs, int64_t ou
   Result r;
   r.y.assign(y.data(), y.data() + y.numel());
   r.gx.assign(X.grad(), X.grad() + X.numel());
-  r.gw = W.grad, r.gb = b.grad, r.gg = g.grad, r.gbeta = beta.grad;
+  r.gw.assign(W.grad.begin(), W.grad.end()), r.gb.assign(b.grad.begin(), b.grad.end());
+  r.gg.assign(g.grad.begin(), g.grad.end()), r.gbeta.assign(beta.grad.begin(), beta.grad.end());
   r.rmean = rs.mean, r.rvar = rs.var;
   return r;
 }

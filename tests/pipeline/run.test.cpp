@@ -139,6 +139,14 @@ TEST_CASE("run_category: tiny collection end to end, refusal, resume equality") 
   REQUIRE(sr.completed);
   CHECK(sr.checkpoints_loaded == 2);
   CHECK(shape_files(b) == shape_files(a));
+  // Same bits also in what the resumed run trained: the encoder states and every fit (a
+  // parameter's heap alignment once changed the encoder's last bits).
+  for (const auto& e : fs::directory_iterator(a / "checkpoints")) {
+    const std::string name = e.path().filename().string();
+    if (name == "timing.json") continue;
+    CAPTURE(name);
+    CHECK(slurp(e.path()) == slurp(b / "checkpoints" / name));
+  }
   const auto [ci, cc] = checkpointed_run(b);
   CHECK(run_config_to_json(cc) == run_config_to_json(cfg));
 

@@ -4,6 +4,8 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <string>
 
 #include <sys/wait.h>
@@ -50,4 +52,32 @@ TEST_CASE("ukmd-run refuses out-of-range numbers before anything runs") {
     CHECK(run("ukmd-run", "/nonexistent -o " + out.string() + " " + args) == 2);
     CHECK_FALSE(fs::exists(out));
   }
+}
+
+// Reproduced from the command line, where each run is its own process: a run stopped after
+// iteration 0 and resumed trains its encoders to the same bits as an uninterrupted run.
+TEST_CASE("ukmd-run: a resumed run writes the same checkpoints as an uninterrupted one") {
+  const fs::path dir = fs::temp_directory_path() / "ukmd-tools-resume-bits";
+  fs::remove_all(dir);
+  REQUIRE(run("ukmd-gen", "--category laptop --count 4 --seed 2 -o " + (dir / "data").string()) == 0);
+  const std::string in = (dir / "data" / "Laptop").string();
+  const std::string sizes = " --iterations 2 --grouping-epochs 10 --grouping-points 32 --cluster-size 3 --targets 2"
+                            " --encoder-epochs 3 --motion-epochs 30 --threads 1 -q";
+  REQUIRE(run("ukmd-run", in + " -o " + (dir / "r").string() + sizes + " --stop-after 3") == 3);
+  REQUIRE(run("ukmd-run", "--resume -o " + (dir / "r").string() + " --threads 1 -q") == 0);
+  REQUIRE(run("ukmd-run", in + " -o " + (dir / "u").string() + sizes) == 0);
+  const auto slurp = [](const fs::path& p) {
+    std::ifstream f(p, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+  };
+  int compared = 0;
+  for (const auto& e : fs::directory_iterator(dir / "u" / "checkpoints")) {
+    const std::string name = e.path().filename().string();
+    if (name == "timing.json") continue;
+    CAPTURE(name);
+    CHECK(slurp(e.path()) == slurp(dir / "r" / "checkpoints" / name));
+    ++compared;
+  }
+  CHECK(compared >= 8);  // config, grouping, 4 stages, 2 encoders
+  fs::remove_all(dir);
 }

@@ -27,6 +27,8 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "ukmd/autodiff/shape.h"
 
 namespace ukmd::ad {
@@ -40,8 +42,11 @@ template <class T>
 struct Parameter {
   std::string name;
   Shape shape;
-  std::vector<T> value;
-  std::vector<T> grad;
+  // 64-byte aligned like the tape's arena: Eigen's vectorised kernels over these buffers then
+  // always start at an aligned element, so their summation order does not depend on where the
+  // heap happened to place them (a resumed run trained its encoder to other last bits).
+  std::vector<T, Eigen::aligned_allocator<T>> value;
+  std::vector<T, Eigen::aligned_allocator<T>> grad;
 
   Parameter() = default;
   Parameter(std::string n, const Shape& s, T fill = T(0))
