@@ -5,19 +5,24 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "ukmd/pipeline/evaluate.h"
+
 namespace ukmd::pipeline {
 
 namespace {
+// The mean of the n smallest of e (1 <= n <= e.size()).
+double mean_of_smallest(std::vector<double> e, size_t n) {
+  std::partial_sort(e.begin(), e.begin() + std::ptrdiff_t(n), e.end());
+  double s = 0;
+  for (size_t i = 0; i < n; ++i) s += e[i];
+  return s / double(n);
+}
+
 // Lower is better. The validation errors cover the same cluster members in every iteration;
 // the better half ignores members that no motion of this type explains.
 double iteration_score(const TypeAnnotation& a, IterationChoice how) {
   if (how == IterationChoice::kGroupLoss || a.errors.empty()) return a.group_loss;
-  std::vector<float> e = a.errors;
-  const size_t half = (e.size() + 1) / 2;
-  std::partial_sort(e.begin(), e.begin() + std::ptrdiff_t(half), e.end());
-  double s = 0;
-  for (size_t i = 0; i < half; ++i) s += e[i];
-  return s / double(half);
+  return mean_of_smallest(std::vector<double>(a.errors.begin(), a.errors.end()), (a.errors.size() + 1) / 2);
 }
 }  // namespace
 
@@ -27,18 +32,8 @@ double best_quarter(const TypeAnnotation& a, const SmallMotionPrior& prior) {
   for (size_t i = 0; i < e.size(); ++i)
     e[i] = a.errors[i] - 1000.0 * prior.weight * std::max(0.0, prior.tau - std::abs(double(a.values[i])));
   const size_t n = std::max<size_t>(1, (e.size() + 2) / 4);
-  std::partial_sort(e.begin(), e.begin() + std::ptrdiff_t(n), e.end());
-  double s = 0;
-  for (size_t i = 0; i < n; ++i) s += e[i];
-  return s / double(n);
+  return mean_of_smallest(std::move(e), n);
 }
-
-namespace {
-double angle_deg(const Vec3f& a, const Vec3f& b) {
-  const double c = std::clamp(std::abs(double(a.normalized().dot(b.normalized()))), 0.0, 1.0);
-  return std::acos(c) * 180.0 / 3.14159265358979323846;
-}
-}  // namespace
 
 JointTrust joint_trust(std::span<const TypeAnnotation> rotation_iterations,
                        std::span<const TypeAnnotation> translation_iterations, const JointDecision& d,
@@ -49,7 +44,7 @@ JointTrust joint_trust(std::span<const TypeAnnotation> rotation_iterations,
   const auto iters = rot ? rotation_iterations : translation_iterations;
   const TypeAnnotation& c = d.chosen();
   int agree = 0;
-  for (const TypeAnnotation& a : iters) agree += angle_deg(a.axis, c.axis) <= 10.0;
+  for (const TypeAnnotation& a : iters) agree += axis_error_deg(a.axis.cast<double>(), c.axis.cast<double>()) <= 10.0;
   t.agreement = symmetry_axis ? 1.0 : iters.empty() ? 0.0 : double(agree) / double(iters.size());
   const double qr = std::max(best_quarter(*d.rotation, rotation_prior), 0.1);
   const double qt = std::max(best_quarter(*d.translation, translation_prior), 0.1);

@@ -359,8 +359,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
           for (float l : fits[size_t(s)].pair_loss) er[size_t(s)].push_back(1000.0f * l);
         }
         const double loss = enc[ti]->train(src, tg, er);
-        enc[ti]->save(ef.string() + ".tmp");
-        fs::rename(ef.string() + ".tmp", ef);
+        enc[ti]->save(ef);  // atomic and durable (engine/file.h)
         enc_file[ti] = ef;
         enc_alpha[ti] = enc[ti]->alpha();
         step_json["alpha"] = enc_alpha[ti];
@@ -443,12 +442,14 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
       tsel[size_t(p)] = choose_iteration(tra, cfg.resolve.first_iteration, cfg.resolve.iteration_choice);
       dec[size_t(p)] = choose_type(rsel[size_t(p)], tsel[size_t(p)], cfg.resolve, prior_r, prior_t);
       const Joint& J = data.joints[size_t(jg)];
-      const int sym = cfg.resolve.symmetric_hinge_axis ? symmetry_axis(J.mov_pc, J.mov_box) : -1;
+      // The symmetry axis serves a hinge, or the blocked share of the hinge hypothesis.
+      const bool sym_used = cfg.resolve.symmetric_hinge_axis && (embree || dec[size_t(p)].type == MotionType::kRotation);
+      const int sym = sym_used ? symmetry_axis(J.mov_pc, J.mov_box) : -1;
       if (embree) {
         // A symmetric part turns in place about its symmetry axis (set below if it stays a hinge).
         const TriangleBvh bvh(*embree, joint_obstacles(sh, J));
         const TypeAnnotation &r = rsel[size_t(p)], &t = tsel[size_t(p)];
-        const Vec3f ra = sym >= 0 ? Vec3f(J.mov_box.R.col(sym)) : r.axis, rp = sym >= 0 ? J.mov_box.c : r.pivot;
+        const Vec3f ra = sym >= 0 ? Vec3f(J.mov_box.R.col(sym).normalized()) : r.axis, rp = sym >= 0 ? J.mov_box.c : r.pivot;
         blocked[size_t(p)] = {
             range_blocked_fraction(bvh, J, MotionType::kRotation, ra, rp, r.range.lo, r.range.hi),
             range_blocked_fraction(bvh, J, MotionType::kTranslation, t.axis, t.pivot, t.range.lo, t.range.hi)};

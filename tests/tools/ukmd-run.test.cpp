@@ -4,11 +4,11 @@
 
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
-#include <iterator>
 #include <string>
 
 #include <sys/wait.h>
+
+#include "ukmd/pipeline/mobility.h"
 
 namespace fs = std::filesystem;
 
@@ -66,16 +66,12 @@ TEST_CASE("ukmd-run: a resumed run writes the same checkpoints as an uninterrupt
   REQUIRE(run("ukmd-run", in + " -o " + (dir / "r").string() + sizes + " --stop-after 3") == 3);
   REQUIRE(run("ukmd-run", "--resume -o " + (dir / "r").string() + " --threads 1 -q") == 0);
   REQUIRE(run("ukmd-run", in + " -o " + (dir / "u").string() + sizes) == 0);
-  const auto slurp = [](const fs::path& p) {
-    std::ifstream f(p, std::ios::binary);
-    return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
-  };
   int compared = 0;
   for (const auto& e : fs::directory_iterator(dir / "u" / "checkpoints")) {
     const std::string name = e.path().filename().string();
     if (name == "timing.json") continue;
     CAPTURE(name);
-    CHECK(slurp(e.path()) == slurp(dir / "r" / "checkpoints" / name));
+    CHECK(ukmd::pipeline::read_text_file(e.path()) == ukmd::pipeline::read_text_file(dir / "r" / "checkpoints" / name));
     ++compared;
   }
   CHECK(compared >= 8);  // config, grouping, 4 stages, 2 encoders
