@@ -31,17 +31,6 @@ constexpr PaperRow kPaper[] = {
     {"Mean", {0.84, 0.80, 6.09, 9.12, 0.46}},
 };
 
-MotionType type_from_name(const std::string& s) {
-  if (s == "hinge" || s == "rotation") return MotionType::kRotation;
-  if (s == "slider" || s == "translation") return MotionType::kTranslation;
-  if (s == "static") return MotionType::kStatic;
-  throw std::invalid_argument("[pipeline] unknown part type '" + s + "'");
-}
-
-Vec3d vec3(const nlohmann::json& j) {
-  if (!j.is_array() || j.size() != 3) throw std::invalid_argument("[pipeline] expected a 3-vector: " + j.dump());
-  return {j[0].get<double>(), j[1].get<double>(), j[2].get<double>()};
-}
 }  // namespace
 
 double axis_error_deg(const Vec3d& a, const Vec3d& g) {
@@ -122,32 +111,24 @@ Metrics evaluate_parts(std::span<const EvalPart> parts, bool with_static, bool r
   return m;
 }
 
-std::vector<EvalPart> parts_from_shape_json(const nlohmann::json& shape) {
+std::vector<EvalPart> eval_parts(const ShapeResult& shape) {
   std::vector<EvalPart> out;
-  try {
-    const std::string id = shape.at("shape_id").get<std::string>();
-    for (const auto& p : shape.at("parts")) {
-      EvalPart e;
-      e.shape_id = id;
-      e.part = p.at("filtered_index").get<int32_t>();
-      e.pred = type_from_name(p.at("type").get<std::string>());
-      e.axis = vec3(p.at("axis"));
-      e.origin = vec3(p.at("origin"));
-      e.lo = p.at("range").at(0).get<double>();
-      e.hi = p.at("range").at(1).get<double>();
-      e.diag = p.at("part_diag").get<double>();
-      e.pose_offset = p.at("pose_offset").get<double>();
-      if (p.contains("trust")) e.trust = p.at("trust").at("value").get<double>();
-      const auto& g = p.at("gt");
-      e.gt = type_from_name(g.at("type").get<std::string>());
-      e.gt_axis = vec3(g.at("axis"));
-      e.gt_origin = vec3(g.at("origin"));
-      e.gt_min = g.at("range").at(0).get<double>();
-      e.gt_max = g.at("range").at(1).get<double>();
-      out.push_back(std::move(e));
-    }
-  } catch (const nlohmann::json::exception& ex) {
-    throw std::invalid_argument(std::string("[pipeline] malformed shape json: ") + ex.what());
+  for (const PartResult& p : shape.parts) {
+    EvalPart e;
+    e.shape_id = shape.shape_id;
+    e.part = p.filtered_index;
+    e.pred = p.type;
+    e.axis = p.axis;
+    e.origin = p.origin;
+    e.lo = p.lo, e.hi = p.hi;
+    e.diag = p.part_diag;
+    e.pose_offset = p.pose_offset;
+    if (p.trust) e.trust = p.trust_value();
+    e.gt = p.gt.type;
+    e.gt_axis = p.gt.axis;
+    e.gt_origin = p.gt.origin;
+    e.gt_min = p.gt.lo, e.gt_max = p.gt.hi;
+    out.push_back(std::move(e));
   }
   return out;
 }
@@ -255,17 +236,9 @@ nlohmann::json evaluate_runs(std::span<const std::filesystem::path> outs_given) 
       throw InputError("[pipeline] " + (out / "run.json").string() + " counts " + std::to_string(counted) +
                        " shapes, " + (out / "shapes").string() + " holds " + std::to_string(files.size()));
     for (const auto& f : files) {
-      std::vector<EvalPart> parts;
-      try {
-        parts = parts_from_shape_json(read_json_file(f));
-      } catch (const nlohmann::json::exception& e) {
-        throw InputError("[pipeline] " + f.string() + ": " + e.what());
-      }
-      for (const EvalPart& p : parts)
-        if (p.pred != MotionType::kStatic && !(p.axis.allFinite() && p.axis.norm() > 0))
-          throw InputError("[pipeline] " + f.string() + ": a moving part with axis of zero length");
-      if (!parts.empty()) ids.push_back(parts[0].shape_id);
-      for (auto& p : parts) all.push_back(std::move(p));
+      const ShapeResult shape = parse_shape_result(read_text_file(f), f.string());
+      if (!shape.parts.empty()) ids.push_back(shape.shape_id);
+      for (EvalPart& p : eval_parts(shape)) all.push_back(std::move(p));
     }
     const std::vector<std::string> test_ids = test_split(ids, frac, seed);
     const std::set<std::string> test(test_ids.begin(), test_ids.end());

@@ -15,6 +15,7 @@
 #include "ukmd/engine/render.h"
 #include "ukmd/pipeline/evaluate.h"
 #include "ukmd/pipeline/run.h"
+#include "ukmd/pipeline/shape_result.h"
 #include "ukmd/pipeline/urdf.h"
 
 namespace ukmd::pipeline {
@@ -31,16 +32,8 @@ struct PartView {
   const Part* part = nullptr;
   int32_t mobility_index = -1;
   GroundTruth pred, gt;   // shape frame; ranges relative to the loaded pose
-  json doc;               // the part's entry of shapes/<id>.json
+  double confidence = 0;  // the joint's confidence in its motion type
 };
-
-MotionType type_of(const std::string& s) {
-  if (s == "hinge" || s == "rotation") return MotionType::kRotation;
-  if (s == "slider" || s == "translation") return MotionType::kTranslation;
-  return MotionType::kStatic;
-}
-
-Vec3d vec3(const json& j) { return {j.at(0).get<double>(), j.at(1).get<double>(), j.at(2).get<double>()}; }
 
 std::string fmt(const char* f, double v) {
   char b[64];
@@ -180,44 +173,34 @@ struct ShapeViews {
   bool has_gt = false;
 };
 
-// One shapes/<id>.json against the reloaded shapes: its parts' predictions and ground truth.
-ShapeViews shape_views(const json& doc, const std::map<std::string, const Shape*>& by_id, const fs::path& input) {
-  const std::string id = doc.at("shape_id").get<std::string>();
+// One shape's result against the reloaded shapes: its parts' predictions and ground truth.
+ShapeViews shape_views(const ShapeResult& res, const std::map<std::string, const Shape*>& by_id, const fs::path& input) {
+  const std::string& id = res.shape_id;
   const auto it = by_id.find(id);
   if (it == by_id.end()) throw InputError("[export] shape " + id + " did not reload from " + input.string());
   const Shape& sh = *it->second;
   std::vector<PartView> views;
-  bool has_gt = false;
-  for (const json& p : doc.at("parts")) {
+  for (const PartResult& p : res.parts) {
     PartView v;
-    v.doc = p;
-    v.mobility_index = p.at("mobility_index").get<int32_t>();
-    const int32_t fi = p.at("filtered_index").get<int32_t>();
+    v.mobility_index = p.mobility_index;
+    const int32_t fi = p.filtered_index;
     if (fi < 0 || size_t(fi) >= sh.parts.size() || sh.parts[size_t(fi)].mobility_index != v.mobility_index)
       throw InputError("[export] shape " + id + ": reloaded parts differ from the run's (part " + std::to_string(fi) + ")");
     v.part = &sh.parts[size_t(fi)];
     if (v.part->mesh.F.rows() == 0) throw InputError("[export] shape " + id + ": reloaded without meshes");
-    v.pred.type = type_of(p.at("type").get<std::string>());
-    v.pred.axis = vec3(p.at("axis"));
-    v.pred.center = vec3(p.at("origin"));
-    v.pred.min = p.at("range").at(0).get<double>();
-    v.pred.max = p.at("range").at(1).get<double>();
-    if (p.contains("gt")) {
-      has_gt = true;
-      const json& g = p.at("gt");
-      v.gt.type = type_of(g.at("type").get<std::string>());
-      v.gt.axis = vec3(g.at("axis"));
-      v.gt.center = vec3(g.at("origin"));
-      const json& r = g.contains("range_rebased") ? g.at("range_rebased") : g.at("range");
-      v.gt.min = r.at(0).get<double>();
-      v.gt.max = r.at(1).get<double>();
-      if (v.gt.movable() && v.gt.axis.norm() == 0) v.gt.type = MotionType::kStatic;
-    }
-    if (v.pred.movable() && !(v.pred.axis.allFinite() && v.pred.axis.norm() > 0))
-      throw InputError("[export] shape " + id + ": part " + std::to_string(fi) + " moves about an axis of zero length");
+    v.pred.type = p.type;
+    v.pred.axis = p.axis;
+    v.pred.center = p.origin;
+    v.pred.min = p.lo, v.pred.max = p.hi;
+    v.gt.type = p.gt.type;
+    v.gt.axis = p.gt.axis;
+    v.gt.center = p.gt.origin;
+    v.gt.min = p.gt.rebased_lo, v.gt.max = p.gt.rebased_hi;
+    if (v.gt.movable() && v.gt.axis.norm() == 0) v.gt.type = MotionType::kStatic;
+    v.confidence = p.confidence.joint;
     views.push_back(std::move(v));
   }
-  return {id, &sh, std::move(views), has_gt};
+  return {id, &sh, std::move(views), true};
 }
 
 }  // namespace
@@ -291,10 +274,9 @@ ExportSummary export_run(const fs::path& out, const ExportOptions& opt) {
   // partial export behind; errors name the file.
   std::vector<ShapeViews> all;
   for (const fs::path& f : files) {
+    const ShapeResult res = parse_shape_result(read_text_file(f), f.string());
     try {
-      all.push_back(shape_views(json::parse(read_text_file(f)), by_id, input));
-    } catch (const json::exception& e) {
-      throw InputError("[export] malformed " + f.string() + ": " + e.what());
+      all.push_back(shape_views(res, by_id, input));
     } catch (const InputError& e) {
       throw InputError(std::string(e.what()) + " (" + f.string() + ")");
     }
@@ -366,8 +348,7 @@ ExportSummary export_run(const fs::path& out, const ExportOptions& opt) {
                     << (v.pred.movable() ? vec_str(v.pred.axis) : "&ndash;") << "</td><td>"
                     << (v.pred.type == MotionType::kRotation ? vec_str(v.pred.center) : "&ndash;") << "</td><td>"
                     << range_str(v.pred.type, v.pred.min, v.pred.max) << "</td><td>";
-        const json* c = v.doc.contains("confidence") ? &v.doc["confidence"] : nullptr;
-        shapes_html << (c && c->contains("joint") && (*c)["joint"].is_number() ? fmt("%.3f", (*c)["joint"].get<double>()) : "-");
+        shapes_html << fmt("%.3f", v.confidence);
         if (has_gt)
           shapes_html << "</td><td>" << type_word(v.gt.type) << "</td><td>"
                       << (v.gt.movable() ? vec_str(v.gt.axis) : "&ndash;") << "</td><td>"

@@ -15,6 +15,7 @@
 #include "ukmd/engine/mesh.h"
 #include "ukmd/engine/parallel.h"
 #include "ukmd/engine/sampling.h"
+#include "ukmd/pipeline/checkpoint.h"
 #include "ukmd/pipeline/clearance.h"
 #include "ukmd/pipeline/dataset.h"
 #include "ukmd/pipeline/embedding.h"
@@ -22,6 +23,7 @@
 #include "ukmd/pipeline/motion.h"
 #include "ukmd/pipeline/motion_joint.h"
 #include "ukmd/pipeline/resolve.h"
+#include "ukmd/pipeline/shape_result.h"
 #include "ukmd/pipeline/symmetry.h"
 
 namespace ukmd::pipeline {
@@ -59,52 +61,6 @@ json read_json(const fs::path& p) {
 }
 
 const char* type_key(MotionType t) { return t == MotionType::kRotation ? "rotation" : "translation"; }
-const char* out_type(MotionType t) {
-  return t == MotionType::kRotation ? "hinge" : t == MotionType::kTranslation ? "slider" : "static";
-}
-json vec(const Vec3f& v) { return json::array({v.x(), v.y(), v.z()}); }
-json vec(const Vec3d& v) { return json::array({v.x(), v.y(), v.z()}); }
-Vec3f vec3f(const json& j) { return {j.at(0).get<float>(), j.at(1).get<float>(), j.at(2).get<float>()}; }
-
-json annotation_json(const TypeAnnotation& a) {
-  return {{"iteration", a.iteration}, {"group_loss", a.group_loss}, {"axis", vec(a.axis)},
-          {"pivot", vec(a.pivot)},   {"group", a.group},            {"values", a.values},
-          {"errors", a.errors}};
-}
-
-// The range and confidence are derived from the stored values and errors with the
-// current resolve settings, so a resumed run may change them without re-fitting.
-TypeAnnotation annotation_from(const json& j, MotionType type, const RangeConfig& range_cfg) {
-  TypeAnnotation a;
-  a.iteration = j.at("iteration").get<int>();
-  a.group_loss = j.at("group_loss").get<double>();
-  a.axis = vec3f(j.at("axis"));
-  a.pivot = vec3f(j.at("pivot"));
-  a.group = j.at("group").get<std::vector<int32_t>>();
-  a.values = j.at("values").get<std::vector<float>>();
-  a.errors = j.at("errors").get<std::vector<float>>();
-  a.range = motion_range(type, a.values, a.errors, range_cfg);
-  return a;
-}
-
-// A checkpoint that does not fit this run (another run's, or damaged) is refused, naming it.
-[[noreturn]] void bad_checkpoint(const fs::path& p, const std::string& why) {
-  throw InputError("[pipeline] --resume: " + p.string() + " " + why + " (start again with --force)");
-}
-
-// f() reading the parsed checkpoint `p`; a missing key or a value of the wrong kind names it.
-template <class F>
-auto checkpoint_field(const fs::path& p, F&& f) {
-  try {
-    return f();
-  } catch (const json::exception& e) {
-    bad_checkpoint(p, std::string("is malformed: ") + e.what());
-  }
-}
-
-bool indices_in_range(const std::vector<int32_t>& v, int32_t n) {
-  return std::all_of(v.begin(), v.end(), [&](int32_t i) { return i >= 0 && i < n; });
-}
 
 // Sigma (mean OBB half-extent) and AABB diagonal of `samples` surface samples of a mesh.
 std::pair<double, double> part_measures(const Mesh& mesh, int samples, Rng rng) {
@@ -122,10 +78,8 @@ void write_file_atomic(const fs::path& path, const std::string& text) { write_fi
 std::pair<fs::path, RunConfig> checkpointed_run(const fs::path& out) {
   const fs::path p = out / "checkpoints" / "config.json";
   if (!fs::exists(p)) throw InputError("[pipeline] no checkpointed run in " + out.string());
-  const json j = read_json(p);
-  RunConfig c = RunConfig::make(j.at("config").at("profile").get<std::string>());
-  apply_run_config_json(j.at("config"), c);
-  return {fs::path(j.at("input").get<std::string>()), c};
+  RunCheckpoint r = parse_run_checkpoint(read_file(p), p.string());
+  return {std::move(r.input), std::move(r.config)};
 }
 
 Dataset load_run_dataset(const fs::path& input, const RunConfig& cfg) {
@@ -142,8 +96,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
     if (opt.log) opt.log(s);
   };
   const fs::path ck = out / "checkpoints";
-  const json cfg_json = run_config_to_json(cfg);
-  const json stored = {{"input", fs::absolute(input).lexically_normal().string()}, {"config", cfg_json}};
+  const RunCheckpoint this_run{fs::absolute(input).lexically_normal(), cfg};
 
   // ---- output folder policy
   const bool has_run = fs::exists(ck / "config.json") || fs::exists(out / "run.json") || fs::exists(out / "shapes");
@@ -155,29 +108,21 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
     fs::remove(out / "run.json");
   }
   if (opt.resume && fs::exists(ck / "config.json")) {
-    // Resolve settings act only after the last checkpoint, so they may change on resume.
-    json old = read_json(ck / "config.json"), now = stored;
-    // Read back through the current reader: a key added since the checkpoint was written
+    // Resolve settings act only after the last checkpoint, so they may change on resume. The
+    // checkpoint is read back through the current reader: a key added since it was written
     // takes its default, which is the behaviour the checkpoint was computed with.
-    if (old.contains("config")) {
-      try {
-        RunConfig was = RunConfig::make(old["config"].at("profile").get<std::string>());
-        apply_run_config_json(old["config"], was);
-        old["config"] = run_config_to_json(was);
-      } catch (const std::exception& e) {
-        throw OutputExists("[pipeline] --resume: unreadable configuration in " + (ck / "config.json").string() + ": " +
-                           e.what());
-      }
-    }
-    const bool resolve_changed = old.contains("config") && old["config"].value("resolve", json()) != now["config"]["resolve"];
-    if (old.contains("config")) old["config"].erase("resolve");
+    const fs::path cf = ck / "config.json";
+    const json was = json::parse(run_checkpoint_json(parse_run_checkpoint(read_file(cf), cf.string())));
+    json old = was, now = json::parse(run_checkpoint_json(this_run));
+    const bool resolve_changed = old["config"]["resolve"] != now["config"]["resolve"];
+    old["config"].erase("resolve");
     now["config"].erase("resolve");
     if (old != now)
       throw OutputExists("[pipeline] --resume: the input or configuration differs from the checkpointed run in " +
                          out.string());
     if (resolve_changed) {
       log("resolve settings differ from the checkpointed run: resolving the stored fits again");
-      write_file_atomic(ck / "config.json", stored.dump(1));
+      write_file_atomic(cf, run_checkpoint_json(this_run));
     }
   }
   json timing = fs::exists(ck / "timing.json") ? read_json(ck / "timing.json") : json::object();
@@ -226,7 +171,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
   if (data.joints.size() < 2) throw InputError("[pipeline] " + input.string() + ": the category has fewer than 2 joints");
   // Only now does `out` become a run: input that does not load leaves nothing behind.
   fs::create_directories(ck);
-  if (!fs::exists(ck / "config.json")) write_file_atomic(ck / "config.json", stored.dump(1));
+  if (!fs::exists(ck / "config.json")) write_file_atomic(ck / "config.json", run_checkpoint_json(this_run));
   record_time("load", since(t0));
   const int32_t N = static_cast<int32_t>(data.joints.size());
   sum.shapes = int(data.shapes.size());
@@ -241,29 +186,14 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
   Grouping grouping;
   if (fs::exists(ck / "grouping.json")) {
     const fs::path gf = ck / "grouping.json";
-    const json g = read_json(gf);
-    grouping = checkpoint_field(gf, [&] {
-      Grouping x;
-      x.n = g.at("n").get<int32_t>();
-      x.distance = g.at("distance").get<std::vector<double>>();
-      x.clusters = g.at("clusters").get<std::vector<std::vector<int32_t>>>();
-      x.epochs = g.at("epochs").get<int64_t>();
-      return x;
-    });
-    if (grouping.n != N) bad_checkpoint(gf, "has " + std::to_string(grouping.n) + " joints, the run " + std::to_string(N));
-    if (grouping.distance.size() != size_t(N) * size_t(N) || grouping.clusters.size() != size_t(N))
-      bad_checkpoint(gf, "does not hold N x N distances and N clusters");
-    for (const auto& c : grouping.clusters)
-      if (!indices_in_range(c, N)) bad_checkpoint(gf, "has a cluster member outside 0.." + std::to_string(N - 1));
+    grouping = parse_grouping_checkpoint(read_file(gf), N, gf.string());
     ++sum.checkpoints_loaded;
   } else {
     t0 = Clock::now();
     GroupingConfig gc = cfg.grouping;
     gc.cluster_size = cluster;
     grouping = compute_grouping(data.joints, gc, [&](int64_t d, int64_t t) { report("grouping", -1, 0, d, t); });
-    const json g = {{"n", grouping.n}, {"distance", grouping.distance}, {"clusters", grouping.clusters},
-                    {"epochs", grouping.epochs}};
-    write_file_atomic(ck / "grouping.json", g.dump());
+    write_file_atomic(ck / "grouping.json", grouping_checkpoint_json(grouping));
     record_time("grouping", since(t0));
     log("grouping done (" + std::to_string(grouping.epochs) + " pair-epochs)");
     if (checkpoint_hit()) return sum;
@@ -295,20 +225,11 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
       const std::string name = "it" + std::to_string(it) + "_" + type_key(type);
       const fs::path jf = ck / (name + ".json"), ef = ck / (name + ".encoder");
       if (fs::exists(jf)) {
-        const json j = read_json(jf);
-        std::vector<TypeAnnotation> a = checkpoint_field(jf, [&] {
-          std::vector<TypeAnnotation> v;
-          for (const json& e : j.at("joints")) v.push_back(annotation_from(e, type, cfg.resolve.range));
-          return v;
-        });
-        if (a.size() != size_t(N)) bad_checkpoint(jf, "has " + std::to_string(a.size()) + " joints, the run " + std::to_string(N));
-        for (const TypeAnnotation& x : a)
-          if (!indices_in_range(x.group, N) || x.values.size() != x.errors.size() || x.values.empty())
-            bad_checkpoint(jf, "has a joint whose group or validation does not fit the run");
-        ann[ti].push_back(std::move(a));
-        if (j.contains("alpha")) {
+        StageCheckpoint c = parse_stage_checkpoint(read_file(jf), type, cfg.resolve.range, N, jf.string());
+        ann[ti].push_back(std::move(c.joints));
+        if (c.alpha) {
           enc_file[ti] = ef;
-          enc_alpha[ti] = checkpoint_field(jf, [&] { return j.at("alpha").get<double>(); });
+          enc_alpha[ti] = *c.alpha;
           enc[ti].reset();  // reloaded from this checkpoint when next needed
         }
         ++sum.checkpoints_loaded;
@@ -346,7 +267,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
         report(type_key(type), it, step, e, 2 * int64_t(N), work[size_t(step)].fit * double(e) / double(N));
       }
       // Encoder training on this iteration's errors (§5.4; it = 0 only with G11).
-      json step_json = json::object();
+      StageCheckpoint stage;
       if (it >= 1 || cfg.iteration.train_after_iteration0) {
         report(std::string(type_key(type)) + " encoder", it, step, N, 2 * int64_t(N), work[size_t(step)].fit);
         ensure_encoder(ti);
@@ -362,8 +283,8 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
         enc[ti]->save(ef);  // atomic and durable (engine/file.h)
         enc_file[ti] = ef;
         enc_alpha[ti] = enc[ti]->alpha();
-        step_json["alpha"] = enc_alpha[ti];
-        step_json["encoder_loss"] = loss;
+        stage.alpha = enc_alpha[ti];
+        stage.encoder_loss = loss;
       }
       // Validation against the whole cluster (§6.1), axis and pivot fixed.
       std::vector<MotionGroup> vgroups(static_cast<size_t>(N));
@@ -385,10 +306,9 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
         report(type_key(type), it, step, N + int64_t(e), 2 * int64_t(N),
                work[size_t(step)].fit + work[size_t(step)].encoder + work[size_t(step)].validation * double(e) / double(N));
       }
-      std::vector<TypeAnnotation> a(static_cast<size_t>(N));
-      json arr = json::array();
+      stage.joints.resize(static_cast<size_t>(N));
       for (int32_t s = 0; s < N; ++s) {
-        TypeAnnotation& x = a[size_t(s)];
+        TypeAnnotation& x = stage.joints[size_t(s)];
         x.iteration = it;
         x.group_loss = fits[size_t(s)].group_loss;
         x.axis = fits[size_t(s)].axis_snapped;
@@ -397,14 +317,11 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
         for (int32_t t : groups[size_t(s)].targets) x.group.push_back(t);
         x.values = vals[size_t(s)].values;
         x.errors = vals[size_t(s)].errors;
-        arr.push_back(annotation_json(x));
       }
-      step_json["joints"] = std::move(arr);
-      write_file_atomic(jf, step_json.dump());
-      // Reload through JSON so a resumed and an uninterrupted run hold identical values.
-      std::vector<TypeAnnotation> back;
-      for (const json& x : step_json["joints"]) back.push_back(annotation_from(x, type, cfg.resolve.range));
-      ann[ti].push_back(std::move(back));
+      const std::string text = stage_checkpoint_json(stage);
+      write_file_atomic(jf, text);
+      // Reload through the reader so a resumed and an uninterrupted run hold identical values.
+      ann[ti].push_back(parse_stage_checkpoint(text, type, cfg.resolve.range, N, jf.string()).joints);
       record_time(name, since(t0));
       log(name + " done");
       if (checkpoint_hit()) return sum;
@@ -470,62 +387,42 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
       diag[size_t(p)] = dg;
     }
     const std::vector<PartStaticDecision> st = decide_static(sin, cfg.resolve);
-    json parts = json::array();
+    ShapeResult res{sh.id, sh.category, sh.up_rotation, {}};
     for (int32_t p = 0; p < n; ++p) {
       const Part& part = sh.parts[size_t(p)];
       const Joint& J = data.joints[size_t(sh.first_joint + p)];
       const JointDecision& d = dec[size_t(p)];
       const TypeAnnotation& c = d.chosen();
-      const MotionType type = st[size_t(p)].is_static ? MotionType::kStatic : d.type;
-      ++predicted[out_type(type)];
-      std::vector<int32_t> mov, base;
-      for (int32_t m : J.mov_part_indices) mov.push_back(sh.parts[size_t(m)].mobility_index);
-      for (int32_t b : J.base_part_indices) base.push_back(sh.parts[size_t(b)].mobility_index);
+      PartResult r;
+      r.mobility_index = part.mobility_index;
+      r.filtered_index = p;
+      r.name = part.name;
+      r.type = st[size_t(p)].is_static ? MotionType::kStatic : d.type;
+      r.motion = d.type;
+      ++predicted[std::string(motion_name(r.type))];
+      r.axis = c.axis.cast<double>();
+      r.origin = c.pivot.cast<double>();
+      r.origin_used = d.type == MotionType::kRotation;
+      r.symmetry_axis = symmetric[size_t(p)];
+      r.lo = c.range.lo, r.hi = c.range.hi;
+      for (int32_t m : J.mov_part_indices) r.moving_group.push_back(sh.parts[size_t(m)].mobility_index);
+      for (int32_t b : J.base_part_indices) r.base.push_back(sh.parts[size_t(b)].mobility_index);
+      r.confidence = {rsel[size_t(p)].range.confidence, tsel[size_t(p)].range.confidence, d.confidence,
+                      st[size_t(p)].c_mov, st[size_t(p)].c_base};
+      const JointTrust& t = trust[size_t(p)];
+      r.trust = {t.value, t.agreement, t.margin, t.fit};
+      r.chosen_rotation = rsel[size_t(p)].iteration, r.chosen_translation = tsel[size_t(p)].iteration;
+      r.group = c.group;
+      r.n_valid = c.range.n_valid, r.n_bins = c.range.n_bins;
+      r.root = part.is_root;
+      r.sigma = sin[size_t(p)].sigma, r.part_diag = diag[size_t(p)];
       const GroundTruth& g = part.gt;
-      json gt = {{"type", out_type(g.type)},
-                 {"axis", vec(g.axis)},
-                 {"origin", vec(g.center)},
-                 {"range", {g.min, g.max}},
-                 {"range_rebased", {g.rebased_min(), g.rebased_max()}}};
-      parts.push_back({{"mobility_index", part.mobility_index},
-                       {"filtered_index", p},
-                       {"name", part.name},
-                       {"type", out_type(type)},
-                       {"motion", out_type(d.type)},
-                       {"axis", vec(c.axis)},
-                       {"origin", vec(c.pivot)},
-                       {"origin_used", d.type == MotionType::kRotation},
-                       {"symmetry_axis", bool(symmetric[size_t(p)])},
-                       {"range", {c.range.lo, c.range.hi}},
-                       {"units", d.type == MotionType::kRotation ? "radians" : "length"},
-                       {"moving_group", mov},
-                       {"base", base},
-                       {"confidence",
-                        {{"rotation", rsel[size_t(p)].range.confidence},
-                         {"translation", tsel[size_t(p)].range.confidence},
-                         {"joint", d.confidence},
-                         {"moving", st[size_t(p)].c_mov},
-                         {"base", st[size_t(p)].c_base}}},
-                       {"trust",
-                        {{"value", trust[size_t(p)].value},
-                         {"agreement", trust[size_t(p)].agreement},
-                         {"margin", trust[size_t(p)].margin},
-                         {"fit", trust[size_t(p)].fit}}},
-                       {"chosen_iteration", {{"rotation", rsel[size_t(p)].iteration}, {"translation", tsel[size_t(p)].iteration}}},
-                       {"group", c.group},
-                       {"n_valid", c.range.n_valid},
-                       {"n_bins", c.range.n_bins},
-                       {"root", part.is_root},
-                       {"sigma", sin[size_t(p)].sigma},
-                       {"part_diag", diag[size_t(p)]},
-                       {"pose_offset", g.pose_offset},
-                       {"gt", gt}});
-      if (embree) parts.back()["blocked"] = {{"rotation", blocked[size_t(p)][0]}, {"translation", blocked[size_t(p)][1]}};
+      r.pose_offset = g.pose_offset;
+      r.gt = {g.type, g.axis, g.center, g.min, g.max, g.rebased_min(), g.rebased_max()};
+      if (embree) r.blocked = blocked[size_t(p)];
+      res.parts.push_back(std::move(r));
     }
-    const json doc = {{"shape_id", sh.id}, {"category", sh.category}, {"up_rotation", sh.up_rotation},
-                      {"frame", "shape frame after pose variation (+Y up); range 0 = this pose"},
-                      {"parts", parts}};
-    write_file_atomic(out / "shapes" / (sh.id + ".json"), doc.dump(1));
+    write_file_atomic(out / "shapes" / (sh.id + ".json"), shape_result_json(res));
   }
   record_time("resolve", since(t0));
 
@@ -538,16 +435,16 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
     ++drop_counts[std::string(to_string(d.reason))];
   }
   std::map<std::string, int> gt_counts;
-  for (const Joint& j : data.joints) ++gt_counts[out_type(j.gt.type)];
+  for (const Joint& j : data.joints) ++gt_counts[std::string(motion_name(j.gt.type))];
   double total = 0;
   for (auto it = timing.begin(); it != timing.end(); ++it) total += it->get<double>();
   json run = {{"format", kFormat},
               {"versions", {{"ukmd", kVersion}, {"run_format", kFormat}}},
-              {"input", stored["input"]},
+              {"input", this_run.input.string()},
               {"category", data.category},
               {"seed", cfg.seed},
               {"threads", num_threads()},
-              {"config", cfg_json},
+              {"config", run_config_to_json(cfg)},
               {"counts",
                {{"folders", data.stats.folders}, {"shapes", sum.shapes}, {"parts", sum.parts}, {"joints", N},
                 {"gt", gt_counts}, {"predicted", predicted}}},

@@ -31,6 +31,7 @@
 
 #include "ukmd/engine/types.h"
 #include "ukmd/pipeline/mobility.h"
+#include "ukmd/pipeline/shape_result.h"
 
 namespace ukmd::pipeline {
 
@@ -71,8 +72,8 @@ double range_iou(MotionType type, double lo, double hi, double gt_lo, double gt_
 
 Metrics evaluate_parts(std::span<const EvalPart> parts, bool with_static, bool rebased);
 
-// The parts of one shapes/<id>.json document. Throws std::invalid_argument when malformed.
-std::vector<EvalPart> parts_from_shape_json(const nlohmann::json& shape);
+// The parts of one shape's result.
+std::vector<EvalPart> eval_parts(const ShapeResult& shape);
 
 // The test shapes (1 - train_fraction) of a seeded split over `ids` (sorted first): the train
 // set is the first round(train_fraction n) of a seeded permutation (§1.8).
