@@ -10,6 +10,7 @@ option(UKMD_BUILD_BENCH "Build ukmd-bench (Google Benchmark)" ON)
 option(UKMD_BUILD_TOOLS "Build the command-line tools" ON)
 option(UKMD_WERROR "Treat warnings as errors" OFF)
 option(UKMD_SANITIZE_ADDRESS "Build with AddressSanitizer and UBSan" OFF)
+option(UKMD_FUZZ "Build the libFuzzer targets in tests/fuzz (clang)" OFF)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -45,6 +46,9 @@ if(UKMD_SANITIZE_ADDRESS)
   target_compile_options(ukmd_flags INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
   target_link_options(ukmd_flags INTERFACE -fsanitize=address,undefined)
 endif()
+if(UKMD_FUZZ)
+  include(cmake/libFuzzer.cmake)
+endif()
 
 # ukmd_library(<name> DEPS <targets...>): sources in <name>/src, public headers in
 # <name>/include/ukmd/<name>; exported as ukmd::<name>.
@@ -78,6 +82,13 @@ ukmd_library(engine DEPS Eigen3::Eigen OpenMP::OpenMP_CXX embree nanoflann::nano
 ukmd_library(autodiff DEPS ukmd::engine)
 ukmd_library(nn DEPS ukmd::autodiff)
 ukmd_library(pipeline DEPS ukmd::nn nlohmann_json::nlohmann_json)
+if(UKMD_FUZZ)
+  # Coverage guides the fuzzers (tests/fuzz) through the readers they drive; only those
+  # sources carry it, so the rest of the suite runs at sanitizer speed, not coverage speed.
+  set_source_files_properties(engine/src/mesh.cpp nn/src/state_io.cpp pipeline/src/mobility.cpp
+    pipeline/src/checkpoint.cpp pipeline/src/shape_result.cpp pipeline/src/run_config.cpp
+    PROPERTIES COMPILE_OPTIONS -fsanitize=fuzzer-no-link)
+endif()
 # ukmd_flags is private to each library but must appear in the export set.
 install(TARGETS ukmd_flags EXPORT ukmdTargets)
 

@@ -59,7 +59,7 @@ ukmd::Mesh sphere_mesh(int64_t faces) {
 ukmd::Mesh rotated_box_mesh(uint64_t seed) {
   ukmd::Rng rng(seed);
   ukmd::Box box;
-  box.R = Eigen::Quaternionf(float(rng.normal()), float(rng.normal()), float(rng.normal()), float(rng.normal()))
+  box.R = Eigen::Quaternionf{float(rng.normal()), float(rng.normal()), float(rng.normal()), float(rng.normal())}
               .normalized()
               .toRotationMatrix();
   box.z = ukmd::Vec3f(0.2f, 0.5f, 0.9f);

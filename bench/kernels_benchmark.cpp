@@ -116,12 +116,12 @@ struct BoxProblem {
     X.resize(joints * points, 3);
     off.push_back(0);
     for (int64_t j = 0; j < joints; ++j) {
-      const ukmd::Vec3T<float> a(float(rng.normal()), float(rng.normal()), float(rng.normal()));
-      const ukmd::Vec3T<float> c(0.1f * float(rng.normal()), 0.1f * float(rng.normal()), 0.1f * float(rng.normal()));
-      ukmd::OrientedBox<float> b(ukmd::rodrigues<float>(a, float(rng.uniform(-3, 3))),
+      const ukmd::Vec3T<float> a{float(rng.normal()), float(rng.normal()), float(rng.normal())};
+      const ukmd::Vec3T<float> c{0.1f * float(rng.normal()), 0.1f * float(rng.normal()), 0.1f * float(rng.normal())};
+      ukmd::OrientedBox<float> b{ukmd::rodrigues<float>(a, float(rng.uniform(-3, 3))),
                                  c + ukmd::Vec3T<float>(0.2f, 0.0f, 0.1f),
-                                 ukmd::Vec3T<float>(float(rng.uniform(0.1, 0.3)), float(rng.uniform(0.1, 0.3)),
-                                                    float(rng.uniform(0.1, 0.3))));
+                                 ukmd::Vec3T<float>{float(rng.uniform(0.1, 0.3)), float(rng.uniform(0.1, 0.3)),
+                                                    float(rng.uniform(0.1, 0.3))}};
       boxes.push_back(b);
       motions.push_back({ukmd::MotionType::Hinge, a, c, float(rng.uniform(0.5, 1.5))});
       for (int64_t i = 0; i < points; ++i)

@@ -33,7 +33,7 @@ add_test(NAME consumer/find_package
     -DUKMD_BINARY_DIR=${PROJECT_BINARY_DIR}
     -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
     -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer-work
-    -DCMAKE_GENERATOR=${CMAKE_GENERATOR}
+    -DCMAKE_GENERATOR=${CMAKE_GENERATOR} -DCMAKE_CXX_COMPILER=${CMAKE_CXX_COMPILER}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
 set_tests_properties(consumer/find_package PROPERTIES TIMEOUT 600)
 
@@ -41,3 +41,7 @@ set_tests_properties(consumer/find_package PROPERTIES TIMEOUT 600)
 add_test(NAME build/no_mutable_globals
   COMMAND ${CMAKE_COMMAND} -DUKMD_BINARY_DIR=${PROJECT_BINARY_DIR}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/check_globals.cmake)
+
+if(UKMD_FUZZ)
+  add_subdirectory(fuzz)
+endif()

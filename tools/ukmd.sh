@@ -2,9 +2,12 @@
 # ukmd set-up and entry point. On a fresh Debian 12 machine (as root) it installs the Debian
 # packages the project needs when any is missing, configures, builds, then:
 #   tools/ukmd.sh demo   runs the main job on the embedded demo
-#   tools/ukmd.sh test   runs the whole test suite (what .ci/run calls)
+#   tools/ukmd.sh test   runs the whole test suite (what .ci/run calls): the release build's,
+#                        then the debug build's (clang, AddressSanitizer + UBSan), whose
+#                        suite also runs each libFuzzer target for 20 s (ctest label fuzz)
 #   tools/ukmd.sh build  only builds
-# Environment: UKMD_PRESET (release | portable | debug; default release), UKMD_JOBS.
+# Environment: UKMD_PRESET (release | portable | debug; default release) for build and demo,
+# UKMD_TEST_PRESETS (default "release debug") for test, UKMD_JOBS.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
@@ -12,10 +15,11 @@ preset=${UKMD_PRESET:-release}
 jobs=${UKMD_JOBS:-$(nproc)}
 
 packages=(build-essential cmake libeigen3-dev libembree-dev libnanoflann-dev libfmt-dev
-  doctest-dev libbenchmark-dev nlohmann-json3-dev libcli11-dev libstb-dev liburdfdom-tools)
+  doctest-dev libbenchmark-dev nlohmann-json3-dev libcli11-dev libstb-dev liburdfdom-tools
+  clang-14 libclang-rt-14-dev libomp-14-dev libfuzzer-14-dev)
 
 ensure_packages() {
-  local missing=()
+  local missing=() p
   for p in "${packages[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
   done
@@ -32,8 +36,8 @@ ensure_packages() {
 
 build() {
   ensure_packages
-  cmake --preset "$preset" >/dev/null
-  cmake --build --preset "$preset" -j "$jobs"
+  cmake --preset "${1:-$preset}" >/dev/null
+  cmake --build --preset "${1:-$preset}" -j "$jobs"
 }
 
 case "${1:-}" in
@@ -45,8 +49,11 @@ case "${1:-}" in
     exec "build/$preset/tools/ukmd-run" --demo -o "${UKMD_DEMO_OUT:-/tmp/ukmd-run-demo}" "$@"
     ;;
   test)
-    build
-    ctest --preset "$preset" -j "$jobs"
+    for test_preset in ${UKMD_TEST_PRESETS:-release debug}; do
+      echo "ukmd: the $test_preset build's suite"
+      build "$test_preset"
+      ctest --preset "$test_preset" -j "$jobs"
+    done
     ;;
   *)
     echo "usage: tools/ukmd.sh demo|test|build" >&2

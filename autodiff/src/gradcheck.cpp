@@ -45,7 +45,10 @@ GradCheckResult grad_check(const GradFunction& f, const std::vector<GradInput>& 
 
   Rng rng(opt.seed);
   std::vector<double> w(y.numel());
-  for (double& v : w) v = (rng.uniform() < 0.5 ? -1.0 : 1.0) * rng.uniform(0.5, 1.5);
+  for (double& v : w) {  // two draws in a fixed order (the operands of * are unsequenced)
+    const double sign = rng.uniform() < 0.5 ? -1.0 : 1.0;
+    v = sign * rng.uniform(0.5, 1.5);
+  }
   t.backward(y, w.data());
   std::vector<std::vector<double>> analytic(inputs.size());
   for (size_t k = 0; k < inputs.size(); ++k)

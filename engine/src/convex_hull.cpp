@@ -150,6 +150,7 @@ class QuickHull {
     if (i3 < 0) return false;  // flat
     // Orient so i3 is below face (i0, i1, i2), i.e. the face looks outward.
     if (nrm.dot(P(i3) - p0) > 0) std::swap(i1, i2);
+    interior_ = (P(i0) + P(i1) + P(i2) + P(i3)) / 4;  // strictly inside every later hull
     const int32_t f0 = make_face(i0, i1, i2);
     const int32_t f1 = make_face(i0, i3, i1);
     const int32_t f2 = make_face(i1, i3, i2);
@@ -176,13 +177,13 @@ class QuickHull {
   struct HorizonEdge {
     int32_t a, b;     // edge as seen from the visible side
     int32_t outside;  // the non-visible face across it
+    int32_t inside;   // the visible face it bounds
   };
 
-  void add_point(int32_t fi) {
-    const int32_t eye = faces_[fi].far;
-    const Vec3d pe = P(eye);
+  // Floods the faces visible from pe (more than eps in front, or in forced_) from fi and
+  // collects the horizon edges around them.
+  void flood(int32_t fi, const Vec3d& pe) {
     ++pass_;
-    // Flood the visible region from fi (iterative DFS); collect horizon edges.
     visible_.clear();
     horizon_.clear();
     stack_.clear();
@@ -195,18 +196,51 @@ class QuickHull {
       for (int e = 0; e < 3; ++e) {
         const int32_t g = faces_[f].nb[e];
         if (faces_[g].visit == pass_) continue;
-        if (faces_[g].n.dot(pe) - faces_[g].d > eps_) {
+        const bool forced = std::find(forced_.begin(), forced_.end(), g) != forced_.end();
+        if (forced || faces_[g].n.dot(pe) - faces_[g].d > eps_) {
           faces_[g].visit = pass_;
           stack_.push_back(g);
         } else {
-          horizon_.push_back({faces_[f].v[e], faces_[f].v[(e + 1) % 3], g});
+          horizon_.push_back({faces_[f].v[e], faces_[f].v[(e + 1) % 3], g, f});
         }
       }
+    }
+  }
+
+  // A face across the horizon that the cone would fold over, or -1. An eye barely above a
+  // near-flat region can lie beyond a horizon edge (over a neighbour it is within eps of):
+  // the cone face on that edge then faces the hull's interior and swallows it. That
+  // neighbour must be replaced too.
+  int32_t folded_neighbour(const Vec3d& pe) const {
+    for (const HorizonEdge& h : horizon_) {
+      const Vec3d n = (P(h.b) - P(h.a)).cross(pe - P(h.a));
+      if (n.dot(interior_ - P(h.a)) >= 0) return h.outside;
+    }
+    return -1;
+  }
+
+  void add_point(int32_t fi) {
+    const int32_t eye = faces_[fi].far;
+    const Vec3d pe = P(eye);
+    // Flood the visible region from fi (iterative DFS); collect horizon edges. Grow it over
+    // near-coplanar neighbours the cone would fold over; one that is clearly behind the eye
+    // means the eye is within rounding noise of the hull (handled below as inside).
+    forced_.clear();
+    bool ok = true;
+    for (;;) {
+      flood(fi, pe);
+      const int32_t g = folded_neighbour(pe);
+      if (g < 0) break;
+      if (faces_[g].n.dot(pe) - faces_[g].d < -eps_ || forced_.size() >= faces_.size()) {
+        ok = false;
+        break;
+      }
+      forced_.push_back(g);
     }
     // Chain into one loop: a_{k+1} == b_k. Anything else (two loops, a pinched vertex) means
     // the eye is within rounding noise of the hull: treat it as inside.
     const size_t m = horizon_.size();
-    bool ok = m >= 3;
+    ok = ok && m >= 3;
     if (ok) {
       chain_.assign(1, 0);
       std::vector<char> used(m, 0);
@@ -280,7 +314,8 @@ class QuickHull {
   std::vector<Face> faces_;
   int32_t next_ = 0;
   int32_t pass_ = 0;
-  std::vector<int32_t> visible_, stack_;
+  Vec3d interior_ = Vec3d::Zero();
+  std::vector<int32_t> visible_, stack_, forced_;
   std::vector<HorizonEdge> horizon_;
   std::vector<size_t> chain_;
 };

@@ -77,6 +77,12 @@ void load_state(const std::filesystem::path& path, std::span<const StateEntry<T>
   if (!in) fail(path, "cannot open for reading");
   const std::vector<unsigned char> buf((std::istreambuf_iterator<char>(in)),
                                        std::istreambuf_iterator<char>());
+  parse_state(buf, path, entries);
+}
+
+template <class T>
+void parse_state(const std::vector<unsigned char>& buf, const std::filesystem::path& path,
+                 std::span<const StateEntry<T>> entries) {
   Reader r{path, buf};
   r.need(8, "the magic");
   if (std::memcmp(buf.data(), kMagic, 8) != 0) fail(path, "not a ukmd state file (bad magic)");
@@ -133,5 +139,9 @@ template void save_state(const std::filesystem::path&, std::span<const StateEntr
 template void save_state(const std::filesystem::path&, std::span<const StateEntry<double>>);
 template void load_state(const std::filesystem::path&, std::span<const StateEntry<float>>);
 template void load_state(const std::filesystem::path&, std::span<const StateEntry<double>>);
+template void parse_state(const std::vector<unsigned char>&, const std::filesystem::path&,
+                          std::span<const StateEntry<float>>);
+template void parse_state(const std::vector<unsigned char>&, const std::filesystem::path&,
+                          std::span<const StateEntry<double>>);
 
 }  // namespace ukmd::nn

@@ -45,7 +45,7 @@ namespace {
 json parse_json(std::string_view text, const std::string& file) {
   try {
     return json::parse(text.begin(), text.end());
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {  // also out_of_range: a number beyond double
     malformed(file, std::string("invalid JSON: ") + e.what());
   }
 }

@@ -19,7 +19,7 @@ using ukmd::Vec3f;
 namespace {
 
 ukmd::Mat3f random_rotation(ukmd::Rng& rng) {
-  Eigen::Quaterniond q(rng.normal(), rng.normal(), rng.normal(), rng.normal());
+  Eigen::Quaterniond q{rng.normal(), rng.normal(), rng.normal(), rng.normal()};
   return q.normalized().toRotationMatrix().cast<float>();
 }
 
@@ -32,6 +32,25 @@ ukmd::Mesh box_mesh(const Box& box) {
   m.F << 0, 2, 3, 0, 3, 1,  4, 5, 7, 4, 7, 6,  0, 1, 5, 0, 5, 4,
          2, 6, 7, 2, 7, 3,  0, 4, 6, 0, 6, 2,  1, 3, 7, 1, 7, 5;
   return m;
+}
+
+// A box at the origin, randomly turned, half extents in [0.01, 1).
+Box random_box(ukmd::Rng& rng) {
+  Box b;
+  b.R = random_rotation(rng);
+  b.z = Vec3f{float(rng.uniform(0.01, 1)), float(rng.uniform(0.01, 1)), float(rng.uniform(0.01, 1))};
+  return b;
+}
+
+// How far the farthest point of X lies outside the planes of h's faces (0 when all inside).
+double farthest_outside(const ukmd::PointsD& X, const ukmd::Hull3& h) {
+  double worst = 0;
+  for (const auto& f : h.faces) {
+    const ukmd::Vec3d p = X.row(f[0]), q = X.row(f[1]), r = X.row(f[2]);
+    const ukmd::Vec3d n = (q - p).cross(r - p).normalized();
+    worst = std::max(worst, ((X.rowwise() - p.transpose()) * n).maxCoeff());
+  }
+  return worst;
 }
 
 void check_frame(const Box& b) {
@@ -77,7 +96,7 @@ TEST_CASE("convex_hull_3d on sphere points keeps them all; degenerate sets give 
   ukmd::Rng rng(2);
   ukmd::PointsD S(300, 3);
   for (int i = 0; i < S.rows(); ++i) {
-    ukmd::Vec3d v(rng.normal(), rng.normal(), rng.normal());
+    ukmd::Vec3d v{rng.normal(), rng.normal(), rng.normal()};
     S.row(i) = v.normalized().transpose();
   }
   const ukmd::Hull3 h = ukmd::convex_hull_3d(S);
@@ -88,6 +107,31 @@ TEST_CASE("convex_hull_3d on sphere points keeps them all; degenerate sets give 
   CHECK(ukmd::convex_hull_3d(flat).empty());
   CHECK(ukmd::convex_hull_3d(ukmd::PointsD(3, 3).setRandom()).empty());
   CHECK(ukmd::convex_hull_3d(ukmd::PointsD(0, 3)).empty());
+}
+
+// Samples of flat box faces put many points within rounding of one plane; an eye barely
+// above such a region can lie beyond a horizon edge, and a cone face built there turns inward
+// and swallows the hull (seen as points 0.65 outside it, on an input differing from another in
+// the last bits). Each sample set is tried as is and jittered by a few float ulps.
+TEST_CASE("convex_hull_3d holds every point of box-surface samples, also jittered in the last bits") {
+  ukmd::Rng rng(5);
+  for (int trial = 0; trial < 24; ++trial) {
+    CAPTURE(trial);
+    const Box b = random_box(rng);
+    const ukmd::PointsD X0 = ukmd::sample_surface(box_mesh(b), 2048, rng).cast<double>();
+    for (int jitter = 0; jitter < 2; ++jitter) {
+      ukmd::PointsD X = X0;
+      if (jitter)
+        for (Eigen::Index i = 0; i < X.rows(); ++i)
+          for (int d = 0; d < 3; ++d) X(i, d) *= 1 + 2e-7 * rng.uniform(-1, 1);
+      const ukmd::Hull3 h = ukmd::convex_hull_3d(X);
+      REQUIRE(!h.empty());
+      const double worst = farthest_outside(X, h);
+      // A folded cone put points 65 % of the smallest half extent outside; what thick-plane
+      // reassignment leaves (convex_hull.h) stays under 3 % of it (measured: at most 1.5 %).
+      CHECK(worst < 0.03 * double(b.z.minCoeff()));
+    }
+  }
 }
 
 TEST_CASE("convex_hull_2d and min_area_rect") {
@@ -123,8 +167,8 @@ TEST_CASE("min_volume_box recovers random rotated boxes from surface samples") {
     CAPTURE(trial);
     Box truth;
     truth.R = random_rotation(rng);
-    truth.c = Vec3f(float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2)));
-    truth.z = Vec3f(float(rng.uniform(0.05, 1)), float(rng.uniform(0.05, 1)), float(rng.uniform(0.05, 1)));
+    truth.c = Vec3f{float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2))};
+    truth.z = Vec3f{float(rng.uniform(0.05, 1)), float(rng.uniform(0.05, 1)), float(rng.uniform(0.05, 1))};
     const Points X = ukmd::sample_surface(box_mesh(truth), 1024, rng);
     const Box b = ukmd::min_volume_box(X);
     check_frame(b);
@@ -149,8 +193,8 @@ TEST_CASE("y_aligned_box: rotation about +Y only, long horizontal axis first") {
     Box truth;
     const float phi = float(rng.uniform(-3.1, 3.1));
     truth.R = Eigen::AngleAxisf(phi, Vec3f::UnitY()).toRotationMatrix();
-    truth.c = Vec3f(float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)));
-    truth.z = Vec3f(float(rng.uniform(0.6, 1)), float(rng.uniform(0.1, 2)), float(rng.uniform(0.1, 0.5)));
+    truth.c = Vec3f{float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1))};
+    truth.z = Vec3f{float(rng.uniform(0.6, 1)), float(rng.uniform(0.1, 2)), float(rng.uniform(0.1, 0.5))};
     const Points X = ukmd::sample_surface(box_mesh(truth), 1024, rng);
     const Box b = ukmd::y_aligned_box(X);
     check_frame(b);
@@ -175,7 +219,7 @@ TEST_CASE("degenerate clouds fall back to PCA without crashing") {
   ukmd::Rng rng(3);
   const ukmd::Mat3f Rot = random_rotation(rng);
   Points flat(200, 3), line(50, 3);
-  for (int i = 0; i < 200; ++i) flat.row(i) = (Rot * Vec3f(float(rng.uniform(-1, 1)), float(rng.uniform(-0.5, 0.5)), 0)).transpose();
+  for (int i = 0; i < 200; ++i) flat.row(i) = (Rot * Vec3f{float(rng.uniform(-1, 1)), float(rng.uniform(-0.5, 0.5)), 0}).transpose();
   for (int i = 0; i < 50; ++i) line.row(i) = (Rot * Vec3f(float(rng.uniform(-1, 1)), 0, 0)).transpose();
   Points one(1, 3), two(2, 3), three(3, 3), dup(10, 3);
   one << 1, 2, 3;
@@ -247,9 +291,7 @@ TEST_CASE("convex_hull_3d stays a closed manifold on float samples of rotated bo
   ukmd::Rng rng(11);
   for (int trial = 0; trial < 6; ++trial) {
     CAPTURE(trial);
-    Box b;
-    b.R = random_rotation(rng);
-    b.z = Vec3f(float(rng.uniform(0.01, 1)), float(rng.uniform(0.01, 1)), float(rng.uniform(0.01, 1)));
+    const Box b = random_box(rng);
     const ukmd::PointsD X = ukmd::sample_surface(box_mesh(b), 2048, rng).cast<double>();
     const ukmd::Hull3 h = ukmd::convex_hull_3d(X);
     REQUIRE(!h.empty());
@@ -261,12 +303,7 @@ TEST_CASE("convex_hull_3d stays a closed manifold on float samples of rotated bo
     // Near-coplanar float input: thick-plane reassignment can leave a point slightly outside
     // an old face (a known limit, see convex_hull.h); bound it well below the box sizes.
     const double eps = 1e-6 * (X.cwiseAbs().maxCoeff() + 2);
-    double worst = 0;
-    for (const auto& f : h.faces) {
-      const ukmd::Vec3d p = X.row(f[0]), q = X.row(f[1]), r = X.row(f[2]);
-      const ukmd::Vec3d n = (q - p).cross(r - p).normalized();
-      worst = std::max(worst, ((X.rowwise() - p.transpose()) * n).maxCoeff());
-    }
+    const double worst = farthest_outside(X, h);
     CHECK(worst < 300 * eps);
   }
 }

@@ -30,9 +30,9 @@ Mesh triangle_soup(ukmd::Rng& rng, int nf) {
   m.V.resize(3 * nf, 3);
   m.F.resize(nf, 3);
   for (int f = 0; f < nf; ++f) {
-    const Vec3f c(float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)));
+    const Vec3f c{float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1))};
     for (int k = 0; k < 3; ++k) {
-      const Vec3f d(float(rng.uniform(-0.1, 0.1)), float(rng.uniform(-0.1, 0.1)), float(rng.uniform(-0.1, 0.1)));
+      const Vec3f d{float(rng.uniform(-0.1, 0.1)), float(rng.uniform(-0.1, 0.1)), float(rng.uniform(-0.1, 0.1))};
       m.V.row(3 * f + k) = (c + d).transpose();
       m.F(f, k) = 3 * f + k;
     }
@@ -58,7 +58,7 @@ TEST_CASE("closest_point_on_triangle matches dense barycentric search, degenerat
   ukmd::Rng rng(1);
   const Vec3f a(0, 0, 0), b(1, 0, 0), c(0.3f, 0.8f, 0.1f);
   for (int t = 0; t < 20; ++t) {
-    const Vec3f p(float(rng.uniform(-1, 2)), float(rng.uniform(-1, 2)), float(rng.uniform(-1, 1)));
+    const Vec3f p{float(rng.uniform(-1, 2)), float(rng.uniform(-1, 2)), float(rng.uniform(-1, 1))};
     const float exact = (ukmd::closest_point_on_triangle(p, a, b, c) - p).norm();
     float dense = std::numeric_limits<float>::infinity();
     const int n = 200;
@@ -156,9 +156,9 @@ TEST_CASE("mesh_distance is bracketed by dense surface samples on rotated cubes"
   for (int trial = 0; trial < 3; ++trial) {
     CAPTURE(trial);
     Mesh a = unit_cube(), b = unit_cube();
-    const Eigen::Quaternionf q(float(rng.normal()), float(rng.normal()), float(rng.normal()), float(rng.normal()));
+    const Eigen::Quaternionf q{float(rng.normal()), float(rng.normal()), float(rng.normal()), float(rng.normal())};
     const ukmd::Mat3f R = q.normalized().toRotationMatrix();
-    const Vec3f t(float(rng.uniform(1.6, 2.2)), float(rng.uniform(-0.5, 0.5)), float(rng.uniform(-0.5, 0.5)));
+    const Vec3f t{float(rng.uniform(1.6, 2.2)), float(rng.uniform(-0.5, 0.5)), float(rng.uniform(-0.5, 0.5))};
     for (int i = 0; i < b.V.rows(); ++i) b.V.row(i) = (R * (b.V.row(i).transpose() - Vec3f::Constant(0.5f)) + t).transpose();
     const float exact = std::sqrt(ukmd::mesh_distance(ukmd::TriangleBvh(device, a), ukmd::TriangleBvh(device, b)).sq_dist);
     const Points sa = ukmd::sample_surface(a, 20000, rng), sb = ukmd::sample_surface(b, 20000, rng);

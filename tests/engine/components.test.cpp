@@ -17,7 +17,7 @@ TEST_CASE("point_components separates clusters with deterministic labels") {
     truth[size_t(i)] = int(rng.below(3));  // interleaved order
     ukmd::Vec3f p;
     do {
-      p = ukmd::Vec3f(float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)));
+      p = ukmd::Vec3f{float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1))};
     } while (p.norm() > 1);
     X.row(i) = (centres[truth[size_t(i)]] + 0.5f * p).transpose();
   }

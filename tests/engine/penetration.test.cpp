@@ -21,7 +21,7 @@ using Mat3 = ukmd::Mat3T<double>;
 using PD = ukmd::PointsT<double>;
 
 Mat3 random_rotation(ukmd::Rng& rng) {
-  Vec3 a(rng.normal(), rng.normal(), rng.normal());
+  Vec3 a{rng.normal(), rng.normal(), rng.normal()};
   return ukmd::rodrigues<double>(a, rng.uniform(-3, 3));
 }
 
@@ -56,11 +56,11 @@ struct Problem {
 Problem random_problem(ukmd::Rng& rng, MotionType type, int n) {
   Problem p;
   p.box.R = random_rotation(rng);
-  p.box.c = Vec3(rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2));
-  p.box.z = Vec3(rng.uniform(0.2, 0.5), rng.uniform(0.2, 0.5), rng.uniform(0.2, 0.5));
+  p.box.c = Vec3{rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2)};
+  p.box.z = Vec3{rng.uniform(0.2, 0.5), rng.uniform(0.2, 0.5), rng.uniform(0.2, 0.5)};
   p.motion.type = type;
-  p.motion.axis = Vec3(rng.normal(), rng.normal(), rng.normal());
-  p.motion.pivot = p.box.c + Vec3(rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3));
+  p.motion.axis = Vec3{rng.normal(), rng.normal(), rng.normal()};
+  p.motion.pivot = p.box.c + Vec3{rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3)};
   p.motion.amount = type == MotionType::Hinge ? rng.uniform(0.3, 1.5) : rng.uniform(0.1, 0.4);
   p.X.resize(n, 3);
   for (int i = 0; i < n; ++i)

@@ -221,11 +221,12 @@ TEST_CASE("bad input: each broken shape is skipped with the right reason, the re
       {"800005", DropReason::kMissingFile},       {"800006", DropReason::kBadMesh},
       {"800008", DropReason::kMissingFile},       {"800009", DropReason::kBadMesh},
       {"800010", DropReason::kBadMesh}};
-  for (const auto& [id, reason] : want) {
+  for (const auto& kv : want) {
+    const std::string& id = kv.first;  // not a structured binding: clang 14 cannot capture one
     CAPTURE(id);
     const Drop* d = find_drop(ds, id);
     REQUIRE(d != nullptr);
-    CHECK(d->reason == reason);
+    CHECK(d->reason == kv.second);
   }
   CHECK(find_drop(ds, "800001")->detail.find("mobility_v2.json") != std::string::npos);
   CHECK(find_drop(ds, "800002")->detail.find("new-0.obj") != std::string::npos);

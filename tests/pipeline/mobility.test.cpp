@@ -80,6 +80,11 @@ TEST_CASE("parse_mobility maps joints and parses every limit form") {
 
 TEST_CASE("parse_mobility rejects bad input with the right reason") {
   CHECK(skip_reason("[{") == DropReason::kMalformedFile);
+  // A number beyond double (found by fuzz_shape_json): the JSON library throws out_of_range,
+  // not parse_error; it escaped as a crash.
+  CHECK(skip_reason(R"([{"id":1e5555}])") == DropReason::kMalformedFile);
+  CHECK_THROWS_AS(parse_result_objs(R"([{"id":0,"name":5e5555}])", "r.json"), ShapeSkipped);
+  CHECK_THROWS_AS(parse_meta_category(R"({"model_cat":"Box","v":-1e999})", "meta.json"), ShapeSkipped);
   CHECK(skip_reason(R"({"a":1})") == DropReason::kMalformedFile);
   CHECK(skip_reason(R"([{"joint":"hinge","parts":[{"id":1}],"jointData":{}}])") == DropReason::kMalformedFile);
   CHECK(skip_reason(R"([{"joint":"hinge","parts":[{"id":1}],"jointData":{"axis":{"origin":[0,0,0],

@@ -170,12 +170,14 @@ TEST_CASE("run_category: tiny collection end to end, refusal, resume equality") 
   REQUIRE(ss.completed);
   CHECK(ss.checkpoints_written == 0);
   CHECK(ss.checkpoints_loaded == 1 + 2 * cfg.iteration.iterations);
-  for (const auto& [name, text] : shape_files(a))
-    for (const auto& p : nlohmann::json::parse(text)["parts"]) {
+  for (const auto& [name, text] : shape_files(a)) {
+    const nlohmann::json sh = nlohmann::json::parse(text);  // a range-for over a temporary's member dangles
+    for (const auto& p : sh["parts"]) {
       CHECK(p["n_valid"] == 0);
       CHECK(p["range"][0].get<double>() == 0);
       CHECK(p["range"][1].get<double>() == 0);
     }
+  }
   CHECK(run_category(in, a, cfg, res).completed);
   CHECK(shape_files(a) == shape_files(b));
 }
@@ -353,13 +355,14 @@ TEST_CASE("run_category: demo-sized synthetic laptops, lids found as hinges with
   MESSAGE(evaluation_markdown(evaluate_runs(outs)));
   int lids = 0;
   for (const auto& [name, text] : shape_files(out)) {
+    const std::string& file = name;  // clang 14 cannot capture a structured binding
     const nlohmann::json sh = nlohmann::json::parse(text);
     int moving = 0;
     for (const auto& p : sh["parts"]) {
       moving += p["type"] != "static";
       if (p["gt"]["type"] != "hinge") continue;
       ++lids;
-      CAPTURE(name);
+      CAPTURE(file);
       CHECK(p["motion"] == "hinge");
       const auto v = [&](const char* k, const nlohmann::json& j) {
         return Vec3d(j[k][0].get<double>(), j[k][1].get<double>(), j[k][2].get<double>());

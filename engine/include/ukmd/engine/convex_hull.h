@@ -3,9 +3,13 @@
 //     hull as outward-oriented triangles over the input's point indices. A point within `eps`
 //     of the current hull counts as inside, so coplanar and duplicate points never become
 //     vertices; a near-coplanar eye point whose horizon is not a single loop is dropped as
-//     inside (it lies within rounding noise of the hull). Known limit: outside points of a
+//     inside (it lies within rounding noise of the hull). An eye barely above a near-flat
+//     region can lie beyond a horizon edge, over a neighbour it is within eps of; the cone
+//     face on that edge would face the interior and swallow the hull, so such a neighbour is
+//     replaced too (checked against a point inside the first simplex). Known limit: outside points of a
 //     deleted face are re-offered to the new cone faces only (classic quickhull), so on
-//     near-coplanar float input a few points can end up outside an old face by ~10-100 eps.
+//     near-coplanar float input a few points can end up outside an old face (box-surface
+//     samples: up to 1.5 % of the box's smallest half extent).
 //     min_volume_box therefore refits its final box on all points. Flat, collinear or
 //     < 4 point input (thickness below eps) gives an empty result: callers treat it as
 //     degenerate.

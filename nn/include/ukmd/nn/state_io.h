@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <span>
+#include <vector>
 
 #include "ukmd/nn/layers.h"
 
@@ -28,5 +29,10 @@ void save_state(const std::filesystem::path& path, std::span<const StateEntry<T>
 // has been validated (a failed load leaves the model unchanged).
 template <class T>
 void load_state(const std::filesystem::path& path, std::span<const StateEntry<T>> entries);
+
+// As load_state, from the file's bytes already in memory; `path` names it in messages.
+template <class T>
+void parse_state(const std::vector<unsigned char>& bytes, const std::filesystem::path& path,
+                 std::span<const StateEntry<T>> entries);
 
 }  // namespace ukmd::nn
