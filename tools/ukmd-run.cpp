@@ -22,6 +22,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "ukmd/engine/file.h"
 #include "ukmd/engine/parallel.h"
 #include "ukmd/pipeline/evaluate.h"
 #include "ukmd/pipeline/run.h"
@@ -114,8 +115,8 @@ int run_sweep(const fs::path& in, const fs::path& out, const RunConfig& cfg, con
   if (!done.empty()) {
     const nlohmann::json rep = evaluate_runs(done);
     const std::string md = evaluation_markdown(rep);
-    write_file_atomic(out / "eval.md", md);
-    write_file_atomic(out / "eval.json", rep.dump(1));
+    write_file_durable(out / "eval.md", md);
+    write_file_durable(out / "eval.json", rep.dump(1));
     std::printf("%s", md.c_str());
   }
   return done.size() == res.size() ? 0 : 1;

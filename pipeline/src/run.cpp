@@ -73,8 +73,6 @@ std::pair<double, double> part_measures(const Mesh& mesh, int samples, Rng rng) 
 
 }  // namespace
 
-void write_file_atomic(const fs::path& path, const std::string& text) { write_file_durable(path, text); }
-
 std::pair<fs::path, RunConfig> checkpointed_run(const fs::path& out) {
   const fs::path p = out / "checkpoints" / "config.json";
   if (!fs::exists(p)) throw InputError("[pipeline] no checkpointed run in " + out.string());
@@ -122,13 +120,13 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
                          out.string());
     if (resolve_changed) {
       log("resolve settings differ from the checkpointed run: resolving the stored fits again");
-      write_file_atomic(cf, run_checkpoint_json(this_run));
+      write_file_durable(cf, run_checkpoint_json(this_run));
     }
   }
   json timing = fs::exists(ck / "timing.json") ? read_json(ck / "timing.json") : json::object();
   auto record_time = [&](const std::string& stage, double s) {
     timing[stage] = s;
-    write_file_atomic(ck / "timing.json", timing.dump(1));
+    write_file_durable(ck / "timing.json", timing.dump(1));
   };
 
   // Progress fraction: steps weighted by their expected work (run_step_work), set once the
@@ -171,7 +169,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
   if (data.joints.size() < 2) throw InputError("[pipeline] " + input.string() + ": the category has fewer than 2 joints");
   // Only now does `out` become a run: input that does not load leaves nothing behind.
   fs::create_directories(ck);
-  if (!fs::exists(ck / "config.json")) write_file_atomic(ck / "config.json", run_checkpoint_json(this_run));
+  if (!fs::exists(ck / "config.json")) write_file_durable(ck / "config.json", run_checkpoint_json(this_run));
   record_time("load", since(t0));
   const int32_t N = static_cast<int32_t>(data.joints.size());
   sum.shapes = int(data.shapes.size());
@@ -193,7 +191,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
     GroupingConfig gc = cfg.grouping;
     gc.cluster_size = cluster;
     grouping = compute_grouping(data.joints, gc, [&](int64_t d, int64_t t) { report("grouping", -1, 0, d, t); });
-    write_file_atomic(ck / "grouping.json", grouping_checkpoint_json(grouping));
+    write_file_durable(ck / "grouping.json", grouping_checkpoint_json(grouping));
     record_time("grouping", since(t0));
     log("grouping done (" + std::to_string(grouping.epochs) + " pair-epochs)");
     if (checkpoint_hit()) return sum;
@@ -319,7 +317,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
         x.errors = vals[size_t(s)].errors;
       }
       const std::string text = stage_checkpoint_json(stage);
-      write_file_atomic(jf, text);
+      write_file_durable(jf, text);
       // Reload through the reader so a resumed and an uninterrupted run hold identical values.
       ann[ti].push_back(parse_stage_checkpoint(text, type, cfg.resolve.range, N, jf.string()).joints);
       record_time(name, since(t0));
@@ -422,7 +420,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
       if (embree) r.blocked = blocked[size_t(p)];
       res.parts.push_back(std::move(r));
     }
-    write_file_atomic(out / "shapes" / (sh.id + ".json"), shape_result_json(res));
+    write_file_durable(out / "shapes" / (sh.id + ".json"), shape_result_json(res));
   }
   record_time("resolve", since(t0));
 
@@ -454,7 +452,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
               {"checkpoints", {{"written", sum.checkpoints_written}, {"loaded", sum.checkpoints_loaded}}},
               {"timing_seconds", timing},
               {"timing_total_seconds", total}};
-  write_file_atomic(out / "run.json", run.dump(1));
+  write_file_durable(out / "run.json", run.dump(1));
   sum.completed = true;
   sum.seconds = since(t_start);
   return sum;

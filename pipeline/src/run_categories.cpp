@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <fstream>
 
+#include "ukmd/engine/file.h"
 #include "ukmd/pipeline/run.h"
 
 namespace ukmd::pipeline {
@@ -56,7 +57,7 @@ std::vector<CategoryOutcome> run_categories(const fs::path& root, const fs::path
   std::vector<CategoryOutcome> res;
   for (const fs::path& d : dirs) res.push_back({d.filename().string(), out / d.filename(), false, {}, {}});
   fs::create_directories(out);
-  write_file_atomic(out / "sweep.json", sweep_json(root, res).dump(1));
+  write_file_durable(out / "sweep.json", sweep_json(root, res).dump(1));
   int stops_left = opt.stop_after_checkpoints;
   for (size_t i = 0; i < res.size(); ++i) {
     CategoryOutcome& o = res[i];
@@ -79,7 +80,7 @@ std::vector<CategoryOutcome> run_categories(const fs::path& root, const fs::path
       o.error = e.what();
       if (opt.log) opt.log(o.name + ": failed: " + o.error);
     }
-    write_file_atomic(out / "sweep.json", sweep_json(root, res).dump(1));
+    write_file_durable(out / "sweep.json", sweep_json(root, res).dump(1));
     if (stops_left >= 0) {  // the test hook counts checkpoints over the whole sweep
       stops_left -= o.summary.checkpoints_written;
       if (stops_left <= 0 || (o.error.empty() && !o.completed)) break;

@@ -7,6 +7,7 @@
 #include <map>
 
 #include "dataset_fixtures.h"
+#include "ukmd/engine/file.h"
 #include "ukmd/pipeline/export.h"
 #include "ukmd/pipeline/run.h"
 #include "ukmd/pipeline/synthetic.h"
@@ -133,15 +134,15 @@ TEST_CASE("export_run: a bad shape file names itself and leaves no partial expor
   const std::string text = read_text_file(f);
   ExportOptions opt;
   opt.png = opt.report = false;
-  write_file_atomic(f, text.substr(0, text.size() / 2));
+  write_file_durable(f, text.substr(0, text.size() / 2));
   CHECK_THROWS_WITH_AS(export_run(out, opt), doctest::Contains(f.filename().string().c_str()), InputError);
   CHECK_FALSE(fs::exists(out / "export"));
   nlohmann::json doc = nlohmann::json::parse(text);
   for (auto& p : doc["parts"]) p["type"] = "slider", p["axis"] = {0.0, 0.0, 0.0};
-  write_file_atomic(f, doc.dump());
+  write_file_durable(f, doc.dump());
   CHECK_THROWS_WITH_AS(export_run(out, opt), doctest::Contains("zero length"), InputError);
   CHECK_FALSE(fs::exists(out / "export"));
-  write_file_atomic(f, text);
+  write_file_durable(f, text);
   CHECK(export_run(out, opt).shapes == int(files.size()));
 }
 

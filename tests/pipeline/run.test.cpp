@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "dataset_fixtures.h"
+#include "ukmd/engine/file.h"
 #include "ukmd/pipeline/evaluate.h"
 #include "ukmd/pipeline/run.h"
 #include "ukmd/pipeline/synthetic.h"
@@ -155,7 +156,7 @@ TEST_CASE("run_category: tiny collection end to end, refusal, resume equality") 
     nlohmann::json stored = nlohmann::json::parse(slurp(b / "checkpoints" / "config.json"));
     REQUIRE(stored["config"]["motion"].contains("slider_box_axes"));
     stored["config"]["motion"].erase("slider_box_axes");
-    write_file_atomic(b / "checkpoints" / "config.json", stored.dump(1));
+    write_file_durable(b / "checkpoints" / "config.json", stored.dump(1));
     const RunSummary so = run_category(in, b, cfg, res);
     CHECK(so.completed);
     CHECK(so.checkpoints_written == 0);
@@ -198,7 +199,7 @@ TEST_CASE("run_category: --resume refuses checkpoints that do not fit the run, n
   res.resume = true;
   const auto refused = [&](const char* file, const std::string& text) {
     CAPTURE(file);
-    write_file_atomic(ck / file, text);
+    write_file_durable(ck / file, text);
     CHECK_THROWS_WITH_AS(run_category(in, out, cfg, res), doctest::Contains(file), InputError);
     CHECK_FALSE(fs::exists(out / "run.json"));
     CHECK_FALSE(fs::exists(out / "shapes"));
@@ -211,14 +212,14 @@ TEST_CASE("run_category: --resume refuses checkpoints that do not fit the run, n
   j["joints"][0]["group"][1] = 99;  // a target that is not a joint of this run
   refused("it0_rotation.json", j.dump());
   refused("it0_rotation.json", R"({"joints": [{"axis": "up"}]})");
-  write_file_atomic(ck / "it0_rotation.json", rot);
+  write_file_durable(ck / "it0_rotation.json", rot);
   j = nlohmann::json::parse(grouping);
   j["n"] = j["n"].get<int>() + 2;
   refused("grouping.json", j.dump());
   j = nlohmann::json::parse(grouping);
   j["clusters"][0][0] = -1;
   refused("grouping.json", j.dump());
-  write_file_atomic(ck / "grouping.json", grouping);
+  write_file_durable(ck / "grouping.json", grouping);
   CHECK(run_category(in, out, cfg, res).completed);
 
   // ukmd-eval over the finished run: a missing, damaged or axis-less shape file is an error
@@ -231,11 +232,11 @@ TEST_CASE("run_category: --resume refuses checkpoints that do not fit the run, n
   const fs::path f = out / "shapes" / name;
   fs::remove(f);
   CHECK_THROWS_WITH_AS(evaluate_runs(outs), doctest::Contains("counts"), InputError);
-  write_file_atomic(f, text.substr(0, text.size() / 2));
+  write_file_durable(f, text.substr(0, text.size() / 2));
   CHECK_THROWS_WITH(evaluate_runs(outs), doctest::Contains(name.c_str()));
   nlohmann::json sh = nlohmann::json::parse(text);
   for (auto& p : sh["parts"]) p["type"] = "hinge", p["axis"] = {0.0, 0.0, 0.0};
-  write_file_atomic(f, sh.dump());
+  write_file_durable(f, sh.dump());
   CHECK_THROWS_WITH_AS(evaluate_runs(outs), doctest::Contains("zero length"), InputError);
 }
 

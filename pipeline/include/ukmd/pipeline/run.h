@@ -99,7 +99,4 @@ std::pair<std::filesystem::path, RunConfig> checkpointed_run(const std::filesyst
 // input and configuration give the same posed shapes (for tools that need a run's geometry).
 Dataset load_run_dataset(const std::filesystem::path& input, const RunConfig& cfg);
 
-// Writes `text` to `path` atomically and durably (engine/file.h write_file_durable).
-void write_file_atomic(const std::filesystem::path& path, const std::string& text);
-
 }  // namespace ukmd::pipeline
