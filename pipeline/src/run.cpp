@@ -110,12 +110,12 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
     // checkpoint is read back through the current reader: a key added since it was written
     // takes its default, which is the behaviour the checkpoint was computed with.
     const fs::path cf = ck / "config.json";
-    const json was = json::parse(run_checkpoint_json(parse_run_checkpoint(read_file(cf), cf.string())));
-    json old = was, now = json::parse(run_checkpoint_json(this_run));
-    const bool resolve_changed = old["config"]["resolve"] != now["config"]["resolve"];
-    old["config"].erase("resolve");
-    now["config"].erase("resolve");
-    if (old != now)
+    const RunCheckpoint was = parse_run_checkpoint(read_file(cf), cf.string());
+    json old = run_config_to_json(was.config), now = run_config_to_json(cfg);
+    const bool resolve_changed = old["resolve"] != now["resolve"];
+    old.erase("resolve");
+    now.erase("resolve");
+    if (was.input != this_run.input || old != now)
       throw OutputExists("[pipeline] --resume: the input or configuration differs from the checkpointed run in " +
                          out.string());
     if (resolve_changed) {

@@ -7,8 +7,8 @@
 #include <string>
 #include <vector>
 
+#include "fuzz.h"
 #include "ukmd/engine/file.h"
-#include "ukmd/nn/state_io.h"
 #include "ukmd/pipeline/checkpoint.h"
 #include "ukmd/pipeline/shape_result.h"
 
@@ -73,12 +73,8 @@ int main(int argc, char** argv) {
   put(root / "checkpoint" / "it1.json", stage_checkpoint_json(stage(4, true)));
   put(root / "shape_result" / "hinge.json", shape_result_json(shape(false)));
   put(root / "shape_result" / "slider.json", shape_result_json(shape(true)));
-  // The state target's model (state.fuzz.cpp): fc.w [2, 3], fc.b [3], bn.mean [3].
-  std::vector<float> w = {0, 0.5f, 1, 1.5f, 2, 2.5f}, b = {1, 2, 3}, mean = {0, 0, 1};
-  ad::Shape sw, sb;
-  sw.rank = 2, sw.dims[0] = 2, sw.dims[1] = 3;
-  sb.rank = 1, sb.dims[0] = 3;
-  const std::vector<nn::StateEntry<float>> entries = {{"fc.w", sw, w.data()}, {"fc.b", sb, b.data()}, {"bn.mean", sb, mean.data()}};
+  fuzz::StateModel model;  // the state target's model
+  const std::vector<nn::StateEntry<float>> entries = model.entries();
   fs::create_directories(root / "state");
   nn::save_state(root / "state" / "model.state", std::span<const nn::StateEntry<float>>(entries));
   return 0;
