@@ -2,6 +2,8 @@
 #include "ukmd/pipeline/checkpoint.h"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 
 #include <nlohmann/json.hpp>
 
@@ -31,10 +33,26 @@ bool indices_in_range(const std::vector<int32_t>& v, int32_t n) {
   return std::all_of(v.begin(), v.end(), [&](int32_t i) { return i >= 0 && i < n; });
 }
 
+// A float field: a number within float's range. A larger one would read as infinity, write
+// as null and no longer read back, so it is refused here.
+float finite_float(const json& j) {
+  const double v = j.get<double>();
+  if (!(std::abs(v) <= double(std::numeric_limits<float>::max())))
+    throw json::type_error::create(302, "a number beyond float's range: " + j.dump(), &j);
+  return float(v);
+}
+std::vector<float> finite_floats(const json& j) {
+  if (!j.is_array()) throw json::type_error::create(302, "a list of numbers must be an array", &j);
+  std::vector<float> out;
+  out.reserve(j.size());
+  for (const json& e : j) out.push_back(finite_float(e));
+  return out;
+}
+
 json vec(const Vec3f& v) { return json::array({v.x(), v.y(), v.z()}); }
 Vec3f vec3f(const json& j) {
   if (!j.is_array() || j.size() != 3) throw json::type_error::create(302, "a 3-vector must be an array of 3 numbers", &j);
-  return {j.at(0).get<float>(), j.at(1).get<float>(), j.at(2).get<float>()};
+  return {finite_float(j.at(0)), finite_float(j.at(1)), finite_float(j.at(2))};
 }
 
 json annotation_json(const TypeAnnotation& a) {
@@ -50,8 +68,8 @@ TypeAnnotation annotation_from(const json& j) {
   a.axis = vec3f(j.at("axis"));
   a.pivot = vec3f(j.at("pivot"));
   a.group = j.at("group").get<std::vector<int32_t>>();
-  a.values = j.at("values").get<std::vector<float>>();
-  a.errors = j.at("errors").get<std::vector<float>>();
+  a.values = finite_floats(j.at("values"));
+  a.errors = finite_floats(j.at("errors"));
   return a;
 }
 

@@ -4,9 +4,12 @@
 #       seed corpora: a synthetic collection written by ukmd-gen (OBJ, mobility/result/meta
 #       JSON), the small files of the shared PartNet-Mobility data when present, and what
 #       fuzz_seeds (seeds.cpp) writes through the writers: checkpoints, shape results, a state
-#   fuzz.sh run <fuzzer> <corpus dir> <seconds> <artifacts dir>
-#       runs one target for <seconds>; a finding fails the run and is left in <artifacts dir>.
-#       libFuzzer's seed is UKMD_FUZZ_SEED (default 1, so a ctest run repeats; 0 = random)
+#   fuzz.sh run <fuzzer> <corpus dir> <seconds> <artifacts dir> [runs]
+#       runs one target for <seconds>, or for [runs] inputs with <seconds> as a cap; a finding
+#       fails the run and is left in <artifacts dir>. libFuzzer's seed is UKMD_FUZZ_SEED
+#       (default 1; 0 = random). A seed and a count of inputs repeat a run exactly, given the
+#       same binary, when address randomisation is off (libFuzzer's comparison hints carry
+#       addresses), so the run goes under `setarch -R` where the machine allows it.
 set -euo pipefail
 max_len=65536
 
@@ -49,12 +52,14 @@ corpus() {
 }
 
 run() {
-  local fuzzer=$1 dir=$2 seconds=$3 artifacts=$4
+  local fuzzer=$1 dir=$2 seconds=$3 artifacts=$4 runs=${5:--1}
   mkdir -p "$dir" "$artifacts"
   # New inputs go to a scratch copy, so every run starts from the same seeds.
   scratch=$(mktemp -d)  # global: the EXIT trap reads it
   trap 'rm -rf "$scratch"' EXIT
-  "$fuzzer" "$scratch" "$dir" -max_total_time="$seconds" -max_len="$max_len" -rss_limit_mb=2048 \
+  local norandom=()
+  setarch "$(uname -m)" -R true 2>/dev/null && norandom=(setarch "$(uname -m)" -R)
+  "${norandom[@]}" "$fuzzer" "$scratch" "$dir" -reload=0 -max_total_time="$seconds" -runs="$runs" -max_len="$max_len" -rss_limit_mb=2048 \
     -timeout=20 -seed="${UKMD_FUZZ_SEED:-1}" -print_final_stats=1 -artifact_prefix="$artifacts/"
 }
 

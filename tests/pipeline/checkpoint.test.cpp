@@ -75,6 +75,12 @@ TEST_CASE("checkpoint: a stage that does not fit the run is refused") {
   j = good;
   j["joints"][0]["axis"] = {1, 0};
   refused(read, j.dump(), "malformed");
+  // A number beyond float's range would read as infinity and write back as null.
+  for (const char* field : {"values", "errors", "axis", "pivot"}) {
+    j = good;
+    j["joints"][2][field][0] = 1e39;
+    refused(read, j.dump(), "beyond float's range");
+  }
   CHECK_NOTHROW(read(good.dump()));
 }
 
