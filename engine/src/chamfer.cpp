@@ -299,7 +299,48 @@ void brute_scalar(const float* Qraw, int64_t nq, const float* Traw, int64_t nt, 
 int64_t soa_pad(int64_t n) { return pad_to(n, kPad); }
 int64_t soa_floats(int64_t n) { return 4 * soa_pad(n); }
 
+// The scalar twin on a NearestCloud: direct differences of the centred coordinates.
+void nearest_scalar(const NearestCloud& Q, const NearestCloud& T, int32_t* nn) {
+  for (size_t q = 0; q < size_t(Q.count); ++q) {
+    float best = kInf;
+    int32_t arg = 0;
+    for (size_t j = 0; j < size_t(T.count); ++j) {
+      const float dx = Q.x[q] - T.x[j], dy = Q.y[q] - T.y[j], dz = Q.z[q] - T.z[j];
+      const float d = dx * dx + dy * dy + dz * dz;
+      if (d < best) best = d, arg = static_cast<int32_t>(j);
+    }
+    nn[q] = arg;
+  }
+}
+
 }  // namespace
+
+void NearestCloud::resize(int64_t count_) {
+  UKMD_CHECK(count_ >= 0, "[chamfer] NearestCloud: negative size");
+  count = count_;
+  const auto np = static_cast<size_t>(soa_pad(count));
+  x.resize(np), y.resize(np), z.resize(np), n.resize(np);
+  for (auto i = static_cast<size_t>(count); i < np; ++i) x[i] = y[i] = z[i] = 0.0f, n[i] = kInf;
+}
+
+void nearest(const NearestCloud& Q, const NearestCloud& T, int32_t* nn, ChamferIsa isa) {
+  UKMD_CHECK(T.count > 0, "[chamfer] nearest: empty target cloud");
+  UKMD_CHECK(Q.x.size() == size_t(soa_pad(Q.count)) && T.x.size() == size_t(soa_pad(T.count)),
+             "[chamfer] nearest: a cloud was not sized by NearestCloud::resize");
+  const auto soa = [](const NearestCloud& c) {
+    return Soa{c.x.data(), c.y.data(), c.z.data(), c.n.data(), c.count, static_cast<int64_t>(c.x.size())};
+  };
+  const int64_t tiles = pad_to(Q.count, kTile) / kTile;
+  switch (resolve_isa(isa)) {
+#if defined(__AVX512F__)
+    case ChamferIsa::Avx512: brute_avx512(soa(Q), soa(T), 0, tiles, nn); return;
+#endif
+#if defined(__AVX2__) && defined(__FMA__)
+    case ChamferIsa::Avx2: brute_avx2(soa(Q), soa(T), 0, tiles, nn); return;
+#endif
+    default: nearest_scalar(Q, T, nn); return;
+  }
+}
 
 const char* chamfer_best_isa() {
   switch (resolve_isa(ChamferIsa::Best)) {

@@ -198,9 +198,9 @@ void SourceData<T>::build(const MotionJoint& j, const MotionConfig& cfg,
   }
   if constexpr (std::is_same_v<T, float>) {
     cb_ref = mean_of(cb);
-    soa_cb.resize(static_cast<int>(cb.rows()));
+    soa_cb.resize(cb.rows());
     for (Eigen::Index i = 0; i < cb.rows(); ++i)
-      soa_cb.set(static_cast<int>(i), cb(i, 0) - cb_ref[0], cb(i, 1) - cb_ref[1], cb(i, 2) - cb_ref[2]);
+      soa_cb.set(i, cb(i, 0) - cb_ref[0], cb(i, 1) - cb_ref[1], cb(i, 2) - cb_ref[2]);
   }
   col_scale = has_base ? T(j.base.rows()) / T(bs.rows()) : T(1);
   col0 = 0;
@@ -222,10 +222,10 @@ void TargetData<T>::build(const MotionJoint& j, const std::vector<int32_t>* msub
   inv_sigma_b = bt.rows() > 0 ? T(1) / T(j.base_box.z.squaredNorm()) : T(0);
   ref = mean_of(mt);
   if constexpr (std::is_same_v<T, float>) {
-    auto fill = [&](const Pts<T>& P, SoaCloud& S) {
-      S.resize(static_cast<int>(P.rows()));
+    auto fill = [&](const Pts<T>& P, NearestCloud& S) {
+      S.resize(P.rows());
       for (Eigen::Index i = 0; i < P.rows(); ++i)
-        S.set(static_cast<int>(i), P(i, 0) - ref[0], P(i, 1) - ref[1], P(i, 2) - ref[2]);
+        S.set(i, P(i, 0) - ref[0], P(i, 1) - ref[1], P(i, 2) - ref[2]);
     };
     fill(mt, soa_m);
     if (bt.rows() > 0) fill(bt, soa_b);
@@ -287,16 +287,16 @@ void prepare(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig&
     w.Ab = matmul(Db, Ry);
     w.bb = add(sub(matvec(Db, bg), matvec(Db, cb3)), cb3);
   }
-  auto apply = [&](const Pts<T>& X, const M3<S>& A, const V3<S>& b, Pts<T>& Y, SoaCloud& soa) {
+  auto apply = [&](const Pts<T>& X, const M3<S>& A, const V3<S>& b, Pts<T>& Y, NearestCloud& soa) {
     const M3<T> Av = value(A);
     const V3<T> bv = value(b);
     Y.resize(X.rows(), 3);
-    if constexpr (std::is_same_v<T, float>) soa.resize(static_cast<int>(X.rows()));
+    if constexpr (std::is_same_v<T, float>) soa.resize(X.rows());
     for (Eigen::Index i = 0; i < X.rows(); ++i) {
       for (int r = 0; r < 3; ++r)
         Y(i, r) = Av(r, 0) * X(i, 0) + Av(r, 1) * X(i, 1) + Av(r, 2) * X(i, 2) + bv[r];
       if constexpr (std::is_same_v<T, float>)
-        soa.set(static_cast<int>(i), Y(i, 0) - t.ref[0], Y(i, 1) - t.ref[1], Y(i, 2) - t.ref[2]);
+        soa.set(i, Y(i, 0) - t.ref[0], Y(i, 1) - t.ref[1], Y(i, 2) - t.ref[2]);
     }
   };
   apply(s.ms, w.Am, w.bm, w.m4, w.soa_m4);
@@ -315,10 +315,9 @@ void nearest(const SourceData<T>& s, const TargetData<T>& t, PairWork<T>& w, int
   auto& idx = w.nn[dir];
   idx.resize(static_cast<size_t>(Q.rows()));
   if constexpr (std::is_same_v<T, float>) {
-    const SoaCloud& SX = base ? w.soa_b4 : w.soa_m4;
-    const SoaCloud& SY = base ? t.soa_b : t.soa_m;
-    w.sq[dir].resize(idx.size());
-    nn_query(fwd ? SX : SY, fwd ? SY : SX, idx.data(), w.sq[dir].data());
+    const NearestCloud& SX = base ? w.soa_b4 : w.soa_m4;
+    const NearestCloud& SY = base ? t.soa_b : t.soa_m;
+    ukmd::nearest(fwd ? SX : SY, fwd ? SY : SX, idx.data());
   } else {  // exact brute force (the double path of the gradient checks)
     for (Eigen::Index i = 0; i < Q.rows(); ++i) {
       T best = std::numeric_limits<T>::infinity();
@@ -458,11 +457,11 @@ T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg
         std::vector<int> arg(mp.size());
         for (Eigen::Index m = 0; m < s.cm.rows(); ++m) mp[m] = add(matvec(Rv, sub(row(s.cm, m), cv)), cv);
         if constexpr (std::is_same_v<T, float>) {  // SIMD nearest contact
-          w.soa_cm.resize(static_cast<int>(s.cm.rows()));
+          w.soa_cm.resize(s.cm.rows());
           for (Eigen::Index m = 0; m < s.cm.rows(); ++m)
-            w.soa_cm.set(static_cast<int>(m), mp[m][0] - s.cb_ref[0], mp[m][1] - s.cb_ref[1], mp[m][2] - s.cb_ref[2]);
-          w.cnn.resize(mp.size()), w.csq.resize(mp.size());
-          nn_query(w.soa_cm, s.soa_cb, w.cnn.data(), w.csq.data());
+            w.soa_cm.set(m, mp[m][0] - s.cb_ref[0], mp[m][1] - s.cb_ref[1], mp[m][2] - s.cb_ref[2]);
+          w.cnn.resize(mp.size());
+          ukmd::nearest(w.soa_cm, s.soa_cb, w.cnn.data());
           for (Eigen::Index m = 0; m < s.cm.rows(); ++m) {
             arg[m] = w.cnn[m];
             const V3<T> d = sub(mp[m], row(s.cb, arg[m]));

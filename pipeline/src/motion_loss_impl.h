@@ -10,7 +10,7 @@
 #include <Eigen/Core>
 
 #include "motion_dual.h"
-#include "motion_nn.h"
+#include "ukmd/engine/chamfer.h"
 #include "ukmd/pipeline/motion_loss.h"
 
 namespace ukmd::pipeline::detail {
@@ -36,7 +36,7 @@ struct SourceData {
   V3<T> mean_ms{}, mean_bs{};
   BoxT<T> mbox, bbox;     // OBB of M_s, Y-aligned box of B_s
   Pts<T> cm, cb;          // contact points (gathered multisets)
-  SoaCloud soa_cb;        // float only: cb centred on cb_ref, for the detachment queries
+  NearestCloud soa_cb;    // float only: cb centred on cb_ref, for the detachment queries
   V3<T> cb_ref{};
   T col0 = 0;             // rest-pose collision (hinge and slider: at q = 0)
   T col_scale = 1;        // full / used base points (keeps the summed collision comparable)
@@ -50,7 +50,7 @@ struct TargetData {
   Pts<T> mt, bt;
   T inv_sigma_m = 0, inv_sigma_b = 0;  // 1/|z_t|^2 of the target's boxes
   V3<T> ref{};                         // centring point of the SIMD layout
-  SoaCloud soa_m, soa_b;               // float only
+  NearestCloud soa_m, soa_b;           // float only
   void build(const MotionJoint& j, const std::vector<int32_t>* msub,
              const std::vector<int32_t>* bsub);
 };
@@ -61,13 +61,11 @@ struct PairWork {
   M3<D> Am, Ab;
   V3<D> bm, bb;
   Pts<T> m4, b4;
-  SoaCloud soa_m4, soa_b4;
+  NearestCloud soa_m4, soa_b4;
   // nearest neighbours: [0] moving fwd (M4 -> M_t), [1] moving bwd, [2] base fwd, [3] base bwd
   std::vector<int32_t> nn[4];
-  std::vector<float> sq[4];
-  SoaCloud soa_cm;                 // moved contacts (detachment), float only
+  NearestCloud soa_cm;             // moved contacts (detachment), float only
   std::vector<int32_t> cnn;
-  std::vector<float> csq;
 };
 
 // src_params: kSourceParams, pair_params: kPairParams.

@@ -4,7 +4,7 @@
 #include <limits>
 #include <numbers>
 
-#include "motion_nn.h"
+#include "ukmd/engine/chamfer.h"
 #include "ukmd/engine/adam_kernel.h"
 #include "ukmd/engine/check.h"
 #include "ukmd/engine/parallel.h"
@@ -23,33 +23,32 @@ Mat3f rot_y(float phi) {
 // CD(R_y(phi) X + v, S) / sigma and its gradient in (phi, v); S fixed (SoA built once).
 struct RigidTerm {
   const Points* X = nullptr;
-  detail::SoaCloud S;
+  NearestCloud S;
   Vec3f ref = Vec3f::Zero();
   const Points* Sp = nullptr;
   float inv_sigma = 0;
-  detail::SoaCloud Xs;
+  NearestCloud Xs;
   std::vector<int32_t> nf, nb;
-  std::vector<float> sf, sb;
 
   void init(const Points& x, const Points& s, float sigma) {
     X = &x, Sp = &s, inv_sigma = 1.0f / sigma;
     ref = s.colwise().mean().transpose();
-    S.resize(static_cast<int>(s.rows()));
+    S.resize(s.rows());
     for (Eigen::Index i = 0; i < s.rows(); ++i)
-      S.set(static_cast<int>(i), s(i, 0) - ref[0], s(i, 1) - ref[1], s(i, 2) - ref[2]);
+      S.set(i, s(i, 0) - ref[0], s(i, 1) - ref[1], s(i, 2) - ref[2]);
   }
   // value; accumulates dphi, dv
   float eval(float phi, const Vec3f& v, float& dphi, Vec3f& dv) {
     const Mat3f R = rot_y(phi);
     const Eigen::Index n = X->rows();
-    Xs.resize(static_cast<int>(n));
+    Xs.resize(n);
     for (Eigen::Index i = 0; i < n; ++i) {
       const Vec3f p = R * X->row(i).transpose() + v - ref;
-      Xs.set(static_cast<int>(i), p[0], p[1], p[2]);
+      Xs.set(i, p[0], p[1], p[2]);
     }
-    nf.resize(n), sf.resize(n), nb.resize(Sp->rows()), sb.resize(Sp->rows());
-    detail::nn_query(Xs, S, nf.data(), sf.data());
-    detail::nn_query(S, Xs, nb.data(), sb.data());
+    nf.resize(n), nb.resize(Sp->rows());
+    nearest(Xs, S, nf.data());
+    nearest(S, Xs, nb.data());
     // d/dx' |x' - s|^2 = 2 (x' - s); x' = R x + v
     Mat3f gA = Mat3f::Zero();
     Vec3f gb = Vec3f::Zero();

@@ -238,3 +238,60 @@ TEST_CASE("chamfer tile and block edges: counts around 16/32/64, ties across and
     }
   }
 }
+
+namespace {
+
+// X centred on c as a NearestCloud.
+ukmd::NearestCloud prepared(const Points& X, const Eigen::RowVector3f& c) {
+  ukmd::NearestCloud out;
+  out.resize(X.rows());
+  for (Eigen::Index i = 0; i < X.rows(); ++i) out.set(i, X(i, 0) - c[0], X(i, 1) - c[1], X(i, 2) - c[2]);
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("nearest on prepared clouds: the double oracle on every ISA, and chamfer's own indices") {
+  ukmd::Rng rng(23);
+  for (int64_t nq : {1, 15, 33, 64, 65, 200})
+    for (int64_t nt : {1, 31, 32, 33, 100, 1000}) {
+      const Points Q = random_cloud(rng, nq), T = random_cloud(rng, nt);
+      // chamfer_forward centres a pair on the mean of both clouds, in double
+      const Eigen::RowVector3f c =
+          ((Q.cast<double>().colwise().sum() + T.cast<double>().colwise().sum()) / double(nq + nt)).cast<float>();
+      const ukmd::NearestCloud PQ = prepared(Q, c), PT = prepared(T, c);
+      const PointsD Qd = Q.cast<double>(), Td = T.cast<double>();
+      std::vector<int32_t> oracle, unused;
+      ukmd::chamfer_reference<double>(Qd, Td, &oracle, &unused);
+      CAPTURE(nq);
+      CAPTURE(nt);
+      for (ChamferIsa isa : {ChamferIsa::Best, ChamferIsa::Avx2, ChamferIsa::Scalar}) {
+        CAPTURE(static_cast<int>(isa));
+        std::vector<int32_t> nn(size_t(nq), -1);
+        ukmd::nearest(PQ, PT, nn.data(), isa);
+        check_nn(Qd, Td, nn, oracle, 1e-5);
+        ChamferOptions o;
+        o.path = ChamferPath::Brute, o.isa = isa;
+        if (isa != ChamferIsa::Scalar) CHECK(nn == ukmd::chamfer(Q, T, o).x_nn);  // the same kernel
+      }
+    }
+  SUBCASE("exact duplicates: the smallest index, also in the partial last block") {
+    Points T = random_cloud(rng, 100);
+    for (int64_t j : {97, 99, 40, 64}) T.row(j) = Eigen::RowVector3f(5.0f, 5.0f, 5.0f);
+    const Points Q = random_cloud(rng, 20, 5.0f, 0.01f);
+    const Eigen::RowVector3f c(1.0f, 1.0f, 1.0f);
+    for (ChamferIsa isa : {ChamferIsa::Best, ChamferIsa::Avx2, ChamferIsa::Scalar}) {
+      std::vector<int32_t> nn(20, -1);
+      ukmd::nearest(prepared(Q, c), prepared(T, c), nn.data(), isa);
+      for (int32_t j : nn) CHECK(j == 40);
+    }
+  }
+  SUBCASE("a cloud not sized by resize, or an empty target, is refused") {
+    ukmd::NearestCloud q = prepared(random_cloud(rng, 5), {0, 0, 0}), t;
+    std::vector<int32_t> nn(5);
+    CHECK_THROWS(ukmd::nearest(q, t, nn.data()));
+    t = prepared(random_cloud(rng, 5), {0, 0, 0});
+    t.x.pop_back();
+    CHECK_THROWS(ukmd::nearest(q, t, nn.data()));
+  }
+}

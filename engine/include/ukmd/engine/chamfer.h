@@ -81,6 +81,29 @@ void chamfer_backward(const Points& X, std::span<const int64_t> x_off, const Poi
 ChamferResult chamfer(const Points& X, const Points& Y, const ChamferOptions& opt = {});
 
 // ---------------------------------------------------------------------------------------
+// One direction on prepared clouds, for callers that query the same clouds many times (the
+// motion fits move a source every step against a fixed target). It runs the brute-force
+// kernels of chamfer_forward. A NearestCloud is a cloud as structure of arrays, centred on a
+// point the caller picks (the same point for both clouds of a query: centring keeps the
+// kernels' |t|^2 - 2 q.t metric accurate), padded to whole SIMD blocks with points that
+// never win.
+struct NearestCloud {
+  std::vector<float> x, y, z, n;  // centred coordinates and |p|^2; padding 0, 0, 0, +inf
+  int64_t count = 0;              // real points; x.size() is count rounded up to a block
+  // count points, each to be given by set(); the padding is filled here.
+  void resize(int64_t count);
+  void set(int64_t i, float px, float py, float pz) {
+    const auto k = static_cast<size_t>(i);
+    x[k] = px, y[k] = py, z[k] = pz, n[k] = px * px + py * py + pz * pz;
+  }
+};
+
+// nn[q] for each of Q's count points: the index of its nearest real point of T (the first
+// in a tie). nn has Q.count entries; T.count > 0. Single-threaded and reentrant: callers
+// run pairs and directions in parallel.
+void nearest(const NearestCloud& Q, const NearestCloud& T, int32_t* nn, ChamferIsa isa = ChamferIsa::Best);
+
+// ---------------------------------------------------------------------------------------
 // Templated scalar reference (O(#X #Y), direct differences, ties to the smallest index),
 // usable with double for gradient checks and as the test oracle.
 template <class T>
