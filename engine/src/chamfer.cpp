@@ -586,25 +586,9 @@ void chamfer_backward(const Points& X, std::span<const int64_t> x_off, const Poi
   parallel_for(0, npairs, [&](int64_t p) {
     const size_t sp = static_cast<size_t>(p);
     const int64_t xo = x_off[sp], yo = y_off[sp];
-    const int64_t nx = x_off[sp + 1] - xo, ny = y_off[sp + 1] - yo;
-    const float wx = 2.0f * g[sp] / static_cast<float>(nx), wy = 2.0f * g[sp] / static_cast<float>(ny);
-    // d/dx |x - y|^2 = 2 (x - y), d/dy = -2 (x - y)
-    for (int64_t i = 0; i < nx; ++i) {
-      const int64_t j = yo + fwd.x_nn[static_cast<size_t>(xo + i)];
-      for (int d = 0; d < 3; ++d) {
-        const float v = wx * (X(xo + i, d) - Y(j, d));
-        if (dX) (*dX)(xo + i, d) += v;
-        if (dY) (*dY)(j, d) -= v;
-      }
-    }
-    for (int64_t j = 0; j < ny; ++j) {
-      const int64_t i = xo + fwd.y_nn[static_cast<size_t>(yo + j)];
-      for (int d = 0; d < 3; ++d) {
-        const float v = wy * (Y(yo + j, d) - X(i, d));
-        if (dY) (*dY)(yo + j, d) += v;
-        if (dX) (*dX)(i, d) -= v;
-      }
-    }
+    chamfer_scatter<float>(X.data() + 3 * xo, x_off[sp + 1] - xo, Y.data() + 3 * yo, y_off[sp + 1] - yo,
+                           fwd.x_nn.data() + xo, fwd.y_nn.data() + yo, g[sp], dX ? dX->data() + 3 * xo : nullptr,
+                           dY ? dY->data() + 3 * yo : nullptr);
   }, 2);
 }
 

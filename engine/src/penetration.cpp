@@ -123,16 +123,16 @@ struct Soa3 {
   }
 };
 
-// One collision step over n points. Returns sum pen^2; with grad, w = scale * 2 pen gives
-// G_u = -w sgn(u_a*) e_a* on the nearest-face axis a* (first on ties), G_z = +w there.
-// Accumulates sums for step_backward and per-point world gradients A^T G_u into gx, gy, gz.
-template <class T, bool Grad>
-T collision_step(const T* xs, const T* ys, const T* zs, int64_t n, const StepMap<T>& s,
+// One box pose over n points: returns sum pen^2; with Grad, w = scale * 2 pen gives
+// G_u = -w sgn(u_a*) e_a* on the nearest-face axis a* (first on ties), G_z = +w there, summed
+// into dA, db, dz; with PointGrad also the per-point world gradients A^T G_u into gx, gy, gz.
+template <class T, bool Grad, bool PointGrad>
+T collision_step(const T* xs, const T* ys, const T* zs, int64_t n, const Mat3T<T>& A, const Vec3T<T>& b,
                  const Vec3T<T>& zext, T thr, T scale, Mat3T<T>& dA, Vec3T<T>& db, Vec3T<T>& dz,
                  T* gx, T* gy, T* gz) {
-  const T a00 = s.A(0, 0), a01 = s.A(0, 1), a02 = s.A(0, 2), a10 = s.A(1, 0), a11 = s.A(1, 1),
-          a12 = s.A(1, 2), a20 = s.A(2, 0), a21 = s.A(2, 1), a22 = s.A(2, 2);
-  const T b0 = s.b(0), b1 = s.b(1), b2 = s.b(2), z0 = zext(0), z1 = zext(1), z2 = zext(2);
+  const T a00 = A(0, 0), a01 = A(0, 1), a02 = A(0, 2), a10 = A(1, 0), a11 = A(1, 1),
+          a12 = A(1, 2), a20 = A(2, 0), a21 = A(2, 1), a22 = A(2, 2);
+  const T b0 = b(0), b1 = b(1), b2 = b(2), z0 = zext(0), z1 = zext(1), z2 = zext(2);
   T val = 0, s0 = 0, s1 = 0, s2 = 0, q0 = 0, q1 = 0, q2 = 0;
   T m00 = 0, m01 = 0, m02 = 0, m10 = 0, m11 = 0, m12 = 0, m20 = 0, m21 = 0, m22 = 0;
 #pragma omp simd reduction(+ : val, s0, s1, s2, q0, q1, q2, m00, m01, m02, m10, m11, m12, m20, m21, m22)
@@ -157,9 +157,11 @@ T collision_step(const T* xs, const T* ys, const T* zs, int64_t n, const StepMap
       m00 += g0 * x, m01 += g0 * y, m02 += g0 * z;
       m10 += g1 * x, m11 += g1 * y, m12 += g1 * z;
       m20 += g2 * x, m21 += g2 * y, m22 += g2 * z;
-      gx[i] += a00 * g0 + a10 * g1 + a20 * g2;
-      gy[i] += a01 * g0 + a11 * g1 + a21 * g2;
-      gz[i] += a02 * g0 + a12 * g1 + a22 * g2;
+      if constexpr (PointGrad) {
+        gx[i] += a00 * g0 + a10 * g1 + a20 * g2;
+        gy[i] += a01 * g0 + a11 * g1 + a21 * g2;
+        gz[i] += a02 * g0 + a12 * g1 + a22 * g2;
+      }
     }
   }
   if constexpr (Grad) {
@@ -199,12 +201,12 @@ T swept_collision_soa(const Soa3<T>& P, const OrientedBox<T>& box, const BoxMoti
     Mat3T<T> dA = Mat3T<T>::Zero();
     Vec3T<T> db = Vec3T<T>::Zero();
     if (want) {
-      total += collision_step<T, true>(P.x.data(), P.y.data(), P.z.data(), n, s, box.z, opt.pen_threshold,
-                                       scale, dA, db, acc.dz, gx, gy, gz);
+      total += collision_step<T, true, true>(P.x.data(), P.y.data(), P.z.data(), n, s.A, s.b, box.z,
+                                             opt.pen_threshold, scale, dA, db, acc.dz, gx, gy, gz);
       if (grad) step_backward(box, motion, s, dA, db, acc);
     } else {
-      total += collision_step<T, false>(P.x.data(), P.y.data(), P.z.data(), n, s, box.z, opt.pen_threshold,
-                                        scale, dA, db, acc.dz, nullptr, nullptr, nullptr);
+      total += collision_step<T, false, false>(P.x.data(), P.y.data(), P.z.data(), n, s.A, s.b, box.z,
+                                               opt.pen_threshold, scale, dA, db, acc.dz, nullptr, nullptr, nullptr);
     }
   }
   if (grad) finish_grad(motion, acc, *grad);
@@ -220,6 +222,18 @@ void scatter_soa_grad(const std::vector<T>& gx, const std::vector<T>& gy, const 
 }
 
 }  // namespace
+
+template <class T>
+T box_penetration(const T* xs, const T* ys, const T* zs, int64_t n, const Mat3T<T>& A, const Vec3T<T>& b,
+                  const Vec3T<T>& z, T thr, BoxPoseGrad<T>* grad, T scale) {
+  Mat3T<T> dA = Mat3T<T>::Zero();
+  Vec3T<T> db = Vec3T<T>::Zero(), dz = Vec3T<T>::Zero();
+  if (!grad) return collision_step<T, false, false>(xs, ys, zs, n, A, b, z, thr, scale, dA, db, dz, nullptr, nullptr, nullptr);
+  const T v = collision_step<T, true, false>(xs, ys, zs, n, A, b, z, thr, scale, dA, db, dz, nullptr, nullptr, nullptr);
+  grad->dA += dA, grad->db += db, grad->dz += dz;
+  return v;
+}
+
 
 template <class T>
 void box_distances(const PointsT<T>& X, const OrientedBox<T>& box, std::span<T> inside,
@@ -445,6 +459,8 @@ void mean_k_smallest_backward(std::span<const int32_t> selected, T g, std::span<
   template Mat3T<T> rodrigues<T>(const Vec3T<T>&, T);                                                    \
   template void rodrigues_backward<T>(const Vec3T<T>&, T, const Mat3T<T>&, Vec3T<T>&, T&);               \
   template void box_distances<T>(const PointsT<T>&, const OrientedBox<T>&, std::span<T>, std::span<T>);  \
+  template T box_penetration<T>(const T*, const T*, const T*, int64_t, const Mat3T<T>&, const Vec3T<T>&,     \
+                                const Vec3T<T>&, T, BoxPoseGrad<T>*, T);                                 \
   template T point_outside_sq_dist<T>(const Vec3T<T>&, const OrientedBox<T>&, Vec3T<T>*, Vec3T<T>*,      \
                                       Vec3T<T>*, T);                                                     \
   template T swept_collision<T>(const PointsT<T>&, const OrientedBox<T>&, const BoxMotion<T>&,           \

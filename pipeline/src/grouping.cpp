@@ -8,6 +8,8 @@
 #include <stdexcept>
 #include <type_traits>
 
+#include "ukmd/engine/adam_kernel.h"
+#include "ukmd/engine/chamfer.h"
 #include "ukmd/engine/parallel.h"
 
 namespace ukmd::pipeline {
@@ -39,18 +41,6 @@ T nearest(const PointsT<T>& X, const PointsT<T>& Y, std::vector<int32_t>& x_nn, 
     return r.value[0];
   } else {
     return chamfer_reference<T>(X, Y, &x_nn, &y_nn);
-  }
-}
-
-// dX += g dCD/dX for fixed neighbours: d/dx |x - y|^2 = 2 (x - y).
-template <class T>
-void chamfer_grad_x(const PointsT<T>& X, const PointsT<T>& Y, const std::vector<int32_t>& x_nn,
-                    const std::vector<int32_t>& y_nn, T g, PointsT<T>& dX) {
-  const T wx = 2 * g / static_cast<T>(X.rows()), wy = 2 * g / static_cast<T>(Y.rows());
-  for (Eigen::Index i = 0; i < X.rows(); ++i) dX.row(i) += wx * (X.row(i) - Y.row(x_nn[size_t(i)]));
-  for (Eigen::Index j = 0; j < Y.rows(); ++j) {
-    const int32_t i = y_nn[size_t(j)];
-    dX.row(i) -= wy * (Y.row(j) - X.row(i));
   }
 }
 
@@ -89,10 +79,14 @@ T rigid_align_loss(const std::array<T, kRigidParams>& x, const RigidPair<T>& pai
   const T loss = pair.wm * cdm + pair.wb * cdb;
   if (!grad) return loss;
 
-  PointsT<T> GM = PointsT<T>::Zero(nm, 3), GB = PointsT<T>::Zero(nb, 3);
-  chamfer_grad_x<T>(M2, *pair.Mt, mx, my, pair.wm, GM);
-  chamfer_grad_x<T>(B2, *pair.Bt, bx, by, pair.wb, GB);
-  const V3<T> sM = GM.colwise().sum().transpose(), sB = GB.colwise().sum().transpose();
+  // M'' = RyR Mc + mshift and B'' = Ry Bs + bshift are affine: the kernel gives
+  // GMc = sum_i G_i Mc_i^T, GXb = sum_i G_i B_i^T and the summed gradients sM, sB.
+  Eigen::Matrix<T, 3, 3, Eigen::RowMajor> GMc = M3<T>::Zero(), GXb = M3<T>::Zero();
+  V3<T> sM = V3<T>::Zero(), sB = V3<T>::Zero();
+  chamfer_affine<T>(Mc.data(), M2.data(), nm, pair.Mt->data(), pair.Mt->rows(), mx.data(), my.data(), pair.wm,
+                    GMc.data(), sM.data());
+  chamfer_affine<T>(Bs.data(), B2.data(), nb, pair.Bt->data(), pair.Bt->rows(), bx.data(), by.data(), pair.wb,
+                    GXb.data(), sB.data());
   const V3<T> S = sM + sB;
   std::array<T, kRigidParams>& g = *grad;
   // v: X'' = ... + v
@@ -102,10 +96,6 @@ T rigid_align_loss(const std::array<T, kRigidParams>& x, const RigidPair<T>& pai
   dRy << -sp, 0, cp, 0, 0, 0, -cp, 0, -sp;
   // X_i - cbar for moving rows = R Mc_i + mbar + u - cbar; for base rows = B_i - cbar
   // sum_i G_i . dRy (X_i - cbar) = trace(dRy^T * sum_i G_i (X_i - cbar)^T)
-  // (explicit loops: small outer products, no GEMM)
-  M3<T> GMc = M3<T>::Zero(), GXb = M3<T>::Zero();  // sum G_i Mc_i^T, sum G_i B_i^T
-  for (Eigen::Index i = 0; i < nm; ++i) GMc += GM.row(i).transpose() * Mc.row(i);
-  for (Eigen::Index i = 0; i < nb; ++i) GXb += GB.row(i).transpose() * Bs.row(i);
   M3<T> GXm = GMc * R.transpose();  // sum G_i (R Mc_i)^T
   GXm += sM * (mbar + u - cbar).transpose();
   GXb -= sB * cbar.transpose();
@@ -154,8 +144,8 @@ double align_pair(const RigidPair<float>& pair, const GroupingConfig& cfg, int64
     x[10] = r * std::numbers::pi / 2;
     if (!cfg.warm_start_translations) x[0] = x[1] = x[2] = x[7] = x[8] = x[9] = 0;
     // Adam, PyTorch defaults (beta 0.9, 0.999, eps 1e-8), fresh per restart.
-    std::array<double, kRigidParams> m{}, s{};
-    double b1t = 1, b2t = 1, last = 0;
+    std::array<double, kRigidParams> m{}, s{}, gd;
+    double last = 0;
     hist.clear();
     for (int e = 0; e < cfg.epochs; ++e) {
       std::array<float, kRigidParams> xf, gf;
@@ -168,13 +158,9 @@ double align_pair(const RigidPair<float>& pair, const GroupingConfig& cfg, int64
         const double old = hist[hist.size() - 1 - size_t(w)];
         if (old - last < cfg.converge_tol * std::abs(old)) break;
       }
-      b1t *= 0.9, b2t *= 0.999;
-      for (int k = 0; k < kRigidParams; ++k) {
-        const double gk = gf[k];
-        m[k] = 0.9 * m[k] + 0.1 * gk;
-        s[k] = 0.999 * s[k] + 0.001 * gk * gk;
-        x[k] -= cfg.lr * (m[k] / (1 - b1t)) / (std::sqrt(s[k] / (1 - b2t)) + 1e-8);
-      }
+      std::copy(gf.begin(), gf.end(), gd.begin());
+      adam_update(x.data(), m.data(), s.data(), gd.data(), kRigidParams,
+                  AdamCoefficients{cfg.lr, 0.9, 0.999, 1e-8, int64_t(e) + 1});
     }
     best = std::min(best, last);
   }

@@ -99,43 +99,27 @@ M3<D<T>> scaled_frame(const M3<D<T>>& R, const V3<D<T>>& s) {
   return r;
 }
 
-// Penetration depth of §4.5 for local coordinates u: min_a (z_a - |u_a|) when every margin
-// e_a >= margin, else 0. Returns the depth and the arg axis.
-template <class T>
-inline T penetration(const V3<T>& u, const V3<T>& z, T margin, int& axis) {
-  T best = std::numeric_limits<T>::infinity();
-  axis = -1;
-  for (int a = 0; a < 3; ++a) {
-    const T e = z[a] - std::abs(u[a]);
-    if (!(e >= margin)) return T(0);
-    if (e < best) best = e, axis = a;
-  }
-  return best;
-}
 template <class T>
 inline T sgn(T x) {
   return x > 0 ? T(1) : (x < 0 ? T(-1) : T(0));
 }
 
-// sum_x pen(Q x - o)^2 over X; gQ += dS/dQ, go += dS/do.
+// sum_x pen(Q x - o)^2 over the source's base points (the engine kernel, u = A x + b with
+// A = Q, b = -o); gQ += dS/dQ, go += dS/do.
 template <class T>
-T collision_sum(const Pts<T>& X, const M3<T>& Q, const V3<T>& o, const V3<T>& z, T margin,
+T collision_sum(const SourceData<T>& s, const M3<T>& Q, const V3<T>& o, const V3<T>& z, T margin,
                 M3<T>* gQ, V3<T>* go) {
-  T sum = 0;
-  for (Eigen::Index i = 0; i < X.rows(); ++i) {
-    const V3<T> x = row(X, i);
-    const V3<T> u = sub(matvec(Q, x), o);
-    int a;
-    const T pen = penetration(u, z, margin, a);
-    if (pen == T(0)) continue;
-    sum += pen * pen;
-    if (gQ) {
-      // d pen^2 / du_a = -2 pen sign(u_a) at the arg axis
-      const T gu = T(-2) * pen * sgn(u[a]);
-      for (int c = 0; c < 3; ++c) (*gQ)(a, c) += gu * x[c];
-      (*go)[a] -= gu;
+  Mat3T<T> A;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) A(r, c) = Q(r, c);
+  BoxPoseGrad<T> g;
+  const T sum = box_penetration<T>(s.bsx.data(), s.bsy.data(), s.bsz.data(), int64_t(s.bsx.size()),
+                                   A, Vec3T<T>(-o[0], -o[1], -o[2]), Vec3T<T>(z[0], z[1], z[2]), margin, gQ ? &g : nullptr);
+  if (gQ)
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) (*gQ)(r, c) += g.dA(r, c);
+      (*go)[r] -= g.db(r);
     }
-  }
   return sum;
 }
 
@@ -202,12 +186,14 @@ void SourceData<T>::build(const MotionJoint& j, const MotionConfig& cfg,
     for (Eigen::Index i = 0; i < cb.rows(); ++i)
       soa_cb.set(i, cb(i, 0) - cb_ref[0], cb(i, 1) - cb_ref[1], cb(i, 2) - cb_ref[2]);
   }
+  bsx.resize(size_t(bs.rows())), bsy.resize(size_t(bs.rows())), bsz.resize(size_t(bs.rows()));
+  for (Eigen::Index i = 0; i < bs.rows(); ++i) bsx[size_t(i)] = bs(i, 0), bsy[size_t(i)] = bs(i, 1), bsz[size_t(i)] = bs(i, 2);
   col_scale = has_base ? T(j.base.rows()) / T(bs.rows()) : T(1);
   col0 = 0;
   if (has_base) {  // q = 0: every path sample is the rest box
     const M3<T> Q = transpose(mbox.R);
     const V3<T> o = matvec(Q, mbox.c);
-    col0 = collision_sum<T>(bs, Q, o, mbox.z, T(cfg.w.collision_margin), nullptr, nullptr) *
+    col0 = collision_sum<T>(*this, Q, o, mbox.z, T(cfg.w.collision_margin), nullptr, nullptr) *
            col_scale / T(cfg.w.path_samples);
   }
 }
@@ -341,34 +327,15 @@ T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg
   Lanes<T> lanes{};
   LossTerms L;
 
-  // ---- reconstruction: CD(X4, Y)/sigma; d/dx |x - y|^2 = 2 (x - y), chained through x = A p + b
+  // ---- reconstruction: CD(X4, Y)/sigma, chained through X4 = A P + b
   auto chamfer = [&](const Pts<T>& P, const Pts<T>& X, const Pts<T>& Y, const std::vector<int32_t>& f,
                      const std::vector<int32_t>& b, T inv_sigma, const M3<S>& A, const V3<S>& bvec) {
     M3<T> gA = zero_m3<T>();
     V3<T> gb{{0, 0, 0}};
-    T sum_f = 0, sum_b = 0;
-    const T cf = T(2) / T(X.rows()) * inv_sigma, cb = T(2) / T(Y.rows()) * inv_sigma;
-    auto add_grad = [&](Eigen::Index i, const V3<T>& d, T coef) {
-      for (int r = 0; r < 3; ++r) {
-        const T gr = coef * d[r];
-        gA(r, 0) += gr * P(i, 0), gA(r, 1) += gr * P(i, 1), gA(r, 2) += gr * P(i, 2);
-        gb[r] += gr;
-      }
-    };
-    for (Eigen::Index i = 0; i < X.rows(); ++i) {
-      const Eigen::Index j = f[static_cast<size_t>(i)];
-      const V3<T> d{{X(i, 0) - Y(j, 0), X(i, 1) - Y(j, 1), X(i, 2) - Y(j, 2)}};
-      sum_f += dot(d, d);
-      if (grad) add_grad(i, d, cf);
-    }
-    for (Eigen::Index j = 0; j < Y.rows(); ++j) {
-      const Eigen::Index i = b[static_cast<size_t>(j)];
-      const V3<T> d{{X(i, 0) - Y(j, 0), X(i, 1) - Y(j, 1), X(i, 2) - Y(j, 2)}};
-      sum_b += dot(d, d);
-      if (grad) add_grad(i, d, cb);
-    }
+    const T v = chamfer_affine<T>(P.data(), X.data(), X.rows(), Y.data(), Y.rows(), f.data(), b.data(), inv_sigma,
+                                  grad ? &gA.m[0][0] : nullptr, grad ? gb.x : nullptr);
     if (grad) push(lanes, A, gA, T(1)), push(lanes, bvec, gb, T(1));
-    return (sum_f / T(X.rows()) + sum_b / T(Y.rows())) * inv_sigma;
+    return v;
   };
   T total = chamfer(s.ms, w.m4, t.mt, w.nn[0], w.nn[1], t.inv_sigma_m, w.Am, w.bm);
   if (s.has_base && t.bt.rows() > 0)
@@ -445,7 +412,7 @@ T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg
       if (want_col) {
         M3<T> gQ = zero_m3<T>();
         V3<T> go{{0, 0, 0}};
-        col += collision_sum<T>(s.bs, Qv, ov, s.mbox.z, margin, grad ? &gQ : nullptr, &go);
+        col += collision_sum<T>(s, Qv, ov, s.mbox.z, margin, grad ? &gQ : nullptr, &go);
         if (grad) push(col_l, Q, gQ, T(1)), push(col_l, o, go, T(1));
       }
       if (want_det && hinge) {

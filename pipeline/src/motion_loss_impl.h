@@ -11,6 +11,7 @@
 
 #include "motion_dual.h"
 #include "ukmd/engine/chamfer.h"
+#include "ukmd/engine/penetration.h"
 #include "ukmd/pipeline/motion_loss.h"
 
 namespace ukmd::pipeline::detail {
@@ -35,6 +36,7 @@ struct SourceData {
   Pts<T> ms, bs;          // source clouds (may be point subsets: coarse phase)
   V3<T> mean_ms{}, mean_bs{};
   BoxT<T> mbox, bbox;     // OBB of M_s, Y-aligned box of B_s
+  std::vector<T> bsx, bsy, bsz;  // bs as structure of arrays, for the collision kernel
   Pts<T> cm, cb;          // contact points (gathered multisets)
   NearestCloud soa_cb;    // float only: cb centred on cb_ref, for the detachment queries
   V3<T> cb_ref{};

@@ -295,3 +295,58 @@ TEST_CASE("nearest on prepared clouds: the double oracle on every ISA, and chamf
     CHECK_THROWS(ukmd::nearest(q, t, nn.data()));
   }
 }
+
+TEST_CASE("chamfer_scatter and chamfer_affine: the double reference gradient and central differences") {
+  ukmd::Rng rng(29);
+  const PointsD P = random_cloud(rng, 23).cast<double>(), Y = random_cloud(rng, 31).cast<double>();
+  Eigen::Matrix<double, 3, 3, Eigen::RowMajor> A;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) A(r, c) = (r == c ? 1.0 : 0.0) + 0.3 * rng.uniform(-1, 1);
+  const Eigen::RowVector3d b(0.1, -0.2, 0.05);
+  const auto moved = [&](const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>& a, const Eigen::RowVector3d& t) {
+    PointsD X = P * a.transpose();
+    X.rowwise() += t;
+    return X;
+  };
+  const PointsD X = moved(A, b);
+  std::vector<int32_t> xnn, ynn;
+  const double cd = ukmd::chamfer_reference<double>(X, Y, &xnn, &ynn);
+  const double weight = 0.7;
+  // the scatter is the reference backward
+  PointsD dX = PointsD::Zero(X.rows(), 3), dY = PointsD::Zero(Y.rows(), 3);
+  PointsD rX = dX, rY = dY;
+  ukmd::chamfer_scatter<double>(X.data(), X.rows(), Y.data(), Y.rows(), xnn.data(), ynn.data(), weight, dX.data(),
+                                dY.data());
+  ukmd::chamfer_reference_backward<double>(X, Y, xnn, ynn, weight, rX, rY);
+  CHECK((dX - rX).cwiseAbs().maxCoeff() < 1e-14);
+  CHECK((dY - rY).cwiseAbs().maxCoeff() < 1e-14);
+  // the affine chain: value, dA = sum_i g_i P_i^T, db = sum_i g_i, against central differences
+  // of weight * CD(A P + b, Y) (neighbours are locally constant for generic points)
+  double dA[9] = {}, db[3] = {};
+  const double v = ukmd::chamfer_affine<double>(P.data(), X.data(), X.rows(), Y.data(), Y.rows(), xnn.data(),
+                                                ynn.data(), weight, dA, db);
+  CHECK(v == doctest::Approx(weight * cd).epsilon(1e-13));
+  const double h = 1e-6;
+  const auto f = [&](const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>& a, const Eigen::RowVector3d& t) {
+    return weight * ukmd::chamfer_reference<double>(moved(a, t), Y);
+  };
+  for (int k = 0; k < 9; ++k) {
+    auto ap = A, am = A;
+    ap.data()[k] += h, am.data()[k] -= h;
+    CHECK(dA[k] == doctest::Approx((f(ap, b) - f(am, b)) / (2 * h)).epsilon(1e-6));
+  }
+  for (int k = 0; k < 3; ++k) {
+    Eigen::RowVector3d bp = b, bm = b;
+    bp[k] += h, bm[k] -= h;
+    CHECK(db[k] == doctest::Approx((f(A, bp) - f(A, bm)) / (2 * h)).epsilon(1e-6));
+  }
+  // dA += (accumulates), and a null gradient gives the value alone
+  ukmd::chamfer_affine<double>(P.data(), X.data(), X.rows(), Y.data(), Y.rows(), xnn.data(), ynn.data(), weight, dA,
+                               db);
+  double dA1[9] = {}, db1[3] = {};
+  ukmd::chamfer_affine<double>(P.data(), X.data(), X.rows(), Y.data(), Y.rows(), xnn.data(), ynn.data(), weight, dA1,
+                               db1);
+  CHECK(dA[4] == doctest::Approx(2 * dA1[4]));
+  CHECK(ukmd::chamfer_affine<double>(P.data(), X.data(), X.rows(), Y.data(), Y.rows(), xnn.data(), ynn.data(),
+                                     weight, nullptr, nullptr) == v);
+}

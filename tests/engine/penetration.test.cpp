@@ -324,3 +324,50 @@ TEST_CASE("swept collision batch equals per-joint calls, for 1 and 2 threads") {
     CHECK(dX == dXs[1].middleRows(off[size_t(j)], dX.rows()));
   }
 }
+
+TEST_CASE("box_penetration (one pose, u = A x + b): a plain twin, the threshold, central differences") {
+  ukmd::Rng rng(31);
+  const int n = 200;
+  std::vector<double> xs(n), ys(n), zs(n);
+  for (int i = 0; i < n; ++i) xs[size_t(i)] = rng.uniform(-1, 1), ys[size_t(i)] = rng.uniform(-1, 1), zs[size_t(i)] = rng.uniform(-1, 1);
+  Mat3 A = random_rotation(rng);
+  A(0, 1) += 0.2;  // any affine map, not only a rotation
+  const Vec3 b(0.1, -0.05, 0.2), z(0.6, 0.45, 0.7);
+  const double thr = 0.001;
+  // the twin: per point, every margin z_a - |u_a| at least thr, else 0; depth the smallest
+  const auto twin = [&](const Mat3& a, const Vec3& t, const Vec3& ext) {
+    double sum = 0;
+    for (int i = 0; i < n; ++i) {
+      const Vec3 u = a * Vec3(xs[size_t(i)], ys[size_t(i)], zs[size_t(i)]) + t;
+      double best = 1e300;
+      bool in = true;
+      for (int k = 0; k < 3; ++k) {
+        const double e = ext(k) - std::abs(u(k));
+        in = in && e >= thr;
+        best = std::min(best, e);
+      }
+      sum += in ? best * best : 0.0;
+    }
+    return sum;
+  };
+  ukmd::BoxPoseGrad<double> g;
+  const double v = ukmd::box_penetration<double>(xs.data(), ys.data(), zs.data(), n, A, b, z, thr, &g);
+  CHECK(v > 0);
+  CHECK(v == doctest::Approx(twin(A, b, z)).epsilon(1e-12));
+  CHECK(ukmd::box_penetration<double>(xs.data(), ys.data(), zs.data(), n, A, b, z, thr) == v);
+  // a point just inside a face by less than the threshold does not count
+  const double xin = 0.6 - 0.0005, yin = 0.0, zin = 0.0;
+  CHECK(ukmd::box_penetration<double>(&xin, &yin, &zin, 1, Mat3::Identity(), Vec3::Zero(), z, thr) == 0.0);
+  const double h = 1e-6;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      Mat3 ap = A, am = A;
+      ap(r, c) += h, am(r, c) -= h;
+      CHECK(g.dA(r, c) == doctest::Approx((twin(ap, b, z) - twin(am, b, z)) / (2 * h)).epsilon(1e-5));
+    }
+    Vec3 bp = b, bm = b, zp = z, zm = z;
+    bp(r) += h, bm(r) -= h, zp(r) += h, zm(r) -= h;
+    CHECK(g.db(r) == doctest::Approx((twin(A, bp, z) - twin(A, bm, z)) / (2 * h)).epsilon(1e-5));
+    CHECK(g.dz(r) == doctest::Approx((twin(A, b, zp) - twin(A, b, zm)) / (2 * h)).epsilon(1e-5));
+  }
+}

@@ -29,7 +29,6 @@ Layout layout(const Shape& x, const Shape& y) {
 }
 
 // idx layout: b*n indices x -> y (local to the pair), then b*m indices y -> x.
-// d/dx |x - y|^2 = 2 (x - y), d/dy = -2 (x - y)
 template <class T>
 void chamfer_backward(Tape<T>& t, const Node<T>& nd) {
   const Node<T>& nx = t.input(nd, 0);
@@ -39,27 +38,8 @@ void chamfer_backward(Tape<T>& t, const Node<T>& nd) {
   const int32_t* xnn = nd.idx;
   const int32_t* ynn = nd.idx + L.b * L.n;
   parallel_for(0, L.b, [&](int64_t p) {  // a pair's scatter stays inside its own rows
-    const T* X = nx.value + p * L.n * 3;
-    const T* Y = ny.value + p * L.m * 3;
-    T* dX = gx ? gx + p * L.n * 3 : nullptr;
-    T* dY = gy ? gy + p * L.m * 3 : nullptr;
-    const T wx = 2 * nd.grad[p] / T(L.n), wy = 2 * nd.grad[p] / T(L.m);
-    for (int64_t i = 0; i < L.n; ++i) {
-      const int64_t j = xnn[p * L.n + i];
-      for (int d = 0; d < 3; ++d) {
-        const T v = wx * (X[i * 3 + d] - Y[j * 3 + d]);
-        if (dX) dX[i * 3 + d] += v;
-        if (dY) dY[j * 3 + d] -= v;
-      }
-    }
-    for (int64_t j = 0; j < L.m; ++j) {
-      const int64_t i = ynn[p * L.m + j];
-      for (int d = 0; d < 3; ++d) {
-        const T v = wy * (Y[j * 3 + d] - X[i * 3 + d]);
-        if (dY) dY[j * 3 + d] += v;
-        if (dX) dX[i * 3 + d] -= v;
-      }
-    }
+    chamfer_scatter<T>(nx.value + p * L.n * 3, L.n, ny.value + p * L.m * 3, L.m, xnn + p * L.n, ynn + p * L.m,
+                       nd.grad[p], gx ? gx + p * L.n * 3 : nullptr, gy ? gy + p * L.m * 3 : nullptr);
   }, 2);
 }
 

@@ -81,6 +81,67 @@ void chamfer_backward(const Points& X, std::span<const int64_t> x_off, const Poi
 ChamferResult chamfer(const Points& X, const Points& Y, const ChamferOptions& opt = {});
 
 // ---------------------------------------------------------------------------------------
+// Gradients for fixed nearest neighbours, on raw row-major arrays, templated so that float
+// fits and double gradient checks run the same code. d/dx |x - y|^2 = 2 (x - y).
+
+// One pair: accumulates (+=) g dCD/dX into dX (nx x 3) and g dCD/dY into dY (ny x 3); either
+// may be null. X nx x 3, Y ny x 3; x_nn (nx), y_nn (ny) local indices.
+template <class T>
+void chamfer_scatter(const T* X, int64_t nx, const T* Y, int64_t ny, const int32_t* x_nn,
+                     const int32_t* y_nn, T g, T* dX, T* dY) {
+  const T wx = T(2) * g / static_cast<T>(nx), wy = T(2) * g / static_cast<T>(ny);
+  for (int64_t i = 0; i < nx; ++i) {
+    const int64_t j = x_nn[i];
+    for (int d = 0; d < 3; ++d) {
+      const T v = wx * (X[3 * i + d] - Y[3 * j + d]);
+      if (dX) dX[3 * i + d] += v;
+      if (dY) dY[3 * j + d] -= v;
+    }
+  }
+  for (int64_t j = 0; j < ny; ++j) {
+    const int64_t i = y_nn[j];
+    for (int d = 0; d < 3; ++d) {
+      const T v = wy * (Y[3 * j + d] - X[3 * i + d]);
+      if (dY) dY[3 * j + d] += v;
+      if (dX) dX[3 * i + d] -= v;
+    }
+  }
+}
+
+// The Chamfer term of a fit that moves points P by an affine map, X = A P + b (rigid, hinge,
+// slider and box deformations are all such maps), against a fixed cloud Y, with its gradient
+// chained to the map without forming per-point gradients:
+//   value = weight * CD(X, Y),  dA += sum_i g_i P_i^T,  db += sum_i g_i,  g_i = dvalue/dX_i.
+// P, X nx x 3 (X the moved P), Y ny x 3; x_nn (nx), y_nn (ny) local indices; dA 3 x 3
+// row-major and db 3, both null for the value alone.
+template <class T>
+T chamfer_affine(const T* P, const T* X, int64_t nx, const T* Y, int64_t ny, const int32_t* x_nn,
+                 const int32_t* y_nn, T weight, T* dA, T* db) {
+  T sum_x = 0, sum_y = 0;
+  const T cx = T(2) / T(nx) * weight, cy = T(2) / T(ny) * weight;
+  auto add = [&](int64_t i, const T* d, T coef) {
+    for (int r = 0; r < 3; ++r) {
+      const T gr = coef * d[r];
+      dA[3 * r] += gr * P[3 * i], dA[3 * r + 1] += gr * P[3 * i + 1], dA[3 * r + 2] += gr * P[3 * i + 2];
+      db[r] += gr;
+    }
+  };
+  for (int64_t i = 0; i < nx; ++i) {
+    const int64_t j = x_nn[i];
+    const T d[3] = {X[3 * i] - Y[3 * j], X[3 * i + 1] - Y[3 * j + 1], X[3 * i + 2] - Y[3 * j + 2]};
+    sum_x += d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    if (dA) add(i, d, cx);
+  }
+  for (int64_t j = 0; j < ny; ++j) {
+    const int64_t i = y_nn[j];
+    const T d[3] = {X[3 * i] - Y[3 * j], X[3 * i + 1] - Y[3 * j + 1], X[3 * i + 2] - Y[3 * j + 2]};
+    sum_y += d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+    if (dA) add(i, d, cy);
+  }
+  return (sum_x / T(nx) + sum_y / T(ny)) * weight;
+}
+
+// ---------------------------------------------------------------------------------------
 // One direction on prepared clouds, for callers that query the same clouds many times (the
 // motion fits move a source every step against a fixed target). It runs the brute-force
 // kernels of chamfer_forward. A NearestCloud is a cloud as structure of arrays, centred on a

@@ -99,6 +99,22 @@ template <class T>
 T point_outside_sq_dist(const Vec3T<T>& p, const OrientedBox<T>& box, Vec3T<T>* dp = nullptr,
                         Vec3T<T>* dc = nullptr, Vec3T<T>* dz = nullptr, T g = T(1));
 
+// ---- one box pose (the kernel of the swept collision) --------------------------------------
+// Points xs, ys, zs (n each, structure of arrays) against a box whose local coordinates are an
+// affine map of world points, u = A x + b (for the rest box A = R^T, b = -R^T c; a moved box
+// folds its motion into A and b). Returns sum_x pen(u)^2 with the depth threshold thr. With
+// grad, scale * its gradient is accumulated: dA = sum_x G_u x^T, db = sum_x G_u, dz to the
+// half-extents z, where G_u = dpen^2/du on the nearest-face axis (first on ties).
+template <class T>
+struct BoxPoseGrad {
+  Mat3T<T> dA = Mat3T<T>::Zero();
+  Vec3T<T> db = Vec3T<T>::Zero();
+  Vec3T<T> dz = Vec3T<T>::Zero();
+};
+template <class T>
+T box_penetration(const T* xs, const T* ys, const T* zs, int64_t n, const Mat3T<T>& A, const Vec3T<T>& b,
+                  const Vec3T<T>& z, T thr, BoxPoseGrad<T>* grad = nullptr, T scale = T(1));
+
 // ---- swept terms (one joint) ---------------------------------------------------------------
 // X #X x 3 points (the base cloud B_s, world/source frame); box the rest pose of the moving
 // box. Returns Col = (1 / divisor) * mean_t sum_x pen(x; box moved by fraction t)^2. When grad
