@@ -286,6 +286,7 @@ int main(int argc, char** argv) {
     }
     std::fprintf(stderr, "ukmd-run: %d shapes, %d parts, %d joints -> %s (%.1f s, %d checkpoints loaded)\n",
                  sum.shapes, sum.parts, sum.joints, outp.string().c_str(), sum.seconds, sum.checkpoints_loaded);
+    if (!quiet) std::fprintf(stderr, "%s", stage_table(sum.stages).c_str());
     if (demo) {
       const std::vector<fs::path> outs = {outp};
       const nlohmann::json rep = evaluate_runs(outs);

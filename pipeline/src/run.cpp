@@ -10,6 +10,8 @@
 #include <optional>
 #include <sstream>
 
+#include <fmt/format.h>
+
 #include "ukmd/engine/box.h"
 #include "ukmd/engine/file.h"
 #include "ukmd/engine/mesh.h"
@@ -71,7 +73,51 @@ std::pair<double, double> part_measures(const Mesh& mesh, int samples, Rng rng) 
   return {double(b.z.mean()), double((a.hi - a.lo).norm())};
 }
 
+// The stages of timing.json in run order: {"stage": {"seconds", "pair_epochs"}}, or (an
+// earlier version's) {"stage": seconds}. Times are a report, not state: what does not read
+// is left out.
+std::vector<StageTime> stages_of(const nlohmann::ordered_json& timing) {
+  std::vector<StageTime> out;
+  if (!timing.is_object()) return out;
+  for (auto it = timing.begin(); it != timing.end(); ++it) {
+    const auto& t = it.value();
+    const auto& s = t.is_object() && t.contains("seconds") ? t["seconds"] : t;
+    const auto e = t.is_object() && t.contains("pair_epochs") ? t["pair_epochs"] : nlohmann::ordered_json(0);
+    if (s.is_number() && e.is_number_integer()) out.push_back({it.key(), s.get<double>(), e.get<int64_t>()});
+  }
+  return out;
+}
+
+double total_seconds(std::span<const StageTime> stages) {
+  double total = 0;
+  for (const StageTime& t : stages) total += t.seconds;
+  return total;
+}
+
+json stages_json(std::span<const StageTime> stages) {
+  const double total = total_seconds(stages);
+  json out = json::array();
+  for (const StageTime& t : stages)
+    out.push_back({{"stage", t.stage},
+                   {"seconds", t.seconds},
+                   {"share", total > 0 ? t.seconds / total : 0.0},
+                   {"pair_epochs", t.pair_epochs},
+                   {"pair_epochs_per_second", t.seconds > 0 ? double(t.pair_epochs) / t.seconds : 0.0}});
+  return out;
+}
+
 }  // namespace
+
+std::string stage_table(std::span<const StageTime> stages) {
+  const double total = total_seconds(stages);
+  std::string out = fmt::format("{:<18} {:>9} {:>6} {:>14} {:>14}\n", "stage", "seconds", "share", "pair-epochs",
+                                "pair-epochs/s");
+  for (const StageTime& t : stages)
+    out += fmt::format("{:<18} {:>9.1f} {:>5.1f}% {:>14} {:>14.0f}\n", t.stage, t.seconds,
+                       total > 0 ? 100.0 * t.seconds / total : 0.0, t.pair_epochs,
+                       t.seconds > 0 ? double(t.pair_epochs) / t.seconds : 0.0);
+  return out + fmt::format("{:<18} {:>9.1f} {:>5.1f}%\n", "total", total, total > 0 ? 100.0 : 0.0);
+}
 
 std::pair<fs::path, RunConfig> checkpointed_run(const fs::path& out) {
   const fs::path p = out / "checkpoints" / "config.json";
@@ -123,9 +169,13 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
       write_file_durable(cf, run_checkpoint_json(this_run));
     }
   }
-  json timing = fs::exists(ck / "timing.json") ? read_json(ck / "timing.json") : json::object();
-  auto record_time = [&](const std::string& stage, double s) {
-    timing[stage] = s;
+  // Stage times in run order, kept across sessions of a resumed run.
+  nlohmann::ordered_json timing = nlohmann::ordered_json::object();
+  if (fs::exists(ck / "timing.json"))
+    for (const StageTime& t : stages_of(nlohmann::ordered_json::parse(read_file(ck / "timing.json"), nullptr, false)))
+      timing[t.stage] = {{"seconds", t.seconds}, {"pair_epochs", t.pair_epochs}};
+  auto record_time = [&](const std::string& stage, double s, int64_t pair_epochs = 0) {
+    timing[stage] = {{"seconds", s}, {"pair_epochs", pair_epochs}};
     write_file_durable(ck / "timing.json", timing.dump(1));
   };
 
@@ -192,7 +242,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
     gc.cluster_size = cluster;
     grouping = compute_grouping(data.joints, gc, [&](int64_t d, int64_t t) { report("grouping", -1, 0, d, t); });
     write_file_durable(ck / "grouping.json", grouping_checkpoint_json(grouping));
-    record_time("grouping", since(t0));
+    record_time("grouping", since(t0), grouping.epochs);
     log("grouping done (" + std::to_string(grouping.epochs) + " pair-epochs)");
     if (checkpoint_hit()) return sum;
   }
@@ -257,10 +307,11 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
       // Fit in blocks so progress can be reported.
       std::vector<MotionFit> fits;
       fits.reserve(static_cast<size_t>(N));
+      MotionStats fit_stats;
       const int64_t block = std::max<int64_t>(int64_t(2 * num_threads()), 8);
       for (int64_t b = 0; b < N; b += block) {
         const int64_t e = std::min<int64_t>(N, b + block);
-        std::vector<MotionFit> f = fit_motion(mj, std::span<const MotionGroup>(groups).subspan(size_t(b), size_t(e - b)), mc);
+        std::vector<MotionFit> f = fit_motion(mj, std::span<const MotionGroup>(groups).subspan(size_t(b), size_t(e - b)), mc, &fit_stats);
         for (auto& x : f) fits.push_back(std::move(x));
         report(type_key(type), it, step, e, 2 * int64_t(N), work[size_t(step)].fit * double(e) / double(N));
       }
@@ -320,7 +371,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
       write_file_durable(jf, text);
       // Reload through the reader so a resumed and an uninterrupted run hold identical values.
       ann[ti].push_back(parse_stage_checkpoint(text, type, cfg.resolve.range, N, jf.string()).joints);
-      record_time(name, since(t0));
+      record_time(name, since(t0), fit_stats.pair_epochs + fit_stats.coarse_pair_epochs);
       log(name + " done");
       if (checkpoint_hit()) return sum;
     }
@@ -434,8 +485,10 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
   }
   std::map<std::string, int> gt_counts;
   for (const Joint& j : data.joints) ++gt_counts[std::string(motion_name(j.gt.type))];
-  double total = 0;
-  for (auto it = timing.begin(); it != timing.end(); ++it) total += it->get<double>();
+  sum.stages = stages_of(timing);
+  json seconds = json::object();
+  for (const StageTime& t : sum.stages) seconds[t.stage] = t.seconds;
+  const double total = total_seconds(sum.stages);
   json run = {{"format", kFormat},
               {"versions", {{"ukmd", kVersion}, {"run_format", kFormat}}},
               {"input", this_run.input.string()},
@@ -450,7 +503,8 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
               {"drop_counts", drop_counts},
               {"grouping_pair_epochs", grouping.epochs},
               {"checkpoints", {{"written", sum.checkpoints_written}, {"loaded", sum.checkpoints_loaded}}},
-              {"timing_seconds", timing},
+              {"timing_seconds", seconds},
+              {"stages", stages_json(sum.stages)},
               {"timing_total_seconds", total}};
   write_file_durable(out / "run.json", run.dump(1));
   sum.completed = true;

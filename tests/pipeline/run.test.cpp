@@ -101,6 +101,30 @@ TEST_CASE("run_category: tiny collection end to end, refusal, resume equality") 
   CHECK(run["seed"] == 11);
   CHECK(run["counts"]["joints"] == sa.joints);
   CHECK(run["timing_seconds"].contains("grouping"));
+  // The stage table: every stage in run order, shares summing to 1, pair-epochs where fits ran.
+  std::vector<std::string> order = {"load", "grouping"};
+  for (int it = 0; it < cfg.iteration.iterations; ++it)
+    for (const char* t : {"rotation", "translation"}) order.push_back("it" + std::to_string(it) + "_" + t);
+  order.push_back("resolve");
+  REQUIRE(run["stages"].size() == order.size());
+  REQUIRE(sa.stages.size() == order.size());
+  double share = 0;
+  for (size_t i = 0; i < order.size(); ++i) {
+    const nlohmann::json& st = run["stages"][i];
+    CAPTURE(order[i]);
+    CHECK(st["stage"] == order[i]);
+    CHECK(sa.stages[i].stage == order[i]);
+    CHECK(st["seconds"].get<double>() >= 0);
+    share += st["share"].get<double>();
+    const bool fits = order[i] != "load" && order[i] != "resolve";
+    CHECK((st["pair_epochs"].get<int64_t>() > 0) == fits);
+  }
+  CHECK(share == doctest::Approx(1.0));
+  CHECK(run["stages"][1]["pair_epochs"] == run["grouping_pair_epochs"]);
+  const std::string table = stage_table(sa.stages);
+  CHECK(table.find("it0_rotation") != std::string::npos);
+  CHECK(table.find("total") != std::string::npos);
+  CHECK(std::count(table.begin(), table.end(), '\n') == int(order.size()) + 2);
   int parts = 0;
   for (const auto& [name, text] : shape_files(a)) {
     const nlohmann::json s = nlohmann::json::parse(text);
@@ -139,6 +163,9 @@ TEST_CASE("run_category: tiny collection end to end, refusal, resume equality") 
   const RunSummary sr = run_category(in, b, cfg, res);
   REQUIRE(sr.completed);
   CHECK(sr.checkpoints_loaded == 2);
+  REQUIRE(sr.stages.size() == sa.stages.size());  // the first session's stages are kept
+  for (size_t i = 0; i < sr.stages.size(); ++i) CHECK(sr.stages[i].stage == sa.stages[i].stage);
+  CHECK(sr.stages[1].pair_epochs == sa.stages[1].pair_epochs);
   CHECK(shape_files(b) == shape_files(a));
   // Same bits also in what the resumed run trained: the encoder states and every fit (a
   // parameter's heap alignment once changed the encoder's last bits).

@@ -18,6 +18,7 @@
 #include <filesystem>
 #include <functional>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -49,12 +50,25 @@ struct RunOptions {
   std::function<void(const std::string&)> log;       // one line, no newline
 };
 
+// One stage of a run (load, grouping, it<i>_<type>, resolve): its wall seconds and the
+// pair-epochs its fits ran (0 for a stage without fits).
+struct StageTime {
+  std::string stage;
+  double seconds = 0;
+  int64_t pair_epochs = 0;
+};
+
 struct RunSummary {
   bool completed = false;
   int checkpoints_written = 0, checkpoints_loaded = 0;
   int shapes = 0, parts = 0, joints = 0;
   double seconds = 0;
+  std::vector<StageTime> stages;  // in run order, also those of earlier sessions of a resumed run
 };
+
+// The stage table a completed run prints and writes to run.json ("stages"): stage, seconds,
+// share of the total, pair-epochs per second.
+std::string stage_table(std::span<const StageTime> stages);
 
 // Thrown when `out` holds a run and neither resume nor force is set, or when resuming with a
 // configuration or input that differs from the checkpointed one.
