@@ -23,6 +23,7 @@
 #include "ukmd/pipeline/motion.h"
 #include "ukmd/pipeline/motion_joint.h"
 #include "ukmd/pipeline/run_config.h"
+#include "ukmd/pipeline/shape_result.h"
 #include "ukmd/pipeline/synthetic.h"
 
 namespace fs = std::filesystem;
@@ -162,14 +163,14 @@ int main(int argc, char** argv) {
           ++n_hinge;
         }
         std::printf("%-8s %-5d %-11s (%6.3f, %6.3f, %6.3f)    %8.2f° %9s %s\n", j.shape_id.c_str(),
-                    j.part_id, type == MotionType::kRotation ? "hinge" : "slider", axis.x(), axis.y(),
+                    j.part_id, motion_name(type).data(), axis.x(), axis.y(),
                     axis.z(), ae, pe, values.c_str());
         sum_axis += ae;
         axis_errs.push_back(ae);
         ++n_fit;
       }
       std::printf("  (%zu %s groups fitted in %.1f s, %s profile)\n", groups.size(),
-                  type == MotionType::kRotation ? "hinge" : "slider", seconds_since(tf), profile.c_str());
+                  motion_name(type).data(), seconds_since(tf), profile.c_str());
     }
     if (n_fit == 0) {
       std::fprintf(stderr, "ukmd-demo: no movable joints to fit\n");

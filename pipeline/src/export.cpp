@@ -59,10 +59,6 @@ std::string html_escape(std::string_view s) {
   return o;
 }
 
-std::string type_word(MotionType t) {
-  return t == MotionType::kRotation ? "hinge" : t == MotionType::kTranslation ? "slider" : "static";
-}
-
 Articulation articulation_of(const GroundTruth& m) {
   Articulation a;
   a.kind = m.type == MotionType::kTranslation ? Articulation::Kind::kTranslation : Articulation::Kind::kRotation;
@@ -121,7 +117,7 @@ std::vector<MobilityEntry> mobility_entries(const std::vector<PartView>& views,
     MobilityEntry e = original.at(size_t(v.mobility_index));
     e.gt = use_gt ? v.gt : v.pred;
     e.gt.pose_offset = 0;
-    e.joint = type_word(e.gt.type);
+    e.joint = std::string(motion_name(e.gt.type));
     if (!e.gt.movable()) e.gt.axis = e.gt.center = Vec3d::Zero();
     out.push_back(std::move(e));
   }
@@ -344,13 +340,13 @@ ExportSummary export_run(const fs::path& out, const ExportOptions& opt) {
       for (const PartView& v : views) {
         const bool ok = v.pred.type == v.gt.type;
         shapes_html << "<tr" << (has_gt && !ok ? " class=\"wrong\"" : "") << "><td>" << v.mobility_index << "</td><td>"
-                    << html_escape(v.part->name) << "</td><td>" << type_word(v.pred.type) << "</td><td>"
+                    << html_escape(v.part->name) << "</td><td>" << motion_name(v.pred.type) << "</td><td>"
                     << (v.pred.movable() ? vec_str(v.pred.axis) : "&ndash;") << "</td><td>"
                     << (v.pred.type == MotionType::kRotation ? vec_str(v.pred.center) : "&ndash;") << "</td><td>"
                     << range_str(v.pred.type, v.pred.min, v.pred.max) << "</td><td>";
         shapes_html << fmt("%.3f", v.confidence);
         if (has_gt)
-          shapes_html << "</td><td>" << type_word(v.gt.type) << "</td><td>"
+          shapes_html << "</td><td>" << motion_name(v.gt.type) << "</td><td>"
                       << (v.gt.movable() ? vec_str(v.gt.axis) : "&ndash;") << "</td><td>"
                       << (v.gt.type == MotionType::kRotation ? vec_str(v.gt.center) : "&ndash;") << "</td><td>"
                       << range_str(v.gt.type, v.gt.min, v.gt.max) << "</td></tr>\n";
@@ -359,7 +355,7 @@ ExportSummary export_run(const fs::path& out, const ExportOptions& opt) {
       }
       shapes_html << "</table>\n";
       for (const auto& [k, png] : strips)
-        shapes_html << "<p class=\"strip\">mobility " << views[k].mobility_index << " (" << type_word(views[k].pred.type)
+        shapes_html << "<p class=\"strip\">mobility " << views[k].mobility_index << " (" << motion_name(views[k].pred.type)
                     << ", " << range_str(views[k].pred.type, views[k].pred.min, views[k].pred.max) << ")<br>"
                     << img_tag(png, id + " part " + std::to_string(views[k].mobility_index)) << "</p>\n";
       shapes_html << "</section>\n";
