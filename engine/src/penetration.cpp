@@ -434,15 +434,36 @@ T mean_k_smallest(std::span<const T> values, int64_t k, std::vector<int32_t>* se
   const int64_t kk = std::min(k, n);
   std::vector<int32_t> local;
   std::vector<int32_t>& idx = selected ? *selected : local;
-  idx.resize(size_t(n));
-  std::iota(idx.begin(), idx.end(), 0);
-  // (value, index) keys are unique, so the selected set is the same for any algorithm
-  auto less = [&](int32_t a, int32_t b) {
+  idx.clear();
+  if (kk == n) {
+    idx.resize(size_t(n));
+    std::iota(idx.begin(), idx.end(), 0);
+  } else {
+    // The k-th smallest value, selected over a copy of the values alone (plain compares and
+    // moves, no indirection), then the set in one pass: every index below it, and of those
+    // equal to it the lowest. That is the set of the k smallest (value, index) keys.
+    std::vector<T> v(values.begin(), values.end());
+    std::nth_element(v.begin(), v.begin() + (kk - 1), v.end());
+    const T kth = v[size_t(kk - 1)];
+    int64_t below = 0;
+    for (const T x : values) below += x < kth;
+    int64_t ties = kk - below;
+    for (int64_t i = 0; i < n; ++i) {
+      const T x = values[size_t(i)];
+      if (x < kth || (x == kth && ties-- > 0)) idx.push_back(static_cast<int32_t>(i));
+    }
+    if (int64_t(idx.size()) != kk) {  // a NaN among the values: select by the keys themselves
+      idx.resize(size_t(n));
+      std::iota(idx.begin(), idx.end(), 0);
+      std::nth_element(idx.begin(), idx.begin() + (kk - 1), idx.end(), [&](int32_t a, int32_t b) {
+        return values[size_t(a)] < values[size_t(b)] || (values[size_t(a)] == values[size_t(b)] && a < b);
+      });
+      idx.resize(size_t(kk));
+    }
+  }
+  std::sort(idx.begin(), idx.end(), [&](int32_t a, int32_t b) {  // a fixed summation order
     return values[size_t(a)] < values[size_t(b)] || (values[size_t(a)] == values[size_t(b)] && a < b);
-  };
-  if (kk < n) std::nth_element(idx.begin(), idx.begin() + (kk - 1), idx.end(), less);
-  idx.resize(size_t(kk));
-  std::sort(idx.begin(), idx.end(), less);  // fixed summation order
+  });
   T sum = 0;
   for (int32_t i : idx) sum += values[size_t(i)];
   return sum / static_cast<T>(kk);

@@ -391,7 +391,8 @@ T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg
     T col = 0, det = 0;
     Lanes<T> col_l{}, det_l{};
     const T margin = T(W.collision_margin);
-    std::vector<std::pair<T, int>> cand;
+    std::vector<T> cand;     // per moving contact / base point: its distance term
+    std::vector<int32_t> sel;  // the k smallest of cand (engine mean_k_smallest)
     for (int i = 1; i <= nsteps; ++i) {
       const T f = T(i) * inv_n;
       // box_i: local coordinates u_x = Q x - o
@@ -432,7 +433,7 @@ T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg
           for (Eigen::Index m = 0; m < s.cm.rows(); ++m) {
             arg[m] = w.cnn[m];
             const V3<T> d = sub(mp[m], row(s.cb, arg[m]));
-            cand.emplace_back(std::sqrt(dot(d, d)), static_cast<int>(m));
+            cand.push_back(std::sqrt(dot(d, d)));
           }
         } else {
           for (Eigen::Index m = 0; m < s.cm.rows(); ++m) {
@@ -442,13 +443,10 @@ T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg
               const T d = dx * dx + dy * dy + dz * dz;
               if (d < best) best = d, arg[m] = static_cast<int>(b);
             }
-            cand.emplace_back(std::sqrt(best), static_cast<int>(m));
+            cand.push_back(std::sqrt(best));
           }
         }
-        const int k = std::min<int>(W.contact_k, static_cast<int>(cand.size()));
-        std::nth_element(cand.begin(), cand.begin() + (k - 1), cand.end());
-        T sum = 0;
-        for (int e = 0; e < k; ++e) sum += cand[e].first;
+        const T sum = mean_k_smallest<T>(cand, W.contact_k, &sel) * T(sel.size());
         const T val = sum - T(W.contact_r * W.contact_k);
         if (val > 0) {
           det += val;
@@ -456,9 +454,8 @@ T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg
             // d|m' - b|/dm' = (m' - b)/|m' - b|; m' = Ri m + (c - Ri c)
             M3<T> gR = zero_m3<T>();
             V3<T> gt{{0, 0, 0}};
-            for (int e = 0; e < k; ++e) {
-              const int m = cand[e].second;
-              const T dist = cand[e].first;
+            for (const int32_t m : sel) {
+              const T dist = cand[size_t(m)];
               if (!(dist > 0)) continue;
               const V3<T> gm = scale(sub(mp[m], row(s.cb, arg[m])), T(1) / dist);
               const V3<T> rel = row(s.cm, m);
@@ -479,17 +476,15 @@ T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg
         cand.clear();
         for (Eigen::Index x = 0; x < s.bs.rows(); ++x) {
           const V3<T> ux = sub(matvec(Qv, row(s.bs, x)), ov);
-          cand.emplace_back(outside_sq(ux, s.mbox.z), static_cast<int>(x));
+          cand.push_back(outside_sq(ux, s.mbox.z));
         }
-        const int k = std::min<int>(W.box_detach_k, static_cast<int>(cand.size()));
-        std::nth_element(cand.begin(), cand.begin() + (k - 1), cand.end());
-        T sum = 0;
+        const T mean = mean_k_smallest<T>(cand, W.box_detach_k, &sel);
+        const int k = static_cast<int>(sel.size());
         M3<T> gQ = zero_m3<T>();
         V3<T> go{{0, 0, 0}};
-        for (int e = 0; e < k; ++e) {
-          sum += cand[e].first;
-          if (!grad || cand[e].first == T(0)) continue;
-          const V3<T> xv = row(s.bs, cand[e].second);
+        for (const int32_t x : sel) {
+          if (!grad || cand[size_t(x)] == T(0)) continue;
+          const V3<T> xv = row(s.bs, x);
           const V3<T> ux = sub(matvec(Qv, xv), ov);
           for (int ax = 0; ax < 3; ++ax) {
             const T ex = std::abs(ux[ax]) - s.mbox.z[ax];
@@ -499,7 +494,7 @@ T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg
             go[ax] -= gu;
           }
         }
-        det += sum / T(k);
+        det += mean;
         if (grad) push(det_l, Q, gQ, T(1)), push(det_l, o, go, T(1));
       }
     }

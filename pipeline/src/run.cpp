@@ -54,14 +54,6 @@ std::string read_file(const fs::path& p) {
   return ss.str();
 }
 
-json read_json(const fs::path& p) {
-  try {
-    return json::parse(read_file(p));
-  } catch (const json::exception& e) {
-    throw InputError("[pipeline] malformed " + p.string() + ": " + e.what());
-  }
-}
-
 const char* type_key(MotionType t) { return t == MotionType::kRotation ? "rotation" : "translation"; }
 
 // Sigma (mean OBB half-extent) and AABB diagonal of `samples` surface samples of a mesh.

@@ -4,6 +4,8 @@
 
 #include <cmath>
 #include <functional>
+#include <limits>
+#include <numeric>
 #include <vector>
 
 #include "ukmd/engine/parallel.h"
@@ -285,6 +287,31 @@ TEST_CASE("mean of the k smallest: ties toward the lower index, k > n, backward"
   ukmd::mean_k_smallest_backward<double>(sel, 3.0, dv);
   CHECK(dv == std::vector<double>{0, 1, 0, 1, 0, 1});
   CHECK_THROWS_AS(ukmd::mean_k_smallest<double>(std::vector<double>{}, 1), std::invalid_argument);
+}
+
+TEST_CASE("mean of the k smallest equals a full sort by (value, index), with many ties, and a NaN") {
+  ukmd::Rng rng(37);
+  for (int n : {1, 7, 50, 51, 400}) {
+    std::vector<float> v(static_cast<size_t>(n));
+    for (float& x : v) x = float(int(rng.uniform(0, 6)));  // few distinct values: ties everywhere
+    for (int64_t k : {int64_t{1}, int64_t{10}, int64_t{50}, int64_t{n}}) {
+      std::vector<int32_t> order(static_cast<size_t>(n));
+      std::iota(order.begin(), order.end(), 0);
+      std::sort(order.begin(), order.end(), [&](int32_t a, int32_t b) { return v[size_t(a)] < v[size_t(b)] || (v[size_t(a)] == v[size_t(b)] && a < b); });
+      order.resize(size_t(std::min<int64_t>(k, n)));
+      float sum = 0;
+      for (int32_t i : order) sum += v[size_t(i)];
+      std::vector<int32_t> sel;
+      CAPTURE(n);
+      CAPTURE(k);
+      CHECK(ukmd::mean_k_smallest<float>(v, k, &sel) == sum / float(order.size()));
+      CHECK(sel == order);
+    }
+  }
+  std::vector<float> w = {2, std::numeric_limits<float>::quiet_NaN(), 1, 3, 0};
+  std::vector<int32_t> sel;
+  ukmd::mean_k_smallest<float>(w, 2, &sel);
+  CHECK(sel.size() == 2);
 }
 
 TEST_CASE("swept collision batch equals per-joint calls, for 1 and 2 threads") {
