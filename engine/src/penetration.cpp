@@ -426,8 +426,33 @@ void swept_collision_batch(const Points& X, std::span<const int64_t> off,
   });
 }
 
+namespace {
+
+// The kk smallest (value, index) keys among the candidates at[0..m) (ascending indices into
+// values), appended to idx in index order; returns the kk-th smallest value. The value is
+// selected over a plain copy (no indirection), then one pass takes every candidate below it
+// and, of those equal to it, the lowest indices.
+template <class T, class At>
+T select_k(std::span<const T> values, int64_t m, At at, int64_t kk, std::vector<int32_t>& idx) {
+  std::vector<T> v(static_cast<size_t>(m));
+  for (int64_t j = 0; j < m; ++j) v[size_t(j)] = values[size_t(at(j))];
+  std::nth_element(v.begin(), v.begin() + (kk - 1), v.end());
+  const T kth = v[size_t(kk - 1)];
+  int64_t below = 0;
+  for (const T x : v) below += x < kth;
+  int64_t ties = kk - below;
+  for (int64_t j = 0; j < m; ++j) {
+    const int32_t i = at(j);
+    const T x = values[size_t(i)];
+    if (x < kth || (x == kth && ties-- > 0)) idx.push_back(i);
+  }
+  return kth;
+}
+
+}  // namespace
+
 template <class T>
-T mean_k_smallest(std::span<const T> values, int64_t k, std::vector<int32_t>* selected) {
+T mean_k_smallest(std::span<const T> values, int64_t k, std::vector<int32_t>* selected, T* bound) {
   UKMD_CHECK(!values.empty(), "[mean_k_smallest] empty input");
   UKMD_CHECK(k >= 1, "[mean_k_smallest] k must be >= 1, got " << k);
   const int64_t n = static_cast<int64_t>(values.size());
@@ -435,35 +460,35 @@ T mean_k_smallest(std::span<const T> values, int64_t k, std::vector<int32_t>* se
   std::vector<int32_t> local;
   std::vector<int32_t>& idx = selected ? *selected : local;
   idx.clear();
+  const auto key_less = [&](int32_t a, int32_t b) {
+    return values[size_t(a)] < values[size_t(b)] || (values[size_t(a)] == values[size_t(b)] && a < b);
+  };
   if (kk == n) {
     idx.resize(size_t(n));
     std::iota(idx.begin(), idx.end(), 0);
   } else {
-    // The k-th smallest value, selected over a copy of the values alone (plain compares and
-    // moves, no indirection), then the set in one pass: every index below it, and of those
-    // equal to it the lowest. That is the set of the k smallest (value, index) keys.
-    std::vector<T> v(values.begin(), values.end());
-    std::nth_element(v.begin(), v.begin() + (kk - 1), v.end());
-    const T kth = v[size_t(kk - 1)];
-    int64_t below = 0;
-    for (const T x : values) below += x < kth;
-    int64_t ties = kk - below;
-    for (int64_t i = 0; i < n; ++i) {
-      const T x = values[size_t(i)];
-      if (x < kth || (x == kth && ties-- > 0)) idx.push_back(static_cast<int32_t>(i));
+    T kth = 0;
+    bool done = false;
+    if (bound && std::isfinite(*bound)) {
+      // At least kk values at or below the bound: the kk smallest are all among them.
+      std::vector<int32_t> cand;
+      for (int64_t i = 0; i < n; ++i)
+        if (values[size_t(i)] <= *bound) cand.push_back(static_cast<int32_t>(i));
+      if (int64_t(cand.size()) >= kk) {
+        kth = select_k(values, int64_t(cand.size()), [&](int64_t j) { return cand[size_t(j)]; }, kk, idx);
+        done = true;
+      }
     }
+    if (!done) kth = select_k(values, n, [](int64_t j) { return static_cast<int32_t>(j); }, kk, idx);
     if (int64_t(idx.size()) != kk) {  // a NaN among the values: select by the keys themselves
       idx.resize(size_t(n));
       std::iota(idx.begin(), idx.end(), 0);
-      std::nth_element(idx.begin(), idx.begin() + (kk - 1), idx.end(), [&](int32_t a, int32_t b) {
-        return values[size_t(a)] < values[size_t(b)] || (values[size_t(a)] == values[size_t(b)] && a < b);
-      });
+      std::nth_element(idx.begin(), idx.begin() + (kk - 1), idx.end(), key_less);
       idx.resize(size_t(kk));
     }
+    if (bound) *bound = kth + kth / 2;  // the next call's guess: values move little between calls
   }
-  std::sort(idx.begin(), idx.end(), [&](int32_t a, int32_t b) {  // a fixed summation order
-    return values[size_t(a)] < values[size_t(b)] || (values[size_t(a)] == values[size_t(b)] && a < b);
-  });
+  std::sort(idx.begin(), idx.end(), key_less);  // a fixed summation order
   T sum = 0;
   for (int32_t i : idx) sum += values[size_t(i)];
   return sum / static_cast<T>(kk);
@@ -490,7 +515,7 @@ void mean_k_smallest_backward(std::span<const int32_t> selected, T g, std::span<
                                  const SweepOptions<T>&, MotionGrad<T>*, PointsT<T>*, T);                \
   template T swept_contact_detach<T>(const PointsT<T>&, const PointsT<T>&, const BoxMotion<T>&,          \
                                      const SweepOptions<T>&, MotionGrad<T>*, PointsT<T>*, PointsT<T>*, T); \
-  template T mean_k_smallest<T>(std::span<const T>, int64_t, std::vector<int32_t>*);                     \
+  template T mean_k_smallest<T>(std::span<const T>, int64_t, std::vector<int32_t>*, T*);                     \
   template void mean_k_smallest_backward<T>(std::span<const int32_t>, T, std::span<T>);
 
 UKMD_PENETRATION_INSTANTIATE(float)

@@ -391,6 +391,7 @@ T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg
     T col = 0, det = 0;
     Lanes<T> col_l{}, det_l{};
     const T margin = T(W.collision_margin);
+    w.det_bound.resize(size_t(nsteps), std::numeric_limits<T>::infinity());
     std::vector<T> cand;     // per moving contact / base point: its distance term
     std::vector<int32_t> sel;  // the k smallest of cand (engine mean_k_smallest)
     for (int i = 1; i <= nsteps; ++i) {
@@ -446,7 +447,7 @@ T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg
             cand.push_back(std::sqrt(best));
           }
         }
-        const T sum = mean_k_smallest<T>(cand, W.contact_k, &sel) * T(sel.size());
+        const T sum = mean_k_smallest<T>(cand, W.contact_k, &sel, &w.det_bound[size_t(i - 1)]) * T(sel.size());
         const T val = sum - T(W.contact_r * W.contact_k);
         if (val > 0) {
           det += val;
@@ -478,7 +479,7 @@ T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg
           const V3<T> ux = sub(matvec(Qv, row(s.bs, x)), ov);
           cand.push_back(outside_sq(ux, s.mbox.z));
         }
-        const T mean = mean_k_smallest<T>(cand, W.box_detach_k, &sel);
+        const T mean = mean_k_smallest<T>(cand, W.box_detach_k, &sel, &w.det_bound[size_t(i - 1)]);
         const int k = static_cast<int>(sel.size());
         M3<T> gQ = zero_m3<T>();
         V3<T> go{{0, 0, 0}};

@@ -68,6 +68,9 @@ struct PairWork {
   std::vector<int32_t> nn[4];
   NearestCloud soa_cm;             // moved contacts (detachment), float only
   std::vector<int32_t> cnn;
+  // per path sample: mean_k_smallest's bound for the detachment term, kept from the last
+  // evaluation (speed only: the selection does not depend on it)
+  std::vector<T> det_bound;
 };
 
 // src_params: kSourceParams, pair_params: kPairParams.

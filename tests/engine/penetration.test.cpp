@@ -306,6 +306,16 @@ TEST_CASE("mean of the k smallest equals a full sort by (value, index), with man
       CAPTURE(k);
       CHECK(ukmd::mean_k_smallest<float>(v, k, &sel) == sum / float(order.size()));
       CHECK(sel == order);
+      // a bound changes nothing but the speed: too small, exact, loose, none, last call's
+      for (float b : {-1.0f, 0.0f, 2.0f, 5.0f, 100.0f, std::numeric_limits<float>::infinity()}) {
+        CAPTURE(b);
+        float bound = b;
+        std::vector<int32_t> sb;
+        CHECK(ukmd::mean_k_smallest<float>(v, k, &sb, &bound) == sum / float(order.size()));
+        CHECK(sb == order);
+        CHECK(ukmd::mean_k_smallest<float>(v, k, &sb, &bound) == sum / float(order.size()));
+        CHECK(sb == order);
+      }
     }
   }
   std::vector<float> w = {2, std::numeric_limits<float>::quiet_NaN(), 1, 3, 0};

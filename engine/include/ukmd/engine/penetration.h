@@ -153,8 +153,13 @@ void swept_collision_batch(const Points& X, std::span<const int64_t> off,
 // values #n (n >= 1), k >= 1; uses k' = min(k, n). Returns the mean of the k' smallest values,
 // ties broken toward the lower index (so the chosen set is unique). selected (optional) gets
 // their indices ordered by (value, index). O(n) average (nth_element).
+// bound (optional): the caller's guess of a value at or above the k'-th smallest, kept from the
+// last call on values that change little between calls (an optimiser's steps). When at least
+// k' values are at or below it, only those are selected among; the result is the same with or
+// without a bound, only found faster. On return it holds 1.5 x the k'-th smallest value.
 template <class T>
-T mean_k_smallest(std::span<const T> values, int64_t k, std::vector<int32_t>* selected = nullptr);
+T mean_k_smallest(std::span<const T> values, int64_t k, std::vector<int32_t>* selected = nullptr,
+                  T* bound = nullptr);
 // dvalues (#n) += g / k' at each selected index.
 template <class T>
 void mean_k_smallest_backward(std::span<const int32_t> selected, T g, std::span<T> dvalues);
