@@ -70,6 +70,12 @@ function(ukmd_library name)
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
   target_link_libraries(ukmd_${name} ${scope} ${ARG_DEPS})
   target_compile_features(ukmd_${name} ${scope} cxx_std_20)
+  # Eigen's alignment is part of the ABI: by default it follows -march (64 bytes with AVX-512,
+  # 16 without), so a consumer built with its own flags would free the library's matrices
+  # with another allocator layout (heap corruption). Fixed here for the library and everyone
+  # who links it: 64-byte heap alignment, 16-byte (SSE2, the x86-64 baseline) for fixed-size
+  # members, whatever the flags.
+  target_compile_definitions(ukmd_${name} ${scope} EIGEN_MAX_ALIGN_BYTES=64 EIGEN_MAX_STATIC_ALIGN_BYTES=16)
   install(TARGETS ukmd_${name} EXPORT ukmdTargets
     ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
     INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

@@ -14,3 +14,4 @@ step(${CMAKE_COMMAND} -S ${CONSUMER_SOURCE_DIR} -B ${WORK_DIR}/build -G ${CMAKE_
   -DCMAKE_CXX_COMPILER=${CMAKE_CXX_COMPILER})  # the library's compiler (one sanitizer runtime)
 step(${CMAKE_COMMAND} --build ${WORK_DIR}/build)
 step(${WORK_DIR}/build/fit_circle)
+step(${WORK_DIR}/build/register_box)
