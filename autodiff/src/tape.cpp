@@ -101,6 +101,7 @@ uint32_t Tape<T>::add_node(const char* op, const Shape& shape, std::span<const V
     if (v.tape != this)
       throw std::invalid_argument(std::string("[autodiff] ") + op +
                                   ": an input belongs to another tape");
+    check_live(v, op);
     needs = needs || nodes_[v.id].grad != nullptr;
   }
   const uint32_t id = new_node(op, shape, needs);
@@ -126,7 +127,14 @@ Var<T> Tape<T>::finish(uint32_t id) {
     const Node<T>& n = nodes_[id];
     check_finite(n.value, n.numel(), n.op, "value");
   }
-  return Var<T>{this, id};
+  return Var<T>{this, id, generation_};
+}
+
+template <class T>
+void Tape<T>::check_live(const Var<T>& v, const char* what) const {
+  if (v.generation != generation_ || v.id >= nodes_.size())
+    throw std::logic_error(std::string("[autodiff] ") + what +
+                           ": a Var of a graph dropped by Tape::clear() (make it again after clear)");
 }
 
 template <class T>
@@ -143,6 +151,11 @@ void Tape<T>::backward(Var<T> out) {
 template <class T>
 void Tape<T>::backward(Var<T> out, const T* seed) {
   if (out.tape != this) throw std::invalid_argument("[autodiff] backward: foreign variable");
+  check_live(out, "backward");
+  if (backward_ran_)
+    throw std::logic_error("[autodiff] backward: this graph already ran backward (a second pass would add its "
+                           "gradients again); clear() the tape and build the graph again");
+  backward_ran_ = true;
   Node<T>& root = nodes_[out.id];
   if (!root.grad) return;  // nothing upstream needs a gradient
   for (int64_t i = 0; i < root.numel(); ++i) root.grad[i] += seed[i];
@@ -161,6 +174,8 @@ void Tape<T>::backward(Var<T> out, const T* seed) {
 
 template <class T>
 void Tape<T>::clear() {
+  ++generation_;
+  backward_ran_ = false;
   nodes_.clear();
   edges_.clear();
   values_.reset();

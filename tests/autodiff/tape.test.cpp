@@ -94,3 +94,24 @@ TEST_CASE("inputs from different tapes are refused") {
   Var<float> x = a.constant({1}, 1.0f), y = b.constant({1}, 1.0f);
   CHECK_THROWS_AS((void)(x + y), std::invalid_argument);
 }
+
+TEST_CASE("tape misuse is an error: a Var after clear(), a second backward without clear()") {
+  ad::Parameter<double> p("p", {1}, 2.0);
+  ad::Tape<double> t;
+  ad::Var<double> y = ad::square(t.param(p));  // dy/dp = 2 p = 4
+  t.backward(y);
+  CHECK(p.grad[0] == 4.0);
+  // a second pass would add a second gradient (8): refused, naming the way out
+  CHECK_THROWS_WITH_AS(t.backward(y), doctest::Contains("clear()"), std::logic_error);
+  CHECK(p.grad[0] == 4.0);
+  t.clear();
+  // the old graph's Vars are dead, whatever the new graph holds
+  ad::Var<double> z = ad::square(t.param(p));
+  CHECK_THROWS_WITH_AS(y.item(), doctest::Contains("Tape::clear()"), std::logic_error);
+  CHECK_THROWS_AS(t.backward(y), std::logic_error);
+  CHECK_THROWS_AS(y + z, std::logic_error);
+  CHECK(z.item() == 4.0);
+  // gradients add up across graphs: build again after clear()
+  t.backward(z);
+  CHECK(p.grad[0] == 8.0);
+}

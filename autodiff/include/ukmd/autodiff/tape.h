@@ -79,6 +79,7 @@ template <class T>
 struct Var {
   Tape<T>* tape = nullptr;
   uint32_t id = 0;
+  uint32_t generation = 0;  // the tape's clear() count when made: a Var dies with its graph
 
   const Node<T>& node() const;
   const Shape& shape() const { return node().shape; }
@@ -128,12 +129,18 @@ class Tape {
   Var<T> param(Parameter<T>& p);                     // in place; gradient accumulates in p.grad
 
   // Backward from a one-element tensor (seed 1), or from any tensor with an explicit
-  // seed of out.numel() values.
+  // seed of out.numel() values. Once per graph: a second pass would run again over the
+  // gradients the first left on the graph's nodes, so it throws. Parameter gradients add up
+  // across graphs (clear(), build again, backward) until the optimiser's zero_grad().
   void backward(Var<T> out);
   void backward(Var<T> out, const T* seed);
 
-  // Drops every node; keeps the arena's blocks so the next graph reuses them.
+  // Drops every node; keeps the arena's blocks so the next graph reuses them. Every Var of
+  // the old graph is dead: using one throws std::logic_error.
   void clear();
+  uint32_t generation() const { return generation_; }
+  // Throws std::logic_error naming `what` when v is not a live Var of this tape's graph.
+  void check_live(const Var<T>& v, const char* what) const;
   size_t size() const { return nodes_.size(); }
   int64_t arena_capacity() const { return values_.capacity(); }
 
@@ -171,6 +178,8 @@ class Tape {
   Arena<T> values_;
   Arena<int32_t> indices_;
   bool anomaly_ = false;
+  bool backward_ran_ = false;  // since the last clear()
+  uint32_t generation_ = 0;
 };
 
 // Every op validates its inputs with this: same tape, and (optionally) a required shape.
@@ -179,6 +188,7 @@ Tape<T>& tape_of(const char* op, std::initializer_list<Var<T>> vars);
 
 template <class T>
 inline const Node<T>& Var<T>::node() const {
+  tape->check_live(*this, "a Var");
   return tape->node(id);
 }
 
