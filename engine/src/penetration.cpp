@@ -226,12 +226,12 @@ void scatter_soa_grad(const std::vector<T>& gx, const std::vector<T>& gy, const 
 template <class T>
 T box_penetration(const T* xs, const T* ys, const T* zs, int64_t n, const Mat3T<T>& A, const Vec3T<T>& b,
                   const Vec3T<T>& z, T thr, BoxPoseGrad<T>* grad, T scale) {
-  Mat3T<T> dA = Mat3T<T>::Zero();
-  Vec3T<T> db = Vec3T<T>::Zero(), dz = Vec3T<T>::Zero();
-  if (!grad) return collision_step<T, false, false>(xs, ys, zs, n, A, b, z, thr, scale, dA, db, dz, nullptr, nullptr, nullptr);
-  const T v = collision_step<T, true, false>(xs, ys, zs, n, A, b, z, thr, scale, dA, db, dz, nullptr, nullptr, nullptr);
-  grad->dA += dA, grad->db += db, grad->dz += dz;
-  return v;
+  if (grad)  // the kernel accumulates into the sums itself
+    return collision_step<T, true, false>(xs, ys, zs, n, A, b, z, thr, scale, grad->dA, grad->db, grad->dz, nullptr,
+                                          nullptr, nullptr);
+  Mat3T<T> dA;  // unused without a gradient
+  Vec3T<T> db, dz;
+  return collision_step<T, false, false>(xs, ys, zs, n, A, b, z, thr, scale, dA, db, dz, nullptr, nullptr, nullptr);
 }
 
 

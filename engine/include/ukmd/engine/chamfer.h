@@ -89,23 +89,19 @@ ChamferResult chamfer(const Points& X, const Points& Y, const ChamferOptions& op
 template <class T>
 void chamfer_scatter(const T* X, int64_t nx, const T* Y, int64_t ny, const int32_t* x_nn,
                      const int32_t* y_nn, T g, T* dX, T* dY) {
-  const T wx = T(2) * g / static_cast<T>(nx), wy = T(2) * g / static_cast<T>(ny);
-  for (int64_t i = 0; i < nx; ++i) {
-    const int64_t j = x_nn[i];
-    for (int d = 0; d < 3; ++d) {
-      const T v = wx * (X[3 * i + d] - Y[3 * j + d]);
-      if (dX) dX[3 * i + d] += v;
-      if (dY) dY[3 * j + d] -= v;
+  // one direction: each query q with its nearest r gets +w (q - r), r gets -w (q - r)
+  const auto one_way = [](const T* Q, int64_t nq, const T* R, const int32_t* nn, T w, T* dQ, T* dR) {
+    for (int64_t i = 0; i < nq; ++i) {
+      const int64_t j = nn[i];
+      for (int d = 0; d < 3; ++d) {
+        const T v = w * (Q[3 * i + d] - R[3 * j + d]);
+        if (dQ) dQ[3 * i + d] += v;
+        if (dR) dR[3 * j + d] -= v;
+      }
     }
-  }
-  for (int64_t j = 0; j < ny; ++j) {
-    const int64_t i = y_nn[j];
-    for (int d = 0; d < 3; ++d) {
-      const T v = wy * (Y[3 * j + d] - X[3 * i + d]);
-      if (dY) dY[3 * j + d] += v;
-      if (dX) dX[3 * i + d] -= v;
-    }
-  }
+  };
+  one_way(X, nx, Y, x_nn, T(2) * g / static_cast<T>(nx), dX, dY);
+  one_way(Y, ny, X, y_nn, T(2) * g / static_cast<T>(ny), dY, dX);
 }
 
 // The Chamfer term of a fit that moves points P by an affine map, X = A P + b (rigid, hinge,
