@@ -6,30 +6,9 @@
 #include "ukmd/engine/check.h"
 #include "ukmd/engine/kdtree.h"
 #include "ukmd/engine/parallel.h"
+#include "union_find.h"
 
 namespace ukmd {
-namespace {
-
-struct UnionFind {
-  std::vector<int32_t> parent;
-  explicit UnionFind(int32_t n) : parent(static_cast<size_t>(n)) { std::iota(parent.begin(), parent.end(), 0); }
-  int32_t find(int32_t i) {
-    while (parent[static_cast<size_t>(i)] != i) {
-      parent[static_cast<size_t>(i)] = parent[static_cast<size_t>(parent[static_cast<size_t>(i)])];  // halving
-      i = parent[static_cast<size_t>(i)];
-    }
-    return i;
-  }
-  void unite(int32_t a, int32_t b) {
-    a = find(a);
-    b = find(b);
-    if (a == b) return;
-    if (a < b) std::swap(a, b);
-    parent[static_cast<size_t>(a)] = b;  // the smaller index becomes the root
-  }
-};
-
-}  // namespace
 
 Components point_components(const Points& X, float threshold) {
   UKMD_CHECK(threshold >= 0, "[components] negative threshold " << threshold);
@@ -47,7 +26,7 @@ Components point_components(const Points& X, float threshold) {
     for (const Neighbor& h : hits)
       if (h.index > i) mine.push_back(h.index);  // each edge once
   }, 256);
-  UnionFind uf(n);
+  detail::UnionFind uf(n);
   for (int32_t i = 0; i < n; ++i)
     for (int32_t j : nbrs[static_cast<size_t>(i)]) uf.unite(i, j);
   // Label by first appearance in index order.

@@ -16,6 +16,7 @@
 #include "ukmd/pipeline/evaluate.h"
 #include "ukmd/pipeline/run.h"
 #include "ukmd/pipeline/shape_result.h"
+#include "ukmd/pipeline/sim.h"
 #include "ukmd/pipeline/urdf.h"
 
 namespace ukmd::pipeline {
@@ -292,11 +293,16 @@ ExportSummary export_run(const fs::path& out, const ExportOptions& opt) {
       original = parse_mobility(read_text_file(mf), mf.string(), true);
     }
     auto export_files = [&](const fs::path& base, bool use_gt) {
-      if (opt.urdf) {
+      if (opt.urdf || opt.mjcf) {
         std::vector<KinPart> kp;
         for (const PartView& v : views) kp.push_back(kin_part(v, use_gt));
-        write_urdf(base / "urdf" / id, star_kinematics(id, kp));
-        ++sum.urdf_files;
+        ModelFormats formats;
+        formats.urdf = opt.urdf;
+        formats.mjcf = opt.mjcf;
+        formats.sim = opt.sim;
+        write_model(base / "urdf" / id, star_kinematics(id, kp), formats);
+        sum.urdf_files += opt.urdf;
+        sum.mjcf_files += opt.mjcf;
       }
       if (opt.mobility) {
         const fs::path mp = base / "mobility" / id / "mobility_v2.json";

@@ -188,25 +188,41 @@ Kinematics kinematics_from_raw_shape(const RawShape& shape) {
   return k;
 }
 
-std::string urdf_xml(const Kinematics& k, std::span<const std::string> mesh_files) {
+namespace {
+
+void check_files(const Kinematics& k, std::span<const LinkFiles> files) {
   check_kinematics(k);
-  if (mesh_files.size() != k.links.size())
-    bad(std::to_string(mesh_files.size()) + " mesh files for " + std::to_string(k.links.size()) + " links");
+  if (files.size() != k.links.size())
+    bad(std::to_string(files.size()) + " link file sets for " + std::to_string(k.links.size()) + " links");
+}
+
+bool has_mass(const MassProperties& m) { return m.mass > 0 && std::isfinite(m.mass) && m.centre.allFinite(); }
+
+}  // namespace
+
+std::string urdf_xml(const Kinematics& k, std::span<const LinkFiles> files) {
+  check_files(k, files);
   const std::vector<Vec3d> frame = link_frames(k);
   std::string x = "<?xml version=\"1.0\"?>\n";
   x += "<!-- ukmd export: joint frames at the joint origins (shape frame translated, no rotation);\n"
-       "     link meshes are in the shape frame and placed by the visual origin -F(link). -->\n";
+       "     link meshes are in the shape frame and placed by the origin -F(link). -->\n";
   x += "<robot name=\"" + k.name + "\">\n";
   for (size_t l = 0; l < k.links.size(); ++l) {
+    const LinkFiles& lf = files[l];
+    const std::string at = "      <origin xyz=\"" + vec(-frame[l]) + "\" rpy=\"0 0 0\"/>\n";
     x += "  <link name=\"" + k.links[l].name + "\">\n";
-    if (!mesh_files[l].empty() && k.links[l].mesh.F.rows() > 0) {
-      for (const char* tag : {"visual", "collision"}) {
-        x += std::string("    <") + tag + ">\n";
-        x += "      <origin xyz=\"" + vec(-frame[l]) + "\" rpy=\"0 0 0\"/>\n";
-        x += "      <geometry><mesh filename=\"" + mesh_files[l] + "\"/></geometry>\n";
-        x += std::string("    </") + tag + ">\n";
-      }
+    if (has_mass(lf.mass)) {
+      const Eigen::Matrix3d& I = lf.mass.inertia;
+      x += "    <inertial>\n      <origin xyz=\"" + vec(lf.mass.centre - frame[l]) + "\" rpy=\"0 0 0\"/>\n";
+      x += "      <mass value=\"" + num(lf.mass.mass) + "\"/>\n";
+      x += "      <inertia ixx=\"" + num(I(0, 0)) + "\" ixy=\"" + num(I(0, 1)) + "\" ixz=\"" + num(I(0, 2)) +
+           "\" iyy=\"" + num(I(1, 1)) + "\" iyz=\"" + num(I(1, 2)) + "\" izz=\"" + num(I(2, 2)) + "\"/>\n";
+      x += "    </inertial>\n";
     }
+    if (!lf.visual.empty())
+      x += "    <visual>\n" + at + "      <geometry><mesh filename=\"" + lf.visual + "\"/></geometry>\n    </visual>\n";
+    for (const std::string& c : lf.collision)
+      x += "    <collision>\n" + at + "      <geometry><mesh filename=\"" + c + "\"/></geometry>\n    </collision>\n";
     x += "  </link>\n";
   }
   for (const KinJoint& j : k.joints) {
@@ -225,30 +241,86 @@ std::string urdf_xml(const Kinematics& k, std::span<const std::string> mesh_file
   return x;
 }
 
-std::vector<fs::path> write_urdf(const fs::path& dir, const Kinematics& k) {
-  check_kinematics(k);
-  std::error_code ec;
-  fs::create_directories(dir, ec);
-  if (ec) throw std::runtime_error("[export] cannot create " + dir.string() + ": " + ec.message());
-  std::vector<std::string> files(k.links.size());
-  std::vector<fs::path> written = {dir / (k.name + ".urdf")};
-  for (size_t l = 0; l < k.links.size(); ++l) {
-    if (k.links[l].mesh.F.rows() == 0) continue;
-    files[l] = k.name + "_" + k.links[l].name + ".obj";
-    const fs::path obj = dir / files[l];
-    fs::path tmp = obj;
-    tmp += ".tmp";
-    write_obj(tmp, k.links[l].mesh);
-    fs::rename(tmp, obj, ec);
-    if (ec) {
-      fs::remove(tmp, ec);
-      throw std::runtime_error("[export] cannot rename " + tmp.string() + " to " + obj.string());
-    }
-    written.push_back(obj);
+namespace {
+
+// MuJoCo refuses a range whose ends are equal (a part whose fitted motion is empty): the upper
+// end moves up by the smallest step that makes it larger.
+double mjcf_upper(const KinJoint& j) {
+  return j.upper > j.lower ? j.upper : j.lower + std::max(1e-9, 1e-12 * std::abs(j.lower));
+}
+
+// The <body> of link l and, nested in it, its children's.
+void mjcf_body(const Kinematics& k, std::span<const LinkFiles> files, const std::vector<Vec3d>& frame,
+               const std::vector<std::vector<size_t>>& joints_below, size_t l, int32_t joint, int depth,
+               std::string& x) {
+  const std::string ind(static_cast<size_t>(2 * depth), ' ');
+  const int32_t parent = joint >= 0 ? k.joints[static_cast<size_t>(joint)].parent : -1;
+  const Vec3d pos = parent >= 0 ? Vec3d(frame[l] - frame[static_cast<size_t>(parent)]) : frame[l];
+  const LinkFiles& lf = files[l];
+  const std::string& name = k.links[l].name;
+  x += ind + "<body name=\"" + name + "\" pos=\"" + vec(pos) + "\">\n";
+  if (has_mass(lf.mass)) {
+    const Eigen::Matrix3d& I = lf.mass.inertia;
+    x += ind + "  <inertial pos=\"" + vec(lf.mass.centre - frame[l]) + "\" mass=\"" + num(lf.mass.mass) +
+         "\" fullinertia=\"" + num(I(0, 0)) + " " + num(I(1, 1)) + " " + num(I(2, 2)) + " " + num(I(0, 1)) + " " +
+         num(I(0, 2)) + " " + num(I(1, 2)) + "\"/>\n";
   }
-  // The URDF last: a reader that finds it finds its meshes too.
-  write_file_durable(written[0], urdf_xml(k, files));
-  return written;
+  if (joint >= 0) {
+    const KinJoint& j = k.joints[static_cast<size_t>(joint)];
+    if (moving(j.type)) {
+      x += ind + "  <joint name=\"" + j.name + "\" type=\"" + (j.type == KinJointType::kPrismatic ? "slide" : "hinge") +
+           "\" axis=\"" + vec(j.axis.normalized()) + "\"";
+      if (j.type == KinJointType::kContinuous) x += " limited=\"false\"";
+      else x += " limited=\"true\" range=\"" + num(j.lower) + " " + num(mjcf_upper(j)) + "\"";
+      x += "/>\n";
+    }
+  }
+  const std::string at = " pos=\"" + vec(-frame[l]) + "\"";
+  if (!lf.visual.empty()) x += ind + "  <geom class=\"visual\" mesh=\"" + name + "_visual\"" + at + "/>\n";
+  for (size_t c = 0; c < lf.collision.size(); ++c)
+    x += ind + "  <geom class=\"collision\" mesh=\"" + name + "_c" + std::to_string(c) + "\"" + at + "/>\n";
+  for (size_t j : joints_below[l])
+    mjcf_body(k, files, frame, joints_below, static_cast<size_t>(k.joints[j].child), static_cast<int32_t>(j), depth + 1, x);
+  x += ind + "</body>\n";
+}
+
+}  // namespace
+
+std::string mjcf_xml(const Kinematics& k, std::span<const LinkFiles> files) {
+  check_files(k, files);
+  const std::vector<Vec3d> frame = link_frames(k);
+  std::vector<std::vector<size_t>> joints_below(k.links.size());
+  std::vector<bool> is_child(k.links.size(), false);
+  for (size_t j = 0; j < k.joints.size(); ++j) {
+    joints_below[static_cast<size_t>(k.joints[j].parent)].push_back(j);
+    is_child[static_cast<size_t>(k.joints[j].child)] = true;
+  }
+  std::string x = "<mujoco model=\"" + k.name + "\">\n";
+  x += "  <!-- ukmd export: body frames at the joint origins (shape frame translated, no rotation);\n"
+       "       meshes are in the shape frame and placed by the geom pos -F(body). -->\n";
+  x += "  <compiler angle=\"radian\"/>\n  <option gravity=\"0 -9.81 0\"/>\n";
+  x += "  <default>\n    <default class=\"visual\"><geom type=\"mesh\" contype=\"0\" conaffinity=\"0\" group=\"1\"/></default>\n"
+       "    <default class=\"collision\"><geom type=\"mesh\" group=\"3\"/></default>\n  </default>\n";
+  x += "  <asset>\n";
+  for (size_t l = 0; l < k.links.size(); ++l) {
+    const std::string& name = k.links[l].name;
+    if (!files[l].visual.empty()) x += "    <mesh name=\"" + name + "_visual\" file=\"" + files[l].visual + "\"/>\n";
+    for (size_t c = 0; c < files[l].collision.size(); ++c)
+      x += "    <mesh name=\"" + name + "_c" + std::to_string(c) + "\" file=\"" + files[l].collision[c] + "\"/>\n";
+  }
+  x += "  </asset>\n  <worldbody>\n";
+  for (size_t l = 0; l < k.links.size(); ++l)
+    if (!is_child[l]) mjcf_body(k, files, frame, joints_below, l, -1, 2, x);
+  x += "  </worldbody>\n";
+  if (!k.joints.empty()) {
+    x += "  <contact>\n";
+    for (const KinJoint& j : k.joints)
+      x += "    <exclude body1=\"" + k.links[static_cast<size_t>(j.parent)].name + "\" body2=\"" +
+           k.links[static_cast<size_t>(j.child)].name + "\"/>\n";
+    x += "  </contact>\n";
+  }
+  x += "</mujoco>\n";
+  return x;
 }
 
 std::string mobility_json(std::span<const MobilityEntry> entries) {

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "ukmd/pipeline/mobility.h"
+#include "ukmd/pipeline/sim.h"
 #include "ukmd/pipeline/urdf.h"
 
 namespace fs = std::filesystem;
@@ -118,8 +119,10 @@ TEST_CASE("urdf: hinge and slider joints, frames at the pivots, meshes offset ba
   CHECK(k.links[0].mesh.F.rows() == 12);
 
   const fs::path dir = scratch_dir("star");
-  const std::vector<fs::path> files = write_urdf(dir, k);
-  REQUIRE(files.size() == 4);  // urdf + 3 link meshes
+  ModelFormats only_urdf;
+  only_urdf.mjcf = false;
+  const std::vector<fs::path> files = write_model(dir, k, only_urdf);
+  REQUIRE(files.size() >= 7);  // urdf + 3 visual meshes + at least one collision piece each
   CHECK(files[0] == dir / "cabinet_1.urdf");
   for (const fs::path& f : files) CHECK(fs::exists(f));
   for (const auto& e : fs::directory_iterator(dir)) CHECK(e.path().extension() != ".tmp");
@@ -140,9 +143,16 @@ TEST_CASE("urdf: hinge and slider joints, frames at the pivots, meshes offset ba
   CHECK((vec3(attr(element(door_link, "visual"), "origin", "xyz")) - Vec3d(0.5, 0.0, -0.36)).norm() < 1e-12);
   CHECK((vec3(attr(element(door_link, "collision"), "origin", "xyz")) - Vec3d(0.5, 0.0, -0.36)).norm() < 1e-12);
   CHECK(attr(door_link, "mesh", "filename") == "cabinet_1_door_1.obj");
-  // The written mesh is the part's geometry, in the shape frame.
+  CHECK(attr(element(door_link, "collision"), "mesh", "filename") == "cabinet_1_door_1_c0.obj");
+  // The written meshes are the part's geometry, in the shape frame; the door's mass is its
+  // box's (1 x 0.5 x 0.04 at density 1000), centred on it.
   const Mesh door_obj = ukmd::read_obj(dir / "cabinet_1_door_1.obj");
-  CHECK((door_obj.V - parts[1].mesh.V).cwiseAbs().maxCoeff() == 0.0f);
+  CHECK(door_obj.F.rows() == 12);
+  CHECK((ukmd::bounding_box(door_obj).lo - ukmd::bounding_box(parts[1].mesh).lo).norm() == 0.0f);
+  CHECK((ukmd::bounding_box(door_obj).hi - ukmd::bounding_box(parts[1].mesh).hi).norm() == 0.0f);
+  const std::string inertial = element(door_link, "inertial");
+  CHECK(std::stod(attr(inertial, "mass", "value")) == doctest::Approx(1000 * 1.0 * 0.5 * 0.04).epsilon(1e-5));
+  CHECK((vec3(attr(inertial, "origin", "xyz")) - (Vec3d(0, 0.25, 0.34) - Vec3d(-0.5, 0.0, 0.36))).norm() < 1e-5);
 
   const std::string drawer = element(xml, "joint", "joint_drawer_2");
   CHECK(drawer.find("type=\"prismatic\"") != std::string::npos);
@@ -165,7 +175,7 @@ TEST_CASE("urdf: nested joints compose frames; continuous hinges; check_urdf") {
   KinJoint lid{"lid_hinge", KinJointType::kRevolute, 0, 1, Vec3d::UnitX(), Vec3d(0, 1, 0), 0.0, 1.5};
   KinJoint knob{"knob_spin", KinJointType::kContinuous, 1, 2, Vec3d(0, 2, 0), Vec3d(0.5, 1.1, 0.95), 0, 0};
   k.joints = {lid, knob};
-  const std::vector<std::string> files = {"b.obj", "l.obj", "k.obj"};
+  const std::vector<LinkFiles> files = {{"b.obj", {}, {}}, {"l.obj", {}, {}}, {"k.obj", {}, {}}};
   const std::string xml = urdf_xml(k, files);
   CAPTURE(xml);
   const std::string kj = element(xml, "joint", "knob_spin");
@@ -178,7 +188,7 @@ TEST_CASE("urdf: nested joints compose frames; continuous hinges; check_urdf") {
         1e-12);
 
   const fs::path dir = scratch_dir("nested");
-  const auto written = write_urdf(dir, k);
+  const auto written = write_model(dir, k);
   CHECK(check_urdf_accepts(written[0]));
   fs::remove_all(dir);
 
@@ -194,7 +204,7 @@ TEST_CASE("urdf: nested joints compose frames; continuous hinges; check_urdf") {
   CHECK_THROWS_AS(check_kinematics(badname), std::invalid_argument);
   Kinematics badlim = k;
   badlim.joints[0].lower = 2.0;
-  CHECK_THROWS_AS(write_urdf(scratch_dir("bad"), badlim), std::invalid_argument);
+  CHECK_THROWS_AS(write_model(scratch_dir("bad"), badlim), std::invalid_argument);
   CHECK(!fs::exists(fs::temp_directory_path() / "ukmd_urdf_test_bad" / "nested.urdf"));
 }
 
@@ -285,7 +295,7 @@ TEST_CASE("urdf: real PartNet-Mobility shapes export and pass check_urdf") {
     CHECK(k.links.size() == raw.parts.size());
     CHECK(k.joints.size() + 1 == raw.parts.size());
     const fs::path dir = scratch_dir(raw.id);
-    const auto written = write_urdf(dir, k);
+    const auto written = write_model(dir, k);
     CHECK(check_urdf_accepts(written[0]));
     // The mobility writer reproduces the file's motions.
     std::vector<MobilityEntry> entries;

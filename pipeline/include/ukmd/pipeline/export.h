@@ -4,8 +4,10 @@
 // configuration (run.json "input" and "config", through load_run_dataset, i.e. the code path
 // run_category used), which gives the same posed shapes. Everything exported is in that posed
 // shape frame, ranges relative to the pose as loaded (0 = the pose the meshes are in).
-//   export/urdf/<id>/          <id>.urdf + link OBJs (star_kinematics: static parts merged into
-//                              "base", each moving part a revolute / prismatic child of it)
+//   export/urdf/<id>/          <id>.urdf, <id>.xml (MJCF) and the link OBJs both reference
+//                              (star_kinematics: static parts merged into "base", each moving
+//                              part a revolute / prismatic child of it; sim.h write_model:
+//                              repaired visual meshes, convex collision pieces, inertia)
 //   export/mobility/<id>/      mobility_v2.json (write_mobility; entry ids, parents and part node
 //                              ids of the original file, the joint and limits predicted)
 //   export/gt/{urdf,mobility}/ the same for the ground truth (only with gt_files)
@@ -26,10 +28,13 @@
 #include <string>
 #include <vector>
 
+#include "ukmd/pipeline/sim.h"
+
 namespace ukmd::pipeline {
 
 struct ExportOptions {
-  bool urdf = true, mobility = true, png = true, report = true;
+  bool urdf = true, mjcf = true, mobility = true, png = true, report = true;
+  SimOptions sim;             // collision pieces and masses of the URDF / MJCF
   bool gt_files = false;      // also URDF / mobility for the ground truth (export/gt/)
   int image_size = 320;       // per-shape picture, square
   int frame_size = 192;       // each frame of a strip, square
@@ -41,7 +46,7 @@ struct ExportOptions {
 
 struct ExportSummary {
   int shapes = 0;
-  int urdf_files = 0, mobility_files = 0, pngs = 0;  // URDF files (not OBJs), JSONs, PNGs
+  int urdf_files = 0, mjcf_files = 0, mobility_files = 0, pngs = 0;  // model files (not OBJs), JSONs, PNGs
   bool has_gt = false;
   std::filesystem::path report;                     // empty when not written
 };

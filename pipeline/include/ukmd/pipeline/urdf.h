@@ -1,5 +1,5 @@
-// Export of a shape's kinematics: URDF (robotics simulators) and mobility_v2.json (the
-// PartNet-Mobility schema, readable by our own parse_mobility).
+// Export of a shape's kinematics: URDF (robotics simulators), MJCF (MuJoCo) and
+// mobility_v2.json (the PartNet-Mobility schema, readable by our own parse_mobility).
 //   Kinematics  links (rigid groups, each one merged mesh) and joints (revolute / continuous /
 //               prismatic / fixed) forming a tree: exactly one root link, every other link the
 //               child of exactly one joint.
@@ -22,6 +22,7 @@
 
 #include "ukmd/engine/mesh.h"
 #include "ukmd/engine/types.h"
+#include "ukmd/engine/mass.h"
 #include "ukmd/pipeline/mobility.h"
 
 namespace ukmd::pipeline {
@@ -70,15 +71,25 @@ Kinematics star_kinematics(std::string name, std::span<const KinPart> parts);
 // root); hinge -> revolute (continuous for noLimit), slider -> prismatic, the rest fixed.
 Kinematics kinematics_from_raw_shape(const RawShape& shape);
 
-// URDF text for `k`; link i's mesh is referenced as mesh_files[i] (relative paths, written as
-// given; an empty string or an empty mesh gives a link without visual/collision).
-std::string urdf_xml(const Kinematics& k, std::span<const std::string> mesh_files);
+// What a model file references for one link: its visual mesh, its convex collision pieces
+// (relative paths, written as given; empty: none) and its mass properties (shape frame; a
+// zero mass writes no <inertial>).
+struct LinkFiles {
+  std::string visual;
+  std::vector<std::string> collision;
+  MassProperties mass;
+};
 
-// Writes <dir>/<k.name>.urdf and, beside it, <k.name>_<link name>.obj for every non-empty link
-// mesh. The OBJs stay in the shape frame; the URDF's visual/collision <origin xyz="-F(L)">
-// places them. Creates `dir`. Returns the paths written, URDF first. Throws std::invalid_argument for a bad Kinematics,
-// std::runtime_error naming the file when writing fails.
-std::vector<std::filesystem::path> write_urdf(const std::filesystem::path& dir, const Kinematics& k);
+// URDF text for `k`, one LinkFiles per link. Each link gets <inertial> (origin at the centre of
+// mass, the full tensor in shape-frame axes), its visual mesh and one <collision> per piece.
+std::string urdf_xml(const Kinematics& k, std::span<const LinkFiles> files);
+
+// MJCF (MuJoCo) text for `k`: the same tree as nested bodies (body frames as the URDF's link
+// frames), hinge / slide joints with their ranges (continuous hinges unlimited, fixed joints
+// welded), angles in radians, gravity along -Y (the shape frame is +Y up), visual geoms that do
+// not collide (class "visual", group 1), collision geoms (class "collision", group 3), and a
+// contact exclusion between every joint's parent and child (they touch along the joint).
+std::string mjcf_xml(const Kinematics& k, std::span<const LinkFiles> files);
 
 // mobility_v2.json text for `entries` in the dataset's schema: id, parent, joint, name,
 // parts[{id, name, children}], jointData {axis {origin, direction}, limit {a, b, noLimit}}.

@@ -1,0 +1,129 @@
+// ukmd-simcheck against real MuJoCo: exported models load, every body has mass, and a drawer
+// in a concave cabinet shell slides its whole range without entering the shell.
+#include <doctest/doctest.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <string>
+
+#include <sys/wait.h>
+
+#include <nlohmann/json.hpp>
+
+#include "ukmd/engine/file.h"
+#include "ukmd/pipeline/mobility.h"
+#include "ukmd/pipeline/sim.h"
+#include "ukmd/pipeline/urdf.h"
+
+namespace fs = std::filesystem;
+using ukmd::Mesh;
+using ukmd::Vec3d;
+using namespace ukmd::pipeline;
+
+namespace {
+
+const fs::path kSimcheck = fs::path(UKMD_BINARY_DIR) / "tools" / "ukmd-simcheck";
+
+Mesh box_mesh(const Vec3d& lo, const Vec3d& hi) {
+  Mesh m;
+  m.V.resize(8, 3);
+  for (int k = 0; k < 8; ++k)
+    m.V.row(k) << float((k & 1) ? hi.x() : lo.x()), float((k & 2) ? hi.y() : lo.y()), float((k & 4) ? hi.z() : lo.z());
+  m.F.resize(12, 3);
+  m.F << 0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5;
+  return m;
+}
+
+// Runs ukmd-simcheck on `args` writing JSON to `out`; returns the exit status. MuJoCo's own
+// allocations are not the project's: leak checking is off for the child under sanitizers.
+int simcheck(const std::string& args, const fs::path& out) {
+  const std::string cmd = "ASAN_OPTIONS=detect_leaks=0 " + kSimcheck.string() + " " + args + " --json " + out.string() +
+                          " -q > /dev/null 2>&1";
+  const int st = std::system(cmd.c_str());
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+}  // namespace
+
+TEST_CASE("ukmd-simcheck: a cabinet shell and its drawer load as URDF and MJCF and slide cleanly") {
+  if (!fs::exists(kSimcheck)) {
+    MESSAGE("skipped: ukmd-simcheck not built (MuJoCo not found: apt-get install libmujoco-dev)");
+    return;
+  }
+  const fs::path dir = fs::temp_directory_path() / "ukmd-simcheck-test";
+  fs::remove_all(dir);
+  // the shell open at +z (one connected mesh, concave) with the drawer inside it
+  Mesh shell = box_mesh({-0.5, -0.5, -0.5}, {0.5, 0.5, 0.5});
+  Mesh open;
+  open.V = shell.V;
+  open.F.resize(10, 3);
+  int r = 0;
+  for (int f = 0; f < 12; ++f)
+    if (f != 2 && f != 3) open.F.row(r++) = shell.F.row(f);
+  // the same faces written in a shuffled winding: a simulator that checks winding refuses it raw
+  open.F.row(1) = open.F.row(1).reverse().eval();
+  Kinematics k;
+  k.name = "cabinet";
+  k.links = {{"shell", open}, {"drawer", box_mesh({-0.4, -0.4, -0.4}, {0.4, 0.4, 0.45})}};
+  k.joints = {{"slide", KinJointType::kPrismatic, 0, 1, Vec3d::UnitZ(), Vec3d::Zero(), 0.0, 0.8}};
+  const auto files = write_model(dir / "model", k);
+  REQUIRE(files.size() >= 2);
+
+  REQUIRE(simcheck((dir / "model").string(), dir / "result.json") == 0);
+  const auto res = nlohmann::json::parse(read_text_file(dir / "result.json"));
+  REQUIRE(res.size() == 2);  // cabinet.urdf and cabinet.xml
+  for (const auto& m : res) {
+    CAPTURE(m.dump());
+    CHECK(m.at("loaded").get<bool>());
+    CHECK(m.at("massless").get<int>() == 0);
+    REQUIRE(m.at("joints").size() == 1);
+    CHECK(m.at("joints")[0].at("hi").get<double>() == doctest::Approx(0.8));
+    CHECK(m.at("joints")[0].at("clean").get<bool>());
+  }
+
+  // The drawer pushed 0.1 into the back wall at the lower end: the check sees it.
+  k.joints[0].lower = -0.2;
+  write_model(dir / "deep", k);
+  CHECK(simcheck((dir / "deep").string(), dir / "deep.json") == 0);
+  for (const auto& m : nlohmann::json::parse(read_text_file(dir / "deep.json")))
+    CHECK(!m.at("joints")[0].at("clean").get<bool>());
+
+  // A model that does not load makes the exit status 1 and names its error.
+  fs::create_directories(dir / "broken");
+  ukmd::write_file_durable(dir / "broken" / "b.xml", "<mujoco><worldbody><body><geom type=\"mesh\" mesh=\"none\"/></body></worldbody></mujoco>");
+  CHECK(simcheck((dir / "broken").string(), dir / "broken.json") == 1);
+  const auto broken = nlohmann::json::parse(read_text_file(dir / "broken.json"));
+  CHECK(!broken[0].at("loaded").get<bool>());
+  CHECK(!broken[0].at("error").get<std::string>().empty());
+  fs::remove_all(dir);
+}
+
+TEST_CASE("ukmd-simcheck: real PartNet-Mobility shapes, ground-truth trees, load with positive masses") {
+  if (!fs::exists(kSimcheck)) {
+    MESSAGE("skipped: ukmd-simcheck not built (MuJoCo not found)");
+    return;
+  }
+  const fs::path root = UKMD_TEST_DATA;
+  const fs::path dir = fs::temp_directory_path() / "ukmd-simcheck-real";
+  fs::remove_all(dir);
+  int written = 0;
+  for (const fs::path& s : {root / "Door" / "8877", root / "Dishwasher" / "11826", root / "Knife" / "101052"}) {
+    if (!fs::exists(s / "mobility_v2.json")) {
+      MESSAGE("skipped: PartNet-Mobility shape not found at " << s.string() << " (UKMD_TEST_DATA)");
+      continue;
+    }
+    write_model(dir / s.filename(), kinematics_from_raw_shape(read_raw_shape(s)));
+    ++written;
+  }
+  if (written == 0) return;
+  REQUIRE(simcheck(dir.string(), dir / "result.json") == 0);  // every model loaded
+  const auto res = nlohmann::json::parse(read_text_file(dir / "result.json"));
+  CHECK(static_cast<int>(res.size()) == 2 * written);
+  for (const auto& m : res) {
+    CAPTURE(m.at("file").get<std::string>());
+    CHECK(m.at("loaded").get<bool>());
+    CHECK(m.at("massless").get<int>() == 0);
+    CHECK(m.at("joints").size() >= 1);
+  }
+  fs::remove_all(dir);
+}

@@ -1,0 +1,205 @@
+// ukmd-simcheck: loads exported models in MuJoCo and sweeps their joints, as a simulator user
+// would before trusting them.
+//   ukmd-simcheck <file or folder>... [--steps N] [--tolerance F] [--json FILE]
+// Folders are searched recursively for *.urdf and *.xml (MJCF). Per model: does MuJoCo load it
+// (its error otherwise), how many bodies have no positive mass, and per hinge / slide joint,
+// set kinematically (every other joint at its rest value) to N + 1 evenly spaced values from
+// its lower to its upper limit ([-pi, pi] when unlimited): the deepest contact penetration
+// between the joint's subtree and the rest of the model, parent included (MuJoCo's parent
+// filter and the model's contact exclusions are switched off for the measurement). A joint is
+// swept cleanly when that depth stays under F x the model's diagonal (the box of every mesh
+// geom's vertices at rest). The range in the model is the range swept, so both limits are
+// reached by construction: this checks where the geometry lets the part go, not a controller.
+// Prints one line per model and a summary per folder; exit codes: 0 all loaded, 1 some model
+// did not load, 2 bad usage.
+#include <CLI/CLI.hpp>
+#include <mujoco/mujoco.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <numbers>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "ukmd/engine/file.h"
+
+namespace fs = std::filesystem;
+using json = nlohmann::ordered_json;
+
+namespace {
+
+struct JointResult {
+  std::string name;
+  double lo = 0, hi = 0, penetration = 0;
+  bool clean = false;
+};
+
+struct ModelResult {
+  fs::path file;
+  bool loaded = false;
+  std::string error;
+  int bodies = 0, massless = 0;
+  double diagonal = 0;
+  std::vector<JointResult> joints;
+};
+
+bool in_subtree(const mjModel* m, int body, int root) {
+  for (; body > 0; body = m->body_parentid[body])
+    if (body == root) return true;
+  return root == 0;
+}
+
+// Diagonal of the box of every mesh geom's vertices in the current pose.
+double model_diagonal(const mjModel* m, const mjData* d) {
+  double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+  for (int g = 0; g < m->ngeom; ++g) {
+    const int mesh = m->geom_dataid[g];
+    if (m->geom_type[g] != mjGEOM_MESH || mesh < 0) continue;
+    const float* v = m->mesh_vert + 3 * m->mesh_vertadr[mesh];
+    for (int i = 0; i < m->mesh_vertnum[mesh]; ++i) {
+      const double local[3] = {v[3 * i], v[3 * i + 1], v[3 * i + 2]};
+      double w[3];
+      mju_mulMatVec(w, d->geom_xmat + 9 * g, local, 3, 3);
+      for (int a = 0; a < 3; ++a) {
+        lo[a] = std::min(lo[a], w[a] + d->geom_xpos[3 * g + a]);
+        hi[a] = std::max(hi[a], w[a] + d->geom_xpos[3 * g + a]);
+      }
+    }
+  }
+  if (!std::isfinite(lo[0])) return 0.0;
+  return std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) + (hi[2] - lo[2]) * (hi[2] - lo[2]));
+}
+
+// Deepest penetration between joint j's subtree and the rest, at the current qpos.
+double penetration(const mjModel* m, mjData* d, int root) {
+  mj_fwdPosition(m, d);
+  double worst = 0.0;
+  for (int c = 0; c < d->ncon; ++c) {
+    const mjContact& con = d->contact[c];
+    const bool a = in_subtree(m, m->geom_bodyid[con.geom1], root), b = in_subtree(m, m->geom_bodyid[con.geom2], root);
+    if (a != b) worst = std::max(worst, -con.dist);
+  }
+  return worst;
+}
+
+ModelResult check_model(const fs::path& file, int steps, double tolerance) {
+  ModelResult r;
+  r.file = file;
+  char error[1000] = "";
+  mjModel* m = mj_loadXML(file.string().c_str(), nullptr, error, sizeof error);
+  if (!m) {
+    r.error = error;
+    std::replace(r.error.begin(), r.error.end(), '\n', ' ');
+    return r;
+  }
+  r.loaded = true;
+  m->opt.disableflags |= mjDSBL_FILTERPARENT;
+  m->nexclude = 0;  // measure every contact, the excluded parent-child pairs too
+  mjData* d = mj_makeData(m);
+  r.bodies = m->nbody - 1;
+  for (int b = 1; b < m->nbody; ++b) r.massless += !(m->body_mass[b] > 0);
+  mj_fwdPosition(m, d);
+  r.diagonal = model_diagonal(m, d);
+  for (int j = 0; j < m->njnt; ++j) {
+    if (m->jnt_type[j] != mjJNT_HINGE && m->jnt_type[j] != mjJNT_SLIDE) continue;
+    JointResult jr;
+    jr.name = mj_id2name(m, mjOBJ_JOINT, j) ? mj_id2name(m, mjOBJ_JOINT, j) : "joint" + std::to_string(j);
+    jr.lo = m->jnt_limited[j] ? m->jnt_range[2 * j] : -std::numbers::pi;
+    jr.hi = m->jnt_limited[j] ? m->jnt_range[2 * j + 1] : std::numbers::pi;
+    for (int s = 0; s <= steps; ++s) {
+      mju_copy(d->qpos, m->qpos0, m->nq);
+      d->qpos[m->jnt_qposadr[j]] = jr.lo + (jr.hi - jr.lo) * s / steps;
+      jr.penetration = std::max(jr.penetration, penetration(m, d, m->jnt_bodyid[j]));
+    }
+    jr.clean = jr.penetration <= tolerance * r.diagonal;
+    r.joints.push_back(jr);
+  }
+  mj_deleteData(d);
+  mj_deleteModel(m);
+  return r;
+}
+
+json to_json(const ModelResult& r) {
+  json j = {{"file", r.file.string()}, {"loaded", r.loaded}};
+  if (!r.loaded) {
+    j["error"] = r.error;
+    return j;
+  }
+  j["bodies"] = r.bodies;
+  j["massless"] = r.massless;
+  j["diagonal"] = r.diagonal;
+  j["joints"] = json::array();
+  for (const JointResult& jr : r.joints)
+    j["joints"].push_back({{"name", jr.name}, {"lo", jr.lo}, {"hi", jr.hi}, {"penetration", jr.penetration}, {"clean", jr.clean}});
+  return j;
+}
+
+std::vector<fs::path> model_files(const std::vector<std::string>& args) {
+  std::vector<fs::path> out;
+  for (const std::string& a : args) {
+    if (!fs::is_directory(a)) {
+      out.emplace_back(a);
+      continue;
+    }
+    for (const auto& e : fs::recursive_directory_iterator(a))
+      if (e.is_regular_file() && (e.path().extension() == ".urdf" || e.path().extension() == ".xml"))
+        out.push_back(e.path());
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"ukmd-simcheck: load exported URDF / MJCF models in MuJoCo and sweep their joints"};
+  std::vector<std::string> inputs;
+  int steps = 16;
+  double tolerance = 0.01;
+  std::string json_out;
+  bool quiet = false;
+  app.add_option("inputs", inputs, "model files or folders (searched for *.urdf, *.xml)")->required();
+  app.add_option("--steps", steps, "sweep intervals per joint")->capture_default_str()->check(CLI::Range(1, 10000));
+  app.add_option("--tolerance", tolerance, "penetration tolerance, fraction of the model diagonal")
+      ->capture_default_str()->check(CLI::Range(0.0, 1.0));
+  app.add_option("--json", json_out, "write every result to this JSON file");
+  app.add_flag("-q,--quiet", quiet, "only the summary");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+  const std::vector<fs::path> files = model_files(inputs);
+  json all = json::array();
+  int loaded = 0, massless = 0, joints = 0, clean = 0;
+  for (const fs::path& f : files) {
+    const ModelResult r = check_model(f, steps, tolerance);
+    loaded += r.loaded;
+    massless += r.massless;
+    int c = 0;
+    double worst = 0;
+    for (const JointResult& jr : r.joints) {
+      c += jr.clean;
+      worst = std::max(worst, jr.penetration / std::max(r.diagonal, 1e-300));
+    }
+    joints += static_cast<int>(r.joints.size());
+    clean += c;
+    if (!quiet) {
+      if (r.loaded)
+        std::printf("%s: loaded, %d bodies, %d massless, %d/%zu joints swept cleanly (deepest %.4f of the diagonal)\n",
+                    f.string().c_str(), r.bodies, r.massless, c, r.joints.size(), worst);
+      else
+        std::printf("%s: NOT LOADED: %s\n", f.string().c_str(), r.error.c_str());
+    }
+    all.push_back(to_json(r));
+  }
+  std::printf("%zu models: %d loaded, %d massless bodies, %d/%d joints swept cleanly (tolerance %g of the diagonal)\n",
+              files.size(), loaded, massless, clean, joints, tolerance);
+  if (!json_out.empty()) ukmd::write_file_durable(json_out, all.dump(1));
+  return loaded == static_cast<int>(files.size()) ? 0 : 1;
+}
