@@ -56,6 +56,12 @@ Mesh piece_solid(const Mesh& visual, const std::vector<int32_t>& faces, double t
   Box b = min_volume_box(P);
   const Hull3 h = 2.0 * b.z.minCoeff() < thick ? Hull3{} : convex_hull_3d(P.cast<double>());
   if (h.empty()) {
+    if (!b.R.allFinite() || !b.c.allFinite() || !b.z.allFinite() || std::abs(b.R.determinant() - 1.0f) > 1e-3f) {
+      const Aabb a = bounding_box(P);  // the box fit failed (a degenerate frame): the points' box
+      b.R.setIdentity();
+      b.c = 0.5f * (a.lo + a.hi);
+      b.z = 0.5f * (a.hi - a.lo);
+    }
     b.z = b.z.cwiseMax(static_cast<float>(0.5 * thick));
     return box_solid(b);
   }
