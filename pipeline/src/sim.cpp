@@ -2,7 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <deque>
+#include <initializer_list>
+#include <set>
 #include <numbers>
 #include <stdexcept>
 #include <system_error>
@@ -12,20 +13,22 @@
 #include "ukmd/engine/convex_hull.h"
 #include "ukmd/engine/mesh_repair.h"
 #include "ukmd/engine/parallel.h"
-#include "ukmd/engine/rng.h"
-#include "ukmd/engine/sampling.h"
 
 namespace ukmd::pipeline {
 namespace {
 
 [[noreturn]] void bad(const std::string& what) { throw std::invalid_argument("[sim] " + what); }
 
-// A convex piece: the faces of the visual mesh it covers, its solid, and the solid's planes.
+// A convex piece: the faces of the visual mesh it covers, its solid, and the solid's vertices,
+// outward face normals, box and volume (what the overlap test reads).
 struct Piece {
   std::vector<int32_t> faces;
   Mesh solid;
-  Eigen::Matrix<double, Eigen::Dynamic, 4> planes;  // n.x n.y n.z d per face: inside when n.x < d
-  Aabb box{Vec3f::Zero(), Vec3f::Zero()};
+  PointsD V;
+  PointsD N;
+  Vec3d lo = Vec3d::Zero(), hi = Vec3d::Zero();
+  double volume = 0.0;   // of the solid
+  bool convex = false;   // its faces already enclose its hull: cutting cannot help
   int depth = 0;
 };
 
@@ -39,8 +42,62 @@ Mesh box_solid(const Box& b) {
   return m;
 }
 
-// The solid of the vertices of `faces`: their hull, or their box grown to `thick` when flat/thin.
-Mesh piece_solid(const Mesh& visual, const std::vector<int32_t>& faces, double thick) {
+// The hull of `P` as a mesh over its own vertices; empty when P is flat.
+Mesh hull_mesh(const PointsD& P) {
+  const Hull3 h = convex_hull_3d(P);
+  Mesh m;
+  if (h.empty()) return m;
+  m.V.resize(static_cast<Eigen::Index>(h.vertices.size()), 3);
+  std::vector<int32_t> slot(static_cast<size_t>(P.rows()), -1);
+  for (size_t i = 0; i < h.vertices.size(); ++i) {
+    slot[static_cast<size_t>(h.vertices[i])] = static_cast<int32_t>(i);
+    m.V.row(static_cast<Eigen::Index>(i)) = P.row(h.vertices[i]).cast<float>();
+  }
+  m.F.resize(static_cast<Eigen::Index>(h.faces.size()), 3);
+  for (size_t f = 0; f < h.faces.size(); ++f)
+    for (int k = 0; k < 3; ++k) m.F(static_cast<Eigen::Index>(f), k) = slot[static_cast<size_t>(h.faces[f](k))];
+  return m;
+}
+
+// `solid` convex and outward, with every face plane moved inward by `delta` (at most a third of
+// the distance from the vertex centroid to the nearest plane, so a thin piece keeps its shape).
+// The inset polytope's vertices are the faces of the hull of the planes' duals about the
+// centroid (n / h for the plane n.(x - c) <= h). The solid itself when that degenerates.
+Mesh inset(const Mesh& solid, double delta) {
+  if (!(delta > 0) || solid.F.rows() < 4) return solid;
+  const PointsD V = solid.V.cast<double>();
+  const Vec3d c = V.colwise().mean().transpose();
+  PointsD N(solid.F.rows(), 3);
+  Eigen::VectorXd h(solid.F.rows());
+  for (Eigen::Index f = 0; f < solid.F.rows(); ++f) {
+    const Vec3d a = V.row(solid.F(f, 0)).transpose(), b = V.row(solid.F(f, 1)).transpose(),
+                d = V.row(solid.F(f, 2)).transpose();
+    const Vec3d n = (b - a).cross(d - a).normalized();
+    N.row(f) = n.transpose();
+    h(f) = n.dot(a - c);
+  }
+  if (!N.allFinite() || !(h.minCoeff() > 0)) return solid;
+  const Eigen::VectorXd hi = h.array() - std::min(delta, h.minCoeff() / 3.0);
+  const PointsD dual = N.array().colwise() / hi.array();
+  const Hull3 dh = convex_hull_3d(dual);
+  if (dh.empty()) return solid;
+  std::vector<Vec3d> X;
+  for (const Eigen::Vector3i& t : dh.faces) {
+    Eigen::Matrix3d A;
+    A << dual.row(t(0)), dual.row(t(1)), dual.row(t(2));
+    const Vec3d p = A.fullPivLu().solve(Vec3d::Ones());  // the face plane p.y = 1: a primal vertex
+    if (!p.allFinite() || ((N * p - hi).array() > 1e-9 * (1.0 + hi.maxCoeff())).any()) continue;
+    X.push_back(c + p);
+  }
+  PointsD P(static_cast<Eigen::Index>(X.size()), 3);
+  for (size_t i = 0; i < X.size(); ++i) P.row(static_cast<Eigen::Index>(i)) = X[i].transpose();
+  Mesh m = X.size() >= 4 ? hull_mesh(P) : Mesh{};
+  return m.F.rows() > 0 ? m : solid;
+}
+
+// The solid of the vertices of `faces`: their hull, or their box grown to `thick` when flat or
+// thin; then inset by `skin`.
+Mesh piece_solid(const Mesh& visual, const std::vector<int32_t>& faces, double thick, double skin) {
   std::vector<int32_t> id(static_cast<size_t>(visual.V.rows()), -1);
   std::vector<int32_t> verts;
   for (int32_t f : faces)
@@ -54,63 +111,92 @@ Mesh piece_solid(const Mesh& visual, const std::vector<int32_t>& faces, double t
   Points P(static_cast<Eigen::Index>(verts.size()), 3);
   for (size_t i = 0; i < verts.size(); ++i) P.row(static_cast<Eigen::Index>(i)) = visual.V.row(verts[i]);
   Box b = min_volume_box(P);
-  const Hull3 h = 2.0 * b.z.minCoeff() < thick ? Hull3{} : convex_hull_3d(P.cast<double>());
-  if (h.empty()) {
-    if (!b.R.allFinite() || !b.c.allFinite() || !b.z.allFinite() || std::abs(b.R.determinant() - 1.0f) > 1e-3f) {
-      const Aabb a = bounding_box(P);  // the box fit failed (a degenerate frame): the points' box
-      b.R.setIdentity();
-      b.c = 0.5f * (a.lo + a.hi);
-      b.z = 0.5f * (a.hi - a.lo);
-    }
-    b.z = b.z.cwiseMax(static_cast<float>(0.5 * thick));
-    return box_solid(b);
-  }
-  Mesh m;
-  m.V.resize(static_cast<Eigen::Index>(h.vertices.size()), 3);
-  std::vector<int32_t> slot(verts.size(), -1);
-  for (size_t i = 0; i < h.vertices.size(); ++i) {
-    slot[static_cast<size_t>(h.vertices[i])] = static_cast<int32_t>(i);
-    m.V.row(static_cast<Eigen::Index>(i)) = P.row(h.vertices[i]);
-  }
-  m.F.resize(static_cast<Eigen::Index>(h.faces.size()), 3);
-  for (size_t f = 0; f < h.faces.size(); ++f)
-    for (int k = 0; k < 3; ++k) m.F(static_cast<Eigen::Index>(f), k) = slot[static_cast<size_t>(h.faces[f](k))];
-  return m;
+  const Mesh hull = 2.0 * b.z.minCoeff() < thick ? Mesh{} : hull_mesh(P.cast<double>());
+  if (hull.F.rows() > 0) return inset(hull, skin);
+  if (!b.R.allFinite() || !b.c.allFinite() || std::abs(b.R.determinant() - 1.0f) > 1e-3f) b.R.setIdentity();
+  // Flat or thin: the points moved half the thickness both ways along the box's thinnest axis
+  // (extents ascend, so axis 0), which keeps the piece's outline.
+  const Vec3d n = b.R.col(0).cast<double>() * (0.5 * thick);
+  PointsD Q(2 * P.rows(), 3);
+  Q.topRows(P.rows()) = P.cast<double>().rowwise() + n.transpose();
+  Q.bottomRows(P.rows()) = P.cast<double>().rowwise() - n.transpose();
+  const Mesh slab = hull_mesh(Q);
+  if (slab.F.rows() > 0) return inset(slab, skin);
+  // Collinear points: the box of the fit's axes refitted to them (the fallback fits centre on
+  // the mean, which need not hold them), at least the thickness on every axis.
+  const Points local = (P.rowwise() - b.c.transpose()) * b.R;
+  const Vec3f lo = local.colwise().minCoeff().transpose(), hi = local.colwise().maxCoeff().transpose();
+  b.c += b.R * (0.5f * (lo + hi));
+  b.z = (0.5f * (hi - lo)).cwiseMax(static_cast<float>(0.5 * thick));
+  return inset(box_solid(b), skin);
 }
 
-void finish_piece(Piece& p, const Mesh& visual, double thick) {
-  p.solid = piece_solid(visual, p.faces, thick);
-  p.box = bounding_box(p.solid);
-  p.planes.resize(p.solid.F.rows(), 4);
+// True when every directed edge of `m` has its reverse: a closed, consistently wound surface.
+bool closed(const Mesh& m) {
+  std::set<std::pair<int32_t, int32_t>> edges;
+  for (Eigen::Index f = 0; f < m.F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) edges.insert({m.F(f, k), m.F(f, (k + 1) % 3)});
+  for (const auto& [a, b] : edges)
+    if (!edges.contains({b, a})) return false;
+  return true;
+}
+
+// The vertices `m`'s faces use.
+PointsD own_points(const Mesh& m) {
+  std::vector<char> used(static_cast<size_t>(m.V.rows()), 0);
+  for (Eigen::Index f = 0; f < m.F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) used[static_cast<size_t>(m.F(f, k))] = 1;
+  PointsD P(std::count(used.begin(), used.end(), 1), 3);
+  Eigen::Index r = 0;
+  for (Eigen::Index i = 0; i < m.V.rows(); ++i)
+    if (used[static_cast<size_t>(i)]) P.row(r++) = m.V.row(i).cast<double>();
+  return P;
+}
+
+void finish_piece(Piece& p, const Mesh& visual, double thick, double skin) {
+  p.solid = piece_solid(visual, p.faces, thick, skin);
+  p.V = p.solid.V.cast<double>();
+  p.lo = p.V.colwise().minCoeff().transpose();
+  p.hi = p.V.colwise().maxCoeff().transpose();
+  p.N.resize(p.solid.F.rows(), 3);
   for (Eigen::Index f = 0; f < p.solid.F.rows(); ++f) {
-    const Vec3d a = p.solid.V.row(p.solid.F(f, 0)).cast<double>().transpose();
-    const Vec3d b = p.solid.V.row(p.solid.F(f, 1)).cast<double>().transpose();
-    const Vec3d c = p.solid.V.row(p.solid.F(f, 2)).cast<double>().transpose();
-    Vec3d n = (b - a).cross(c - a);
-    n /= std::max(n.norm(), 1e-300);
-    p.planes.row(f) << n.transpose(), n.dot(a);
+    const Vec3d a = p.V.row(p.solid.F(f, 0)).transpose(), b = p.V.row(p.solid.F(f, 1)).transpose(),
+                c = p.V.row(p.solid.F(f, 2)).transpose();
+    const Vec3d n = (b - a).cross(c - a);
+    p.N.row(f) = (n / std::max(n.norm(), 1e-300)).transpose();
   }
+  p.volume = solid_mass(p.solid, 1.0).mass;
+  Mesh own;  // the piece's own faces, whose signed volume is the hull's when they close it
+  own.V = visual.V;
+  own.F.resize(static_cast<Eigen::Index>(p.faces.size()), 3);
+  for (size_t i = 0; i < p.faces.size(); ++i) own.F.row(static_cast<Eigen::Index>(i)) = visual.F.row(p.faces[i]);
+  const double own_volume = closed(own) ? solid_mass(own, 1.0).mass : 0.0;
+  const double hull_volume = own_volume > 0 ? solid_mass(hull_mesh(p.V.rows() > 0 ? own_points(own) : PointsD()), 1.0).mass : 0.0;
+  p.convex = own_volume > 0 && std::abs(own_volume - hull_volume) <= 1e-3 * hull_volume;
 }
 
-// Points of `X` (#X x 3, the piece's frame) deeper than `tol` inside `p`, up to `limit`.
-int64_t count_entered(const Piece& p, const PointsD& X, double tol, int64_t limit) {
-  int64_t n = 0;
-  const Eigen::RowVector3d lo = p.box.lo.cast<double>().transpose().array() + tol;
-  const Eigen::RowVector3d hi = p.box.hi.cast<double>().transpose().array() - tol;
-  for (Eigen::Index i = 0; i < X.rows() && n < limit; ++i) {
-    const Eigen::RowVector3d x = X.row(i);
-    if ((x.array() < lo.array()).any() || (x.array() > hi.array()).any()) continue;
-    double worst = -INFINITY;  // signed distance to the hull's planes, < -tol means deep inside
-    for (Eigen::Index f = 0; f < p.planes.rows() && worst < -tol; ++f)
-      worst = std::max(worst, p.planes.row(f).head<3>().dot(x) - p.planes(f, 3));
-    n += worst < -tol;
-  }
-  return n;
+// Overlap of two convex solids (vertices, outward face normals; one frame) along the best of
+// their face normals: 0 when one of them separates the solids, else an upper bound of the
+// penetration depth (edge-edge directions are not tried, so it can only over-report).
+double overlap_depth(const PointsD& P, const PointsD& NP, const PointsD& Q, const PointsD& NQ) {
+  double depth = INFINITY;
+  for (const PointsD* N : {&NP, &NQ})
+    for (Eigen::Index f = 0; f < N->rows(); ++f) {
+      const Eigen::RowVector3d n = N->row(f);
+      const Eigen::VectorXd p = P * n.transpose(), q = Q * n.transpose();
+      const double o = std::min(p.maxCoeff() - q.minCoeff(), q.maxCoeff() - p.minCoeff());
+      if (o <= 0) return 0.0;
+      depth = std::min(depth, o);
+    }
+  return depth;
 }
 
-int64_t count_entered(const Piece& p, const std::vector<PointsD>& others, double tol, int64_t limit) {
+// Rows of X strictly inside the convex solid with vertices V and outward face normals N.
+int64_t inside_count(const PointsD& V, const PointsD& N, const PointsD& X) {
   int64_t n = 0;
-  for (size_t i = 0; i < others.size() && n < limit; ++i) n += count_entered(p, others[i], tol, limit - n);
+  Eigen::VectorXd offset(N.rows());
+  for (Eigen::Index f = 0; f < N.rows(); ++f) offset(f) = (V * N.row(f).transpose()).maxCoeff();
+  for (Eigen::Index i = 0; i < X.rows(); ++i) n += ((N * X.row(i).transpose() - offset).array() < 0).all();
   return n;
 }
 
@@ -131,25 +217,22 @@ bool split_along(const Piece& p, const Mesh& visual, int axis, Piece& a, Piece& 
   return !a.faces.empty() && !b.faces.empty();
 }
 
-// The split of `p` (along x, y or z) whose two hulls hold the fewest intruding points; false
-// when no axis splits it.
-bool best_split(const Piece& p, const Mesh& visual, const std::vector<PointsD>& others, double thick, double tol,
-                Piece& a, Piece& b) {
-  int64_t best = -1;
+// The split of `p` along x, y or z whose two hulls enclose the least volume (the cut that
+// removes the most empty space); false when no axis splits it.
+bool best_split(const Piece& p, const Mesh& visual, double thick, double skin, Piece& a, Piece& b) {
+  double best = INFINITY;
   for (int axis = 0; axis < 3; ++axis) {
     Piece x, y;
     if (!split_along(p, visual, axis, x, y)) continue;
-    finish_piece(x, visual, thick);
-    finish_piece(y, visual, thick);
-    const int64_t limit = best < 0 ? INT64_MAX : best;
-    const int64_t n = count_entered(x, others, tol, limit) + count_entered(y, others, tol, limit);
-    if (best < 0 || n < best) {
-      best = n;
+    finish_piece(x, visual, thick, skin);
+    finish_piece(y, visual, thick, skin);
+    if (x.volume + y.volume < best) {
+      best = x.volume + y.volume;
       a = std::move(x);
       b = std::move(y);
     }
   }
-  return best >= 0;
+  return std::isfinite(best);
 }
 
 // The box of every link's mesh; lo > hi when there is no geometry.
@@ -169,58 +252,104 @@ double shape_diagonal(const Kinematics& k) {
   return b.lo.allFinite() ? (b.hi - b.lo).cast<double>().norm() : 1.0;
 }
 
-// Every other link's samples in link `a`'s frame, at rest and across each joint's range.
-std::vector<PointsD> intruders(const Kinematics& k, size_t a, const std::vector<PointsD>& samples, int steps) {
-  std::vector<PointsD> out;
-  std::vector<double> q(k.joints.size(), 0.0);
-  auto add_pose = [&](bool rest) {
-    const std::vector<Eigen::Isometry3d> T = link_poses(k, q);
-    for (size_t b = 0; b < k.links.size(); ++b) {
-      if (b == a || samples[b].rows() == 0) continue;
-      const Eigen::Isometry3d rel = T[a].inverse() * T[b];
-      if (!rest && rel.isApprox(Eigen::Isometry3d::Identity(), 1e-12)) continue;  // no relative motion
-      out.push_back((samples[b] * rel.linear().transpose()).rowwise() + rel.translation().transpose());
-    }
-  };
-  add_pose(true);
+// The joint configurations the overlap test visits: rest, then each joint at steps + 1 values
+// across its range with the others at rest.
+std::vector<std::vector<double>> sweep_configs(const Kinematics& k, int steps) {
+  std::vector<std::vector<double>> out = {std::vector<double>(k.joints.size(), 0.0)};
   for (size_t j = 0; j < k.joints.size(); ++j) {
     const auto [lo, hi] = joint_sweep(k.joints[j]);
     if (!(hi > lo)) continue;
     for (int s = 0; s <= steps; ++s) {
-      q[j] = lo + (hi - lo) * s / steps;
-      add_pose(false);
+      out.push_back(std::vector<double>(k.joints.size(), 0.0));
+      out.back()[j] = lo + (hi - lo) * s / steps;
     }
-    q[j] = 0.0;
   }
   return out;
 }
 
-std::vector<Mesh> collision_pieces(const Mesh& visual, const std::vector<PointsD>& others, const SimOptions& opt,
-                                   double diag) {
-  const double thick = opt.min_thickness * diag, tol = opt.cavity_tolerance * diag;
-  const Components comp = face_components(visual);
-  std::vector<Piece> todo(static_cast<size_t>(comp.count));
-  for (size_t f = 0; f < comp.label.size(); ++f) todo[static_cast<size_t>(comp.label[f])].faces.push_back(static_cast<int32_t>(f));
-  for (Piece& p : todo) finish_piece(p, visual, thick);
-  std::deque<Piece> queue(std::make_move_iterator(todo.begin()), std::make_move_iterator(todo.end()));
-  std::vector<Piece> done;
-  int splits = 0;
-  while (!queue.empty()) {
-    Piece p = std::move(queue.front());
-    queue.pop_front();
-    const bool room = p.depth < opt.max_split_depth && p.faces.size() >= 2 && splits < opt.max_splits;
-    Piece a, b;
-    if (room && count_entered(p, others, tol, 1) > 0 && best_split(p, visual, others, thick, tol, a, b)) {
-      ++splits;
-      queue.push_back(std::move(a));
-      queue.push_back(std::move(b));
-    } else {
-      done.push_back(std::move(p));
-    }
-  }
-  std::vector<Mesh> out;
-  for (Piece& p : done) out.push_back(std::move(p.solid));
+using Pieces = std::vector<std::vector<Piece>>;  // per link
+
+// For every pair of pieces of two links that overlap deeper than `tol` in some configuration
+// (at rest every pair of links, elsewhere those that moved relative to each other), marks the
+// piece to split: the larger by volume, or the other when the larger cannot be split.
+std::vector<std::vector<char>> overlapping(const Kinematics& k, const Pieces& pieces, const SimOptions& opt,
+                                           double tol, const std::vector<int>& splits) {
+  const std::vector<std::vector<double>> configs = sweep_configs(k, opt.sweep_steps);
+  const std::vector<Eigen::Isometry3d> rest = link_poses(k, configs[0]);
+  auto splittable = [&](size_t l, const Piece& p) {
+    return !p.convex && p.depth < opt.max_split_depth && p.faces.size() >= 2 && splits[l] < opt.max_splits;
+  };
+  std::vector<std::vector<std::vector<char>>> marks(configs.size());
+  parallel_for(0, static_cast<int64_t>(configs.size()), [&](int64_t c) {
+    std::vector<std::vector<char>>& mark = marks[static_cast<size_t>(c)];
+    for (const auto& lp : pieces) mark.emplace_back(lp.size(), 0);
+    const std::vector<Eigen::Isometry3d> T = link_poses(k, configs[static_cast<size_t>(c)]);
+    for (size_t a = 0; a < k.links.size(); ++a)
+      for (size_t b = a + 1; b < k.links.size(); ++b) {
+        const Eigen::Isometry3d rel = T[a].inverse() * T[b];  // b's frame into a's
+        if (c > 0 && rel.isApprox(rest[a].inverse() * rest[b], 1e-12)) continue;
+        const Eigen::Matrix3d R = rel.linear();
+        for (size_t j = 0; j < pieces[b].size(); ++j) {
+          const Piece& q = pieces[b][j];
+          const PointsD QV = (q.V * R.transpose()).rowwise() + rel.translation().transpose();
+          const PointsD QN = q.N * R.transpose();
+          const Vec3d qlo = QV.colwise().minCoeff().transpose(), qhi = QV.colwise().maxCoeff().transpose();
+          for (size_t i = 0; i < pieces[a].size(); ++i) {
+            const Piece& p = pieces[a][i];
+            if ((p.hi.array() - tol < qlo.array()).any() || (qhi.array() - tol < p.lo.array()).any()) continue;
+            if (overlap_depth(p.V, p.N, QV, QN) <= tol) continue;
+            // The piece holding more of the other's vertices is the one whose hull spans the
+            // other (a shell around a drawer); a tie goes to the larger.
+            const int64_t in_p = inside_count(p.V, p.N, QV), in_q = inside_count(QV, QN, p.V);
+            const bool a_first = in_p != in_q ? in_p > in_q : p.volume >= q.volume;
+            const bool pa = splittable(a, p), pb = splittable(b, q);
+            if (pa && (a_first || !pb)) mark[a][i] = 1;
+            else if (pb) mark[b][j] = 1;
+          }
+        }
+      }
+  });
+  std::vector<std::vector<char>> out = marks[0];
+  for (const auto& m : marks)
+    for (size_t l = 0; l < m.size(); ++l)
+      for (size_t i = 0; i < m[l].size(); ++i) out[l][i] |= m[l][i];
   return out;
+}
+
+// One piece per connected component, then rounds of splitting the marked pieces until none
+// overlaps or none can be split.
+Pieces collision_pieces(const Kinematics& k, const std::vector<Mesh>& visual, const SimOptions& opt, double diag) {
+  const double thick = opt.min_thickness * diag, tol = opt.cavity_tolerance * diag, skin = opt.collision_skin * diag;
+  Pieces pieces(k.links.size());
+  for (size_t l = 0; l < k.links.size(); ++l) {
+    const Components comp = face_components(visual[l]);
+    pieces[l].resize(static_cast<size_t>(comp.count));
+    for (size_t f = 0; f < comp.label.size(); ++f)
+      pieces[l][static_cast<size_t>(comp.label[f])].faces.push_back(static_cast<int32_t>(f));
+    parallel_for(0, comp.count, [&](int64_t i) { finish_piece(pieces[l][static_cast<size_t>(i)], visual[l], thick, skin); });
+  }
+  std::vector<int> splits(k.links.size(), 0);
+  for (int round = 0; round <= opt.max_split_depth; ++round) {
+    const std::vector<std::vector<char>> mark = overlapping(k, pieces, opt, tol, splits);
+    bool any = false;
+    for (size_t l = 0; l < k.links.size(); ++l) {
+      std::vector<Piece> next;
+      for (size_t i = 0; i < pieces[l].size(); ++i) {
+        Piece a, b;
+        if (mark[l][i] && splits[l] < opt.max_splits && best_split(pieces[l][i], visual[l], thick, skin, a, b)) {
+          next.push_back(std::move(a));
+          next.push_back(std::move(b));
+          ++splits[l];
+          any = true;
+        } else {
+          next.push_back(std::move(pieces[l][i]));
+        }
+      }
+      pieces[l] = std::move(next);
+    }
+    if (!any) break;
+  }
+  return pieces;
 }
 
 MassProperties link_mass(const std::vector<Mesh>& pieces, const Kinematics& k, double diag, double density) {
@@ -272,24 +401,20 @@ std::vector<Eigen::Isometry3d> link_poses(const Kinematics& k, std::span<const d
 
 std::vector<SimLink> sim_links(const Kinematics& k, const SimOptions& opt) {
   check_kinematics(k);
-  if (!(opt.density > 0) || !(opt.min_thickness >= 0) || !(opt.cavity_tolerance >= 0) || opt.max_split_depth < 0 ||
-      opt.max_splits < 0 || opt.sweep_steps < 1 || opt.samples < 1)
-    bad("options out of range (density > 0, thickness and tolerance >= 0, pieces, steps, samples >= 1)");
+  if (!(opt.density > 0) || !(opt.min_thickness >= 0) || !(opt.cavity_tolerance >= 0) || !(opt.collision_skin >= 0) || opt.max_split_depth < 0 ||
+      opt.max_splits < 0 || opt.sweep_steps < 1)
+    bad("options out of range (density > 0, thickness and tolerance >= 0, depth and splits >= 0, steps >= 1)");
   const double diag = shape_diagonal(k);
+  std::vector<Mesh> visual(k.links.size());
+  parallel_for(0, static_cast<int64_t>(k.links.size()),
+               [&](int64_t l) { visual[static_cast<size_t>(l)] = repair_mesh(k.links[static_cast<size_t>(l)].mesh); });
+  Pieces pieces = collision_pieces(k, visual, opt, diag);
   std::vector<SimLink> out(k.links.size());
-  std::vector<PointsD> samples(k.links.size());
   for (size_t l = 0; l < k.links.size(); ++l) {
-    out[l].visual = repair_mesh(k.links[l].mesh);
-    if (out[l].visual.F.rows() == 0) continue;
-    Rng rng(opt.seed * 1000003ULL + l);
-    samples[l] = sample_surface(out[l].visual, opt.samples, rng).cast<double>();
-  }
-  parallel_for(0, static_cast<int64_t>(k.links.size()), [&](int64_t i) {
-    const size_t l = static_cast<size_t>(i);
-    if (out[l].visual.F.rows() > 0)
-      out[l].collision = collision_pieces(out[l].visual, intruders(k, l, samples, opt.sweep_steps), opt, diag);
+    out[l].visual = std::move(visual[l]);
+    for (Piece& p : pieces[l]) out[l].collision.push_back(std::move(p.solid));
     out[l].mass = link_mass(out[l].collision, k, diag, opt.density);
-  });
+  }
   return out;
 }
 

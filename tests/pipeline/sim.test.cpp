@@ -104,9 +104,17 @@ TEST_CASE("sim_links: closed convex pieces, positive masses, and a shell split w
         CHECK(signed_distance(piece, piece.V.row(i).cast<double>().transpose()) < 1e-5);
     }
   }
-  // the drawer is one closed box: its mass is its volume at the default density
-  CHECK(sim[1].mass.mass == doctest::Approx(1000.0 * 0.8 * 0.8 * 0.85).epsilon(1e-5));
+  // the drawer is one closed box inset by the skin on every side: its mass is that box's volume
+  // at the default density
+  const double skin = 0.0025 * std::sqrt(3.0);  // of the shape diagonal (the shell's box)
+  CHECK(sim[1].mass.mass == doctest::Approx(1000.0 * (0.8 - 2 * skin) * (0.8 - 2 * skin) * (0.85 - 2 * skin)).epsilon(1e-5));
   CHECK((sim[1].mass.centre - Vec3d(0, 0, 0.025)).norm() < 1e-5);
+  const ukmd::Aabb db = ukmd::bounding_box(sim[1].collision[0]);
+  CHECK((db.lo.cast<double>() - Vec3d(-0.4 + skin, -0.4 + skin, -0.4 + skin)).norm() < 1e-5);
+  CHECK((db.hi.cast<double>() - Vec3d(0.4 - skin, 0.4 - skin, 0.45 - skin)).norm() < 1e-5);
+  SimOptions exact;
+  exact.collision_skin = 0;
+  CHECK(sim_links(k, exact)[1].mass.mass == doctest::Approx(1000.0 * 0.8 * 0.8 * 0.85).epsilon(1e-5));
   // deterministic
   const std::vector<SimLink> again = sim_links(k);
   REQUIRE(again[0].collision.size() == sim[0].collision.size());
@@ -126,7 +134,8 @@ TEST_CASE("sim_links: a flat part gets a box of the minimum thickness; an empty 
   const std::vector<SimLink> sim = sim_links(k);
   REQUIRE(sim[1].collision.size() == 1);
   const ukmd::Aabb b = ukmd::bounding_box(sim[1].collision[0]);
-  CHECK((b.hi - b.lo).z() == doctest::Approx(0.002 * std::sqrt(2.0)).epsilon(1e-3));
+  // 0.2 % of the diagonal thick, less the skin: a third of its half-thickness on each side
+  CHECK((b.hi - b.lo).z() == doctest::Approx(0.002 * std::sqrt(2.0) * 2.0 / 3.0).epsilon(1e-3));
   CHECK(sim[1].mass.mass > 0);
   CHECK(sim[0].collision.empty());
   CHECK(sim[0].mass.mass > 0);

@@ -145,13 +145,15 @@ TEST_CASE("urdf: hinge and slider joints, frames at the pivots, meshes offset ba
   CHECK(attr(door_link, "mesh", "filename") == "cabinet_1_door_1.obj");
   CHECK(attr(element(door_link, "collision"), "mesh", "filename") == "cabinet_1_door_1_c0.obj");
   // The written meshes are the part's geometry, in the shape frame; the door's mass is its
-  // box's (1 x 0.5 x 0.04 at density 1000), centred on it.
+  // box's (1 x 0.5 x 0.04 at density 1000, less the collision skin), centred on it.
   const Mesh door_obj = ukmd::read_obj(dir / "cabinet_1_door_1.obj");
   CHECK(door_obj.F.rows() == 12);
   CHECK((ukmd::bounding_box(door_obj).lo - ukmd::bounding_box(parts[1].mesh).lo).norm() == 0.0f);
   CHECK((ukmd::bounding_box(door_obj).hi - ukmd::bounding_box(parts[1].mesh).hi).norm() == 0.0f);
   const std::string inertial = element(door_link, "inertial");
-  CHECK(std::stod(attr(inertial, "mass", "value")) == doctest::Approx(1000 * 1.0 * 0.5 * 0.04).epsilon(1e-5));
+  const double skin = 0.0025 * Vec3d(1.0, 1.0, 0.66).norm();  // of the cabinet's diagonal
+  CHECK(std::stod(attr(inertial, "mass", "value")) ==
+        doctest::Approx(1000 * (1.0 - 2 * skin) * (0.5 - 2 * skin) * (0.04 - 2 * skin)).epsilon(1e-4));
   CHECK((vec3(attr(inertial, "origin", "xyz")) - (Vec3d(0, 0.25, 0.34) - Vec3d(-0.5, 0.0, 0.36))).norm() < 1e-5);
 
   const std::string drawer = element(xml, "joint", "joint_drawer_2");

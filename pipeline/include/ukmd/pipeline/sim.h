@@ -6,18 +6,24 @@
 //               pieces), each its convex hull; a piece thinner than min_thickness (or flat)
 //               becomes its oriented box grown to that thickness. Simulators collide a mesh as
 //               its hull, so a concave piece (a cabinet's shell) would swallow the drawer
-//               inside it: a piece that another link's surface enters by more than
-//               cavity_tolerance, at rest or at any of sweep_steps poses across any joint's
-//               range, is split in two (its faces by centroid, at the median along the longest
-//               axis of their box) and each half gets its own hull, down to max_split_depth
-//               levels and at most max_splits splits per link.
+//               inside it. Rounds of splitting remove that: two pieces of different links that
+//               overlap deeper than cavity_tolerance (separating-axis test over both hulls' face
+//               normals), at rest or at any of sweep_steps + 1 poses across any joint's range,
+//               mark the larger of the two, and each marked piece is cut in two (its faces at
+//               the median centroid along x, y or z, whichever halves enclose the least
+//               volume), down to max_split_depth levels and at most max_splits cuts per link.
+//               Every piece is then inset by collision_skin (its face planes moved inward, by
+//               at most a third of its inner radius): parts that touch at rest (a door in its
+//               frame) would otherwise overlap by rounding, and a simulator's contact depth
+//               for a slight overlap of thin pieces can be their whole width.
 //   Mass        density x the summed solid volumes of the collision pieces (closed by
 //               construction, so open or non-watertight input still gets a positive mass),
 //               centre of mass and inertia by the divergence theorem (engine/mass.h). A link
 //               with no geometry gets a cube of side 1 % of the shape diagonal at the shape's
 //               centre, so every body has a positive mass.
 // Lengths in min_thickness and cavity_tolerance are fractions of the shape diagonal (the box
-// of all links' meshes). Everything is in the shape frame; deterministic for a seed.
+// of all links' meshes). Everything is in the shape frame; the result does not depend on the
+// thread count.
 #pragma once
 
 #include <cstdint>
@@ -37,11 +43,10 @@ struct SimOptions {
   double density = 1000.0;          // mass per unit volume (shape units)
   double min_thickness = 0.002;     // x shape diagonal
   double cavity_tolerance = 0.005;  // x shape diagonal
-  int max_split_depth = 5;
-  int max_splits = 64;              // per link
-  int sweep_steps = 8;              // poses per joint range in the cavity test, besides rest
-  int samples = 512;                // surface samples per link for the cavity test
-  uint64_t seed = 0;
+  double collision_skin = 0.0025;   // x shape diagonal
+  int max_split_depth = 8;
+  int max_splits = 256;             // per link
+  int sweep_steps = 8;              // intervals per joint range in the overlap test
 };
 
 struct SimLink {
