@@ -10,6 +10,9 @@
 // swept cleanly when that depth stays under F x the model's diagonal (the box of every mesh
 // geom's vertices at rest). The range in the model is the range swept, so both limits are
 // reached by construction: this checks where the geometry lets the part go, not a controller.
+// Contacts within R x the diagonal of a swept hinge's axis (--pivot-radius, 0.02) are where the
+// parts are joined (a pin through a hole, a barrel round it); the depth without them is
+// reported beside the strict one.
 // Prints one line per model and a summary per folder; exit codes: 0 all loaded, 1 some model
 // did not load, 2 bad usage.
 #include <CLI/CLI.hpp>
@@ -35,8 +38,8 @@ namespace {
 
 struct JointResult {
   std::string name;
-  double lo = 0, hi = 0, penetration = 0;
-  bool clean = false;
+  double lo = 0, hi = 0, penetration = 0, off_pivot = 0;  // deepest contact; away from a hinge's axis
+  bool clean = false, clean_off_pivot = false;
 };
 
 struct ModelResult {
@@ -75,19 +78,29 @@ double model_diagonal(const mjModel* m, const mjData* d) {
   return std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) + (hi[2] - lo[2]) * (hi[2] - lo[2]));
 }
 
-// Deepest penetration between joint j's subtree and the rest, at the current qpos.
-double penetration(const mjModel* m, mjData* d, int root) {
+// Deepest penetration between the subtree of joint j (body `root`) and the rest at the current
+// qpos: over all contacts, and over those farther than `pivot` from the axis of a hinge j (a
+// pin through its hole, a barrel round it: where the parts are joined).
+std::pair<double, double> penetration(const mjModel* m, mjData* d, int j, double pivot) {
   mj_fwdPosition(m, d);
-  double worst = 0.0;
+  const int root = m->jnt_bodyid[j];
+  double all = 0.0, away = 0.0;
   for (int c = 0; c < d->ncon; ++c) {
     const mjContact& con = d->contact[c];
     const bool a = in_subtree(m, m->geom_bodyid[con.geom1], root), b = in_subtree(m, m->geom_bodyid[con.geom2], root);
-    if (a != b) worst = std::max(worst, -con.dist);
+    if (a == b) continue;
+    all = std::max(all, -con.dist);
+    double off[3], along = 0.0;
+    for (int k = 0; k < 3; ++k) off[k] = con.pos[k] - d->xanchor[3 * j + k];
+    for (int k = 0; k < 3; ++k) along += off[k] * d->xaxis[3 * j + k];
+    double r2 = 0.0;
+    for (int k = 0; k < 3; ++k) r2 += (off[k] - along * d->xaxis[3 * j + k]) * (off[k] - along * d->xaxis[3 * j + k]);
+    if (m->jnt_type[j] != mjJNT_HINGE || std::sqrt(r2) > pivot) away = std::max(away, -con.dist);
   }
-  return worst;
+  return {all, away};
 }
 
-ModelResult check_model(const fs::path& file, int steps, double tolerance) {
+ModelResult check_model(const fs::path& file, int steps, double tolerance, double pivot_radius) {
   ModelResult r;
   r.file = file;
   char error[1000] = "";
@@ -114,9 +127,12 @@ ModelResult check_model(const fs::path& file, int steps, double tolerance) {
     for (int s = 0; s <= steps; ++s) {
       mju_copy(d->qpos, m->qpos0, m->nq);
       d->qpos[m->jnt_qposadr[j]] = jr.lo + (jr.hi - jr.lo) * s / steps;
-      jr.penetration = std::max(jr.penetration, penetration(m, d, m->jnt_bodyid[j]));
+      const auto [all, away] = penetration(m, d, j, pivot_radius * r.diagonal);
+      jr.penetration = std::max(jr.penetration, all);
+      jr.off_pivot = std::max(jr.off_pivot, away);
     }
     jr.clean = jr.penetration <= tolerance * r.diagonal;
+    jr.clean_off_pivot = jr.off_pivot <= tolerance * r.diagonal;
     r.joints.push_back(jr);
   }
   mj_deleteData(d);
@@ -135,7 +151,9 @@ json to_json(const ModelResult& r) {
   j["diagonal"] = r.diagonal;
   j["joints"] = json::array();
   for (const JointResult& jr : r.joints)
-    j["joints"].push_back({{"name", jr.name}, {"lo", jr.lo}, {"hi", jr.hi}, {"penetration", jr.penetration}, {"clean", jr.clean}});
+    j["joints"].push_back({{"name", jr.name}, {"lo", jr.lo}, {"hi", jr.hi}, {"penetration", jr.penetration},
+                           {"clean", jr.clean}, {"penetration_off_pivot", jr.off_pivot},
+                           {"clean_off_pivot", jr.clean_off_pivot}});
   return j;
 }
 
@@ -160,13 +178,15 @@ int main(int argc, char** argv) {
   CLI::App app{"ukmd-simcheck: load exported URDF / MJCF models in MuJoCo and sweep their joints"};
   std::vector<std::string> inputs;
   int steps = 16;
-  double tolerance = 0.01;
+  double tolerance = 0.01, pivot_radius = 0.02;
   std::string json_out;
   bool quiet = false;
   app.add_option("inputs", inputs, "model files or folders (searched for *.urdf, *.xml)")->required();
   app.add_option("--steps", steps, "sweep intervals per joint")->capture_default_str()->check(CLI::Range(1, 10000));
   app.add_option("--tolerance", tolerance, "penetration tolerance, fraction of the model diagonal")
       ->capture_default_str()->check(CLI::Range(0.0, 1.0));
+  app.add_option("--pivot-radius", pivot_radius, "hinge contacts this close to the axis (fraction of the diagonal) are "
+                 "also reported apart")->capture_default_str()->check(CLI::Range(0.0, 1.0));
   app.add_option("--json", json_out, "write every result to this JSON file");
   app.add_flag("-q,--quiet", quiet, "only the summary");
   try {
@@ -176,15 +196,16 @@ int main(int argc, char** argv) {
   }
   const std::vector<fs::path> files = model_files(inputs);
   json all = json::array();
-  int loaded = 0, massless = 0, joints = 0, clean = 0;
+  int loaded = 0, massless = 0, joints = 0, clean = 0, clean_off = 0;
   for (const fs::path& f : files) {
-    const ModelResult r = check_model(f, steps, tolerance);
+    const ModelResult r = check_model(f, steps, tolerance, pivot_radius);
     loaded += r.loaded;
     massless += r.massless;
     int c = 0;
     double worst = 0;
     for (const JointResult& jr : r.joints) {
       c += jr.clean;
+      clean_off += jr.clean_off_pivot;
       worst = std::max(worst, jr.penetration / std::max(r.diagonal, 1e-300));
     }
     joints += static_cast<int>(r.joints.size());
@@ -198,8 +219,9 @@ int main(int argc, char** argv) {
     }
     all.push_back(to_json(r));
   }
-  std::printf("%zu models: %d loaded, %d massless bodies, %d/%d joints swept cleanly (tolerance %g of the diagonal)\n",
-              files.size(), loaded, massless, clean, joints, tolerance);
+  std::printf("%zu models: %d loaded, %d massless bodies, %d/%d joints swept cleanly, %d/%d away from hinge pivots "
+              "(tolerance %g, pivot radius %g of the diagonal)\n",
+              files.size(), loaded, massless, clean, joints, clean_off, joints, tolerance, pivot_radius);
   if (!json_out.empty()) ukmd::write_file_durable(json_out, all.dump(1));
   return loaded == static_cast<int>(files.size()) ? 0 : 1;
 }
