@@ -53,7 +53,7 @@ endif()
 # ukmd_library(<name> DEPS <targets...>): sources in <name>/src, public headers in
 # <name>/include/ukmd/<name>; exported as ukmd::<name>.
 function(ukmd_library name)
-  cmake_parse_arguments(ARG "" "" "DEPS;PRIVATE_DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "" "PC_REQUIRES;PC_LIBS" "DEPS;PRIVATE_DEPS;EXTRA_EXPORTS" ${ARGN})
   file(GLOB_RECURSE srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${name}/src/*.cpp)
   if(srcs)
     add_library(ukmd_${name} STATIC ${srcs})
@@ -76,18 +76,40 @@ function(ukmd_library name)
   # who links it: 64-byte heap alignment, 16-byte (SSE2, the x86-64 baseline) for fixed-size
   # members, whatever the flags.
   target_compile_definitions(ukmd_${name} ${scope} EIGEN_MAX_ALIGN_BYTES=64 EIGEN_MAX_STATIC_ALIGN_BYTES=16)
-  install(TARGETS ukmd_${name} EXPORT ukmdTargets
+  # One export set per component, so find_package(ukmd COMPONENTS <c>) loads only what <c> needs.
+  install(TARGETS ukmd_${name} ${ARG_EXTRA_EXPORTS} EXPORT ukmd_${name}Targets
     ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
     INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(EXPORT ukmd_${name}Targets NAMESPACE ukmd:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ukmd)
   install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/${name}/include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  # pkg-config: ukmd-<name>.pc, relocatable (paths relative to the file's own folder).
+  set(PC_NAME ${name})
+  file(RELATIVE_PATH PC_UP "/r/${CMAKE_INSTALL_LIBDIR}/pkgconfig" "/r")
+  set(PC_REQUIRES ${ARG_PC_REQUIRES})
+  set(PC_LIBS ${ARG_PC_LIBS})
+  configure_file(${PROJECT_SOURCE_DIR}/cmake/ukmd.pc.in ${CMAKE_CURRENT_BINARY_DIR}/ukmd-${name}.pc @ONLY)
+  install(FILES ${CMAKE_CURRENT_BINARY_DIR}/ukmd-${name}.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
 endfunction()
 
+# What a consumer needs is what the public headers use (Eigen, OpenMP's pragmas in parallel.h,
+# nlohmann_json in the pipeline's) plus, the libraries being static, the link of what the
+# sources use: Embree and fmt as plain -l names (no find_package of them for a consumer),
+# nanoflann and stb (header-only, used in sources) not at all.
 # stb_image_write is compiled into render.cpp only: a build-time include path, not exported.
-ukmd_library(engine DEPS Eigen3::Eigen OpenMP::OpenMP_CXX embree nanoflann::nanoflann fmt::fmt
-  PRIVATE_DEPS $<BUILD_INTERFACE:ukmd_stb>)
-ukmd_library(autodiff DEPS ukmd::engine)
-ukmd_library(nn DEPS ukmd::autodiff)
-ukmd_library(pipeline DEPS ukmd::nn nlohmann_json::nlohmann_json)
+set(UKMD_PC_SANITIZE "")
+if(UKMD_SANITIZE_ADDRESS)
+  set(UKMD_PC_SANITIZE "-fsanitize=address,undefined")
+endif()
+ukmd_library(engine DEPS Eigen3::Eigen OpenMP::OpenMP_CXX
+  PRIVATE_DEPS $<BUILD_INTERFACE:ukmd_stb> $<BUILD_INTERFACE:nanoflann::nanoflann>
+    $<BUILD_INTERFACE:embree> $<INSTALL_INTERFACE:embree3>
+  EXTRA_EXPORTS ukmd_flags
+  PC_REQUIRES "eigen3" PC_LIBS "-lembree3 -fopenmp ${UKMD_PC_SANITIZE}")
+ukmd_library(autodiff DEPS ukmd::engine PC_REQUIRES "ukmd-engine")
+ukmd_library(nn DEPS ukmd::autodiff PC_REQUIRES "ukmd-autodiff")
+ukmd_library(pipeline DEPS ukmd::nn nlohmann_json::nlohmann_json
+  PRIVATE_DEPS $<BUILD_INTERFACE:fmt::fmt> $<INSTALL_INTERFACE:fmt>
+  PC_REQUIRES "ukmd-nn nlohmann_json" PC_LIBS "-lfmt")
 if(UKMD_FUZZ)
   # Coverage guides the fuzzers (tests/fuzz) through the readers they drive; only those
   # sources carry it, so the rest of the suite runs at sanitizer speed, not coverage speed.
@@ -95,8 +117,9 @@ if(UKMD_FUZZ)
     pipeline/src/checkpoint.cpp pipeline/src/shape_result.cpp pipeline/src/run_config.cpp
     PROPERTIES COMPILE_OPTIONS -fsanitize=fuzzer-no-link)
 endif()
-# ukmd_flags is private to each library but must appear in the export set.
-install(TARGETS ukmd_flags EXPORT ukmdTargets)
+# ukmd.pc: the whole engine (every component).
+configure_file(cmake/ukmd-all.pc.in ${CMAKE_CURRENT_BINARY_DIR}/ukmd.pc @ONLY)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/ukmd.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
 
 include(CMakePackageConfigHelpers)
 configure_package_config_file(cmake/ukmdConfig.cmake.in
@@ -104,7 +127,6 @@ configure_package_config_file(cmake/ukmdConfig.cmake.in
   INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ukmd)
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/ukmdConfigVersion.cmake
   COMPATIBILITY SameMinorVersion)
-install(EXPORT ukmdTargets NAMESPACE ukmd:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ukmd)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/ukmdConfig.cmake
   ${CMAKE_CURRENT_BINARY_DIR}/ukmdConfigVersion.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ukmd)

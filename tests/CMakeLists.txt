@@ -27,13 +27,15 @@ ukmd_test_suite(pipeline DEPS ukmd::pipeline)
 ukmd_test_suite(tools DEPS ukmd::pipeline)
 
 # The consumer project: install this build into a scratch prefix, then configure, build and
-# run tests/consumer against it with find_package(ukmd CONFIG REQUIRED).
+# run tests/consumer against it with find_package(ukmd CONFIG REQUIRED COMPONENTS ...), and
+# build and run one of its programs again through pkg-config and a plain Makefile.
 add_test(NAME consumer/find_package
   COMMAND ${CMAKE_COMMAND}
     -DUKMD_BINARY_DIR=${PROJECT_BINARY_DIR}
     -DCONSUMER_SOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
     -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer-work
     -DCMAKE_GENERATOR=${CMAKE_GENERATOR} -DCMAKE_CXX_COMPILER=${CMAKE_CXX_COMPILER}
+    -DCMAKE_INSTALL_LIBDIR=${CMAKE_INSTALL_LIBDIR}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
 set_tests_properties(consumer/find_package PROPERTIES TIMEOUT 600)
 

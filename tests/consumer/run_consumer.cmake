@@ -15,3 +15,9 @@ step(${CMAKE_COMMAND} -S ${CONSUMER_SOURCE_DIR} -B ${WORK_DIR}/build -G ${CMAKE_
 step(${CMAKE_COMMAND} --build ${WORK_DIR}/build)
 step(${WORK_DIR}/build/fit_circle)
 step(${WORK_DIR}/build/register_box)
+# The same fit through pkg-config and a plain Makefile; ukmd.pc (everything) resolves too.
+set(pc_path ${WORK_DIR}/prefix/${CMAKE_INSTALL_LIBDIR}/pkgconfig)
+step(${CMAKE_COMMAND} -E env PKG_CONFIG_PATH=${pc_path} pkg-config --exists --print-errors ukmd)
+step(${CMAKE_COMMAND} -E env PKG_CONFIG_PATH=${pc_path} make -s -f ${CONSUMER_SOURCE_DIR}/Makefile
+  SRC=${CONSUMER_SOURCE_DIR} OUT=${WORK_DIR} CXX=${CMAKE_CXX_COMPILER})
+step(${WORK_DIR}/fit_circle_pc)
