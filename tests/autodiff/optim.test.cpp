@@ -95,3 +95,22 @@ TEST_CASE("SGD with momentum follows PyTorch (recorded, lr 0.1, momentum 0.9, lo
   CHECK(y.value[0] == doctest::Approx(0.0619999999999999).epsilon(1e-12));
   CHECK(y.value[1] == doctest::Approx(-0.124).epsilon(1e-12));
 }
+
+TEST_CASE("Adam and SGD of one group: ({&p, &q}, lr) steps exactly as the grouped form") {
+  ad::Parameter<float> p1("p", {2}, 1.0f), q1("q", {1}, -1.0f), p2("p", {2}, 1.0f), q2("q", {1}, -1.0f);
+  ad::Adam<float> flat({&p1, &q1}, 0.05);
+  ad::Adam<float> grouped({{{&p2, &q2}, 0.05}});
+  ad::SGD<float> sflat({&p1}, 0.1, 0.5);
+  ad::SGD<float> sgrouped({{{&p2}, 0.1}}, 0.5);
+  for (int s = 0; s < 5; ++s) {
+    for (ad::Parameter<float>* p : {&p1, &q1, &p2, &q2})
+      for (size_t i = 0; i < p->grad.size(); ++i) p->grad[i] = p->value[i] * 2.0f + float(s);
+    flat.step();
+    grouped.step();
+    sflat.step();
+    sgrouped.step();
+  }
+  CHECK(p1.value == p2.value);
+  CHECK(q1.value == q2.value);
+  CHECK(p1.value[0] != 1.0f);
+}

@@ -2,7 +2,10 @@
 
 #include <cmath>
 #include <limits>
+#include <sstream>
+#include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "ukmd/autodiff/ops.h"
 
@@ -114,4 +117,26 @@ TEST_CASE("tape misuse is an error: a Var after clear(), a second backward witho
   // gradients add up across graphs: build again after clear()
   t.backward(z);
   CHECK(p.grad[0] == 8.0);
+}
+
+TEST_CASE("tape: scalars of any arithmetic type on a float tape; Var and Shape print") {
+  ukmd::ad::Tape<float> t;
+  const float xs[] = {1.0f, 2.0f, 3.0f};
+  auto x = t.leaf(ukmd::ad::Shape{3}, xs);
+  // x * 2.0 (double), x + 1 (int), 0.5 / x and 3 - x: the same values as with float literals
+  auto y = x * 2.0 + 1 - 0.5 / x;
+  auto z = x * 2.0f + 1.0f - 0.5f / x;
+  for (int i = 0; i < 3; ++i) CHECK(y.data()[i] == z.data()[i]);
+  CHECK((3 - x).data()[0] == 2.0f);
+  CHECK((x / 4).data()[1] == 0.5f);
+  std::ostringstream s;
+  s << x.shape() << " " << x;
+  CHECK(s.str() == "[3] Var[3] {1, 2, 3}");
+  const std::vector<float> many(10, 0.0f);
+  std::ostringstream m;
+  m << t.leaf(ukmd::ad::Shape{2, 5}, many.data());
+  CHECK(m.str() == "Var[2,5] {0, 0, 0, 0, 0, 0, 0, 0, ...}");
+  t.clear();
+  std::ostringstream dead;
+  CHECK_THROWS_AS(dead << x, std::logic_error);
 }

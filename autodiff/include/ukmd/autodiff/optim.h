@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "ukmd/autodiff/tape.h"
@@ -25,6 +26,9 @@ template <class T>
 class Adam {
  public:
   explicit Adam(std::vector<ParamGroup<T>> groups, AdamOptions opt = {});
+  // One group: Adam<float> opt({&p, &q}, 0.05).
+  Adam(std::vector<Parameter<T>*> params, double lr, AdamOptions opt = {})
+      : Adam(std::vector<ParamGroup<T>>{ParamGroup<T>{std::move(params), lr}}, opt) {}
   void step();
   void zero_grad();
   void set_lr(size_t group, double lr) { groups_.at(group).lr = lr; }
@@ -43,6 +47,9 @@ template <class T>
 class SGD {
  public:
   explicit SGD(std::vector<ParamGroup<T>> groups, double momentum = 0);
+  // One group: SGD<float> opt({&p, &q}, 0.1).
+  SGD(std::vector<Parameter<T>*> params, double lr, double momentum = 0)
+      : SGD(std::vector<ParamGroup<T>>{ParamGroup<T>{std::move(params), lr}}, momentum) {}
   void step();
   void zero_grad();
 

@@ -6,6 +6,7 @@
 #include <array>
 #include <cstdint>
 #include <initializer_list>
+#include <ostream>
 #include <string>
 
 namespace ukmd::ad {
@@ -29,6 +30,8 @@ struct Shape {
   bool operator!=(const Shape& o) const { return !(*this == o); }
   std::string str() const;  // "[2,3]"; "[]" for a scalar
 };
+
+inline std::ostream& operator<<(std::ostream& o, const Shape& s) { return o << s.str(); }
 
 // The broadcast of a and b; throws naming `op` and both shapes when they are incompatible.
 Shape broadcast_shapes(const Shape& a, const Shape& b, const char* op);

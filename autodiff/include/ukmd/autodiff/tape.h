@@ -23,6 +23,7 @@
 #include <cstdint>
 #include <cstdlib>
 #include <memory>
+#include <ostream>
 #include <span>
 #include <string>
 #include <vector>
@@ -194,6 +195,15 @@ inline const Node<T>& Var<T>::node() const {
 
 extern template class Tape<float>;
 extern template class Tape<double>;
+// "Var[2,3] {1, 2, 3, 4, 5, 6}" (at most 8 values, then "..."); throws as any use of a dead Var.
+template <class T>
+std::ostream& operator<<(std::ostream& o, const Var<T>& v) {
+  o << "Var" << v.shape() << " {";
+  const int64_t n = v.numel(), shown = n < 8 ? n : 8;
+  for (int64_t i = 0; i < shown; ++i) o << (i ? ", " : "") << v.data()[i];
+  return o << (shown < n ? ", ...}" : "}");
+}
+
 extern template struct Var<float>;
 extern template struct Var<double>;
 

@@ -39,13 +39,15 @@ template <class T> inline Var<T> operator-(Var<T> a, Var<T> b) { return sub(a, b
 template <class T> inline Var<T> operator*(Var<T> a, Var<T> b) { return mul(a, b); }
 template <class T> inline Var<T> operator/(Var<T> a, Var<T> b) { return div(a, b); }
 template <class T> inline Var<T> operator-(Var<T> a) { return neg(a); }
-template <class T> inline Var<T> operator+(Var<T> a, T s) { return add_scalar(a, double(s)); }
-template <class T> inline Var<T> operator+(T s, Var<T> a) { return add_scalar(a, double(s)); }
-template <class T> inline Var<T> operator-(Var<T> a, T s) { return add_scalar(a, -double(s)); }
-template <class T> inline Var<T> operator-(T s, Var<T> a) { return add_scalar(neg(a), double(s)); }
-template <class T> inline Var<T> operator*(Var<T> a, T s) { return mul_scalar(a, double(s)); }
-template <class T> inline Var<T> operator*(T s, Var<T> a) { return mul_scalar(a, double(s)); }
-template <class T> inline Var<T> operator/(Var<T> a, T s) { return mul_scalar(a, 1.0 / double(s)); }
-template <class T> inline Var<T> operator/(T s, Var<T> a) { return mul_scalar(reciprocal(a), double(s)); }
+// A scalar operand is any arithmetic value (x * 2.0 and x + 1 on a float tape): it is taken as
+// a double, as add_scalar and mul_scalar compute.
+template <class T> inline Var<T> operator+(Var<T> a, double s) { return add_scalar(a, s); }
+template <class T> inline Var<T> operator+(double s, Var<T> a) { return add_scalar(a, s); }
+template <class T> inline Var<T> operator-(Var<T> a, double s) { return add_scalar(a, -s); }
+template <class T> inline Var<T> operator-(double s, Var<T> a) { return add_scalar(neg(a), s); }
+template <class T> inline Var<T> operator*(Var<T> a, double s) { return mul_scalar(a, s); }
+template <class T> inline Var<T> operator*(double s, Var<T> a) { return mul_scalar(a, s); }
+template <class T> inline Var<T> operator/(Var<T> a, double s) { return mul_scalar(a, 1.0 / s); }
+template <class T> inline Var<T> operator/(double s, Var<T> a) { return mul_scalar(reciprocal(a), s); }
 
 }  // namespace ukmd::ad
