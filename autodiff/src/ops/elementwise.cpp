@@ -38,6 +38,15 @@ struct Sin { static constexpr const char* name = "sin";
 struct Cos { static constexpr const char* name = "cos";
   template <class T> static T f(T x, const double*) { return std::cos(x); }
   template <class T> static T df(T x, T, const double*) { return -std::sin(x); } };
+struct Asin { static constexpr const char* name = "asin";  // 1/sqrt(1 - x^2), |x| < 1
+  template <class T> static T f(T x, const double*) { return std::asin(x); }
+  template <class T> static T df(T x, T, const double*) { return T(1) / std::sqrt(T(1) - x * x); } };
+struct Acos { static constexpr const char* name = "acos";  // -1/sqrt(1 - x^2), |x| < 1
+  template <class T> static T f(T x, const double*) { return std::acos(x); }
+  template <class T> static T df(T x, T, const double*) { return T(-1) / std::sqrt(T(1) - x * x); } };
+struct Atan { static constexpr const char* name = "atan";  // 1/(1 + x^2)
+  template <class T> static T f(T x, const double*) { return std::atan(x); }
+  template <class T> static T df(T x, T, const double*) { return T(1) / (T(1) + x * x); } };
 struct Tanh { static constexpr const char* name = "tanh";  // 1 - tanh^2
   template <class T> static T f(T x, const double*) { return std::tanh(x); }
   template <class T> static T df(T, T y, const double*) { return T(1) - y * y; } };
@@ -110,6 +119,10 @@ struct Div { static constexpr const char* name = "div";  // d(a/b) = da/b - a db
   template <class T> static T f(T a, T b) { return a / b; }
   template <class T> static T da(T, T b, T) { return T(1) / b; }
   template <class T> static T db(T, T b, T y) { return -y / b; } };
+struct Atan2 { static constexpr const char* name = "atan2";  // atan2(a, b): d = (b da - a db)/(a^2 + b^2)
+  template <class T> static T f(T a, T b) { return std::atan2(a, b); }
+  template <class T> static T da(T a, T b, T) { return b / (a * a + b * b); }
+  template <class T> static T db(T a, T b, T) { return -a / (a * a + b * b); } };
 struct Minimum { static constexpr const char* name = "minimum";
   template <class T> static T f(T a, T b) { return a <= b ? a : b; }
   template <class T> static T da(T a, T b, T) { return a <= b ? T(1) : T(0); }
@@ -211,6 +224,9 @@ template <class T> Var<T> square(Var<T> x) { return unary<T, Square>(x); }
 template <class T> Var<T> reciprocal(Var<T> x) { return unary<T, Reciprocal>(x); }
 template <class T> Var<T> sin(Var<T> x) { return unary<T, Sin>(x); }
 template <class T> Var<T> cos(Var<T> x) { return unary<T, Cos>(x); }
+template <class T> Var<T> asin(Var<T> x) { return unary<T, Asin>(x); }
+template <class T> Var<T> acos(Var<T> x) { return unary<T, Acos>(x); }
+template <class T> Var<T> atan(Var<T> x) { return unary<T, Atan>(x); }
 template <class T> Var<T> tanh(Var<T> x) { return unary<T, Tanh>(x); }
 template <class T> Var<T> sigmoid(Var<T> x) { return unary<T, Sigmoid>(x); }
 template <class T> Var<T> relu(Var<T> x) { return unary<T, Relu>(x); }
@@ -223,6 +239,7 @@ template <class T> Var<T> add(Var<T> a, Var<T> b) { return binary<T, Add>(a, b);
 template <class T> Var<T> sub(Var<T> a, Var<T> b) { return binary<T, Sub>(a, b); }
 template <class T> Var<T> mul(Var<T> a, Var<T> b) { return binary<T, Mul>(a, b); }
 template <class T> Var<T> div(Var<T> a, Var<T> b) { return binary<T, Div>(a, b); }
+template <class T> Var<T> atan2(Var<T> a, Var<T> b) { return binary<T, Atan2>(a, b); }
 template <class T> Var<T> minimum(Var<T> a, Var<T> b) { return binary<T, Minimum>(a, b); }
 template <class T> Var<T> maximum(Var<T> a, Var<T> b) { return binary<T, Maximum>(a, b); }
 
@@ -236,6 +253,9 @@ template <class T> Var<T> maximum(Var<T> a, Var<T> b) { return binary<T, Maximum
   template Var<T> reciprocal(Var<T>);                        \
   template Var<T> sin(Var<T>);                               \
   template Var<T> cos(Var<T>);                               \
+  template Var<T> asin(Var<T>);                              \
+  template Var<T> acos(Var<T>);                              \
+  template Var<T> atan(Var<T>);                              \
   template Var<T> tanh(Var<T>);                              \
   template Var<T> sigmoid(Var<T>);                           \
   template Var<T> relu(Var<T>);                              \
@@ -248,6 +268,7 @@ template <class T> Var<T> maximum(Var<T> a, Var<T> b) { return binary<T, Maximum
   template Var<T> sub(Var<T>, Var<T>);                       \
   template Var<T> mul(Var<T>, Var<T>);                       \
   template Var<T> div(Var<T>, Var<T>);                       \
+  template Var<T> atan2(Var<T>, Var<T>);                     \
   template Var<T> minimum(Var<T>, Var<T>);                   \
   template Var<T> maximum(Var<T>, Var<T>);
 UKMD_INSTANTIATE(float)

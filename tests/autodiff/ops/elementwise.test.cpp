@@ -26,6 +26,9 @@ UNARY_CASE("square", ad::square(x[0]), -1, 1);
 UNARY_CASE("reciprocal", ad::reciprocal(x[0]), 0.5, 2);
 UNARY_CASE("sin", ad::sin(x[0]), -3, 3);
 UNARY_CASE("cos", ad::cos(x[0]), -3, 3);
+UNARY_CASE("asin", ad::asin(x[0]), -0.9, 0.9);
+UNARY_CASE("acos", ad::acos(x[0]), -0.9, 0.9);
+UNARY_CASE("atan", ad::atan(x[0]), -3, 3);
 UNARY_CASE("tanh", ad::tanh(x[0]), -2, 2);
 UNARY_CASE("sigmoid", ad::sigmoid(x[0]), -3, 3);
 UNARY_CASE("relu", ad::relu(x[0]), -1, 1);
@@ -44,6 +47,9 @@ BINARY_CASE("add", x[0] + x[1], Shape({2, 3}), Shape({2, 3}), -1, 1);
 BINARY_CASE("sub", x[0] - x[1], Shape({2, 3}), Shape({2, 3}), -1, 1);
 BINARY_CASE("mul", x[0] * x[1], Shape({2, 3}), Shape({2, 3}), -1, 1);
 BINARY_CASE("div", x[0] / x[1], Shape({2, 3}), Shape({2, 3}), 0.5, 2);
+BINARY_CASE("atan2", ad::atan2(x[0], x[1]), Shape({4, 3}), Shape({4, 3}), 0.2, 2);
+UKMD_GRAD_CASE("atan2 in every quadrant", [](Tape<double>&, Args x) { return ad::atan2(x[0], x[1]); },
+               {{Shape({4}), {0.5, 0.5, -0.5, -0.5}, true}, {Shape({4}), {0.7, -0.7, 0.7, -0.7}, true}});
 BINARY_CASE("minimum", ad::minimum(x[0], x[1]), Shape({4, 3}), Shape({4, 3}), -1, 1);
 BINARY_CASE("maximum", ad::maximum(x[0], x[1]), Shape({4, 3}), Shape({4, 3}), -1, 1);
 // Broadcasting over leading dimensions, and a stretched middle dimension.

@@ -15,9 +15,10 @@ namespace ukmd::ad {
 
 inline constexpr const char* kOpNames[] = {
     // elementwise.h
-    "neg", "exp", "log", "sqrt", "abs", "square", "reciprocal", "sin", "cos", "tanh", "sigmoid",
+    "neg", "exp", "log", "sqrt", "abs", "square", "reciprocal", "sin", "cos", "asin", "acos", "atan",
+    "tanh", "sigmoid",
     "relu", "leaky_relu", "clamp", "add_scalar", "mul_scalar", "pow_scalar", "add", "sub", "mul",
-    "div", "minimum", "maximum",
+    "div", "atan2", "minimum", "maximum",
     // reduce.h
     "sum", "mean", "sum_axis", "mean_axis", "max", "min",
     // linalg.h

@@ -18,6 +18,9 @@ template <class T> Var<T> square(Var<T> x);
 template <class T> Var<T> reciprocal(Var<T> x);
 template <class T> Var<T> sin(Var<T> x);
 template <class T> Var<T> cos(Var<T> x);
+template <class T> Var<T> asin(Var<T> x);  // |x| < 1 for a finite gradient
+template <class T> Var<T> acos(Var<T> x);  // |x| < 1 for a finite gradient
+template <class T> Var<T> atan(Var<T> x);
 template <class T> Var<T> tanh(Var<T> x);
 template <class T> Var<T> sigmoid(Var<T> x);
 template <class T> Var<T> relu(Var<T> x);
@@ -31,6 +34,7 @@ template <class T> Var<T> add(Var<T> a, Var<T> b);
 template <class T> Var<T> sub(Var<T> a, Var<T> b);
 template <class T> Var<T> mul(Var<T> a, Var<T> b);
 template <class T> Var<T> div(Var<T> a, Var<T> b);
+template <class T> Var<T> atan2(Var<T> a, Var<T> b);  // the angle of (b, a), as std::atan2(a, b)
 template <class T> Var<T> minimum(Var<T> a, Var<T> b);
 template <class T> Var<T> maximum(Var<T> a, Var<T> b);
 
