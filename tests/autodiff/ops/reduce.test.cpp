@@ -32,6 +32,10 @@ UKMD_GRAD_CASE("max", [](Tape<double>&, Args x) { return ad::max(x[0], 1).values
                {rand_input({3, 7, 2}, 107)});
 UKMD_GRAD_CASE("min", [](Tape<double>&, Args x) { return ad::min(x[0], -1, true).values; },
                {rand_input({4, 5}, 108)});
+UKMD_GRAD_CASE("max of the whole tensor", [](Tape<double>&, Args x) { return ad::max(x[0]); },
+               {rand_input({3, 4, 2}, 110)});
+UKMD_GRAD_CASE("min of the whole tensor", [](Tape<double>&, Args x) { return ad::min(x[0]) * x[0]; },
+               {rand_input({2, 5}, 111)});
 UKMD_GRAD_CASE("max pooled then broadcast (input used twice)",
                [](Tape<double>&, Args x) { return x[0] * ad::max(x[0], 0, true).values; },
                {rand_input({5, 3}, 109)});
@@ -113,4 +117,17 @@ TEST_CASE("reduction errors name the op and the shape") {
   Var<float> e = t.constant({2, 0}, 1.0f);
   expect_error([&] { (void)ad::min(e, 1); }, "min", "[2,0]");
   expect_error([&] { (void)ad::mean(e); }, "mean", "[2,0]");
+}
+
+TEST_CASE("max and min of a whole tensor: a scalar holding the extreme element") {
+  Tape<double> t;
+  const double v[] = {0.5, -2.0, 3.0, 3.0, 1.0, -0.25};
+  Var<double> x = t.leaf(Shape{2, 3}, v);
+  Var<double> mx = ad::max(x), mn = ad::min(x);
+  CHECK(mx.shape() == Shape{});
+  CHECK(mx.item() == 3.0);
+  CHECK(mn.item() == -2.0);
+  t.backward(mx);
+  CHECK(x.grad()[2] == 1.0);  // the first of the tied maxima takes the gradient
+  CHECK(x.grad()[3] == 0.0);
 }

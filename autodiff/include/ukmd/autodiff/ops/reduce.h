@@ -1,5 +1,5 @@
-// Reductions: sum and mean over all elements (-> a scalar of shape []) or along one axis,
-// and max/min along one axis with the index of the winning element. An axis may be negative
+// Reductions: sum, mean, max and min over all elements (-> a scalar of shape []) or along one
+// axis, max/min along an axis with the index of the winning element. An axis may be negative
 // (-1 is the last). keepdim keeps the reduced axis with size 1, so the result broadcasts
 // back against the input.
 //
@@ -11,6 +11,7 @@
 
 #include <cstdint>
 
+#include "ukmd/autodiff/ops/shape_ops.h"
 #include "ukmd/autodiff/tape.h"
 
 namespace ukmd::ad {
@@ -34,5 +35,10 @@ struct ArgReduce {
 
 template <class T> ArgReduce<T> max(Var<T> x, int axis, bool keepdim = false);
 template <class T> ArgReduce<T> min(Var<T> x, int axis, bool keepdim = false);
+
+// x any non-empty shape -> []: the largest (smallest) element, its gradient to the first one
+// in memory order (max / min along the single axis of x reshaped flat).
+template <class T> Var<T> max(Var<T> x) { return max(reshape(x, Shape{x.numel()}), 0).values; }
+template <class T> Var<T> min(Var<T> x) { return min(reshape(x, Shape{x.numel()}), 0).values; }
 
 }  // namespace ukmd::ad
