@@ -53,7 +53,7 @@ int main() {
 
   ad::Parameter<float> q("q", {4}), tr("t", {3});
   q.value[0] = 1.0f;
-  ad::Adam<float> opt({{{&q, &tr}, 0.01}});
+  ad::Adam<float> opt({&q, &tr}, 0.01);
   ad::Tape<float> tape;
   for (int step = 0; step < 1500; ++step) {
     if (step == 800) opt.set_lr(0, 0.002);
