@@ -3,14 +3,14 @@
 #include <algorithm>
 #include <cmath>
 #include <initializer_list>
-#include <set>
 #include <numbers>
+#include <set>
 #include <stdexcept>
 #include <system_error>
 
 #include "ukmd/engine/box.h"
-#include "ukmd/engine/file.h"
 #include "ukmd/engine/convex_hull.h"
+#include "ukmd/engine/file.h"
 #include "ukmd/engine/mesh_repair.h"
 #include "ukmd/engine/parallel.h"
 

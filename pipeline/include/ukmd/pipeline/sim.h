@@ -3,25 +3,28 @@
 //   Visual      repair_mesh of the link's mesh (welded, degenerate and doubled faces dropped,
 //               consistently wound), so simulators that check winding load it.
 //   Collision   one convex piece per connected component of the visual mesh (a part's mesh
-//               pieces), each its convex hull; a piece thinner than min_thickness (or flat)
-//               becomes its oriented box grown to that thickness. Simulators collide a mesh as
-//               its hull, so a concave piece (a cabinet's shell) would swallow the drawer
-//               inside it. Rounds of splitting remove that: two pieces of different links that
-//               overlap deeper than cavity_tolerance (separating-axis test over both hulls' face
-//               normals), at rest or at any of sweep_steps + 1 poses across any joint's range,
-//               mark the larger of the two, and each marked piece is cut in two (its faces at
-//               the median centroid along x, y or z, whichever halves enclose the least
-//               volume), down to max_split_depth levels and at most max_splits cuts per link.
-//               Every piece is then inset by collision_skin (its face planes moved inward, by
-//               at most a third of its inner radius): parts that touch at rest (a door in its
-//               frame) would otherwise overlap by rounding, and a simulator's contact depth
-//               for a slight overlap of thin pieces can be their whole width.
+//               pieces), each its convex hull; a flat piece, or one thinner than
+//               min_thickness, becomes its outline thickened to that along its normal.
+//               Simulators collide a mesh as its hull, so a concave piece (a cabinet's shell)
+//               would swallow the drawer inside it. Rounds of cutting remove that: two pieces
+//               of different links that overlap deeper than cavity_tolerance (separating axes
+//               over both hulls' face normals), at rest or at any of sweep_steps + 1 poses
+//               across any joint's range, mark one of the two: the one holding more of the
+//               other's vertices (it spans the other; the larger on a tie, the other when it
+//               cannot be cut). A marked piece is cut in two (its faces at the median centroid
+//               along x, y or z, whichever halves enclose the least volume), down to
+//               max_split_depth levels and at most max_splits cuts per link; a closed piece
+//               that is its own hull is never cut. Every piece is inset by collision_skin (its
+//               face planes moved inward, by at most a third of its inner radius): parts that
+//               touch at rest (a door in its frame) would otherwise overlap by rounding, and a
+//               simulator's contact depth for a slight overlap of thin pieces can be their
+//               whole width.
 //   Mass        density x the summed solid volumes of the collision pieces (closed by
 //               construction, so open or non-watertight input still gets a positive mass),
 //               centre of mass and inertia by the divergence theorem (engine/mass.h). A link
 //               with no geometry gets a cube of side 1 % of the shape diagonal at the shape's
 //               centre, so every body has a positive mass.
-// Lengths in min_thickness and cavity_tolerance are fractions of the shape diagonal (the box
+// Lengths in min_thickness, cavity_tolerance and collision_skin are fractions of the shape diagonal (the box
 // of all links' meshes). Everything is in the shape frame; the result does not depend on the
 // thread count.
 #pragma once
