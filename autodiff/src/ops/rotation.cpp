@@ -179,6 +179,83 @@ Var<T> quat_impl(Var<T> qv) {
   return t.finish(id);
 }
 
+// ---- matrix_to_quat (Shepperd): the branch k of the largest of tr, R00, R11, R22 keeps the
+// square root away from zero. s = 2 sqrt(1 + c . diag(R)) with c = (1,1,1), (1,-1,-1),
+// (-1,1,-1), (-1,-1,1); component k is s/4, each other one (R[i] +- R[j]) / s; then the sign
+// making w >= 0. Backward: ds/dR_ii = 2 c_i / s, d(num/s) = dnum/s - num ds/s^2 ----
+struct QuatBranch {
+  int k;  // 0 = w, 1 = x, 2 = y, 3 = z: the component s/4
+  int c[3];
+  int i[4], j[4], sj[4];  // other components: (R[i] + sj R[j]) / s; unused at k
+};
+constexpr QuatBranch kQuatBranches[4] = {
+    {0, {1, 1, 1}, {0, 7, 2, 3}, {0, 5, 6, 1}, {0, -1, -1, -1}},
+    {1, {1, -1, -1}, {7, 0, 1, 2}, {5, 0, 3, 6}, {-1, 0, 1, 1}},
+    {2, {-1, 1, -1}, {2, 1, 0, 5}, {6, 3, 0, 7}, {-1, 1, 0, 1}},
+    {3, {-1, -1, 1}, {3, 2, 5, 0}, {1, 6, 7, 0}, {-1, 1, 1, 0}},
+};
+
+template <class T>
+const QuatBranch& quat_branch(const T* R) {
+  const T v[4] = {R[0] + R[4] + R[8], R[0], R[4], R[8]};
+  int k = 0;
+  for (int b = 1; b < 4; ++b)
+    if (v[b] > v[k]) k = b;
+  return kQuatBranches[k];
+}
+
+// q (4) from R (9); returns s and the sign applied.
+template <class T>
+T quat_from(const T* R, const QuatBranch& b, T* q, T& sign) {
+  const T s = T(2) * std::sqrt(std::max(T(1) + b.c[0] * R[0] + b.c[1] * R[4] + b.c[2] * R[8], T(1e-24)));
+  for (int o = 0; o < 4; ++o) q[o] = o == b.k ? s / T(4) : (R[b.i[o]] + b.sj[o] * R[b.j[o]]) / s;
+  sign = q[0] < 0 ? T(-1) : T(1);
+  for (int o = 0; o < 4; ++o) q[o] *= sign;
+  return s;
+}
+
+template <class T>
+void matrix_quat_backward(Tape<T>& t, const Node<T>& n) {
+  const Node<T>& in = t.input(n, 0);
+  if (!in.grad) return;
+  for (int64_t r = 0; r < n.numel() / 4; ++r) {
+    const T* R = in.value + r * 9;
+    T* gR = in.grad + r * 9;
+    const QuatBranch& b = quat_branch(R);
+    T q[4], sign;
+    const T s = quat_from(R, b, q, sign);
+    T gs = 0;
+    for (int o = 0; o < 4; ++o) {
+      const T g = sign * n.grad[r * 4 + o];
+      if (o == b.k) {
+        gs += g / T(4);
+        continue;
+      }
+      const T num = R[b.i[o]] + b.sj[o] * R[b.j[o]];
+      gR[b.i[o]] += g / s;
+      gR[b.j[o]] += b.sj[o] * g / s;
+      gs -= g * num / (s * s);
+    }
+    for (int d = 0; d < 3; ++d) gR[4 * d] += gs * T(2) * b.c[d] / s;
+  }
+}
+
+template <class T>
+Var<T> matrix_quat_impl(Var<T> rv) {
+  const char* op = "matrix_to_quat";
+  Tape<T>& t = tape_of<T>(op, {rv});
+  const Shape& rs = rv.shape();
+  if (rs.rank < 2 || rs[-1] != 3 || rs[-2] != 3) shape_error(op, "matrix " + rs.str() + " is not [..,3,3]");
+  const uint32_t id = t.add_node(op, with_tail(op, leading(rs, 2), {4}), {rv}, &matrix_quat_backward<T>);
+  Node<T>& n = t.node(id);
+  const T* src = t.input(n, 0).value;
+  for (int64_t r = 0; r < n.numel() / 4; ++r) {
+    T sign;
+    quat_from(src + r * 9, quat_branch(src + r * 9), n.value + r * 4, sign);
+  }
+  return t.finish(id);
+}
+
 // ---- rigid motion of a point cloud, inputs {P, R} or {P, R, t, c}:
 //   y = R (p - c) + c + t  (c = t = 0 for rotate_points), q = p - c
 //   dp = R^T g,  dR += g q^T,  dt += g,  dc += g - R^T g
@@ -305,6 +382,7 @@ Var<T> rigid_impl(const char* op, Var<T> p, Var<T> r, const Var<T>* t, const Var
 template <class T> Var<T> axis_angle_to_matrix(Var<T> axis, Var<T> angle) { return axis_angle_impl(axis, angle); }
 template <class T> Var<T> rot_y(Var<T> angle) { return rot_y_impl(angle); }
 template <class T> Var<T> quat_to_matrix(Var<T> q) { return quat_impl(q); }
+template <class T> Var<T> matrix_to_quat(Var<T> r) { return matrix_quat_impl(r); }
 template <class T> Var<T> rotate_points(Var<T> r, Var<T> p) { return rigid_impl<T>("rotate_points", p, r, nullptr, nullptr); }
 template <class T> Var<T> transform_points(Var<T> p, Var<T> r, Var<T> t, Var<T> pivot) {
   return rigid_impl<T>("transform_points", p, r, &t, &pivot);
@@ -314,6 +392,7 @@ template <class T> Var<T> transform_points(Var<T> p, Var<T> r, Var<T> t, Var<T> 
   template Var<T> axis_angle_to_matrix(Var<T>, Var<T>);           \
   template Var<T> rot_y(Var<T>);                                  \
   template Var<T> quat_to_matrix(Var<T>);                         \
+  template Var<T> matrix_to_quat(Var<T>);                         \
   template Var<T> rotate_points(Var<T>, Var<T>);                  \
   template Var<T> transform_points(Var<T>, Var<T>, Var<T>, Var<T>);
 UKMD_INSTANTIATE(float)

@@ -4,6 +4,8 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Geometry>
+
 #include "grad_registry.h"
 #include "ukmd/autodiff/ops.h"
 #include "ukmd/engine/rng.h"
@@ -16,6 +18,22 @@ using Args = std::span<const Var<double>>;
 
 namespace {
 using test::rand_input;
+
+// Row-major rotations by `angle` about each axis given, one after the other: a [n,3,3] input.
+ad::GradInput rotations(std::initializer_list<std::pair<Eigen::Vector3d, double>> rs) {
+  ad::GradInput in{Shape{static_cast<int64_t>(rs.size()), 3, 3}, {}, true};
+  for (const auto& [axis, angle] : rs) {
+    const Eigen::Matrix3d R = Eigen::AngleAxisd(angle, axis.normalized()).toRotationMatrix();
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) in.value.push_back(R(i, j));
+  }
+  return in;
+}
+
+// Every branch of matrix_to_quat: near the identity (w largest), then half turns and more
+// about axes near x, y and z (that diagonal entry largest).
+UKMD_GRAD_CASE("matrix_to_quat, each branch", [](Tape<double>&, Args x) { return ad::matrix_to_quat(x[0]); },
+               {rotations({{{0.3, 1.0, 0.2}, 0.4}, {{1.0, 0.2, 0.1}, 2.8}, {{0.1, 1.0, 0.3}, -2.9}, {{0.2, 0.1, 1.0}, 3.0}})});
 
 UKMD_GRAD_CASE("axis_angle_to_matrix", [](Tape<double>&, Args x) { return ad::axis_angle_to_matrix(x[0], x[1]); },
                {rand_input({4, 3}, 401, 0.2, 1.5), rand_input({4}, 402, -3, 3)});
@@ -171,4 +189,26 @@ TEST_CASE("rotation shape errors name the op and the shapes") {
   expect_error([&] { (void)ad::rotate_points(R2, P3); }, "rotate_points", "[2,3,3]", "[3,4,3]");
   expect_error([&] { (void)ad::transform_points(P, R2, v3, t.constant({4}, 0.f)); }, "transform_points", "[4,3]", "[4]");
   expect_error([&] { (void)ad::quat_to_matrix(P); }, "quat_to_matrix", "[4,3]", "[..,4]");
+}
+
+TEST_CASE("matrix_to_quat inverts quat_to_matrix on every branch, w >= 0, batched") {
+  Tape<double> t;
+  Rng rng(31);
+  std::vector<double> q(6 * 4);
+  for (double& v : q) v = rng.uniform(-1, 1);
+  q[4 * 1 + 0] = 0.01;  // small w: one of the diagonal branches
+  q[4 * 2 + 0] = -0.9;  // a negative w comes back as the same rotation with w > 0
+  Var<double> R = ad::quat_to_matrix(t.constant({2, 3, 4}, q.data()));
+  Var<double> back = ad::matrix_to_quat(R);
+  REQUIRE(back.shape() == Shape({2, 3, 4}));
+  for (int r = 0; r < 6; ++r) {
+    const Eigen::Vector4d a(q[4 * r], q[4 * r + 1], q[4 * r + 2], q[4 * r + 3]);
+    const Eigen::Vector4d u = a.normalized() * (a[0] < 0 ? -1.0 : 1.0);
+    const Eigen::Vector4d b(back.data()[4 * r], back.data()[4 * r + 1], back.data()[4 * r + 2], back.data()[4 * r + 3]);
+    CAPTURE(r);
+    CHECK((u - b).norm() < 1e-12);
+    CHECK(b[0] >= 0);
+  }
+  Var<double> bad = t.constant({4, 3}, q.data());
+  CHECK_THROWS_AS((void)ad::matrix_to_quat(bad), std::invalid_argument);
 }

@@ -26,7 +26,7 @@ inline constexpr const char* kOpNames[] = {
     // shape_ops.h
     "reshape", "slice", "concat", "index_select", "gather", "expand",
     // rotation.h
-    "axis_angle_to_matrix", "rot_y", "quat_to_matrix", "rotate_points", "transform_points",
+    "axis_angle_to_matrix", "rot_y", "quat_to_matrix", "matrix_to_quat", "rotate_points", "transform_points",
     // chamfer.h, penetration.h
     "chamfer", "swept_collision", "swept_box_detach", "swept_contact_detach",
 };

@@ -5,6 +5,7 @@
 //   axis_angle_to_matrix  Rodrigues: R = cos(t) I + sin(t) [u]x + (1 - cos(t)) u u^T, u = a/|a|
 //   rot_y                 R_y(t) = [[cos t, 0, sin t], [0, 1, 0], [-sin t, 0, cos t]]
 //   quat_to_matrix        the unit quaternion q/|q| = (w, x, y, z) as a matrix
+//   matrix_to_quat        its inverse on rotations (Shepperd's branches, w >= 0)
 //   rotate_points         P R^T
 //   transform_points      (P - pivot) R^T + pivot + t: the hinge x -> R (x - c) + c, then a shift
 //
@@ -28,6 +29,11 @@ template <class T> Var<T> rot_y(Var<T> angle);
 
 // q [..,4] in (w, x, y, z) order, any nonzero length (normalised inside) -> [..,3,3].
 template <class T> Var<T> quat_to_matrix(Var<T> q);
+
+// R [..,3,3] (a rotation) -> [..,4] (w, x, y, z) with w >= 0, quat_to_matrix's inverse. The
+// branch follows the largest of tr R, R00, R11, R22 (smooth within a branch; the gradient is
+// that of the branch taken), so it also runs, unnormalised, on matrices near a rotation.
+template <class T> Var<T> matrix_to_quat(Var<T> r);
 
 // R [3,3] or [b,3,3], P [n,3] or [b,n,3] -> [n,3] or [b,n,3]: each row p becomes R p.
 // An unbatched R or P is shared by every batch.
