@@ -30,6 +30,9 @@ ad::GradInput rotations(std::initializer_list<std::pair<Eigen::Vector3d, double>
   return in;
 }
 
+UKMD_GRAD_CASE("rot6d_to_matrix (composed)", [](Tape<double>&, Args x) { return ad::rot6d_to_matrix(x[0]); },
+               {rand_input({3, 6}, 430)});
+
 // Every branch of matrix_to_quat: near the identity (w largest), then half turns and more
 // about axes near x, y and z (that diagonal entry largest).
 UKMD_GRAD_CASE("matrix_to_quat, each branch", [](Tape<double>&, Args x) { return ad::matrix_to_quat(x[0]); },
@@ -189,6 +192,23 @@ TEST_CASE("rotation shape errors name the op and the shapes") {
   expect_error([&] { (void)ad::rotate_points(R2, P3); }, "rotate_points", "[2,3,3]", "[3,4,3]");
   expect_error([&] { (void)ad::transform_points(P, R2, v3, t.constant({4}, 0.f)); }, "transform_points", "[4,3]", "[4]");
   expect_error([&] { (void)ad::quat_to_matrix(P); }, "quat_to_matrix", "[4,3]", "[..,4]");
+}
+
+TEST_CASE("rot6d_to_matrix: a rotation whose first two columns are the inputs' Gram-Schmidt") {
+  Tape<double> t;
+  const double x[] = {2, 0, 0, 1, 3, 0, 0.3, -1.2, 0.5, 0.9, 0.1, -0.4};
+  Var<double> R = ad::rot6d_to_matrix(t.constant({2, 6}, x));
+  REQUIRE(R.shape() == Shape({2, 3, 3}));
+  // first: a1 along x, a2 in the xy plane -> the identity
+  for (int i = 0; i < 9; ++i) CHECK(R.data()[i] == doctest::Approx(i % 4 == 0 ? 1.0 : 0.0));
+  Eigen::Matrix3d M;
+  for (int i = 0; i < 9; ++i) M(i / 3, i % 3) = R.data()[9 + i];
+  CHECK((M.transpose() * M - Eigen::Matrix3d::Identity()).norm() < 1e-12);
+  CHECK(M.determinant() == doctest::Approx(1.0));
+  CHECK((M.col(0) - Eigen::Vector3d(0.3, -1.2, 0.5).normalized()).norm() < 1e-12);
+  CHECK_THROWS_AS((void)ad::rot6d_to_matrix(t.constant({2, 3}, x)), std::invalid_argument);
+  const std::vector<double> big(2 * 2 * 2 * 6, 0.5);
+  CHECK_THROWS_AS((void)ad::rot6d_to_matrix(t.constant({2, 2, 2, 6}, big.data())), std::invalid_argument);
 }
 
 TEST_CASE("matrix_to_quat inverts quat_to_matrix on every branch, w >= 0, batched") {
