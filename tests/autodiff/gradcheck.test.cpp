@@ -2,7 +2,10 @@
 // exercised by one of them.
 #include <doctest/doctest.h>
 
+#include <fstream>
+#include <regex>
 #include <set>
+#include <sstream>
 #include <string>
 
 #include "grad_registry.h"
@@ -20,6 +23,21 @@ TEST_CASE("every autodiff op passes its gradient check in double") {
     seen.insert(r.ops.begin(), r.ops.end());
   }
   for (const char* op : ad::kOpNames) CHECK_MESSAGE(seen.count(op) == 1, "op without a gradient check: " << std::string(op));
+}
+
+TEST_CASE("OPS.md, the op reference, lists exactly the ops of kOpNames") {
+  std::ifstream in(std::string(UKMD_SOURCE_DIR) + "/autodiff/OPS.md");
+  REQUIRE(in.good());
+  std::stringstream text;
+  text << in.rdbuf();
+  std::set<std::string> listed;
+  const std::string body = text.str();
+  const std::regex row(R"(\n\| `([a-z0-9_]+)` \|)");
+  for (auto it = std::sregex_iterator(body.begin(), body.end(), row); it != std::sregex_iterator(); ++it)
+    listed.insert((*it)[1]);
+  const std::set<std::string> names(std::begin(ad::kOpNames), std::end(ad::kOpNames));
+  for (const std::string& n : names) CHECK_MESSAGE(listed.count(n) == 1, "op missing from OPS.md: " << n);
+  for (const std::string& n : listed) CHECK_MESSAGE(names.count(n) == 1, "OPS.md lists an unknown op: " << n);
 }
 
 TEST_CASE("the harness catches a wrong gradient") {
