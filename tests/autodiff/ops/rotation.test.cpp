@@ -30,6 +30,9 @@ ad::GradInput rotations(std::initializer_list<std::pair<Eigen::Vector3d, double>
   return in;
 }
 
+UKMD_GRAD_CASE("matrix_to_axis_angle (composed)",
+               [](Tape<double>&, Args x) { return ad::matrix_to_axis_angle(x[0]); },
+               {rotations({{{0.3, 1.0, 0.2}, 0.4}, {{1.0, 0.2, 0.1}, 2.8}, {{0.2, 0.1, 1.0}, -1.3}})});
 UKMD_GRAD_CASE("rot6d_to_matrix (composed)", [](Tape<double>&, Args x) { return ad::rot6d_to_matrix(x[0]); },
                {rand_input({3, 6}, 430)});
 
@@ -209,6 +212,19 @@ TEST_CASE("rot6d_to_matrix: a rotation whose first two columns are the inputs' G
   CHECK_THROWS_AS((void)ad::rot6d_to_matrix(t.constant({2, 3}, x)), std::invalid_argument);
   const std::vector<double> big(2 * 2 * 2 * 6, 0.5);
   CHECK_THROWS_AS((void)ad::rot6d_to_matrix(t.constant({2, 2, 2, 6}, big.data())), std::invalid_argument);
+}
+
+TEST_CASE("matrix_to_axis_angle inverts axis_angle_to_matrix for angles in (0, pi)") {
+  Tape<double> t;
+  const double axes[] = {0.3, 1.0, 0.2, 1.0, -0.2, 0.1, 0.0, 0.0, 1.0};
+  const double angles[] = {0.4, 2.8, -1.3};  // the last comes back as 1.3 about -z
+  Var<double> R = ad::axis_angle_to_matrix(t.constant({3, 3}, axes), t.constant({3}, angles));
+  Var<double> v = ad::matrix_to_axis_angle(R);
+  REQUIRE(v.shape() == Shape({3, 3}));
+  for (int r = 0; r < 3; ++r) {
+    const Eigen::Vector3d u = Eigen::Vector3d(axes[3 * r], axes[3 * r + 1], axes[3 * r + 2]).normalized() * angles[r];
+    CHECK((Eigen::Vector3d(v.data()[3 * r], v.data()[3 * r + 1], v.data()[3 * r + 2]) - u).norm() < 1e-12);
+  }
 }
 
 TEST_CASE("matrix_to_quat inverts quat_to_matrix on every branch, w >= 0, batched") {

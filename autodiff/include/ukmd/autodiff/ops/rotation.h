@@ -7,12 +7,14 @@
 //   quat_to_matrix        the unit quaternion q/|q| = (w, x, y, z) as a matrix
 //   matrix_to_quat        its inverse on rotations (Shepperd's branches, w >= 0)
 //   rot6d_to_matrix       two 3-vectors, Gram-Schmidt (composed of other ops, not fused)
+//   matrix_to_axis_angle  the rotation vector (composed: matrix_to_quat, atan2, normalize)
 //   rotate_points         P R^T
 //   transform_points      (P - pivot) R^T + pivot + t: the hinge x -> R (x - c) + c, then a shift
 //
 // All but rot6d_to_matrix are fused (one node, forward beside a hand-written backward), since they run over
 // 1024-point clouds thousands of times per optimisation. Leading dimensions of the
-// parameters broadcast NumPy-style (an axis [3] with angles [b] gives [b,3,3]).
+// parameters broadcast NumPy-style (an axis [3] with angles [b] gives [b,3,3]; a single angle
+// is a scalar of shape [], and shape [1] is a batch of one, giving [1,3,3]).
 // A zero axis or zero quaternion is guarded (divided by max(|.|, 1e-12)) rather than NaN; it
 // does not give a rotation.
 #pragma once
@@ -20,6 +22,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "ukmd/autodiff/ops/elementwise.h"
 #include "ukmd/autodiff/ops/linalg.h"
 #include "ukmd/autodiff/ops/shape_ops.h"
 #include "ukmd/autodiff/tape.h"
@@ -63,6 +66,18 @@ template <class T> Var<T> rot6d_to_matrix(Var<T> x) {
   out.dims[static_cast<size_t>(out.rank)] = 3;
   out.rank += 1;
   return transpose(reshape(rows, out), -2, -1);
+}
+
+// R [..,3,3] (a rotation) -> [..,3]: the rotation vector, unit axis times the angle in
+// [0, pi], from matrix_to_quat (angle = 2 atan2(|v|, w), axis = v/|v|). Composed of
+// gradient-checked ops; at the identity the axis is undefined (its gradient there is not).
+template <class T> Var<T> matrix_to_axis_angle(Var<T> r) {
+  Var<T> q = matrix_to_quat(r);
+  Var<T> v = slice(q, -1, 1, 4);
+  Shape lead1 = v.shape();
+  lead1.dims[static_cast<size_t>(lead1.rank - 1)] = 1;
+  Var<T> angle = atan2(reshape(norm(v), lead1), slice(q, -1, 0, 1)) * 2.0;
+  return normalize(v) * angle;
 }
 
 // R [3,3] or [b,3,3], P [n,3] or [b,n,3] -> [n,3] or [b,n,3]: each row p becomes R p.
