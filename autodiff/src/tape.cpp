@@ -47,7 +47,7 @@ uint32_t Tape<T>::new_node(const char* op, const Shape& s, bool needs_grad) {
   n.op = op;
   const int64_t numel = s.numel();
   n.value = values_.alloc(numel);
-  if (needs_grad) {
+  if (needs_grad && grad_enabled_) {
     n.grad = values_.alloc(numel);
     std::memset(n.grad, 0, sizeof(T) * static_cast<size_t>(numel));
   }
@@ -88,7 +88,7 @@ Var<T> Tape<T>::param(Parameter<T>& p) {
   n.shape = p.shape;
   n.op = "param";
   n.value = p.value.data();
-  n.grad = p.grad.data();
+  n.grad = grad_enabled_ ? p.grad.data() : nullptr;
   n.in_begin = static_cast<uint32_t>(edges_.size());
   return finish(id);
 }
@@ -104,6 +104,7 @@ uint32_t Tape<T>::add_node(const char* op, const Shape& shape, std::span<const V
     check_live(v, op);
     needs = needs || nodes_[v.id].grad != nullptr;
   }
+  needs = needs && grad_enabled_;
   const uint32_t id = new_node(op, shape, needs);
   for (const Var<T>& v : inputs) edges_.push_back(v.id);
   Node<T>& n = nodes_[id];

@@ -140,3 +140,25 @@ TEST_CASE("tape: scalars of any arithmetic type on a float tape; Var and Shape p
   std::ostringstream dead;
   CHECK_THROWS_AS(dead << x, std::logic_error);
 }
+
+TEST_CASE("tape: NoGrad records no gradient for a scope, then restores recording") {
+  ukmd::ad::Parameter<float> p("p", {3}, 2.0f);
+  ukmd::ad::Tape<float> t;
+  {
+    ukmd::ad::NoGrad<float> off(t);
+    CHECK(!t.grad_enabled());
+    auto y = ukmd::ad::sum(ukmd::ad::square(t.param(p)) * 3.0);
+    CHECK(y.item() == 36.0f);
+    CHECK(!y.needs_grad());
+    const float one = 1.0f;
+    CHECK(!t.leaf(ukmd::ad::Shape{1}, &one).needs_grad());
+    t.backward(y);  // nothing upstream records a gradient
+  }
+  CHECK(t.grad_enabled());
+  for (float g : p.grad) CHECK(g == 0.0f);
+  t.clear();
+  auto z = ukmd::ad::sum(ukmd::ad::square(t.param(p)));
+  CHECK(z.needs_grad());
+  t.backward(z);
+  CHECK(p.grad[0] == 4.0f);
+}

@@ -150,6 +150,13 @@ class Tape {
   void set_anomaly_detection(bool on) { anomaly_ = on; }
   bool anomaly_detection() const { return anomaly_; }
 
+  // Gradient recording (on by default). Off, every new node, leaves and parameters included,
+  // carries no gradient and no backward: a forward-only evaluation (validation, a metric) that
+  // allocates no gradient buffers and leaves parameters' gradients alone. NoGrad below turns it
+  // off for a scope. Nodes made before keep theirs.
+  void set_grad_enabled(bool on) { grad_enabled_ = on; }
+  bool grad_enabled() const { return grad_enabled_; }
+
   // ---- for op writers ----
   // A new node whose value (shape.numel(), uninitialised) the op fills; its gradient buffer
   // is allocated and zeroed when any input needs a gradient.
@@ -179,6 +186,7 @@ class Tape {
   Arena<T> values_;
   Arena<int32_t> indices_;
   bool anomaly_ = false;
+  bool grad_enabled_ = true;
   bool backward_ran_ = false;  // since the last clear()
   uint32_t generation_ = 0;
 };
@@ -195,6 +203,21 @@ inline const Node<T>& Var<T>::node() const {
 
 extern template class Tape<float>;
 extern template class Tape<double>;
+// Gradient recording off for a scope (as torch.no_grad), restored to what it was on exit:
+//   { ad::NoGrad<float> off(tape); Var<float> val = loss(...); }
+template <class T>
+class NoGrad {
+ public:
+  explicit NoGrad(Tape<T>& t) : tape_(t), was_(t.grad_enabled()) { t.set_grad_enabled(false); }
+  ~NoGrad() { tape_.set_grad_enabled(was_); }
+  NoGrad(const NoGrad&) = delete;
+  NoGrad& operator=(const NoGrad&) = delete;
+
+ private:
+  Tape<T>& tape_;
+  bool was_;
+};
+
 // "Var[2,3] {1, 2, 3, 4, 5, 6}" (at most 8 values, then "..."); throws as any use of a dead Var.
 template <class T>
 std::ostream& operator<<(std::ostream& o, const Var<T>& v) {
