@@ -16,7 +16,9 @@ jobs=${UKMD_JOBS:-$(nproc)}
 
 packages=(build-essential cmake libeigen3-dev libembree-dev libnanoflann-dev libfmt-dev
   doctest-dev libbenchmark-dev nlohmann-json3-dev libcli11-dev libstb-dev liburdfdom-tools
-  libmujoco-dev clang-14 libclang-rt-14-dev libomp-14-dev libfuzzer-14-dev)
+  clang-14 libclang-rt-14-dev libomp-14-dev libfuzzer-14-dev)
+# MuJoCo: only ukmd-simcheck and its tests need it; without it they are skipped, saying so.
+optional_packages=(libmujoco-dev)
 
 ensure_packages() {
   local missing=() p
@@ -32,6 +34,14 @@ ensure_packages() {
     apt-get update -qq
     DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}" >/dev/null
   fi
+  for p in "${optional_packages[@]}"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" && continue
+    if [ "$(id -u)" -eq 0 ] && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$p" >/dev/null 2>&1; then
+      echo "ukmd: installed $p"
+    else
+      echo "ukmd: $p could not be installed; ukmd-simcheck and its tests are skipped" >&2
+    fi
+  done
 }
 
 build() {
