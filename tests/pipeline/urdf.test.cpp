@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/sim_fixtures.h"
 #include "ukmd/pipeline/mobility.h"
 #include "ukmd/pipeline/sim.h"
 #include "ukmd/pipeline/urdf.h"
@@ -18,18 +19,9 @@ namespace fs = std::filesystem;
 using ukmd::Mesh;
 using ukmd::Vec3d;
 using namespace ukmd::pipeline;
+using ukmd::pipeline::testing::box_mesh;
 
 namespace {
-
-Mesh box_mesh(const Vec3d& lo, const Vec3d& hi) {
-  Mesh m;
-  m.V.resize(8, 3);
-  for (int k = 0; k < 8; ++k)
-    m.V.row(k) << float((k & 1) ? hi.x() : lo.x()), float((k & 2) ? hi.y() : lo.y()), float((k & 4) ? hi.z() : lo.z());
-  m.F.resize(12, 3);
-  m.F << 0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5;
-  return m;
-}
 
 // A cabinet: body (static), a door hinged at x = -0.5, z = 0.36 about +Y opening to -90 degrees,
 // a drawer sliding along +Z by up to 0.4.

@@ -10,6 +10,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "pipeline/sim_fixtures.h"
 #include "ukmd/engine/file.h"
 #include "ukmd/pipeline/mobility.h"
 #include "ukmd/pipeline/sim.h"
@@ -23,16 +24,6 @@ using namespace ukmd::pipeline;
 namespace {
 
 const fs::path kSimcheck = fs::path(UKMD_BINARY_DIR) / "tools" / "ukmd-simcheck";
-
-Mesh box_mesh(const Vec3d& lo, const Vec3d& hi) {
-  Mesh m;
-  m.V.resize(8, 3);
-  for (int k = 0; k < 8; ++k)
-    m.V.row(k) << float((k & 1) ? hi.x() : lo.x()), float((k & 2) ? hi.y() : lo.y()), float((k & 4) ? hi.z() : lo.z());
-  m.F.resize(12, 3);
-  m.F << 0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5;
-  return m;
-}
 
 // Runs ukmd-simcheck on `args` writing JSON to `out`; returns the exit status. MuJoCo's own
 // allocations are not the project's: leak checking is off for the child under sanitizers.
@@ -52,20 +43,10 @@ TEST_CASE("ukmd-simcheck: a cabinet shell and its drawer load as URDF and MJCF a
   }
   const fs::path dir = fs::temp_directory_path() / "ukmd-simcheck-test";
   fs::remove_all(dir);
-  // the shell open at +z (one connected mesh, concave) with the drawer inside it
-  Mesh shell = box_mesh({-0.5, -0.5, -0.5}, {0.5, 0.5, 0.5});
-  Mesh open;
-  open.V = shell.V;
-  open.F.resize(10, 3);
-  int r = 0;
-  for (int f = 0; f < 12; ++f)
-    if (f != 2 && f != 3) open.F.row(r++) = shell.F.row(f);
-  // the same faces written in a shuffled winding: a simulator that checks winding refuses it raw
-  open.F.row(1) = open.F.row(1).reverse().eval();
-  Kinematics k;
-  k.name = "cabinet";
-  k.links = {{"shell", open}, {"drawer", box_mesh({-0.4, -0.4, -0.4}, {0.4, 0.4, 0.45})}};
-  k.joints = {{"slide", KinJointType::kPrismatic, 0, 1, Vec3d::UnitZ(), Vec3d::Zero(), 0.0, 0.8}};
+  // the shell open at +z (one connected mesh, concave) with the drawer inside it, one face
+  // written in the other winding: a simulator that checks winding refuses it raw
+  Kinematics k = ukmd::pipeline::testing::shell_and_drawer();
+  k.links[0].mesh.F.row(1) = k.links[0].mesh.F.row(1).reverse().eval();
   const auto files = write_model(dir / "model", k);
   REQUIRE(files.size() >= 2);
 
