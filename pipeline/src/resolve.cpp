@@ -127,8 +127,9 @@ std::vector<PartStaticDecision> decide_static(std::span<const PartStaticInput> p
     PartStaticDecision& d = out[j];
     d.c_mov = n_mov ? cfg.k3 * (sum_mov / n_mov) + cfg.k4_moving * n_mov : 1e-13;
     d.c_base = n_base ? cfg.k3 * (sum_base / n_base) + cfg.k5_base * n_base : 1e-13;
-    d.movable = (d.c_mov / d.c_base) / parts[j].sigma;
-    d.static_score = (d.c_base / d.c_mov) * parts[j].sigma;
+    const double w = cfg.root_static_weight;
+    d.movable = (d.c_mov / d.c_base) / parts[j].sigma * (parts[j].root ? 1.0 : w);
+    d.static_score = (d.c_base / d.c_mov) * parts[j].sigma * (parts[j].root ? w : 1.0);
     d.is_static = d.static_score > d.movable;
   }
   if (cfg.force_most_movable) {

@@ -424,7 +424,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
                                      cfg.resolve.trust_fit_scale);
       const auto [sigma, dg] = part_measures(sh.parts[size_t(p)].mesh, cfg.resolve.sigma_samples, mr.split(uint64_t(p)));
       sin[size_t(p)] = {J.mov_part_indices, J.base_part_indices.empty() ? -1 : J.base_part_indices[0],
-                        dec[size_t(p)].confidence, sigma, sh.parts[size_t(p)].area};
+                        dec[size_t(p)].confidence, sigma, sh.parts[size_t(p)].area, sh.parts[size_t(p)].is_root};
       diag[size_t(p)] = dg;
     }
     const std::vector<PartStaticDecision> st = decide_static(sin, cfg.resolve);

@@ -146,6 +146,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.k5_base", r.k5_base);
   v("resolve.force_most_movable", r.force_most_movable);
   v("resolve.force_most_static", r.force_most_static);
+  v("resolve.root_static_weight", r.root_static_weight);
   v("resolve.forced_static", r.forced_static);
   v("resolve.sigma_samples", r.sigma_samples);
   v("resolve.type_valid_error", r.type_valid_error);
@@ -326,6 +327,7 @@ void RunConfig::validate() const {
   need(split.train_fraction >= 0 && split.train_fraction <= 1, "split.train_fraction must be in [0, 1]");
   need(resolve.sigma_samples >= 4, "resolve.sigma_samples must be >= 4");
   need(resolve.type_valid_error >= 0, "resolve.type_valid_error must be >= 0");
+  need(resolve.root_static_weight > 0, "resolve.root_static_weight must be > 0");
   need(resolve.trust_fit_scale > 0, "resolve.trust_fit_scale must be > 0");
   need(resolve.type_blocked_margin >= 0 && resolve.type_blocked_margin <= 1, "resolve.type_blocked_margin must be in [0, 1]");
   need(resolve.type_choice != TypeChoice::kStrictCount || resolve.type_valid_error > 0,

@@ -127,6 +127,26 @@ TEST_CASE("decide_static: C_base sigma > C_mov, overrides in order") {
   CHECK(d[0].is_static);
 }
 
+TEST_CASE("decide_static: ground contact decides a two-part shape's static part") {
+  // Parts 0 and 1 are each other's base with equal joint confidences (one relative motion):
+  // part 0 is larger, part 1 touches the bottom of the shape.
+  std::vector<PartStaticInput> p(2);
+  p[0] = {{0}, 1, 30.0, 0.4, 1.0, false};
+  p[1] = {{1}, 0, 30.0, 0.3, 1.0, true};
+  ResolveConfig cfg;
+  cfg.root_static_weight = 1;  // [C]: the larger part is the static one
+  auto d = decide_static(p, cfg);
+  CHECK(d[0].is_static);
+  CHECK_FALSE(d[1].is_static);
+  // C_mov 33, C_base 40: static scores 40/33 0.4 = 0.485 against 40/33 0.3 2 = 0.727.
+  cfg.root_static_weight = 2;
+  d = decide_static(p, cfg);
+  CHECK(d[1].static_score == doctest::Approx(40.0 / 33.0 * 0.3 * 2));
+  CHECK(d[0].movable == doctest::Approx(33.0 / 40.0 / 0.4 * 2));
+  CHECK(d[1].is_static);
+  CHECK_FALSE(d[0].is_static);
+}
+
 TEST_CASE("joint_trust: agreement over iterations, type margin, fit") {
   std::vector<TypeAnnotation> rot(3), tra(3);
   for (int i = 0; i < 3; ++i) {

@@ -103,6 +103,12 @@ struct ResolveConfig {
   double k3 = 1, k4_moving = 3, k5_base = 10;  // lambda3, lambda4 (moving / base) [C]
   bool force_most_movable = true; // override 1 [C]
   bool force_most_static = true;  // override 2 [C]
+  // Ground contact: a part that touches the bottom of the shape (§1.4 root) has its static
+  // score, and a part that does not its movable score, multiplied by this before the static
+  // test and the overrides. Why: an object stands on the part that does not move, and the
+  // confidences of a two-part shape's two joints describe the same relative motion, so
+  // without it the larger part is called static (Knife blades, Faucet frames). 1: [C].
+  double root_static_weight = 2;
   // override 3, G7. Default none, not parity: overrides 1 and 2 already leave every shape one
   // moving and one static part, and a third one contradicts them where the moving part is
   // the first listed or the larger. Same fits, type accuracy without static parts: Knife
