@@ -124,68 +124,38 @@ Dataset load_run_dataset(const fs::path& input, const RunConfig& cfg) {
   return load_dataset(input, lc);
 }
 
-RunSummary run_category(const fs::path& input, const fs::path& out, const RunConfig& cfg, const RunOptions& opt) {
-  cfg.validate();
-  const auto t_start = Clock::now();
-  RunSummary sum;
-  auto log = [&](const std::string& s) {
-    if (opt.log) opt.log(s);
-  };
-  const fs::path ck = out / "checkpoints";
-  const RunCheckpoint this_run{fs::absolute(input).lexically_normal(), cfg};
+namespace {
 
-  // ---- output folder policy
-  const bool has_run = fs::exists(ck / "config.json") || fs::exists(out / "run.json") || fs::exists(out / "shapes");
-  if (has_run && !opt.resume && !opt.force)
-    throw OutputExists("[pipeline] " + out.string() + " already holds a run (use --resume or --force)");
-  if (opt.force && !opt.resume) {
-    fs::remove_all(ck);
-    fs::remove_all(out / "shapes");
-    fs::remove(out / "run.json");
+// What every stage of one run shares: the folders, the configuration and options, and the
+// bookkeeping of stage times, progress and checkpoints.
+struct RunContext {
+  RunContext(const fs::path& out_, const RunConfig& cfg_, const RunOptions& opt_, RunSummary& sum_)
+      : out(out_), ck(out_ / "checkpoints"), cfg(cfg_), opt(opt_), sum(sum_), steps(1 + 2 * cfg_.iteration.iterations) {}
+  const fs::path out, ck;
+  const RunConfig& cfg;
+  const RunOptions& opt;
+  RunSummary& sum;
+  const int steps;              // load and grouping, then one per iteration and type
+  std::vector<StepWork> work;   // per step (run_step_work), set once the joint count is known
+  nlohmann::ordered_json timing = nlohmann::ordered_json::object();  // stage times, run order
+
+  void log(const std::string& s) const {
+    if (opt.log) opt.log(s);
   }
-  if (opt.resume && fs::exists(ck / "config.json")) {
-    // Resolve settings act only after the last checkpoint, so they may change on resume. The
-    // checkpoint is read back through the current reader: a key added since it was written
-    // takes its default, which is the behaviour the checkpoint was computed with.
-    const fs::path cf = ck / "config.json";
-    const RunCheckpoint was = parse_run_checkpoint(read_file(cf), cf.string());
-    json old = run_config_to_json(was.config), now = run_config_to_json(cfg);
-    const bool resolve_changed = old["resolve"] != now["resolve"];
-    old.erase("resolve");
-    now.erase("resolve");
-    if (was.input != this_run.input || old != now)
-      throw OutputExists("[pipeline] --resume: the input or configuration differs from the checkpointed run in " +
-                         out.string());
-    if (resolve_changed) {
-      log("resolve settings differ from the checkpointed run: resolving the stored fits again");
-      write_file_durable(cf, run_checkpoint_json(this_run));
-    }
-  }
-  // Stage times in run order, kept across sessions of a resumed run.
-  nlohmann::ordered_json timing = nlohmann::ordered_json::object();
-  if (fs::exists(ck / "timing.json"))
+  // The stage times of earlier sessions of a resumed run.
+  void load_timing() {
+    if (!fs::exists(ck / "timing.json")) return;
     for (const StageTime& t : stages_of(nlohmann::ordered_json::parse(read_file(ck / "timing.json"), nullptr, false)))
       timing[t.stage] = {{"seconds", t.seconds}, {"pair_epochs", t.pair_epochs}};
-  auto record_time = [&](const std::string& stage, double s, int64_t pair_epochs = 0) {
+  }
+  void record_time(const std::string& stage, double s, int64_t pair_epochs = 0) {
     timing[stage] = {{"seconds", s}, {"pair_epochs", pair_epochs}};
     write_file_durable(ck / "timing.json", timing.dump(1));
-  };
-
-  // Progress fraction: steps weighted by their expected work (run_step_work), set once the
-  // joint count is known.
-  const int iters = cfg.iteration.iterations;
-  const int steps = 1 + 2 * iters;
-  std::vector<StepWork> work;
-  // `within` is the work of `step` already done, in run_step_work's units.
-  auto fraction = [&](int step, double within) {
-    double total = 0, before = 0;
-    for (size_t i = 0; i < work.size(); ++i) total += work[i].total(), before += int(i) < step ? work[i].total() : 0.0;
-    if (total <= 0) return 0.0;
-    return std::clamp((before + within) / total, 0.0, 1.0);
-  };
-  // done / total count pairs or groups; `within` (see fraction) defaults to that share of the
-  // step's fit work.
-  auto report = [&](const std::string& stage, int it, int step, int64_t done, int64_t total, double within = -1) {
+  }
+  // Progress: steps weighted by their expected work. done / total count pairs or groups;
+  // `within` is the work of `step` already done, in run_step_work's units (default: that
+  // share of the step's fit work).
+  void report(const std::string& stage, int it, int step, int64_t done, int64_t total, double within = -1) const {
     if (!opt.progress) return;
     RunProgress p;
     p.stage = stage;
@@ -198,276 +168,395 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
       within = total > 0 ? work[size_t(step)].fit * double(done) / double(total) : 0.0;
     p.fraction = fraction(step, std::max(within, 0.0));
     opt.progress(p);
-  };
-  auto checkpoint_hit = [&]() {
+  }
+  // Counts a written checkpoint; true when the stop-after test hook says stop.
+  bool checkpoint_hit() {
     ++sum.checkpoints_written;
     return opt.stop_after_checkpoints >= 0 && sum.checkpoints_written >= opt.stop_after_checkpoints;
-  };
-
-  // ---- load
-  auto t0 = Clock::now();
-  report("load", -1, 0, 0, 1);
-  const Dataset data = load_run_dataset(input, cfg);
-  if (data.joints.size() < 2) throw InputError("[pipeline] " + input.string() + ": the category has fewer than 2 joints");
-  // Only now does `out` become a run: input that does not load leaves nothing behind.
-  fs::create_directories(ck);
-  if (!fs::exists(ck / "config.json")) write_file_durable(ck / "config.json", run_checkpoint_json(this_run));
-  record_time("load", since(t0));
-  const int32_t N = static_cast<int32_t>(data.joints.size());
-  sum.shapes = int(data.shapes.size());
-  sum.joints = N;
-  for (const Shape& s : data.shapes) sum.parts += int(s.parts.size());
-  log("loaded " + std::to_string(sum.shapes) + " shapes, " + std::to_string(N) + " joints, " +
-      std::to_string(data.drops.size()) + " drops");
-  const int cluster = std::min(cfg.grouping.cluster_size, N - 1);
-  work = run_step_work(cfg, N);
-
-  // ---- grouping (§3)
-  Grouping grouping;
-  if (fs::exists(ck / "grouping.json")) {
-    const fs::path gf = ck / "grouping.json";
-    grouping = parse_grouping_checkpoint(read_file(gf), N, gf.string());
-    ++sum.checkpoints_loaded;
-  } else {
-    t0 = Clock::now();
-    GroupingConfig gc = cfg.grouping;
-    gc.cluster_size = cluster;
-    grouping = compute_grouping(data.joints, gc, [&](int64_t d, int64_t t) { report("grouping", -1, 0, d, t); });
-    write_file_durable(ck / "grouping.json", grouping_checkpoint_json(grouping));
-    record_time("grouping", since(t0), grouping.epochs);
-    log("grouping done (" + std::to_string(grouping.epochs) + " pair-epochs)");
-    if (checkpoint_hit()) return sum;
   }
 
-  // ---- motion iterations (§4, §5, §6.1)
-  std::vector<MotionJoint> mj;
-  mj.reserve(static_cast<size_t>(N));
-  for (const Joint& j : data.joints) mj.push_back(motion_joint_from(j));
-  if (cfg.motion_slider_clearance) measure_clearance(data, mj);
-  // ann[type][it][joint]
-  std::vector<std::vector<TypeAnnotation>> ann[2];
+ private:
+  double fraction(int step, double within) const {
+    double total = 0, before = 0;
+    for (size_t i = 0; i < work.size(); ++i) total += work[i].total(), before += int(i) < step ? work[i].total() : 0.0;
+    if (total <= 0) return 0.0;
+    return std::clamp((before + within) / total, 0.0, 1.0);
+  }
+};
+
+// The output folder policy: a folder that holds a run is refused unless resuming or forced;
+// a resumed run must have the checkpoint's input and every key but the resolve keys.
+void prepare_output(const RunContext& rc, const RunCheckpoint& this_run) {
+  const fs::path &out = rc.out, &ck = rc.ck;
+  const bool has_run = fs::exists(ck / "config.json") || fs::exists(out / "run.json") || fs::exists(out / "shapes");
+  if (has_run && !rc.opt.resume && !rc.opt.force)
+    throw OutputExists("[pipeline] " + out.string() + " already holds a run (use --resume or --force)");
+  if (rc.opt.force && !rc.opt.resume) {
+    fs::remove_all(ck);
+    fs::remove_all(out / "shapes");
+    fs::remove(out / "run.json");
+  }
+  if (!rc.opt.resume || !fs::exists(ck / "config.json")) return;
+  // Resolve settings act only after the last checkpoint, so they may change on resume. The
+  // checkpoint is read back through the current reader: a key added since it was written
+  // takes its default, which is the behaviour the checkpoint was computed with.
+  const fs::path cf = ck / "config.json";
+  const RunCheckpoint was = parse_run_checkpoint(read_file(cf), cf.string());
+  json old = run_config_to_json(was.config), now = run_config_to_json(rc.cfg);
+  const bool resolve_changed = old["resolve"] != now["resolve"];
+  old.erase("resolve");
+  now.erase("resolve");
+  if (was.input != this_run.input || old != now)
+    throw OutputExists("[pipeline] --resume: the input or configuration differs from the checkpointed run in " +
+                       out.string());
+  if (resolve_changed) {
+    rc.log("resolve settings differ from the checkpointed run: resolving the stored fits again");
+    write_file_durable(cf, run_checkpoint_json(this_run));
+  }
+}
+
+// §1 - §2: the category's shapes and joints. Only now does `out` become a run: input that
+// does not load leaves nothing behind.
+Dataset load_stage(RunContext& rc, const fs::path& input, const RunCheckpoint& this_run) {
+  const auto t0 = Clock::now();
+  rc.report("load", -1, 0, 0, 1);
+  Dataset data = load_run_dataset(input, rc.cfg);
+  if (data.joints.size() < 2) throw InputError("[pipeline] " + input.string() + ": the category has fewer than 2 joints");
+  fs::create_directories(rc.ck);
+  if (!fs::exists(rc.ck / "config.json")) write_file_durable(rc.ck / "config.json", run_checkpoint_json(this_run));
+  rc.record_time("load", since(t0));
+  RunSummary& sum = rc.sum;
+  sum.shapes = int(data.shapes.size());
+  sum.joints = int(data.joints.size());
+  for (const Shape& s : data.shapes) sum.parts += int(s.parts.size());
+  rc.log("loaded " + std::to_string(sum.shapes) + " shapes, " + std::to_string(sum.joints) + " joints, " +
+         std::to_string(data.drops.size()) + " drops");
+  rc.work = run_step_work(rc.cfg, sum.joints);
+  return data;
+}
+
+// §3, or its checkpoint. nullopt: stopped by the test hook after writing the checkpoint.
+std::optional<Grouping> grouping_stage(RunContext& rc, const Dataset& data, int cluster) {
+  const int32_t N = int32_t(data.joints.size());
+  const fs::path gf = rc.ck / "grouping.json";
+  if (fs::exists(gf)) {
+    ++rc.sum.checkpoints_loaded;
+    return parse_grouping_checkpoint(read_file(gf), N, gf.string());
+  }
+  const auto t0 = Clock::now();
+  GroupingConfig gc = rc.cfg.grouping;
+  gc.cluster_size = cluster;
+  Grouping g = compute_grouping(data.joints, gc, [&](int64_t d, int64_t t) { rc.report("grouping", -1, 0, d, t); });
+  write_file_durable(gf, grouping_checkpoint_json(g));
+  rc.record_time("grouping", since(t0), g.epochs);
+  rc.log("grouping done (" + std::to_string(g.epochs) + " pair-epochs)");
+  if (rc.checkpoint_hit()) return std::nullopt;
+  return g;
+}
+
+// The iterations' state (index 0 rotation, 1 translation): every stage's annotations, and
+// each type's encoder, built on first use and loaded from its last checkpoint.
+struct MotionState {
+  std::vector<std::vector<TypeAnnotation>> ann[2];  // [type][it][joint]
   std::unique_ptr<JointEmbedding> enc[2];
   std::optional<fs::path> enc_file[2];
   double enc_alpha[2] = {1.0, 1.0};
-  const int k = std::min(cfg.iteration.targets, cluster);
-  const int kv = std::min(cfg.iteration.validation_targets, cluster);
-  auto ensure_encoder = [&](int ti) {
-    if (enc[ti]) return;
-    Rng r = Rng(cfg.seed).split(kKeyEncoder + uint64_t(ti));
-    enc[ti] = std::make_unique<JointEmbedding>(cfg.encoder, data.joints, r);
-    if (enc_file[ti]) enc[ti]->load(*enc_file[ti]);
-    enc[ti]->set_alpha(enc_alpha[ti]);
-  };
-  for (int it = 0; it < iters; ++it) {
-    for (int ti = 0; ti < 2; ++ti) {
-      const MotionType type = ti == 0 ? MotionType::kRotation : MotionType::kTranslation;
-      const int step = 1 + 2 * it + ti;
-      const std::string name = "it" + std::to_string(it) + "_" + type_key(type);
-      const fs::path jf = ck / (name + ".json"), ef = ck / (name + ".encoder");
-      if (fs::exists(jf)) {
-        StageCheckpoint c = parse_stage_checkpoint(read_file(jf), type, cfg.resolve.range, N, jf.string());
-        ann[ti].push_back(std::move(c.joints));
-        if (c.alpha) {
-          enc_file[ti] = ef;
-          enc_alpha[ti] = *c.alpha;
-          enc[ti].reset();  // reloaded from this checkpoint when next needed
-        }
-        ++sum.checkpoints_loaded;
-        continue;
-      }
-      t0 = Clock::now();
-      const MotionConfig mc = cfg.motion(type);
-      // Targets.
-      std::vector<MotionGroup> groups(static_cast<size_t>(N));
-      const bool use_encoder = it >= 1;
-      if (use_encoder) {
-        ensure_encoder(ti);
-        const Codes codes = enc[ti]->encode();
-        const bool greedy = it >= iters - cfg.iteration.greedy_last;
-        Rng r = Rng(cfg.seed).split(kKeySample + 2 * uint64_t(it) + uint64_t(ti));
-        for (int32_t s = 0; s < N; ++s) {
-          Rng rs = r.split(uint64_t(s));
-          groups[size_t(s)] = {s, sample_targets(codes, s, grouping.clusters[size_t(s)], k, greedy,
-                                                 cfg.iteration.sampling, cfg.iteration.sampling_temperature, rs)};
-        }
-      } else {
-        for (int32_t s = 0; s < N; ++s) {
-          const auto& c = grouping.clusters[size_t(s)];
-          groups[size_t(s)] = {s, std::vector<int32_t>(c.begin(), c.begin() + k)};
-        }
-      }
-      // Fit in blocks so progress can be reported.
-      std::vector<MotionFit> fits;
-      fits.reserve(static_cast<size_t>(N));
-      MotionStats fit_stats;
-      const int64_t block = std::max<int64_t>(int64_t(2 * num_threads()), 8);
-      for (int64_t b = 0; b < N; b += block) {
-        const int64_t e = std::min<int64_t>(N, b + block);
-        std::vector<MotionFit> f = fit_motion(mj, std::span<const MotionGroup>(groups).subspan(size_t(b), size_t(e - b)), mc, &fit_stats);
-        for (auto& x : f) fits.push_back(std::move(x));
-        report(type_key(type), it, step, e, 2 * int64_t(N), work[size_t(step)].fit * double(e) / double(N));
-      }
-      // Encoder training on this iteration's errors (§5.4; it = 0 only with G11).
-      StageCheckpoint stage;
-      if (it >= 1 || cfg.iteration.train_after_iteration0) {
-        report(std::string(type_key(type)) + " encoder", it, step, N, 2 * int64_t(N), work[size_t(step)].fit);
-        ensure_encoder(ti);
-        std::vector<int32_t> src(static_cast<size_t>(N));
-        std::vector<std::vector<int32_t>> tg(static_cast<size_t>(N));
-        std::vector<std::vector<float>> er(static_cast<size_t>(N));
-        for (int32_t s = 0; s < N; ++s) {
-          src[size_t(s)] = s;
-          tg[size_t(s)] = groups[size_t(s)].targets;
-          for (float l : fits[size_t(s)].pair_loss) er[size_t(s)].push_back(1000.0f * l);
-        }
-        const double loss = enc[ti]->train(src, tg, er);
-        enc[ti]->save(ef);  // atomic and durable (engine/file.h)
-        enc_file[ti] = ef;
-        enc_alpha[ti] = enc[ti]->alpha();
-        stage.alpha = enc_alpha[ti];
-        stage.encoder_loss = loss;
-      }
-      // Validation against the whole cluster (§6.1), axis and pivot fixed.
-      std::vector<MotionGroup> vgroups(static_cast<size_t>(N));
-      std::vector<Vec3f> axes(static_cast<size_t>(N)), pivots(static_cast<size_t>(N));
-      for (int32_t s = 0; s < N; ++s) {
-        const auto& c = grouping.clusters[size_t(s)];
-        vgroups[size_t(s)] = {s, std::vector<int32_t>(c.begin(), c.begin() + kv)};
-        axes[size_t(s)] = fits[size_t(s)].axis_snapped;
-        pivots[size_t(s)] = fits[size_t(s)].pivot;
-      }
-      std::vector<MotionValidation> vals;
-      vals.reserve(static_cast<size_t>(N));
-      for (int64_t b = 0; b < N; b += block) {
-        const size_t e = size_t(std::min<int64_t>(N, b + block)), bb = size_t(b);
-        auto v = validate_motion(mj, std::span<const MotionGroup>(vgroups).subspan(bb, e - bb),
-                                 std::span<const Vec3f>(axes).subspan(bb, e - bb),
-                                 std::span<const Vec3f>(pivots).subspan(bb, e - bb), mc, cfg.resolve.range);
-        for (auto& x : v) vals.push_back(std::move(x));
-        report(type_key(type), it, step, N + int64_t(e), 2 * int64_t(N),
-               work[size_t(step)].fit + work[size_t(step)].encoder + work[size_t(step)].validation * double(e) / double(N));
-      }
-      stage.joints.resize(static_cast<size_t>(N));
-      for (int32_t s = 0; s < N; ++s) {
-        TypeAnnotation& x = stage.joints[size_t(s)];
-        x.iteration = it;
-        x.group_loss = fits[size_t(s)].group_loss;
-        x.axis = fits[size_t(s)].axis_snapped;
-        x.pivot = fits[size_t(s)].pivot;
-        x.group = {s};
-        for (int32_t t : groups[size_t(s)].targets) x.group.push_back(t);
-        x.values = vals[size_t(s)].values;
-        x.errors = vals[size_t(s)].errors;
-      }
-      const std::string text = stage_checkpoint_json(stage);
-      write_file_durable(jf, text);
-      // Reload through the reader so a resumed and an uninterrupted run hold identical values.
-      ann[ti].push_back(parse_stage_checkpoint(text, type, cfg.resolve.range, N, jf.string()).joints);
-      record_time(name, since(t0), fit_stats.pair_epochs + fit_stats.coarse_pair_epochs);
-      log(name + " done");
-      if (checkpoint_hit()) return sum;
-    }
-  }
 
-  // ---- resolve (§6.2 - §6.5) and output
-  t0 = Clock::now();
-  report("resolve", -1, steps - 1, 1, 1, work.empty() ? 0.0 : work.back().total());
-  fs::create_directories(out / "shapes");
-  std::map<std::string, int> predicted;
-  const MotionWeights wr = cfg.motion(MotionType::kRotation).w, wt = cfg.motion(MotionType::kTranslation).w;
-  const SmallMotionPrior prior_r{wr.small, wr.small_tau}, prior_t{wt.small, wt.small_tau};
+  JointEmbedding& encoder(int ti, const RunConfig& cfg, std::span<const Joint> joints) {
+    if (!enc[ti]) {
+      Rng r = Rng(cfg.seed).split(kKeyEncoder + uint64_t(ti));
+      enc[ti] = std::make_unique<JointEmbedding>(cfg.encoder, joints, r);
+      if (enc_file[ti]) enc[ti]->load(*enc_file[ti]);
+      enc[ti]->set_alpha(enc_alpha[ti]);
+    }
+    return *enc[ti];
+  }
+};
+
+// One motion stage: which joints, iteration, type and step, and the sizes it uses.
+struct StageId {
+  int it = 0, ti = 0, step = 0;
+  MotionType type = MotionType::kRotation;
+  std::string name;  // it<it>_<type>
+  int k = 0, kv = 0;  // targets per fit, validation targets
+};
+
+// §4.1 / §5.3: the k nearest cluster members at it = 0, then targets sampled by the encoder.
+std::vector<MotionGroup> stage_targets(const RunConfig& cfg, const Dataset& data, const Grouping& grouping,
+                                       MotionState& ms, const StageId& s) {
+  const int32_t N = int32_t(data.joints.size());
+  std::vector<MotionGroup> groups(static_cast<size_t>(N));
+  if (s.it == 0) {
+    for (int32_t j = 0; j < N; ++j) {
+      const auto& c = grouping.clusters[size_t(j)];
+      groups[size_t(j)] = {j, std::vector<int32_t>(c.begin(), c.begin() + s.k)};
+    }
+    return groups;
+  }
+  const Codes codes = ms.encoder(s.ti, cfg, data.joints).encode();
+  const bool greedy = s.it >= cfg.iteration.iterations - cfg.iteration.greedy_last;
+  Rng r = Rng(cfg.seed).split(kKeySample + 2 * uint64_t(s.it) + uint64_t(s.ti));
+  for (int32_t j = 0; j < N; ++j) {
+    Rng rs = r.split(uint64_t(j));
+    groups[size_t(j)] = {j, sample_targets(codes, j, grouping.clusters[size_t(j)], s.k, greedy,
+                                           cfg.iteration.sampling, cfg.iteration.sampling_temperature, rs)};
+  }
+  return groups;
+}
+
+// Blocks of at least 8 joints (2 per thread), so that progress can be reported between them.
+int64_t progress_block() { return std::max<int64_t>(int64_t(2 * num_threads()), 8); }
+
+// §4: every group's motion fit.
+std::vector<MotionFit> stage_fits(const RunContext& rc, std::span<const MotionJoint> mj,
+                                  std::span<const MotionGroup> groups, const MotionConfig& mc, const StageId& s,
+                                  MotionStats& stats) {
+  const int64_t N = int64_t(groups.size()), block = progress_block();
+  std::vector<MotionFit> fits;
+  fits.reserve(static_cast<size_t>(N));
+  for (int64_t b = 0; b < N; b += block) {
+    const int64_t e = std::min<int64_t>(N, b + block);
+    std::vector<MotionFit> f = fit_motion(mj, groups.subspan(size_t(b), size_t(e - b)), mc, &stats);
+    for (auto& x : f) fits.push_back(std::move(x));
+    rc.report(type_key(s.type), s.it, s.step, e, 2 * N, rc.work[size_t(s.step)].fit * double(e) / double(N));
+  }
+  return fits;
+}
+
+// §5.4: the encoder of this type trained on this stage's errors (from it = 1; at it = 0 only
+// with G11), saved beside the stage's checkpoint.
+void stage_encoder(const RunContext& rc, const Dataset& data, MotionState& ms, std::span<const MotionGroup> groups,
+                   std::span<const MotionFit> fits, const StageId& s, StageCheckpoint& stage) {
+  if (s.it < 1 && !rc.cfg.iteration.train_after_iteration0) return;
+  const int32_t N = int32_t(groups.size());
+  rc.report(std::string(type_key(s.type)) + " encoder", s.it, s.step, N, 2 * int64_t(N), rc.work[size_t(s.step)].fit);
+  JointEmbedding& enc = ms.encoder(s.ti, rc.cfg, data.joints);
+  std::vector<int32_t> src(static_cast<size_t>(N));
+  std::vector<std::vector<int32_t>> tg(static_cast<size_t>(N));
+  std::vector<std::vector<float>> er(static_cast<size_t>(N));
+  for (int32_t j = 0; j < N; ++j) {
+    src[size_t(j)] = j;
+    tg[size_t(j)] = groups[size_t(j)].targets;
+    for (float l : fits[size_t(j)].pair_loss) er[size_t(j)].push_back(1000.0f * l);
+  }
+  const double loss = enc.train(src, tg, er);
+  const fs::path ef = rc.ck / (s.name + ".encoder");
+  enc.save(ef);  // atomic and durable (engine/file.h)
+  ms.enc_file[s.ti] = ef;
+  ms.enc_alpha[s.ti] = enc.alpha();
+  stage.alpha = ms.enc_alpha[s.ti];
+  stage.encoder_loss = loss;
+}
+
+// §6.1: each fit's axis and pivot held, against the first kv members of its cluster.
+std::vector<MotionValidation> stage_validation(const RunContext& rc, std::span<const MotionJoint> mj,
+                                               const Grouping& grouping, std::span<const MotionFit> fits,
+                                               const MotionConfig& mc, const StageId& s) {
+  const int32_t N = int32_t(fits.size());
+  std::vector<MotionGroup> vgroups(static_cast<size_t>(N));
+  std::vector<Vec3f> axes(static_cast<size_t>(N)), pivots(static_cast<size_t>(N));
+  for (int32_t j = 0; j < N; ++j) {
+    const auto& c = grouping.clusters[size_t(j)];
+    vgroups[size_t(j)] = {j, std::vector<int32_t>(c.begin(), c.begin() + s.kv)};
+    axes[size_t(j)] = fits[size_t(j)].axis_snapped;
+    pivots[size_t(j)] = fits[size_t(j)].pivot;
+  }
+  std::vector<MotionValidation> vals;
+  vals.reserve(static_cast<size_t>(N));
+  const StepWork& w = rc.work[size_t(s.step)];
+  for (int64_t b = 0; b < N; b += progress_block()) {
+    const size_t e = size_t(std::min<int64_t>(N, b + progress_block())), bb = size_t(b);
+    auto v = validate_motion(mj, std::span<const MotionGroup>(vgroups).subspan(bb, e - bb),
+                             std::span<const Vec3f>(axes).subspan(bb, e - bb),
+                             std::span<const Vec3f>(pivots).subspan(bb, e - bb), mc, rc.cfg.resolve.range);
+    for (auto& x : v) vals.push_back(std::move(x));
+    rc.report(type_key(s.type), s.it, s.step, N + int64_t(e), 2 * int64_t(N),
+              w.fit + w.encoder + w.validation * double(e) / double(N));
+  }
+  return vals;
+}
+
+// One stage it<it>_<type> (§4, §5.4, §6.1): its checkpoint when there is one, else targets,
+// fits, encoder training and validation, written as the checkpoint. False: stopped by the
+// test hook.
+bool motion_stage(RunContext& rc, const Dataset& data, const Grouping& grouping, std::span<const MotionJoint> mj,
+                  MotionState& ms, const StageId& s) {
+  const int32_t N = int32_t(data.joints.size());
+  const fs::path jf = rc.ck / (s.name + ".json");
+  if (fs::exists(jf)) {
+    StageCheckpoint c = parse_stage_checkpoint(read_file(jf), s.type, rc.cfg.resolve.range, N, jf.string());
+    ms.ann[s.ti].push_back(std::move(c.joints));
+    if (c.alpha) {
+      ms.enc_file[s.ti] = rc.ck / (s.name + ".encoder");
+      ms.enc_alpha[s.ti] = *c.alpha;
+      ms.enc[s.ti].reset();  // reloaded from this checkpoint when next needed
+    }
+    ++rc.sum.checkpoints_loaded;
+    return true;
+  }
+  const auto t0 = Clock::now();
+  const MotionConfig mc = rc.cfg.motion(s.type);
+  const std::vector<MotionGroup> groups = stage_targets(rc.cfg, data, grouping, ms, s);
+  MotionStats stats;
+  const std::vector<MotionFit> fits = stage_fits(rc, mj, groups, mc, s, stats);
+  StageCheckpoint stage;
+  stage_encoder(rc, data, ms, groups, fits, s, stage);
+  const std::vector<MotionValidation> vals = stage_validation(rc, mj, grouping, fits, mc, s);
+  stage.joints.resize(static_cast<size_t>(N));
+  for (int32_t j = 0; j < N; ++j) {
+    TypeAnnotation& x = stage.joints[size_t(j)];
+    x.iteration = s.it;
+    x.group_loss = fits[size_t(j)].group_loss;
+    x.axis = fits[size_t(j)].axis_snapped;
+    x.pivot = fits[size_t(j)].pivot;
+    x.group = {j};
+    for (int32_t t : groups[size_t(j)].targets) x.group.push_back(t);
+    x.values = vals[size_t(j)].values;
+    x.errors = vals[size_t(j)].errors;
+  }
+  const std::string text = stage_checkpoint_json(stage);
+  write_file_durable(jf, text);
+  // Reload through the reader so a resumed and an uninterrupted run hold identical values.
+  ms.ann[s.ti].push_back(parse_stage_checkpoint(text, s.type, rc.cfg.resolve.range, N, jf.string()).joints);
+  rc.record_time(s.name, since(t0), stats.pair_epochs + stats.coarse_pair_epochs);
+  rc.log(s.name + " done");
+  return !rc.checkpoint_hit();
+}
+
+// What resolution needs beside the annotations: the small-motion priors of both types and,
+// for type_blocked_margin, an Embree device.
+struct ResolveContext {
+  const RunConfig& cfg;
+  const MotionState& ms;
+  SmallMotionPrior prior_r, prior_t;
+  EmbreeDevice* embree = nullptr;
+};
+
+// §6.2 - §6.4 for one part's joint. Filled in place and never moved: `dec` points into
+// rsel and tsel.
+struct PartChoice {
+  PartChoice() = default;
+  PartChoice(const PartChoice&) = delete;
+  PartChoice& operator=(const PartChoice&) = delete;
+  TypeAnnotation rsel, tsel;  // the chosen iteration of each type
+  JointDecision dec;
+  bool symmetric = false;
+  JointTrust trust;
+  std::array<double, 2> blocked = {0.0, 0.0};  // rotation, translation
+  PartStaticInput static_input;
+  double diag = 0;
+};
+
+void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32_t p, const Rng& mr, PartChoice& c) {
+  const RunConfig& cfg = x.cfg;
+  const int32_t jg = sh.first_joint + p;
+  std::vector<TypeAnnotation> rot, tra;
+  for (int it = 0; it < cfg.iteration.iterations; ++it) {
+    rot.push_back(x.ms.ann[0][size_t(it)][size_t(jg)]);
+    tra.push_back(x.ms.ann[1][size_t(it)][size_t(jg)]);
+  }
+  c.rsel = choose_iteration(rot, cfg.resolve.first_iteration, cfg.resolve.iteration_choice);
+  c.tsel = choose_iteration(tra, cfg.resolve.first_iteration, cfg.resolve.iteration_choice);
+  c.dec = choose_type(c.rsel, c.tsel, cfg.resolve, x.prior_r, x.prior_t);
+  // The symmetry axis serves a hinge, or the blocked share of the hinge hypothesis.
+  const bool sym_used = cfg.resolve.symmetric_hinge_axis && (x.embree || c.dec.type == MotionType::kRotation);
+  const int sym = sym_used ? symmetry_axis(J.mov_pc, J.mov_box) : -1;
+  if (x.embree) {
+    // A symmetric part turns in place about its symmetry axis (set below if it stays a hinge).
+    const TriangleBvh bvh(*x.embree, joint_obstacles(sh, J));
+    const Vec3f ra = sym >= 0 ? Vec3f(J.mov_box.R.col(sym).normalized()) : c.rsel.axis;
+    const Vec3f rp = sym >= 0 ? J.mov_box.c : c.rsel.pivot;
+    c.blocked = {range_blocked_fraction(bvh, J, MotionType::kRotation, ra, rp, c.rsel.range.lo, c.rsel.range.hi),
+                 range_blocked_fraction(bvh, J, MotionType::kTranslation, c.tsel.axis, c.tsel.pivot, c.tsel.range.lo,
+                                        c.tsel.range.hi)};
+    prefer_unblocked(c.dec, c.blocked[0], c.blocked[1], cfg.resolve.type_blocked_margin);
+  }
+  if (c.dec.type == MotionType::kRotation && sym >= 0) {
+    c.rsel.axis = J.mov_box.R.col(sym).normalized();
+    c.rsel.pivot = J.mov_box.c;
+    c.symmetric = true;
+  }
+  c.trust = joint_trust(rot, tra, c.dec, c.symmetric, x.prior_r, x.prior_t, cfg.resolve.trust_fit_scale);
+  const Part& part = sh.parts[size_t(p)];
+  const auto [sigma, dg] = part_measures(part.mesh, cfg.resolve.sigma_samples, mr.split(uint64_t(p)));
+  c.static_input = {J.mov_part_indices, J.base_part_indices.empty() ? -1 : J.base_part_indices[0],
+                    c.dec.confidence, sigma, part.area, part.is_root};
+  c.diag = dg;
+}
+
+// One part's entry of shapes/<id>.json.
+PartResult part_result(const Shape& sh, const Joint& J, int32_t p, const PartChoice& c, const PartStaticDecision& st,
+                       bool with_blocked) {
+  const Part& part = sh.parts[size_t(p)];
+  const JointDecision& d = c.dec;
+  const TypeAnnotation& a = d.chosen();
+  PartResult r;
+  r.mobility_index = part.mobility_index;
+  r.filtered_index = p;
+  r.name = part.name;
+  r.type = st.is_static ? MotionType::kStatic : d.type;
+  r.motion = d.type;
+  r.axis = a.axis.cast<double>();
+  r.origin = a.pivot.cast<double>();
+  r.origin_used = d.type == MotionType::kRotation;
+  r.symmetry_axis = c.symmetric;
+  r.lo = a.range.lo, r.hi = a.range.hi;
+  for (int32_t m : J.mov_part_indices) r.moving_group.push_back(sh.parts[size_t(m)].mobility_index);
+  for (int32_t b : J.base_part_indices) r.base.push_back(sh.parts[size_t(b)].mobility_index);
+  r.confidence = {c.rsel.range.confidence, c.tsel.range.confidence, d.confidence, st.c_mov, st.c_base};
+  r.trust = {c.trust.value, c.trust.agreement, c.trust.margin, c.trust.fit};
+  r.chosen_rotation = c.rsel.iteration, r.chosen_translation = c.tsel.iteration;
+  r.group = a.group;
+  r.n_valid = a.range.n_valid, r.n_bins = a.range.n_bins;
+  r.root = part.is_root;
+  r.sigma = c.static_input.sigma, r.part_diag = c.diag;
+  const GroundTruth& g = part.gt;
+  r.pose_offset = g.pose_offset;
+  r.gt = {g.type, g.axis, g.center, g.min, g.max, g.rebased_min(), g.rebased_max()};
+  if (with_blocked) r.blocked = c.blocked;
+  return r;
+}
+
+// §6.2 - §6.5 for one shape: each part's joint, then the static decision over its parts.
+ShapeResult resolve_shape(const ResolveContext& x, const Dataset& data, const Shape& sh) {
+  const int32_t n = int32_t(sh.parts.size());
+  const Rng mr = Rng(x.cfg.seed).split(kKeyMeasure).split(shape_stream(sh.id));
+  std::vector<PartChoice> choice(static_cast<size_t>(n));
+  std::vector<PartStaticInput> sin;
+  for (int32_t p = 0; p < n; ++p) {
+    choose_part(x, sh, data.joints[size_t(sh.first_joint + p)], p, mr, choice[size_t(p)]);
+    sin.push_back(choice[size_t(p)].static_input);
+  }
+  const std::vector<PartStaticDecision> st = decide_static(sin, x.cfg.resolve);
+  ShapeResult res{sh.id, sh.category, sh.up_rotation, {}};
+  for (int32_t p = 0; p < n; ++p)
+    res.parts.push_back(part_result(sh, data.joints[size_t(sh.first_joint + p)], p, choice[size_t(p)], st[size_t(p)],
+                                    x.embree != nullptr));
+  return res;
+}
+
+// §6 for every shape into shapes/; returns the count of each predicted type.
+std::map<std::string, int> resolve_stage(RunContext& rc, const Dataset& data, const MotionState& ms) {
+  const auto t0 = Clock::now();
+  rc.report("resolve", -1, rc.steps - 1, 1, 1, rc.work.empty() ? 0.0 : rc.work.back().total());
+  fs::create_directories(rc.out / "shapes");
+  const MotionWeights wr = rc.cfg.motion(MotionType::kRotation).w, wt = rc.cfg.motion(MotionType::kTranslation).w;
   std::optional<EmbreeDevice> embree;  // for the blocked shares of type_blocked_margin
-  if (cfg.resolve.type_blocked_margin > 0) embree.emplace();
-  for (size_t si = 0; si < data.shapes.size(); ++si) {
-    const Shape& sh = data.shapes[si];
-    const int32_t n = int32_t(sh.parts.size());
-    std::vector<TypeAnnotation> rsel(static_cast<size_t>(n)), tsel(static_cast<size_t>(n));
-    std::vector<JointDecision> dec(static_cast<size_t>(n));
-    std::vector<PartStaticInput> sin(static_cast<size_t>(n));
-    std::vector<double> diag(static_cast<size_t>(n));
-    std::vector<char> symmetric(static_cast<size_t>(n), 0);
-    std::vector<JointTrust> trust(static_cast<size_t>(n));
-    std::vector<std::array<double, 2>> blocked(static_cast<size_t>(n), {0.0, 0.0});  // rotation, translation
-    const Rng mr = Rng(cfg.seed).split(kKeyMeasure).split(shape_stream(sh.id));
-    for (int32_t p = 0; p < n; ++p) {
-      const int32_t jg = sh.first_joint + p;
-      std::vector<TypeAnnotation> rot, tra;
-      for (int it = 0; it < iters; ++it) {
-        rot.push_back(ann[0][size_t(it)][size_t(jg)]);
-        tra.push_back(ann[1][size_t(it)][size_t(jg)]);
-      }
-      rsel[size_t(p)] = choose_iteration(rot, cfg.resolve.first_iteration, cfg.resolve.iteration_choice);
-      tsel[size_t(p)] = choose_iteration(tra, cfg.resolve.first_iteration, cfg.resolve.iteration_choice);
-      dec[size_t(p)] = choose_type(rsel[size_t(p)], tsel[size_t(p)], cfg.resolve, prior_r, prior_t);
-      const Joint& J = data.joints[size_t(jg)];
-      // The symmetry axis serves a hinge, or the blocked share of the hinge hypothesis.
-      const bool sym_used = cfg.resolve.symmetric_hinge_axis && (embree || dec[size_t(p)].type == MotionType::kRotation);
-      const int sym = sym_used ? symmetry_axis(J.mov_pc, J.mov_box) : -1;
-      if (embree) {
-        // A symmetric part turns in place about its symmetry axis (set below if it stays a hinge).
-        const TriangleBvh bvh(*embree, joint_obstacles(sh, J));
-        const TypeAnnotation &r = rsel[size_t(p)], &t = tsel[size_t(p)];
-        const Vec3f ra = sym >= 0 ? Vec3f(J.mov_box.R.col(sym).normalized()) : r.axis, rp = sym >= 0 ? J.mov_box.c : r.pivot;
-        blocked[size_t(p)] = {
-            range_blocked_fraction(bvh, J, MotionType::kRotation, ra, rp, r.range.lo, r.range.hi),
-            range_blocked_fraction(bvh, J, MotionType::kTranslation, t.axis, t.pivot, t.range.lo, t.range.hi)};
-        prefer_unblocked(dec[size_t(p)], blocked[size_t(p)][0], blocked[size_t(p)][1], cfg.resolve.type_blocked_margin);
-      }
-      if (dec[size_t(p)].type == MotionType::kRotation) {
-        if (sym >= 0) {
-          rsel[size_t(p)].axis = J.mov_box.R.col(sym).normalized();
-          rsel[size_t(p)].pivot = J.mov_box.c;
-          symmetric[size_t(p)] = true;
-        }
-      }
-      trust[size_t(p)] = joint_trust(rot, tra, dec[size_t(p)], symmetric[size_t(p)], prior_r, prior_t,
-                                     cfg.resolve.trust_fit_scale);
-      const auto [sigma, dg] = part_measures(sh.parts[size_t(p)].mesh, cfg.resolve.sigma_samples, mr.split(uint64_t(p)));
-      sin[size_t(p)] = {J.mov_part_indices, J.base_part_indices.empty() ? -1 : J.base_part_indices[0],
-                        dec[size_t(p)].confidence, sigma, sh.parts[size_t(p)].area, sh.parts[size_t(p)].is_root};
-      diag[size_t(p)] = dg;
-    }
-    const std::vector<PartStaticDecision> st = decide_static(sin, cfg.resolve);
-    ShapeResult res{sh.id, sh.category, sh.up_rotation, {}};
-    for (int32_t p = 0; p < n; ++p) {
-      const Part& part = sh.parts[size_t(p)];
-      const Joint& J = data.joints[size_t(sh.first_joint + p)];
-      const JointDecision& d = dec[size_t(p)];
-      const TypeAnnotation& c = d.chosen();
-      PartResult r;
-      r.mobility_index = part.mobility_index;
-      r.filtered_index = p;
-      r.name = part.name;
-      r.type = st[size_t(p)].is_static ? MotionType::kStatic : d.type;
-      r.motion = d.type;
-      ++predicted[std::string(motion_name(r.type))];
-      r.axis = c.axis.cast<double>();
-      r.origin = c.pivot.cast<double>();
-      r.origin_used = d.type == MotionType::kRotation;
-      r.symmetry_axis = symmetric[size_t(p)];
-      r.lo = c.range.lo, r.hi = c.range.hi;
-      for (int32_t m : J.mov_part_indices) r.moving_group.push_back(sh.parts[size_t(m)].mobility_index);
-      for (int32_t b : J.base_part_indices) r.base.push_back(sh.parts[size_t(b)].mobility_index);
-      r.confidence = {rsel[size_t(p)].range.confidence, tsel[size_t(p)].range.confidence, d.confidence,
-                      st[size_t(p)].c_mov, st[size_t(p)].c_base};
-      const JointTrust& t = trust[size_t(p)];
-      r.trust = {t.value, t.agreement, t.margin, t.fit};
-      r.chosen_rotation = rsel[size_t(p)].iteration, r.chosen_translation = tsel[size_t(p)].iteration;
-      r.group = c.group;
-      r.n_valid = c.range.n_valid, r.n_bins = c.range.n_bins;
-      r.root = part.is_root;
-      r.sigma = sin[size_t(p)].sigma, r.part_diag = diag[size_t(p)];
-      const GroundTruth& g = part.gt;
-      r.pose_offset = g.pose_offset;
-      r.gt = {g.type, g.axis, g.center, g.min, g.max, g.rebased_min(), g.rebased_max()};
-      if (embree) r.blocked = blocked[size_t(p)];
-      res.parts.push_back(std::move(r));
-    }
-    write_file_durable(out / "shapes" / (sh.id + ".json"), shape_result_json(res));
+  if (rc.cfg.resolve.type_blocked_margin > 0) embree.emplace();
+  const ResolveContext x{rc.cfg, ms, {wr.small, wr.small_tau}, {wt.small, wt.small_tau}, embree ? &*embree : nullptr};
+  std::map<std::string, int> predicted;
+  for (const Shape& sh : data.shapes) {
+    const ShapeResult res = resolve_shape(x, data, sh);
+    for (const PartResult& r : res.parts) ++predicted[std::string(motion_name(r.type))];
+    write_file_durable(rc.out / "shapes" / (sh.id + ".json"), shape_result_json(res));
   }
-  record_time("resolve", since(t0));
+  rc.record_time("resolve", since(t0));
+  return predicted;
+}
 
-  // ---- run.json
+// run.json: versions, input, configuration, counts, drops, checkpoints and stage times.
+json run_json(const RunContext& rc, const Dataset& data, const RunCheckpoint& this_run, const Grouping& grouping,
+              const std::map<std::string, int>& predicted) {
   json drops = json::array();
   std::map<std::string, int> drop_counts;
   for (const Drop& d : data.drops) {
@@ -477,28 +566,59 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
   }
   std::map<std::string, int> gt_counts;
   for (const Joint& j : data.joints) ++gt_counts[std::string(motion_name(j.gt.type))];
-  sum.stages = stages_of(timing);
+  const RunSummary& sum = rc.sum;
   json seconds = json::object();
   for (const StageTime& t : sum.stages) seconds[t.stage] = t.seconds;
-  const double total = total_seconds(sum.stages);
-  json run = {{"format", kFormat},
-              {"versions", {{"ukmd", kVersion}, {"run_format", kFormat}}},
-              {"input", this_run.input.string()},
-              {"category", data.category},
-              {"seed", cfg.seed},
-              {"threads", num_threads()},
-              {"config", run_config_to_json(cfg)},
-              {"counts",
-               {{"folders", data.stats.folders}, {"shapes", sum.shapes}, {"parts", sum.parts}, {"joints", N},
-                {"gt", gt_counts}, {"predicted", predicted}}},
-              {"drops", drops},
-              {"drop_counts", drop_counts},
-              {"grouping_pair_epochs", grouping.epochs},
-              {"checkpoints", {{"written", sum.checkpoints_written}, {"loaded", sum.checkpoints_loaded}}},
-              {"timing_seconds", seconds},
-              {"stages", stages_json(sum.stages)},
-              {"timing_total_seconds", total}};
-  write_file_durable(out / "run.json", run.dump(1));
+  return {{"format", kFormat},
+          {"versions", {{"ukmd", kVersion}, {"run_format", kFormat}}},
+          {"input", this_run.input.string()},
+          {"category", data.category},
+          {"seed", rc.cfg.seed},
+          {"threads", num_threads()},
+          {"config", run_config_to_json(rc.cfg)},
+          {"counts",
+           {{"folders", data.stats.folders}, {"shapes", sum.shapes}, {"parts", sum.parts}, {"joints", sum.joints},
+            {"gt", gt_counts}, {"predicted", predicted}}},
+          {"drops", drops},
+          {"drop_counts", drop_counts},
+          {"grouping_pair_epochs", grouping.epochs},
+          {"checkpoints", {{"written", sum.checkpoints_written}, {"loaded", sum.checkpoints_loaded}}},
+          {"timing_seconds", seconds},
+          {"stages", stages_json(sum.stages)},
+          {"timing_total_seconds", total_seconds(sum.stages)}};
+}
+
+}  // namespace
+
+RunSummary run_category(const fs::path& input, const fs::path& out, const RunConfig& cfg, const RunOptions& opt) {
+  cfg.validate();
+  const auto t_start = Clock::now();
+  RunSummary sum;
+  RunContext rc(out, cfg, opt, sum);
+  const RunCheckpoint this_run{fs::absolute(input).lexically_normal(), cfg};
+  prepare_output(rc, this_run);
+  rc.load_timing();
+  const Dataset data = load_stage(rc, input, this_run);
+  const int cluster = std::min(cfg.grouping.cluster_size, sum.joints - 1);
+  const std::optional<Grouping> grouping = grouping_stage(rc, data, cluster);
+  if (!grouping) return sum;
+
+  std::vector<MotionJoint> mj;
+  mj.reserve(data.joints.size());
+  for (const Joint& j : data.joints) mj.push_back(motion_joint_from(j));
+  if (cfg.motion_slider_clearance) measure_clearance(data, mj);
+  MotionState ms;
+  for (int it = 0; it < cfg.iteration.iterations; ++it)
+    for (int ti = 0; ti < 2; ++ti) {
+      StageId s{it, ti, 1 + 2 * it + ti, ti == 0 ? MotionType::kRotation : MotionType::kTranslation, "",
+                std::min(cfg.iteration.targets, cluster), std::min(cfg.iteration.validation_targets, cluster)};
+      s.name = "it" + std::to_string(it) + "_" + type_key(s.type);
+      if (!motion_stage(rc, data, *grouping, mj, ms, s)) return sum;
+    }
+
+  const std::map<std::string, int> predicted = resolve_stage(rc, data, ms);
+  sum.stages = stages_of(rc.timing);
+  write_file_durable(out / "run.json", run_json(rc, data, this_run, *grouping, predicted).dump(1));
   sum.completed = true;
   sum.seconds = since(t_start);
   return sum;
