@@ -225,50 +225,40 @@ std::string base64(std::string_view bytes) {
   return o;
 }
 
-ExportSummary export_run(const fs::path& out, const ExportOptions& opt) {
-  auto log = [&](const std::string& s) {
-    if (opt.log) opt.log(s);
-  };
-  ExportSummary sum;
+namespace {
+
+// A completed run's record and the configuration it ran with.
+struct RunRecord {
+  json run;
+  fs::path input;
+  RunConfig cfg;
+};
+
+RunRecord read_run_record(const fs::path& out) {
   if (!fs::exists(out / "run.json") || !fs::is_directory(out / "shapes"))
     throw InputError("[export] " + out.string() + " holds no completed ukmd-run output (run.json, shapes/)");
-  json run;
+  RunRecord r;
   try {
-    run = json::parse(read_text_file(out / "run.json"));
+    r.run = json::parse(read_text_file(out / "run.json"));
   } catch (const json::exception& e) {
     throw InputError("[export] malformed " + (out / "run.json").string() + ": " + e.what());
   }
-  const fs::path input = run.at("input").get<std::string>();
-  if (!fs::exists(input)) throw InputError("[export] the run's input folder is gone: " + input.string());
-  RunConfig cfg = RunConfig::make(run.at("config").at("profile").get<std::string>());
-  apply_run_config_json(run.at("config"), cfg);
+  r.input = r.run.at("input").get<std::string>();
+  if (!fs::exists(r.input)) throw InputError("[export] the run's input folder is gone: " + r.input.string());
+  r.cfg = RunConfig::make(r.run.at("config").at("profile").get<std::string>());
+  apply_run_config_json(r.run.at("config"), r.cfg);
+  return r;
+}
 
-  log("reloading " + input.string() + " with the run's configuration");
-  const Dataset data = load_run_dataset(input, cfg);
+// Every shape file of the run, read and checked before anything is written, so that a bad
+// one leaves no partial export behind; errors name the file.
+std::vector<ShapeViews> read_shape_views(const fs::path& out, const Dataset& data, const fs::path& input) {
   std::map<std::string, const Shape*> by_id;
   for (const Shape& s : data.shapes) by_id[s.id] = &s;
-
   std::vector<fs::path> files;
   for (const auto& e : fs::directory_iterator(out / "shapes"))
     if (e.path().extension() == ".json") files.push_back(e.path());
   std::sort(files.begin(), files.end());
-
-  const fs::path ex = out / "export";
-  const bool pictures = opt.png || opt.report;
-  std::optional<EmbreeDevice> dev;
-  if (pictures) dev.emplace();
-  RenderOptions ro;
-  ro.width = ro.height = opt.image_size;
-  ro.samples_per_side = opt.samples_per_side;
-  RenderOptions fo = ro;
-  fo.width = fo.height = opt.frame_size;
-
-  std::vector<Image> sheet;
-  std::vector<std::string> sheet_labels;
-  std::ostringstream shapes_html;
-
-  // Every shape file is read and checked before anything is written, so a bad one leaves no
-  // partial export behind; errors name the file.
   std::vector<ShapeViews> all;
   for (const fs::path& f : files) {
     const ShapeResult res = parse_shape_result(read_text_file(f), f.string());
@@ -278,128 +268,174 @@ ExportSummary export_run(const fs::path& out, const ExportOptions& opt) {
       throw InputError(std::string(e.what()) + " (" + f.string() + ")");
     }
   }
-  for (ShapeViews& one : all) {
-    const std::string& id = one.id;
-    const Shape& sh = *one.shape;
-    std::vector<PartView>& views = one.views;
-    const bool has_gt = one.has_gt;
-    if (views.empty()) continue;
-    ++sum.shapes;
-    sum.has_gt = sum.has_gt || has_gt;
+  return all;
+}
 
-    std::vector<MobilityEntry> original;
-    if (opt.mobility) {
-      const fs::path mf = sh.dir / "mobility_v2.json";
-      original = parse_mobility(read_text_file(mf), mf.string(), true);
-    }
-    auto export_files = [&](const fs::path& base, bool use_gt) {
-      if (opt.urdf || opt.mjcf) {
-        std::vector<KinPart> kp;
-        for (const PartView& v : views) kp.push_back(kin_part(v, use_gt));
-        ModelFormats formats;
-        formats.urdf = opt.urdf;
-        formats.mjcf = opt.mjcf;
-        formats.sim = opt.sim;
-        write_model(base / "urdf" / id, star_kinematics(id, kp), formats);
-        sum.urdf_files += opt.urdf;
-        sum.mjcf_files += opt.mjcf;
-      }
-      if (opt.mobility) {
-        const fs::path mp = base / "mobility" / id / "mobility_v2.json";
-        fs::create_directories(mp.parent_path());
-        write_mobility(mp, mobility_entries(views, original, use_gt));
-        ++sum.mobility_files;
-      }
-    };
-    export_files(ex, false);
-    if (opt.gt_files && has_gt) export_files(ex / "gt", true);
+// URDF / MJCF and mobility_v2.json of one shape under `base`, of the prediction or the ground
+// truth.
+void export_model_files(const ShapeViews& one, const std::vector<MobilityEntry>& original, const fs::path& base,
+                        bool use_gt, const ExportOptions& opt, ExportSummary& sum) {
+  if (opt.urdf || opt.mjcf) {
+    std::vector<KinPart> kp;
+    for (const PartView& v : one.views) kp.push_back(kin_part(v, use_gt));
+    ModelFormats formats;
+    formats.urdf = opt.urdf;
+    formats.mjcf = opt.mjcf;
+    formats.sim = opt.sim;
+    write_model(base / "urdf" / one.id, star_kinematics(one.id, kp), formats);
+    sum.urdf_files += opt.urdf;
+    sum.mjcf_files += opt.mjcf;
+  }
+  if (opt.mobility) {
+    const fs::path mp = base / "mobility" / one.id / "mobility_v2.json";
+    fs::create_directories(mp.parent_path());
+    write_mobility(mp, mobility_entries(one.views, original, use_gt));
+    ++sum.mobility_files;
+  }
+}
 
-    if (!pictures) continue;
-    // Prediction picture, ground truth beside it.
-    const Image pred = shape_picture(*dev, views, false, ro);
+// One shape's section of report.html: its picture, its parts' table, its motion strips.
+std::string shape_section_html(const ShapeViews& one, const std::string& overview_png,
+                               std::span<const std::pair<size_t, std::string>> strips) {
+  const std::string& id = one.id;
+  std::ostringstream s;
+  s << "<section><h2>" << html_escape(id) << "</h2>\n" << img_tag(overview_png, id) << "\n";
+  s << "<table><tr><th>mobility</th><th>name</th><th>type</th><th>axis</th><th>origin</th>"
+       "<th>range</th><th>conf. joint</th><th>GT type</th><th>GT axis</th><th>GT origin</th>"
+       "<th>GT range (rebased)</th></tr>\n";
+  for (const PartView& v : one.views) {
+    const bool ok = v.pred.type == v.gt.type;
+    s << "<tr" << (one.has_gt && !ok ? " class=\"wrong\"" : "") << "><td>" << v.mobility_index << "</td><td>"
+      << html_escape(v.part->name) << "</td><td>" << motion_name(v.pred.type) << "</td><td>"
+      << (v.pred.movable() ? vec_str(v.pred.axis) : "&ndash;") << "</td><td>"
+      << (v.pred.type == MotionType::kRotation ? vec_str(v.pred.center) : "&ndash;") << "</td><td>"
+      << range_str(v.pred.type, v.pred.min, v.pred.max) << "</td><td>";
+    s << fmt("%.3f", v.confidence);
+    if (one.has_gt)
+      s << "</td><td>" << motion_name(v.gt.type) << "</td><td>" << (v.gt.movable() ? vec_str(v.gt.axis) : "&ndash;")
+        << "</td><td>" << (v.gt.type == MotionType::kRotation ? vec_str(v.gt.center) : "&ndash;") << "</td><td>"
+        << range_str(v.gt.type, v.gt.min, v.gt.max) << "</td></tr>\n";
+    else
+      s << "</td><td colspan=\"4\">-</td></tr>\n";
+  }
+  s << "</table>\n";
+  for (const auto& [k, png] : strips) {
+    const PartView& v = one.views[k];
+    s << "<p class=\"strip\">mobility " << v.mobility_index << " (" << motion_name(v.pred.type) << ", "
+      << range_str(v.pred.type, v.pred.min, v.pred.max) << ")<br>"
+      << img_tag(png, id + " part " + std::to_string(v.mobility_index)) << "</p>\n";
+  }
+  s << "</section>\n";
+  return s.str();
+}
+
+// The pictures of a run: per shape the prediction beside the ground truth and a strip per
+// moving part, the contact sheet of all predictions, and the report's shape sections.
+struct Pictures {
+  Pictures(const ExportOptions& opt_) : opt(opt_) {
+    ro.width = ro.height = opt.image_size;
+    ro.samples_per_side = opt.samples_per_side;
+    fo = ro;
+    fo.width = fo.height = opt.frame_size;
+  }
+  const ExportOptions& opt;
+  EmbreeDevice dev;
+  RenderOptions ro, fo;  // shape pictures, strip frames
+  std::vector<Image> sheet;
+  std::vector<std::string> sheet_labels;
+  std::ostringstream shapes_html;
+
+  void add(const ShapeViews& one, const fs::path& ex, ExportSummary& sum) {
+    const Image pred = shape_picture(dev, one.views, false, ro);
     Image overview = pred;
-    if (has_gt) {
-      const std::vector<Image> pair = {pred, shape_picture(*dev, views, true, ro)};
+    if (one.has_gt) {
+      const std::vector<Image> pair = {pred, shape_picture(dev, one.views, true, ro)};
       const std::vector<std::string> labels = {"predicted", "ground truth"};
       overview = contact_sheet(pair, 2, labels);
     }
     const std::string overview_png = png_bytes(overview);
     std::vector<std::pair<size_t, std::string>> strips;
-    for (size_t k = 0; k < views.size(); ++k)
-      if (views[k].pred.movable()) strips.emplace_back(k, png_bytes(strip_picture(*dev, views, k, opt.frames, fo)));
+    for (size_t k = 0; k < one.views.size(); ++k)
+      if (one.views[k].pred.movable())
+        strips.emplace_back(k, png_bytes(strip_picture(dev, one.views, k, opt.frames, fo)));
     if (opt.png) {
-      put(ex / "png" / (id + ".png"), overview_png);
+      put(ex / "png" / (one.id + ".png"), overview_png);
       ++sum.pngs;
       for (const auto& [k, png] : strips) {
-        put(ex / "png" / (id + "_m" + std::to_string(views[k].mobility_index) + ".png"), png);
+        put(ex / "png" / (one.id + "_m" + std::to_string(one.views[k].mobility_index) + ".png"), png);
         ++sum.pngs;
       }
     }
     sheet.push_back(pred);
-    sheet_labels.push_back(id);
+    sheet_labels.push_back(one.id);
+    if (opt.report) shapes_html << shape_section_html(one, overview_png, strips);
+  }
+};
 
-    if (opt.report) {
-      shapes_html << "<section><h2>" << html_escape(id) << "</h2>\n" << img_tag(overview_png, id) << "\n";
-      shapes_html << "<table><tr><th>mobility</th><th>name</th><th>type</th><th>axis</th><th>origin</th>"
-                     "<th>range</th><th>conf. joint</th><th>GT type</th><th>GT axis</th><th>GT origin</th>"
-                     "<th>GT range (rebased)</th></tr>\n";
-      for (const PartView& v : views) {
-        const bool ok = v.pred.type == v.gt.type;
-        shapes_html << "<tr" << (has_gt && !ok ? " class=\"wrong\"" : "") << "><td>" << v.mobility_index << "</td><td>"
-                    << html_escape(v.part->name) << "</td><td>" << motion_name(v.pred.type) << "</td><td>"
-                    << (v.pred.movable() ? vec_str(v.pred.axis) : "&ndash;") << "</td><td>"
-                    << (v.pred.type == MotionType::kRotation ? vec_str(v.pred.center) : "&ndash;") << "</td><td>"
-                    << range_str(v.pred.type, v.pred.min, v.pred.max) << "</td><td>";
-        shapes_html << fmt("%.3f", v.confidence);
-        if (has_gt)
-          shapes_html << "</td><td>" << motion_name(v.gt.type) << "</td><td>"
-                      << (v.gt.movable() ? vec_str(v.gt.axis) : "&ndash;") << "</td><td>"
-                      << (v.gt.type == MotionType::kRotation ? vec_str(v.gt.center) : "&ndash;") << "</td><td>"
-                      << range_str(v.gt.type, v.gt.min, v.gt.max) << "</td></tr>\n";
-        else
-          shapes_html << "</td><td colspan=\"4\">-</td></tr>\n";
-      }
-      shapes_html << "</table>\n";
-      for (const auto& [k, png] : strips)
-        shapes_html << "<p class=\"strip\">mobility " << views[k].mobility_index << " (" << motion_name(views[k].pred.type)
-                    << ", " << range_str(views[k].pred.type, views[k].pred.min, views[k].pred.max) << ")<br>"
-                    << img_tag(png, id + " part " + std::to_string(views[k].mobility_index)) << "</p>\n";
-      shapes_html << "</section>\n";
+// report.html: the run's set-up, its evaluation, the contact sheet and every shape's section.
+std::string report_html(const fs::path& out, const RunRecord& rec, const ExportSummary& sum,
+                        const std::string& sheet_png, const std::string& shapes_html) {
+  const std::vector<fs::path> outs = {out};
+  const json rep = evaluate_runs(outs);
+  const std::string cat = rec.run.value("category", std::string());
+  std::ostringstream h;
+  h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>ukmd report: " << html_escape(cat)
+    << "</title>\n<style>body{font-family:sans-serif;margin:1.5em;}table{border-collapse:collapse;margin:.5em 0;}"
+       "td,th{border:1px solid #bbb;padding:2px 6px;font-size:90%;}th{background:#eee;}tr.wrong td{background:#fde;}"
+       "img{max-width:100%;}section{border-top:2px solid #ccc;margin-top:1em;}.key span{padding:0 6px;color:#fff;}"
+       "</style></head><body>\n";
+  h << "<h1>ukmd run: " << html_escape(cat) << "</h1>\n<p>input " << html_escape(rec.input.string()) << ", seed "
+    << rec.cfg.seed << ", profile " << html_escape(rec.cfg.profile) << ", " << sum.shapes
+    << " shapes. Frame: the shape frame "
+    << "after pose variation (+Y up); ranges relative to the pose shown (hinges in degrees).</p>\n";
+  h << "<p class=\"key\">Colours: <span style=\"background:#ff8c1a\">moving</span> "
+       "<span style=\"background:#4d80e6\">static</span> <span style=\"background:#e60d0d\">hinge axis</span> "
+       "<span style=\"background:#0dbf1a\">slider axis</span>; rows in pink: predicted type differs from GT.</p>\n";
+  h << "<h2>Evaluation (&sect;7)</h2>\n" << eval_table_html(rep);
+  h << "<h2>Contact sheet</h2>\n" << img_tag(sheet_png, "contact sheet") << "\n";
+  h << shapes_html << "</body></html>\n";
+  return h.str();
+}
+
+}  // namespace
+
+ExportSummary export_run(const fs::path& out, const ExportOptions& opt) {
+  auto log = [&](const std::string& s) {
+    if (opt.log) opt.log(s);
+  };
+  ExportSummary sum;
+  const RunRecord rec = read_run_record(out);
+  log("reloading " + rec.input.string() + " with the run's configuration");
+  const Dataset data = load_run_dataset(rec.input, rec.cfg);
+  const std::vector<ShapeViews> all = read_shape_views(out, data, rec.input);
+  const fs::path ex = out / "export";
+  std::optional<Pictures> pictures;
+  if (opt.png || opt.report) pictures.emplace(opt);
+  for (const ShapeViews& one : all) {
+    if (one.views.empty()) continue;
+    ++sum.shapes;
+    sum.has_gt = sum.has_gt || one.has_gt;
+    std::vector<MobilityEntry> original;
+    if (opt.mobility) {
+      const fs::path mf = one.shape->dir / "mobility_v2.json";
+      original = parse_mobility(read_text_file(mf), mf.string(), true);
     }
-    log("exported " + id);
+    export_model_files(one, original, ex, false, opt, sum);
+    if (opt.gt_files && one.has_gt) export_model_files(one, original, ex / "gt", true, opt, sum);
+    if (pictures) pictures->add(one, ex, sum);
+    log("exported " + one.id);
   }
   if (sum.shapes == 0) throw InputError("[export] " + out.string() + "/shapes holds no shape with parts");
-
-  std::string sheet_png;
-  if (pictures) {
-    sheet_png = png_bytes(contact_sheet(sheet, std::max(1, opt.sheet_columns), sheet_labels));
-    if (opt.png) {
-      put(ex / "png" / "contact_sheet.png", sheet_png);
-      ++sum.pngs;
-    }
+  if (!pictures) return sum;
+  const std::string sheet_png =
+      png_bytes(contact_sheet(pictures->sheet, std::max(1, opt.sheet_columns), pictures->sheet_labels));
+  if (opt.png) {
+    put(ex / "png" / "contact_sheet.png", sheet_png);
+    ++sum.pngs;
   }
-
   if (opt.report) {
-    const std::vector<fs::path> outs = {out};
-    const json rep = evaluate_runs(outs);
-    const std::string cat = run.value("category", std::string());
-    std::ostringstream h;
-    h << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>ukmd report: " << html_escape(cat)
-      << "</title>\n<style>body{font-family:sans-serif;margin:1.5em;}table{border-collapse:collapse;margin:.5em 0;}"
-         "td,th{border:1px solid #bbb;padding:2px 6px;font-size:90%;}th{background:#eee;}tr.wrong td{background:#fde;}"
-         "img{max-width:100%;}section{border-top:2px solid #ccc;margin-top:1em;}.key span{padding:0 6px;color:#fff;}"
-         "</style></head><body>\n";
-    h << "<h1>ukmd run: " << html_escape(cat) << "</h1>\n<p>input " << html_escape(input.string()) << ", seed "
-      << cfg.seed << ", profile " << html_escape(cfg.profile) << ", " << sum.shapes << " shapes. Frame: the shape frame "
-      << "after pose variation (+Y up); ranges relative to the pose shown (hinges in degrees).</p>\n";
-    h << "<p class=\"key\">Colours: <span style=\"background:#ff8c1a\">moving</span> "
-         "<span style=\"background:#4d80e6\">static</span> <span style=\"background:#e60d0d\">hinge axis</span> "
-         "<span style=\"background:#0dbf1a\">slider axis</span>; rows in pink: predicted type differs from GT.</p>\n";
-    h << "<h2>Evaluation (&sect;7)</h2>\n" << eval_table_html(rep);
-    h << "<h2>Contact sheet</h2>\n" << img_tag(sheet_png, "contact sheet") << "\n";
-    h << shapes_html.str() << "</body></html>\n";
     sum.report = out / "report.html";
-    put(sum.report, h.str());
+    put(sum.report, report_html(out, rec, sum, sheet_png, pictures->shapes_html.str()));
   }
   return sum;
 }
