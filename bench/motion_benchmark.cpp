@@ -1,4 +1,4 @@
-// Motion optimisation cost (ALGORITHM.md §4, §9).
+// Motion optimisation cost (pipeline/METHOD.md §4, §9).
 //   BM_MotionProxy/800: the peer's problem (/work/shared/peers/torch/bench_motion.py): one group,
 //     a 1024-point slab part and k = 5 targets rotated about a hinge near +Y by 0.2..1.0 rad,
 //     resampled; axis, centre and angles optimised on the mean Chamfer alone (every prior off,

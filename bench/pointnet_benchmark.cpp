@@ -1,4 +1,4 @@
-// PointNet joint encoder (ALGORITHM.md §5.1, code variant: BN + LeakyReLU after conv3), the
+// PointNet joint encoder (pipeline/METHOD.md §5.1, code variant: BN + LeakyReLU after conv3), the
 // counterpart of /work/shared/peers/torch/bench_pointnet.py ("ukmd" variant).
 //   BM_PointNetForward/B/N/threads:   training-mode forward (batch statistics) without
 //                                     gradients, as the peer's torch.no_grad() forward.

@@ -1,4 +1,4 @@
-// ukmd-inspect: load a PartNet-Mobility category folder (ALGORITHM.md §1-§2) and report what was
+// ukmd-inspect: load a PartNet-Mobility category folder (pipeline/METHOD.md §1-§2) and report what was
 // loaded (shapes, parts, joints, joint types), what was dropped and why, and how long it took.
 //   ukmd-inspect <category folder> [--json] [--pose-level N] [--seed S] [--threads T] ...
 // A folder of category folders (e.g. data/partnet-mobility) gives one summary row per category.
@@ -132,7 +132,8 @@ int main(int argc, char** argv) {
   app.add_option("folder", folder, "category folder (<Category>/<id>/...) or a folder of them")->required();
   app.add_flag("--json", as_json, "print the full report as JSON");
   app.add_option("-o,--output", out_file, "write the report to this file (atomically) instead of stdout");
-  app.add_option("--pose-level", cfg.pose_level, "pose variation level 0..5 (ALGORITHM.md §1.5)")->check(CLI::Range(0, 5));
+  app.add_option("--pose-level", cfg.pose_level, "pose variation level 0..5 (pipeline/METHOD.md §1.5)")
+      ->check(CLI::Range(0, 5));
   app.add_option("--seed", cfg.seed, "random seed");
   app.add_option("--threads", threads, "worker threads (0: all cores)")->check(CLI::Range(0, ukmd::kMaxThreads));
   app.add_option("--category", cfg.category, "expected meta.json model_cat (default: any)");

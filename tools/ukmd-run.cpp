@@ -1,4 +1,4 @@
-// ukmd-run: the whole method on one category folder (ALGORITHM.md §1-§6), see pipeline/run.h.
+// ukmd-run: the whole method on one category folder (pipeline/METHOD.md §1-§6), see pipeline/run.h.
 //   ukmd-run <category folder> -o <out> [--profile paper|fast] [--config file.json] [--seed S]
 //            [--threads T] [--resume | --force] [common overrides]
 //   ukmd-run <folder of categories> -o <out> [--categories A,B]   each category into

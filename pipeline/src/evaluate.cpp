@@ -17,7 +17,7 @@ struct PaperRow {
   const char* category;
   PaperFigures f;
 };
-// ALGORITHM.md §7.1, [S Tab. comparison_basenet / comparison_s2m], "Ours", k = 5.
+// METHOD.md §7.1, [S Tab. comparison_basenet / comparison_s2m], "Ours", k = 5.
 constexpr PaperRow kPaper[] = {
     {"Box", {0.95, 0.92, 0.02, 5.40, 0.45}},          {"Bucket", {1.0, 1.0, 2.73, 4.76, 0.57}},
     {"Clock", {1.0, 1.0, 5.28, 14.64, 0.22}},         {"Door", {0.86, 0.76, 0.01, 13.92, 0.51}},

@@ -1,4 +1,4 @@
-// Oriented boxes fitted to point clouds (ALGORITHM.md §2.4) and the box queries used around
+// Oriented boxes fitted to point clouds (pipeline/METHOD.md §2.4) and the box queries used around
 // them. A Box (types.h) is (R, c, z): R's columns are the axes (world frame), c the centre,
 // z the half-extents; local coordinates of x are R^T (x - c).
 //   min_volume_box  trimesh.bounds.oriented_bounds: over every hull-face normal, the minimum-

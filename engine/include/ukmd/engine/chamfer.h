@@ -1,4 +1,4 @@
-// Squared bidirectional Chamfer distance (ALGORITHM.md §0), batched over many cloud pairs:
+// Squared bidirectional Chamfer distance (pipeline/METHOD.md §0), batched over many cloud pairs:
 //   CD(X, Y) = mean_{x in X} min_{y in Y} |x - y|^2 + mean_{y in Y} min_{x in X} |x - y|^2.
 // The forward pass keeps the nearest-neighbour index of every point both ways, so the
 // backward pass is O(#X + #Y) gathers: d/dx |x - y|^2 = 2 (x - y).

@@ -1,4 +1,4 @@
-// Connected components of a point cloud under a distance threshold (ALGORITHM.md §2.5): points
+// Connected components of a point cloud under a distance threshold (pipeline/METHOD.md §2.5): points
 // closer than `threshold` are joined, and components are the transitive closure. Built from
 // KD-tree radius queries plus a union-find, O(#X log #X + edges) instead of the reference's
 // O(n^2) distance matrix. Labels are deterministic: component k is the one whose smallest point

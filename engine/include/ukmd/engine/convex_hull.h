@@ -1,4 +1,4 @@
-// Convex hulls, the first step of every box fit (ALGORITHM.md §2.4).
+// Convex hulls, the first step of every box fit (pipeline/METHOD.md §2.4).
 //   convex_hull_3d: quickhull in double precision with a thick-plane tolerance, returning the
 //     hull as outward-oriented triangles over the input's point indices. A point within `eps`
 //     of the current hull counts as inside, so coplanar and duplicate points never become

@@ -1,4 +1,4 @@
-// Points against an oriented box, and the swept-box loss terms of ALGORITHM.md §4.5-4.7,
+// Points against an oriented box, and the swept-box loss terms of pipeline/METHOD.md §4.5-4.7,
 // each as a forward value plus an analytic backward (vectorised over points).
 // A box (R, c, z) has local coordinates u = R^T (x - c). Per point:
 //   inside depth  min_a (z_a - |u_a|) when u is inside, else 0;

@@ -22,7 +22,7 @@ namespace ukmd {
 Points sample_surface(const Mesh& mesh, int64_t n, Rng& rng, std::vector<int32_t>* face = nullptr);
 
 // n rows drawn uniformly with replacement from `X` (#X x 3, #X > 0 when n > 0); used to
-// resample the in-box base points back to a fixed count (ALGORITHM.md §2 step 3).
+// resample the in-box base points back to a fixed count (pipeline/METHOD.md §2 step 3).
 Points resample_with_replacement(const Points& X, int64_t n, Rng& rng);
 
 }  // namespace ukmd

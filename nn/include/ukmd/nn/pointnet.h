@@ -1,4 +1,4 @@
-// PointNetEncoder: the UKMD joint encoder (ALGORITHM.md §5.1, xxh43/UKMD models.py
+// PointNetEncoder: the UKMD joint encoder (pipeline/METHOD.md §5.1, xxh43/UKMD models.py
 // JointEncoder). Input [b, n, 4]: xyz and a flag channel (0 moving part, 1 base part), raw
 // coordinates. With the default config:
 //   dense 4->64 + BN + LeakyReLU(0.2), 64->128 + BN + LReLU, 128->512 + BN + LReLU,

@@ -1,5 +1,5 @@
 // Dataset loading: a category folder of PartNet-Mobility objects -> Shapes and Joints, following
-// ALGORITHM.md §1 and §2 (per shape, in this order):
+// METHOD.md §1 and §2 (per shape, in this order):
 //   read files (mobility.h) -> range check (§1.3) -> roots (§1.4) -> pre graph + pose variation
 //   (§1.5) [-> up rotation, G3] -> roots again -> part filters (§1.6) -> geometric graph (§1.7)
 //   -> joints (§2).

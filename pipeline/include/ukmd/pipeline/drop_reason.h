@@ -1,5 +1,5 @@
 // Why a shape or a part did not make it into a Dataset. Every skip the loader makes (bad input
-// files, the filters and shape-level drops of ALGORITHM.md §1.3, §1.6, §1.7, §2 and G23) is
+// files, the filters and shape-level drops of METHOD.md §1.3, §1.6, §1.7, §2 and G23) is
 // recorded as a Drop carrying one DropReason. The reason strings are stable identifiers: tools
 // print them, JSON reports carry them, and scripts may count them, so never rename one.
 #pragma once

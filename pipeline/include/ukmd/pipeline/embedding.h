@@ -1,4 +1,4 @@
-// Joint embedding of the iterative stage (ALGORITHM.md §5.1, §5.3, §5.4): one PointNet encoder
+// Joint embedding of the iterative stage (METHOD.md §5.1, §5.3, §5.4): one PointNet encoder
 // (nn/pointnet.h) per motion type maps a joint to a 48-d code; its distances, scaled by a
 // trainable alpha, are fitted to the motion errors err_st = 1000 L_st of the last iteration,
 // and the targets of the next iteration are sampled by code distance among the source's

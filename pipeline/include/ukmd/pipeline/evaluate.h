@@ -1,4 +1,4 @@
-// Evaluation (ALGORITHM.md §7, [C accuracy.py]) of a run's per-part predictions against the
+// Evaluation (METHOD.md §7, [C accuracy.py]) of a run's per-part predictions against the
 // ground truth kept beside them (ukmd-run's shapes/<id>.json, all in the shape frame).
 //   type accuracy   pred type == GT type over the parts evaluated; without static, GT-static
 //                   parts are skipped (a GT-moving part predicted static still counts wrong)

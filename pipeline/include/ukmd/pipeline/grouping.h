@@ -1,4 +1,4 @@
-// Initial embedding and grouping (ALGORITHM.md §3, [C train.py:pre_train_func,
+// Initial embedding and grouping (METHOD.md §3, [C train.py:pre_train_func,
 // compute_transformation.py]): every ordered pair of joints s -> t (t = s included) is aligned
 // by a rigid model, and each source keeps the 16 joints that align best as its cluster; all
 // later target choices draw from these clusters.

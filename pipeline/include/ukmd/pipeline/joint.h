@@ -1,4 +1,4 @@
-// Joint: the unit every later stage works on (ALGORITHM.md §2). One joint per kept part p of a
+// Joint: the unit every later stage works on (METHOD.md §2). One joint per kept part p of a
 // shape: the geometry that moves with p (moving group -> cloud M and its oriented box), the
 // geometry it moves against (base cloud B from p's largest neighbours, inside the largest
 // neighbour's Y-aligned box, and B's Y-aligned box), point-component counts, contact points,

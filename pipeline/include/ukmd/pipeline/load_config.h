@@ -1,6 +1,6 @@
-// LoadConfig: every knob of dataset loading and joint construction (ALGORITHM.md §1, §2) in one
+// LoadConfig: every knob of dataset loading and joint construction (METHOD.md §1, §2) in one
 // typed table, built by a tool and passed by const& (libraries never read argv or env).
-// Defaults reproduce the released code ("parity"); the improvement flags of ALGORITHM.md §10
+// Defaults reproduce the released code ("parity"); the improvement flags of METHOD.md §10
 // (G3, G5, G24) are named after their gap and default to the code's behaviour unless noted.
 // All lengths are in the dataset's own units (no normalisation anywhere, §0).
 #pragma once

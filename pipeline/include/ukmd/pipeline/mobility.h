@@ -1,4 +1,4 @@
-// Reading one PartNet-Mobility object folder (ALGORITHM.md §1.1-§1.3):
+// Reading one PartNet-Mobility object folder (METHOD.md §1.1-§1.3):
 //   mobility_v2.json   one entry per articulated part, in file order: `joint`, `parts[].id`
 //                      (result.json node ids), `jointData.axis{origin,direction}`, `limit`
 //   result.json        the PartNet hierarchy; `objs` (mesh names) are collected over the whole

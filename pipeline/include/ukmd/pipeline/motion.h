@@ -1,4 +1,4 @@
-// Motion optimisation of joint groups (ALGORITHM.md §4, §6.1): for a source joint and k
+// Motion optimisation of joint groups (METHOD.md §4, §6.1): for a source joint and k
 // target joints, find the shared motion (hinge axis and pivot, or slider direction) and the
 // per-target value (angle or displacement) that turn the source into each target, with local
 // and global alignment and box deformers absorbing the rest (motion_loss.h).

@@ -1,4 +1,4 @@
-// Typed configuration of the motion optimisation (ALGORITHM.md §4, §6.1, §11): loss weights,
+// Typed configuration of the motion optimisation (METHOD.md §4, §6.1, §11): loss weights,
 // schedules, initialisation families, term switches (for ablations) and the two profiles.
 //   paper  the released code's epochs, restarts and initialisations exactly (§11 values).
 //   fast   the same model and loss, less work: early stop on convergence, a coarse phase on

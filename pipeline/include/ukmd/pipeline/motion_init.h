@@ -1,4 +1,4 @@
-// Initial motions and axis snapping (ALGORITHM.md §4.8, §4.9, §2.4).
+// Initial motions and axis snapping (METHOD.md §4.8, §4.9, §2.4).
 //   Initial axes: the three axes of the moving part's Y-aligned box, by descending
 //   half-extent (hinges use 3, sliders 2; the paper's minimum-volume box is not what the code
 //   uses, G27). Initial pivots: the OBB key points, i.e. the OBB centre followed by the face

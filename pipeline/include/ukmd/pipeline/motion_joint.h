@@ -1,4 +1,4 @@
-// The input of the motion optimisation: one joint as ALGORITHM.md §2 builds it (moving cloud,
+// The input of the motion optimisation: one joint as METHOD.md §2 builds it (moving cloud,
 // base cloud, their boxes and the contact multisets), reduced to what §4 reads. A later stage
 // fills it from the dataset's Joint; make_motion_joint builds one from two clouds alone, with
 // the engine's box fits (§2.4) and the contact rule of §2.6 (contact_indices, joint.h).

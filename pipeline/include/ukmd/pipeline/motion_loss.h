@@ -1,4 +1,4 @@
-// The per-pair motion loss L_st of ALGORITHM.md §4.3-4.7 (source joint s, target joint t):
+// The per-pair motion loss L_st of METHOD.md §4.3-4.7 (source joint s, target joint t):
 //   transform   M4 = Bx_m(G(L(J(M_s)))),  B4 = Bx_b(G(B_s))   (§4.3, §4.4)
 //   L_st = CD(M4, M_t)/|z^m_t|^2 + CD(B4, B_t)/|z^b_t|^2      reconstruction
 //        + small-motion + local-alignment + collision (swept, relative to the rest pose)

@@ -1,4 +1,4 @@
-// Target pre-alignment about world +Y (ALGORITHM.md §4.2, [C compute_common.py:global_pre_align]):
+// Target pre-alignment about world +Y (METHOD.md §4.2, [C compute_common.py:global_pre_align]):
 // each target's clouds move by x -> R_y(phi) x + v (rotation about the world origin) to match
 // the fixed source, before the motion fit.
 //   option 1  base only: 4 restarts phi0 in {0, pi/2, pi, 3pi/2}, v0 = 0, Adam lr 0.01 for 700

@@ -1,4 +1,4 @@
-// Range of motion, valid targets, bins and confidence from a validation run (ALGORITHM.md
+// Range of motion, valid targets, bins and confidence from a validation run (METHOD.md
 // §6.3, [C resolve.py:resolve_validations]). A target is valid when its error 1000*L_st is
 // below 50; the range spans the valid values and always contains 0 (the current pose); each
 // valid value goes to its nearest bin marker (0.1 rad over [-2pi, 2pi) for hinges, 0.04 over

@@ -1,4 +1,4 @@
-// Part graphs of one shape: which parts touch. Two are built (ALGORITHM.md §1.2, §1.5, §1.7):
+// Part graphs of one shape: which parts touch. Two are built (METHOD.md §1.2, §1.5, §1.7):
 //   * the "pre" graph, standing in for the reference's precomputed SSTK connectivity, used only
 //     to find the parts a moving part carries during pose variation (over all unfiltered parts);
 //   * the geometric graph of §1.7 over the filtered parts, from which joints are built.

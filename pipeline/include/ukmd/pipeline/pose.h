@@ -1,4 +1,4 @@
-// Pose variation and root labelling (ALGORITHM.md §1.4, §1.5, G3, G4, G5).
+// Pose variation and root labelling (METHOD.md §1.4, §1.5, G3, G4, G5).
 // Root: a part whose lowest sample lies in the bottom band of the shape height. Pose variation:
 // each movable part p, in index order, is moved by an offset s ~ U[0.2 L min, 0.2 L max] along
 // its own GT joint, together with the parts it carries (if p is a non-root cut vertex of the pre

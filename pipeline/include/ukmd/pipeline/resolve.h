@@ -1,4 +1,4 @@
-// Resolution (ALGORITHM.md §6.2 - §6.5, [C resolve.py]): from every iteration's annotation and
+// Resolution (METHOD.md §6.2 - §6.5, [C resolve.py]): from every iteration's annotation and
 // validation of each joint, pick one potential motion per type, choose the joint's type by
 // confidence, then decide per part of a shape whether it moves at all.
 //   §6.2  per type: the iteration it* >= first_iteration with the smallest group error E_g [C]

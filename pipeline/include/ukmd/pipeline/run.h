@@ -1,4 +1,4 @@
-// The whole method on one category folder, end to end (ALGORITHM.md §1 - §6, §8):
+// The whole method on one category folder, end to end (METHOD.md §1 - §6, §8):
 //   load (dataset.h) -> grouping (§3, grouping.h) -> for it = 0 .. iterations-1, for each type
 //   (rotation, then translation): targets (it 0: the first k cluster members; it >= 1: sampled
 //   with that type's encoder, §5.3), motion fit (§4, motion.h), encoder training (§5.4, it >= 1),

@@ -1,4 +1,4 @@
-// RunConfig: every knob of a whole-category run (ALGORITHM.md §3, §5, §6, §7) in one typed
+// RunConfig: every knob of a whole-category run (METHOD.md §3, §5, §6, §7) in one typed
 // table, built by a tool (ukmd-run) and passed by const&. Libraries never read argv or env.
 // Two profiles:
 //   paper  the released code's schedule exactly (xxh43/UKMD @cfcf14b, the [C] values of §11):

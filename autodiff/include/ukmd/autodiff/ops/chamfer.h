@@ -1,4 +1,4 @@
-// Squared bidirectional Chamfer distance as a tape op (ALGORITHM.md §0), over the engine
+// Squared bidirectional Chamfer distance as a tape op (pipeline/METHOD.md §0), over the engine
 // kernel (engine/chamfer.h): CD(X, Y) = mean_x min_y |x-y|^2 + mean_y min_x |x-y|^2.
 // The forward saves only the nearest-neighbour indices (both ways); the backward scatters
 //   dX_i += g (2/|X|) (x_i - y_nn(i)),  dY_nn(i) -= same,  and symmetrically for each y.

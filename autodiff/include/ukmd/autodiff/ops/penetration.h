@@ -1,4 +1,4 @@
-// The swept-box loss terms of ALGORITHM.md §4.5-4.7 as tape ops, over the engine kernels
+// The swept-box loss terms of pipeline/METHOD.md §4.5-4.7 as tape ops, over the engine kernels
 // (engine/penetration.h), each one fused node with the engine's analytic backward:
 //   swept_collision    Col = (1/10) mean_t sum_x pen(x; box moved by t)^2      (L_col inside)
 //   swept_box_detach   (1/10) mean_t mean of the 50 smallest out^2(x; moved box) (slider L_det)
