@@ -32,19 +32,24 @@ namespace {
 // rotation) leaves the random choices of every other step unchanged.
 enum Stream : uint64_t { kRoots0 = 1, kPreGraph, kPose, kUp, kRoots1, kFilter, kGraph, kJoints };
 
-void process_shape(const fs::path& dir, const LoadConfig& cfg, Shape& shape, std::vector<Joint>& joints,
-                   std::vector<Drop>& drops) {
-  const std::string id = dir.filename().string();
-  const Rng rng = Rng(cfg.seed).split(shape_stream(id));
-  RawShape raw = read_raw_shape(dir, cfg.unknown_joint_as_static);
-  if (!cfg.category.empty() && raw.category != cfg.category)
-    throw ShapeSkipped(DropReason::kCategoryMismatch, (dir / "meta.json").string() + ": model_cat '" +
-                                                          raw.category + "', expected '" + cfg.category + "'");
-  const int32_t n = static_cast<int32_t>(raw.parts.size());
-  std::vector<Mesh> meshes(static_cast<size_t>(n));
-  std::vector<GroundTruth> gt(static_cast<size_t>(n));
-  std::vector<std::string> names(static_cast<size_t>(n));
-  for (int32_t k = 0; k < n; ++k) {
+// A shape's parts as read, before filtering: meshes, ground truth and names by mobility index.
+struct LoadedParts {
+  std::vector<Mesh> meshes;
+  std::vector<GroundTruth> gt;
+  std::vector<std::string> names;
+  std::vector<const Mesh*> ptrs() const {
+    std::vector<const Mesh*> v;
+    for (const Mesh& m : meshes) v.push_back(&m);
+    return v;
+  }
+};
+
+// §1.3: every part's mesh, ground truth and name; a movable part whose range excludes its
+// rest pose skips the shape.
+LoadedParts take_parts(const fs::path& dir, RawShape& raw) {
+  const size_t n = raw.parts.size();
+  LoadedParts lp{std::vector<Mesh>(n), std::vector<GroundTruth>(n), std::vector<std::string>(n)};
+  for (size_t k = 0; k < n; ++k) {
     const GroundTruth& g = raw.parts[k].entry.gt;
     if (g.movable() && !range_contains_rest(g.min, g.max)) {
       std::ostringstream os;
@@ -52,71 +57,63 @@ void process_shape(const fs::path& dir, const LoadConfig& cfg, Shape& shape, std
          << raw.parts[k].entry.joint << ") range [" << g.min << ", " << g.max << "] excludes the rest pose";
       throw ShapeSkipped(DropReason::kRangeExcludesRest, os.str());
     }
-    meshes[k] = std::move(raw.parts[k].mesh);
-    gt[k] = g;
-    names[k] = raw.parts[k].entry.name;
+    lp.meshes[k] = std::move(raw.parts[k].mesh);
+    lp.gt[k] = g;
+    lp.names[k] = raw.parts[k].entry.name;
   }
-  auto mesh_ptrs = [&] {
-    std::vector<const Mesh*> v;
-    for (const Mesh& m : meshes) v.push_back(&m);
-    return v;
-  };
+  return lp;
+}
 
-  // §1.4, §1.5 (and G3): on all parts.
-  const std::vector<bool> roots0 = label_roots(mesh_ptrs(), cfg.root_samples, cfg.root_band, rng.split(kRoots0));
-  const auto ptrs0 = mesh_ptrs();
-  const PartGraph pre = pre_part_graph(ptrs0, names, cfg, rng.split(kPreGraph));
-  const auto carried = vary_pose(meshes, gt, roots0, pre, cfg.pose_level, cfg.fix_slider_child_centre, rng.split(kPose));
-  if (cfg.random_up_rotation) {
-    Rng up = rng.split(kUp);
-    shape.up_rotation = apply_up_rotation(meshes, gt, up);
-  }
-  const std::vector<bool> roots1 = label_roots(mesh_ptrs(), cfg.root_samples, cfg.root_band, rng.split(kRoots1));
-
-  // §1.6 filters.
-  const Rng frng = rng.split(kFilter);
+// §1.6: the parts that pass the filters (finite samples, one point component, not too small
+// against the whole shape), in mobility order; each other part is dropped with its reason.
+std::vector<int32_t> filter_parts(const std::string& id, const LoadedParts& lp, const LoadConfig& cfg, const Rng& frng,
+                                  std::vector<Drop>& drops) {
+  const int32_t n = int32_t(lp.meshes.size());
+  const auto ptrs = lp.ptrs();
+  Rng r0 = frng.split(0);
+  const Mesh whole = merge_meshes(std::span<const Mesh* const>(ptrs));
+  const float S = min_volume_box(sample_surface(whole, cfg.filter_samples, r0)).z.maxCoeff();
+  std::vector<int> verdict(static_cast<size_t>(n), -1);  // -1 kept, else DropReason
+  std::vector<std::string> why(static_cast<size_t>(n));
+  parallel_for(0, n, [&](int64_t k) {
+    Rng r = frng.split(static_cast<uint64_t>(k) + 1);
+    const Points pc = sample_surface(lp.meshes[k], cfg.filter_samples, r);
+    if (!pc.allFinite()) {
+      verdict[k] = static_cast<int>(DropReason::kPartNonFinite);
+      return;
+    }
+    const int32_t comps = count_point_components(pc);
+    if (comps >= 2) {
+      verdict[k] = static_cast<int>(DropReason::kPartMultiComponent);
+      why[k] = std::to_string(comps) + " point components";
+      return;
+    }
+    const double ratio = min_volume_box(pc).z.maxCoeff() / S;
+    if (ratio < cfg.small_part_ratio) {
+      verdict[k] = static_cast<int>(DropReason::kPartTooSmall);
+      why[k] = "size ratio " + std::to_string(ratio) + " < " + std::to_string(cfg.small_part_ratio);
+    }
+  });
   std::vector<int32_t> kept;
-  {
-    const auto ptrs = mesh_ptrs();
-    Rng r0 = frng.split(0);
-    const Mesh whole = merge_meshes(std::span<const Mesh* const>(ptrs));
-    const float S = min_volume_box(sample_surface(whole, cfg.filter_samples, r0)).z.maxCoeff();
-    std::vector<int> verdict(static_cast<size_t>(n), -1);  // -1 kept, else DropReason
-    std::vector<std::string> why(static_cast<size_t>(n));
-    parallel_for(0, n, [&](int64_t k) {
-      Rng r = frng.split(static_cast<uint64_t>(k) + 1);
-      const Points pc = sample_surface(meshes[k], cfg.filter_samples, r);
-      if (!pc.allFinite()) {
-        verdict[k] = static_cast<int>(DropReason::kPartNonFinite);
-        return;
-      }
-      const int32_t comps = count_point_components(pc);
-      if (comps >= 2) {
-        verdict[k] = static_cast<int>(DropReason::kPartMultiComponent);
-        why[k] = std::to_string(comps) + " point components";
-        return;
-      }
-      const double ratio = min_volume_box(pc).z.maxCoeff() / S;
-      if (ratio < cfg.small_part_ratio) {
-        verdict[k] = static_cast<int>(DropReason::kPartTooSmall);
-        why[k] = "size ratio " + std::to_string(ratio) + " < " + std::to_string(cfg.small_part_ratio);
-      }
-    });
-    for (int32_t k = 0; k < n; ++k) {
-      if (verdict[k] < 0) {
-        kept.push_back(k);
-      } else {
-        drops.push_back({id, k, static_cast<DropReason>(verdict[k]),
-                         "entry " + std::to_string(k) + " ('" + names[k] + "')" + (why[k].empty() ? "" : ": " + why[k])});
-      }
+  for (int32_t k = 0; k < n; ++k) {
+    if (verdict[k] < 0) {
+      kept.push_back(k);
+    } else {
+      drops.push_back({id, k, static_cast<DropReason>(verdict[k]),
+                       "entry " + std::to_string(k) + " ('" + lp.names[k] + "')" + (why[k].empty() ? "" : ": " + why[k])});
     }
   }
   if (kept.size() <= 1)
     throw ShapeSkipped(DropReason::kTooFewParts,
                        std::to_string(kept.size()) + " of " + std::to_string(n) + " parts left after filtering");
+  return kept;
+}
 
-  // Renumber the kept parts 0..m-1.
-  const int32_t m = static_cast<int32_t>(kept.size());
+// The kept parts renumbered 0..m-1, with their meshes, measures, root labels, ground truth
+// and the parts each one carries (§1.5) in the new numbering.
+void make_parts(RawShape& raw, LoadedParts& lp, std::span<const int32_t> kept, const std::vector<bool>& roots,
+                const std::vector<std::vector<int32_t>>& carried, Shape& shape) {
+  const int32_t n = int32_t(lp.meshes.size()), m = int32_t(kept.size());
   std::vector<int32_t> new_id(static_cast<size_t>(n), -1);
   for (int32_t i = 0; i < m; ++i) new_id[kept[i]] = i;
   shape.parts.resize(static_cast<size_t>(m));
@@ -130,22 +127,19 @@ void process_shape(const fs::path& dir, const LoadConfig& cfg, Shape& shape, std
     p.name = rp.entry.name;
     p.joint = rp.entry.joint;
     p.objs = std::move(rp.objs);
-    p.mesh = std::move(meshes[k]);
+    p.mesh = std::move(lp.meshes[k]);
     p.area = surface_area(p.mesh);
     p.aabb = bounding_box(p.mesh);
-    p.is_root = roots1[k];
-    p.gt = gt[k];
+    p.is_root = roots[k];
+    p.gt = lp.gt[k];
     for (int32_t q : carried[k])
       if (new_id[q] >= 0) p.carried.push_back(new_id[q]);
   }
-  if (cfg.relabel_roots_after_filter) {
-    std::vector<const Mesh*> ptrs;
-    for (const Part& p : shape.parts) ptrs.push_back(&p.mesh);
-    const auto roots = label_roots(ptrs, cfg.root_samples, cfg.root_band, rng.split(kRoots1).split(1));
-    for (int32_t i = 0; i < m; ++i) shape.parts[i].is_root = roots[i];
-  }
+}
 
-  // §1.7 graph, §2 joints.
+// §1.7 graph and §2 joints of the kept parts; a graph without edges or with a part that
+// touches nothing skips the shape.
+void graph_and_joints(const LoadConfig& cfg, const Rng& rng, Shape& shape, std::vector<Joint>& joints) {
   std::vector<const Mesh*> kept_ptrs;
   for (const Part& p : shape.parts) kept_ptrs.push_back(&p.mesh);
   shape.graph = geometric_part_graph(kept_ptrs, cfg.graph_samples, cfg.graph_threshold, cfg.graph_fresh_samples,
@@ -159,12 +153,41 @@ void process_shape(const fs::path& dir, const LoadConfig& cfg, Shape& shape, std
   }
   shape.cut_parts = articulation_points(shape.graph);
   joints = build_joints(shape.parts, shape.graph, cfg, rng.split(kJoints));
-  for (Joint& j : joints) j.shape_id = id;
+}
 
+void process_shape(const fs::path& dir, const LoadConfig& cfg, Shape& shape, std::vector<Joint>& joints,
+                   std::vector<Drop>& drops) {
+  const std::string id = dir.filename().string();
+  const Rng rng = Rng(cfg.seed).split(shape_stream(id));
+  RawShape raw = read_raw_shape(dir, cfg.unknown_joint_as_static);
+  if (!cfg.category.empty() && raw.category != cfg.category)
+    throw ShapeSkipped(DropReason::kCategoryMismatch, (dir / "meta.json").string() + ": model_cat '" +
+                                                          raw.category + "', expected '" + cfg.category + "'");
+  LoadedParts lp = take_parts(dir, raw);
+  // §1.4, §1.5 (and G3): on all parts.
+  const std::vector<bool> roots0 = label_roots(lp.ptrs(), cfg.root_samples, cfg.root_band, rng.split(kRoots0));
+  const PartGraph pre = pre_part_graph(lp.ptrs(), lp.names, cfg, rng.split(kPreGraph));
+  const auto carried =
+      vary_pose(lp.meshes, lp.gt, roots0, pre, cfg.pose_level, cfg.fix_slider_child_centre, rng.split(kPose));
+  if (cfg.random_up_rotation) {
+    Rng up = rng.split(kUp);
+    shape.up_rotation = apply_up_rotation(lp.meshes, lp.gt, up);
+  }
+  const std::vector<bool> roots1 = label_roots(lp.ptrs(), cfg.root_samples, cfg.root_band, rng.split(kRoots1));
+  const std::vector<int32_t> kept = filter_parts(id, lp, cfg, rng.split(kFilter), drops);
+  make_parts(raw, lp, kept, roots1, carried, shape);
+  if (cfg.relabel_roots_after_filter) {
+    std::vector<const Mesh*> ptrs;
+    for (const Part& p : shape.parts) ptrs.push_back(&p.mesh);
+    const auto roots = label_roots(ptrs, cfg.root_samples, cfg.root_band, rng.split(kRoots1).split(1));
+    for (size_t i = 0; i < shape.parts.size(); ++i) shape.parts[i].is_root = roots[i];
+  }
+  graph_and_joints(cfg, rng, shape, joints);
+  for (Joint& j : joints) j.shape_id = id;
   shape.id = id;
   shape.dir = dir;
   shape.category = raw.category;
-  shape.num_mobility_parts = n;
+  shape.num_mobility_parts = int32_t(raw.parts.size());
   shape.num_joints = static_cast<int32_t>(joints.size());
   if (!cfg.keep_meshes)
     for (Part& p : shape.parts) p.mesh = Mesh{};
