@@ -260,28 +260,55 @@ MotionFit fit_motion_run(const MotionJoint& source, std::span<const MotionJoint*
   return f;
 }
 
-std::vector<MotionFit> fit_motion(std::span<const MotionJoint> joints,
-                                  std::span<const MotionGroup> groups, const MotionConfig& cfg,
-                                  MotionStats* stats) {
-  const int G = static_cast<int>(groups.size());
-  const bool hinge = cfg.type == MotionType::kRotation;
+namespace {
+
+// The pre-alignment options a fit tries: 1, 2 (hinges only) or 0 (none).
+std::vector<int> prealign_options(const MotionConfig& cfg) {
   std::vector<int> options;
   if (cfg.prealign_option1) options.push_back(1);
-  if (cfg.prealign_option2 && hinge) options.push_back(2);
+  if (cfg.prealign_option2 && cfg.type == MotionType::kRotation) options.push_back(2);
   if (options.empty()) options.push_back(0);  // no pre-alignment
-  const int no = static_cast<int>(options.size());
+  return options;
+}
+
+void check_groups(std::span<const MotionJoint> joints, std::span<const MotionGroup> groups) {
   for (const auto& g : groups) {
     UKMD_CHECK(!g.targets.empty(), "[pipeline] fit_motion: a group without targets");
     UKMD_CHECK(g.source >= 0 && g.source < int32_t(joints.size()), "[pipeline] fit_motion: bad source");
     for (int32_t t : g.targets)
       UKMD_CHECK(t >= 0 && t < int32_t(joints.size()), "[pipeline] fit_motion: bad target " << t);
   }
-  const bool fast = cfg.profile == MotionProfile::Fast && cfg.coarse_points > 0 && cfg.coarse_epochs > 0;
+}
 
-  // ---- pre-alignment and the per-run data
-  std::vector<std::vector<std::vector<PreAlign>>> pre(static_cast<size_t>(G), std::vector<std::vector<PreAlign>>(static_cast<size_t>(no)));
-  std::vector<SourceF> src(static_cast<size_t>(G)), src_c(fast ? static_cast<size_t>(G) : 0);
-  std::vector<std::vector<std::vector<TargetF>>> tgt(static_cast<size_t>(G)), tgt_c(static_cast<size_t>(G));
+// What the runs of every group read: per group the source and, per option, the pre-aligned
+// targets, at full resolution and (fast profile) on the coarse subsets.
+struct GroupData {
+  std::vector<int> options;
+  bool fast = false;
+  std::vector<std::vector<std::vector<PreAlign>>> pre;  // [group][option][target]
+  std::vector<SourceF> src, src_c;
+  std::vector<std::vector<std::vector<TargetF>>> tgt, tgt_c;  // [group][option][target]
+
+  int option_index(int option) const {
+    return static_cast<int>(std::find(options.begin(), options.end(), option) - options.begin());
+  }
+  RunData data_for(const Run& r, bool coarse) const {
+    RunData d;
+    const int o = option_index(r.option);
+    d.src = coarse ? &src_c[r.group] : &src[r.group];
+    for (const auto& t : coarse ? tgt_c[r.group][o] : tgt[r.group][o]) d.tgts.push_back(&t);
+    return d;
+  }
+};
+
+// §4.1, §4.2: pre-alignment of every group's targets and the packed clouds.
+void prepare_group_data(std::span<const MotionJoint> joints, std::span<const MotionGroup> groups,
+                        const MotionConfig& cfg, MotionStats* stats, GroupData& d) {
+  const int G = static_cast<int>(groups.size()), no = static_cast<int>(d.options.size());
+  const bool fast = d.fast;
+  d.pre.assign(size_t(G), std::vector<std::vector<PreAlign>>(size_t(no)));
+  d.src.resize(size_t(G)), d.src_c.resize(fast ? size_t(G) : 0);
+  d.tgt.resize(size_t(G)), d.tgt_c.resize(size_t(G));
   Rng base_rng(cfg.seed);
   for (int g = 0; g < G; ++g) {
     const MotionGroup& grp = groups[g];
@@ -289,117 +316,127 @@ std::vector<MotionFit> fit_motion(std::span<const MotionJoint> joints,
     const int k = static_cast<int>(grp.targets.size());
     std::vector<const MotionJoint*> tptr;
     for (int32_t t : grp.targets) tptr.push_back(&joints[t]);
-    src[g].build(S, cfg, nullptr, nullptr);
-    std::vector<int32_t> sm, sb;
+    d.src[g].build(S, cfg, nullptr, nullptr);
     if (fast) {
-      sm = subset(S.moving.rows(), cfg.coarse_points, base_rng.split(uint64_t(grp.source) * 2));
-      sb = subset(S.base.rows(), cfg.coarse_points, base_rng.split(uint64_t(grp.source) * 2 + 1));
-      src_c[g].build(S, cfg, &sm, &sb);
+      const auto sm = subset(S.moving.rows(), cfg.coarse_points, base_rng.split(uint64_t(grp.source) * 2));
+      const auto sb = subset(S.base.rows(), cfg.coarse_points, base_rng.split(uint64_t(grp.source) * 2 + 1));
+      d.src_c[g].build(S, cfg, &sm, &sb);
     }
-    tgt[g].resize(static_cast<size_t>(no)), tgt_c[g].resize(static_cast<size_t>(no));
+    d.tgt[g].resize(size_t(no)), d.tgt_c[g].resize(size_t(no));
     for (int o = 0; o < no; ++o) {
-      if (options[o] > 0) {
-        pre[g][o] = prealign_targets(S, tptr, options[o], cfg.prealign);
+      auto& pre = d.pre[g][o];
+      if (d.options[o] > 0) {
+        pre = prealign_targets(S, tptr, d.options[o], cfg.prealign);
         if (stats)
-          for (const auto& p : pre[g][o]) stats->prealign_steps += p.steps;
+          for (const auto& p : pre) stats->prealign_steps += p.steps;
       } else {
-        pre[g][o].assign(static_cast<size_t>(k), PreAlign{});
+        pre.assign(size_t(k), PreAlign{});
       }
-      tgt[g][o].resize(static_cast<size_t>(k));
-      if (fast) tgt_c[g][o].resize(static_cast<size_t>(k));
+      d.tgt[g][o].resize(size_t(k));
+      if (fast) d.tgt_c[g][o].resize(size_t(k));
       for (int i = 0; i < k; ++i) {
-        const MotionJoint moved = apply_prealign(*tptr[i], pre[g][o][i]);
-        tgt[g][o][i].build(moved, nullptr, nullptr);
-        if (fast) {
-          const uint64_t key = uint64_t(grp.targets[i]) * 2;
-          const auto tm = subset(moved.moving.rows(), cfg.coarse_points, base_rng.split(key));
-          const auto tb = subset(moved.base.rows(), cfg.coarse_points, base_rng.split(key + 1));
-          tgt_c[g][o][i].build(moved, &tm, &tb);
-        }
+        const MotionJoint moved = apply_prealign(*tptr[i], pre[i]);
+        d.tgt[g][o][i].build(moved, nullptr, nullptr);
+        if (!fast) continue;
+        const uint64_t key = uint64_t(grp.targets[i]) * 2;
+        const auto tm = subset(moved.moving.rows(), cfg.coarse_points, base_rng.split(key));
+        const auto tb = subset(moved.base.rows(), cfg.coarse_points, base_rng.split(key + 1));
+        d.tgt_c[g][o][i].build(moved, &tm, &tb);
       }
     }
   }
+}
 
-  // ---- runs: group-major, then option, then init
-  std::vector<Run> runs;
-  std::vector<std::vector<int>> group_runs(static_cast<size_t>(G));
-  for (int g = 0; g < G; ++g) {
-    const MotionJoint& S = joints[groups[g].source];
-    const auto inits = motion_inits(S, cfg);
-    const int k = static_cast<int>(groups[g].targets.size());
-    for (int o = 0; o < no; ++o)
-      for (int i = 0; i < static_cast<int>(inits.size()); ++i) {
-        group_runs[g].push_back(static_cast<int>(runs.size()));
-        runs.push_back(make_run(g, i, options[o], k, inits[i].axis, inits[i].pivot, cfg, false));
-      }
-  }
-  auto option_index = [&](int option) {
-    return static_cast<int>(std::find(options.begin(), options.end(), option) - options.begin());
-  };
-  auto data_for = [&](const Run& r, bool coarse) {
-    RunData d;
-    const int o = option_index(r.option);
-    d.src = coarse ? &src_c[r.group] : &src[r.group];
-    for (auto& t : coarse ? tgt_c[r.group][o] : tgt[r.group][o]) d.tgts.push_back(&t);
-    return d;
-  };
+// §4.8 schedule over all runs (group-major, then option, then init). Fast profile: a coarse
+// phase, then the best keep_inits runs of each group by coarse E_g go on at full resolution.
+void run_schedule(std::vector<Run>& runs, const std::vector<std::vector<int>>& group_runs, const GroupData& d,
+                  const MotionConfig& cfg) {
   auto launch = [&](const std::vector<int>& which, bool coarse, int epochs, bool converge) {
     std::vector<Run*> rp;
     std::vector<RunData> dd;
-    for (int i : which) rp.push_back(&runs[i]), dd.push_back(data_for(runs[i], coarse));
+    for (int i : which) rp.push_back(&runs[i]), dd.push_back(d.data_for(runs[i], coarse));
     optimise(rp, dd, cfg, epochs, converge, coarse);
   };
   std::vector<int> all(runs.size());
   std::iota(all.begin(), all.end(), 0);
-  if (!fast) {
+  if (!d.fast) {
     launch(all, false, cfg.epochs, cfg.converge_window > 0);
-  } else {
-    launch(all, true, std::min(cfg.coarse_epochs, cfg.epochs), false);
-    // keep the best keep_inits runs of each group by coarse E_g; the rest are pruned
-    std::vector<int> kept;
-    for (int g = 0; g < G; ++g) {
-      std::vector<int> order = group_runs[g];
-      std::stable_sort(order.begin(), order.end(),
-                       [&](int a, int b) { return runs[a].loss < runs[b].loss; });
-      const int keep = cfg.keep_inits > 0 ? std::min<int>(cfg.keep_inits, int(order.size())) : int(order.size());
-      for (int j = 0; j < int(order.size()); ++j)
-        if (j < keep) kept.push_back(order[j]);
-        else runs[order[j]].pruned = true;
-    }
-    std::sort(kept.begin(), kept.end());
-    for (int i : kept) runs[i].hist.clear();  // convergence is judged at full resolution
-    launch(kept, false, cfg.epochs - std::min(cfg.coarse_epochs, cfg.epochs), true);
+    return;
   }
+  launch(all, true, std::min(cfg.coarse_epochs, cfg.epochs), false);
+  std::vector<int> kept;
+  for (const std::vector<int>& gr : group_runs) {
+    std::vector<int> order = gr;
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return runs[a].loss < runs[b].loss; });
+    const int keep = cfg.keep_inits > 0 ? std::min<int>(cfg.keep_inits, int(order.size())) : int(order.size());
+    for (int j = 0; j < int(order.size()); ++j)
+      if (j < keep) kept.push_back(order[j]);
+      else runs[order[j]].pruned = true;
+  }
+  std::sort(kept.begin(), kept.end());
+  for (int i : kept) runs[i].hist.clear();  // convergence is judged at full resolution
+  launch(kept, false, cfg.epochs - std::min(cfg.coarse_epochs, cfg.epochs), true);
+}
 
-  // ---- selection per group: smallest E_g, first over inits then options (strict <)
-  std::vector<MotionFit> out(static_cast<size_t>(G));
-  for (int g = 0; g < G; ++g) {
-    const MotionJoint& S = joints[groups[g].source];
-    int best = -1;
-    MotionFit& f = out[g];
-    for (int ri : group_runs[g]) {
-      const Run& r = runs[ri];
-      f.run_loss.push_back(r.loss);
-      f.run_pruned.push_back(r.pruned ? 1 : 0);
-      f.epochs += r.epochs_full + r.epochs_coarse;
-      if (stats) {
-        stats->pair_epochs += r.epochs_full * int64_t(r.pair_loss.size());
-        stats->coarse_pair_epochs += r.epochs_coarse * int64_t(r.pair_loss.size());
-      }
-      if (r.pruned) continue;
-      if (best < 0 || r.loss < runs[best].loss) best = ri;
+// One group's fit: its run with the smallest E_g, first over inits then options (strict <),
+// with every run's E_g and epochs.
+MotionFit select_fit(const std::vector<Run>& runs, const std::vector<int>& group_runs, const GroupData& d, int g,
+                     const MotionJoint& S, const MotionConfig& cfg, MotionStats* stats) {
+  int best = -1;
+  std::vector<double> run_loss;
+  std::vector<char> run_pruned;
+  int64_t epochs = 0;
+  for (int ri : group_runs) {
+    const Run& r = runs[ri];
+    run_loss.push_back(r.loss);
+    run_pruned.push_back(r.pruned ? 1 : 0);
+    epochs += r.epochs_full + r.epochs_coarse;
+    if (stats) {
+      stats->pair_epochs += r.epochs_full * int64_t(r.pair_loss.size());
+      stats->coarse_pair_epochs += r.epochs_coarse * int64_t(r.pair_loss.size());
     }
-    const Run& r = runs[best];
-    const auto run_loss = std::move(f.run_loss);
-    const auto run_pruned = std::move(f.run_pruned);
-    const int64_t ep = f.epochs;
-    fill_fit(f, r, cfg, S);
-    f.run_loss = run_loss, f.run_pruned = run_pruned, f.epochs = ep;
-    f.prealign = pre[g][option_index(r.option)];
-    f.axis_snapped = snap_axis(f.axis, S);
+    if (r.pruned) continue;
+    if (best < 0 || r.loss < runs[best].loss) best = ri;
   }
+  const Run& r = runs[best];
+  MotionFit f;
+  fill_fit(f, r, cfg, S);
+  f.run_loss = std::move(run_loss), f.run_pruned = std::move(run_pruned), f.epochs = epochs;
+  f.prealign = d.pre[g][d.option_index(r.option)];
+  f.axis_snapped = snap_axis(f.axis, S);
+  return f;
+}
+
+}  // namespace
+
+std::vector<MotionFit> fit_motion(std::span<const MotionJoint> joints,
+                                  std::span<const MotionGroup> groups, const MotionConfig& cfg,
+                                  MotionStats* stats) {
+  check_groups(joints, groups);
+  const int G = static_cast<int>(groups.size());
+  GroupData d;
+  d.options = prealign_options(cfg);
+  d.fast = cfg.profile == MotionProfile::Fast && cfg.coarse_points > 0 && cfg.coarse_epochs > 0;
+  prepare_group_data(joints, groups, cfg, stats, d);
+  std::vector<Run> runs;
+  std::vector<std::vector<int>> group_runs(static_cast<size_t>(G));
+  for (int g = 0; g < G; ++g) {
+    const auto inits = motion_inits(joints[groups[g].source], cfg);
+    const int k = static_cast<int>(groups[g].targets.size());
+    for (int option : d.options)
+      for (int i = 0; i < static_cast<int>(inits.size()); ++i) {
+        group_runs[g].push_back(static_cast<int>(runs.size()));
+        runs.push_back(make_run(g, i, option, k, inits[i].axis, inits[i].pivot, cfg, false));
+      }
+  }
+  run_schedule(runs, group_runs, d, cfg);
+  std::vector<MotionFit> out;
+  out.reserve(static_cast<size_t>(G));
+  for (int g = 0; g < G; ++g)
+    out.push_back(select_fit(runs, group_runs[g], d, g, joints[groups[g].source], cfg, stats));
   return out;
 }
+
 
 std::vector<MotionValidation> validate_motion(std::span<const MotionJoint> joints,
                                               std::span<const MotionGroup> groups,
