@@ -317,213 +317,300 @@ void nearest(const SourceData<T>& s, const TargetData<T>& t, PairWork<T>& w, int
   }
 }
 
+namespace {
+
+// One pair's loss as its terms are added: the value, its gradient lanes (source then pair
+// parameters) and the record of each term.
 template <class T>
-T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg, const T* sp,
-         const T* pp, PairWork<T>& w, T weight, T* g_src, T* g_pair, LossTerms* terms) {
-  using S = D<T>;
-  const bool hinge = cfg.type == MotionType::kRotation;
-  const bool grad = g_src || g_pair;
-  const MotionWeights& W = cfg.w;
+struct LossSum {
+  bool grad = false;
+  T total = 0;
   Lanes<T> lanes{};
-  LossTerms L;
-
-  // ---- reconstruction: CD(X4, Y)/sigma, chained through X4 = A P + b
-  auto chamfer = [&](const Pts<T>& P, const Pts<T>& X, const Pts<T>& Y, const std::vector<int32_t>& f,
-                     const std::vector<int32_t>& b, T inv_sigma, const M3<S>& A, const V3<S>& bvec) {
-    M3<T> gA = zero_m3<T>();
-    V3<T> gb{{0, 0, 0}};
-    const T v = chamfer_affine<T>(P.data(), X.data(), X.rows(), Y.data(), Y.rows(), f.data(), b.data(), inv_sigma,
-                                  grad ? &gA.m[0][0] : nullptr, grad ? gb.x : nullptr);
-    if (grad) push(lanes, A, gA, T(1)), push(lanes, bvec, gb, T(1));
-    return v;
-  };
-  T total = chamfer(s.ms, w.m4, t.mt, w.nn[0], w.nn[1], t.inv_sigma_m, w.Am, w.bm);
-  if (s.has_base && t.bt.rows() > 0)
-    total += chamfer(s.bs, w.b4, t.bt, w.nn[2], w.nn[3], t.inv_sigma_b, w.Ab, w.bb);
-  L.rec = double(total);
-
-  // ---- scalar penalties, directly as duals
-  V3<S> a, c, l;
-  for (int i = 0; i < 3; ++i) {
-    a[i] = S::seed(sp[pidx::kAxis + i], pidx::kAxis + i);
-    c[i] = S::seed(sp[pidx::kPivot + i], pidx::kPivot + i);
-    l[i] = S::seed(pp[pidx::kLocal + i], kSourceParams + pidx::kLocal + i);
-  }
-  const S q = S::seed(pp[pidx::kValue], kSourceParams + pidx::kValue);
-  auto take = [&](const S& term, double& slot) {
+  LossTerms terms;
+  // A scalar penalty computed as a dual: its value goes into `slot` and the total.
+  void take(const D<T>& term, double& slot) {
     slot = double(term.v);
     total += term.v;
     if (grad) push(lanes, term, T(1));
-  };
-  if (cfg.terms.small_motion)  // w relu(tau - |q|)
-    take(relu(S(T(W.small_tau)) - abs(q)) * T(W.small), L.small);
-  if (cfg.terms.local_align) {  // w |l| (gradient 0 at l = 0, as torch's norm)
-    const S n2 = dot(l, l);
-    take(n2.v > 0 ? sqrt(n2) * T(W.local) : S(T(0)), L.local);
   }
-  if (cfg.terms.deform) {  // w (mean_6 |p_m| + mean_6 |p_b|)
-    S sm(T(0));
-    for (int i = 0; i < 6; ++i) {
-      sm = sm + abs(S::seed(pp[pidx::kDeformM + i], kSourceParams + pidx::kDeformM + i));
-      sm = sm + abs(S::seed(pp[pidx::kDeformB + i], kSourceParams + pidx::kDeformB + i));
-    }
-    take(sm * T(W.deform / 6.0), L.deform);
-  }
-  const T inv_n = T(1) / T(W.path_samples);
-  if (hinge && cfg.terms.center_detach) {  // w out^2(c, B^m_s) / n (rotation about c keeps it)
-    const V3<S> uc = matvec(transpose(lift(s.mbox.R)), sub(c, lift(s.mbox.c)));
-    S o2(T(0));
-    for (int k = 0; k < 3; ++k) {
-      const S e = relu(abs(uc[k]) - S(s.mbox.z[k]));
-      o2 = o2 + e * e;
-    }
-    take(o2 * (T(W.center_detach) * inv_n), L.center_detach);
-  }
+};
 
-  // ---- path terms: samples f = i/n, i = 1..n-1, of the joint motion applied to the source's
-  // moving box / contacts; world frame, no alignment or deformation.
+// The parameters the penalties and path terms differentiate, as duals: source axis a and
+// pivot c, the pair's local translation l and motion value q.
+template <class T>
+struct PairDuals {
+  V3<D<T>> a, c, l;
+  D<T> q;
+};
+
+template <class T>
+PairDuals<T> seed_duals(const T* sp, const T* pp) {
+  using S = D<T>;
+  PairDuals<T> x;
+  for (int i = 0; i < 3; ++i) {
+    x.a[i] = S::seed(sp[pidx::kAxis + i], pidx::kAxis + i);
+    x.c[i] = S::seed(sp[pidx::kPivot + i], pidx::kPivot + i);
+    x.l[i] = S::seed(pp[pidx::kLocal + i], kSourceParams + pidx::kLocal + i);
+  }
+  x.q = S::seed(pp[pidx::kValue], kSourceParams + pidx::kValue);
+  return x;
+}
+
+// Reconstruction: CD(M4, M_t)/sigma_m (+ the same for the bases), chained through the affine
+// maps X4 = A P + b of prepare().
+template <class T>
+void reconstruction_term(const SourceData<T>& s, const TargetData<T>& t, const PairWork<T>& w, LossSum<T>& acc) {
+  auto chamfer = [&](const Pts<T>& P, const Pts<T>& X, const Pts<T>& Y, const std::vector<int32_t>& f,
+                     const std::vector<int32_t>& b, T inv_sigma, const M3<D<T>>& A, const V3<D<T>>& bvec) {
+    M3<T> gA = zero_m3<T>();
+    V3<T> gb{{0, 0, 0}};
+    const T v = chamfer_affine<T>(P.data(), X.data(), X.rows(), Y.data(), Y.rows(), f.data(), b.data(), inv_sigma,
+                                  acc.grad ? &gA.m[0][0] : nullptr, acc.grad ? gb.x : nullptr);
+    if (acc.grad) push(acc.lanes, A, gA, T(1)), push(acc.lanes, bvec, gb, T(1));
+    return v;
+  };
+  T rec = chamfer(s.ms, w.m4, t.mt, w.nn[0], w.nn[1], t.inv_sigma_m, w.Am, w.bm);
+  if (s.has_base && t.bt.rows() > 0) rec += chamfer(s.bs, w.b4, t.bt, w.nn[2], w.nn[3], t.inv_sigma_b, w.Ab, w.bb);
+  acc.total = rec;
+  acc.terms.rec = double(rec);
+}
+
+// w relu(tau - |q|): a pair must move.
+template <class T>
+D<T> small_motion_term(const PairDuals<T>& x, const MotionWeights& W) {
+  return relu(D<T>(T(W.small_tau)) - abs(x.q)) * T(W.small);
+}
+
+// w |l| (gradient 0 at l = 0, as torch's norm).
+template <class T>
+D<T> local_align_term(const PairDuals<T>& x, const MotionWeights& W) {
+  const D<T> n2 = dot(x.l, x.l);
+  return n2.v > 0 ? sqrt(n2) * T(W.local) : D<T>(T(0));
+}
+
+// w (mean_6 |p_m| + mean_6 |p_b|) over the box deformations.
+template <class T>
+D<T> deform_term(const T* pp, const MotionWeights& W) {
+  D<T> sm(T(0));
+  for (int i = 0; i < 6; ++i) {
+    sm = sm + abs(D<T>::seed(pp[pidx::kDeformM + i], kSourceParams + pidx::kDeformM + i));
+    sm = sm + abs(D<T>::seed(pp[pidx::kDeformB + i], kSourceParams + pidx::kDeformB + i));
+  }
+  return sm * T(W.deform / 6.0);
+}
+
+// w out^2(c, B^m_s) / n: the pivot inside the moving box (a rotation about c keeps it).
+template <class T>
+D<T> center_detach_term(const SourceData<T>& s, const PairDuals<T>& x, const MotionWeights& W) {
+  const V3<D<T>> uc = matvec(transpose(lift(s.mbox.R)), sub(x.c, lift(s.mbox.c)));
+  D<T> o2(T(0));
+  for (int k = 0; k < 3; ++k) {
+    const D<T> e = relu(abs(uc[k]) - D<T>(s.mbox.z[k]));
+    o2 = o2 + e * e;
+  }
+  return o2 * (T(W.center_detach) * (T(1) / T(W.path_samples)));
+}
+
+// The moving box at path sample f: local coordinates u_x = Q x - o, and (hinge) the rotation.
+template <class T>
+struct PathBox {
+  M3<D<T>> Q, Ri;
+  V3<D<T>> o;
+  M3<T> Qv;  // values of Q and o
+  V3<T> ov;
+};
+
+template <class T>
+PathBox<T> path_box(const SourceData<T>& s, bool hinge, const V3<D<T>>& u, const PairDuals<T>& x, T f) {
+  const M3<T> RmT = transpose(s.mbox.R);
+  PathBox<T> b;
+  if (hinge) {
+    b.Ri = rodrigues(u, x.q * f);
+    b.Q = matmul(lift(RmT), transpose(b.Ri));
+    const V3<D<T>> ci = add(matvec(b.Ri, sub(lift(s.mbox.c), x.c)), x.c);
+    b.o = matvec(b.Q, ci);
+  } else {
+    b.Q = lift(RmT);
+    b.o = matvec(b.Q, add(lift(s.mbox.c), scale(u, x.q * f)));
+  }
+  b.Qv = value(b.Q);
+  b.ov = value(b.o);
+  return b;
+}
+
+// Sums over the path samples of the collision and detachment terms, with their lanes.
+template <class T>
+struct PathSum {
+  T col = 0, det = 0;
+  Lanes<T> col_l{}, det_l{};
+  std::vector<T> cand;       // per moving contact / base point: its distance term
+  std::vector<int32_t> sel;  // the k smallest of cand (engine mean_k_smallest)
+};
+
+// Collision at one sample: the squared penetrations of the base points into the moving box.
+template <class T>
+void collision_step(const SourceData<T>& s, const MotionWeights& W, const PathBox<T>& b, bool grad, PathSum<T>& p) {
+  M3<T> gQ = zero_m3<T>();
+  V3<T> go{{0, 0, 0}};
+  p.col += collision_sum<T>(s, b.Qv, b.ov, s.mbox.z, T(W.collision_margin), grad ? &gQ : nullptr, &go);
+  if (grad) push(p.col_l, b.Q, gQ, T(1)), push(p.col_l, b.o, go, T(1));
+}
+
+// The distance of each moved contact m' to its nearest base contact (index into arg).
+template <class T>
+void contact_distances(const SourceData<T>& s, PairWork<T>& w, const std::vector<V3<T>>& mp, std::vector<int>& arg,
+                       std::vector<T>& cand) {
+  if constexpr (std::is_same_v<T, float>) {  // SIMD nearest contact
+    w.soa_cm.resize(s.cm.rows());
+    for (Eigen::Index m = 0; m < s.cm.rows(); ++m)
+      w.soa_cm.set(m, mp[m][0] - s.cb_ref[0], mp[m][1] - s.cb_ref[1], mp[m][2] - s.cb_ref[2]);
+    w.cnn.resize(mp.size());
+    ukmd::nearest(w.soa_cm, s.soa_cb, w.cnn.data());
+    for (Eigen::Index m = 0; m < s.cm.rows(); ++m) {
+      arg[m] = w.cnn[m];
+      const V3<T> d = sub(mp[m], row(s.cb, arg[m]));
+      cand.push_back(std::sqrt(dot(d, d)));
+    }
+  } else {
+    for (Eigen::Index m = 0; m < s.cm.rows(); ++m) {
+      T best = std::numeric_limits<T>::infinity();
+      for (Eigen::Index b = 0; b < s.cb.rows(); ++b) {
+        const T dx = mp[m][0] - s.cb(b, 0), dy = mp[m][1] - s.cb(b, 1), dz = mp[m][2] - s.cb(b, 2);
+        const T d = dx * dx + dy * dy + dz * dz;
+        if (d < best) best = d, arg[m] = static_cast<int>(b);
+      }
+      cand.push_back(std::sqrt(best));
+    }
+  }
+}
+
+// Hinge detachment at sample i: relu(sum of the k smallest min_b |m' - b| - k r),
+// m' = Ri (m - c) + c over the moving contacts.
+template <class T>
+void hinge_detach_step(const SourceData<T>& s, const MotionWeights& W, PairWork<T>& w, const PathBox<T>& b,
+                       const V3<D<T>>& c, int i, bool grad, PathSum<T>& p) {
+  const M3<T> Rv = value(b.Ri);
+  const V3<T> cv = value(c);
+  p.cand.clear();
+  std::vector<V3<T>> mp(static_cast<size_t>(s.cm.rows()));
+  std::vector<int> arg(mp.size());
+  for (Eigen::Index m = 0; m < s.cm.rows(); ++m) mp[m] = add(matvec(Rv, sub(row(s.cm, m), cv)), cv);
+  contact_distances(s, w, mp, arg, p.cand);
+  const T sum = mean_k_smallest<T>(p.cand, W.contact_k, &p.sel, &w.det_bound[size_t(i - 1)]) * T(p.sel.size());
+  const T val = sum - T(W.contact_r * W.contact_k);
+  if (!(val > 0)) return;
+  p.det += val;
+  if (!grad) return;
+  // d|m' - b|/dm' = (m' - b)/|m' - b|; m' = Ri m + (c - Ri c)
+  M3<T> gR = zero_m3<T>();
+  V3<T> gt{{0, 0, 0}};
+  for (const int32_t m : p.sel) {
+    const T dist = p.cand[size_t(m)];
+    if (!(dist > 0)) continue;
+    const V3<T> gm = scale(sub(mp[m], row(s.cb, arg[m])), T(1) / dist);
+    const V3<T> rel = row(s.cm, m);
+    for (int r = 0; r < 3; ++r)
+      for (int cc = 0; cc < 3; ++cc) gR(r, cc) += gm[r] * rel[cc];
+    for (int r = 0; r < 3; ++r) gt[r] += gm[r];
+  }
+  // m' = Ri (m - c) + c: dm'/dRi via gR, dm'/dc = I - Ri
+  push(p.det_l, b.Ri, gR, T(1));
+  push(p.det_l, c, gt, T(1));
+  V3<D<T>> Rc = matvec(b.Ri, c);
+  push(p.det_l, Rc, gt, T(-1));
+}
+
+// Slider detachment at sample i: the mean of the k smallest out^2 of the base points to the
+// moving box.
+template <class T>
+void slider_detach_step(const SourceData<T>& s, const MotionWeights& W, PairWork<T>& w, const PathBox<T>& b, int i,
+                        bool grad, PathSum<T>& p) {
+  p.cand.clear();
+  for (Eigen::Index x = 0; x < s.bs.rows(); ++x) p.cand.push_back(outside_sq(sub(matvec(b.Qv, row(s.bs, x)), b.ov), s.mbox.z));
+  const T mean = mean_k_smallest<T>(p.cand, W.box_detach_k, &p.sel, &w.det_bound[size_t(i - 1)]);
+  const int k = static_cast<int>(p.sel.size());
+  M3<T> gQ = zero_m3<T>();
+  V3<T> go{{0, 0, 0}};
+  for (const int32_t x : p.sel) {
+    if (!grad || p.cand[size_t(x)] == T(0)) continue;
+    const V3<T> xv = row(s.bs, x);
+    const V3<T> ux = sub(matvec(b.Qv, xv), b.ov);
+    for (int ax = 0; ax < 3; ++ax) {
+      const T ex = std::abs(ux[ax]) - s.mbox.z[ax];
+      if (!(ex > 0)) continue;
+      const T gu = T(2) * ex * sgn(ux[ax]) / T(k);
+      for (int cc = 0; cc < 3; ++cc) gQ(ax, cc) += gu * xv[cc];
+      go[ax] -= gu;
+    }
+  }
+  p.det += mean;
+  if (grad) push(p.det_l, b.Q, gQ, T(1)), push(p.det_l, b.o, go, T(1));
+}
+
+// Path terms: samples f = i/n, i = 1..n-1, of the joint motion applied to the source's moving
+// box and contacts; world frame, no alignment or deformation. Collision relative to the rest
+// pose, detachment as is.
+template <class T>
+void path_terms(const SourceData<T>& s, const MotionConfig& cfg, PairWork<T>& w, const PairDuals<T>& x,
+                LossSum<T>& acc) {
+  const bool hinge = cfg.type == MotionType::kRotation;
   const bool want_col = cfg.terms.collision && s.has_base;
   const bool want_det = cfg.terms.detach && s.has_base && (!hinge || s.cm.rows() > 0);
-  if (want_col || want_det) {
-    const V3<S> u = scale(a, S(T(1)) / sqrt(dot(a, a)));
-    const M3<T> RmT = transpose(s.mbox.R);
-    const int nsteps = W.path_samples - 1;
-    T col = 0, det = 0;
-    Lanes<T> col_l{}, det_l{};
-    const T margin = T(W.collision_margin);
-    w.det_bound.resize(size_t(nsteps), std::numeric_limits<T>::infinity());
-    std::vector<T> cand;     // per moving contact / base point: its distance term
-    std::vector<int32_t> sel;  // the k smallest of cand (engine mean_k_smallest)
-    for (int i = 1; i <= nsteps; ++i) {
-      const T f = T(i) * inv_n;
-      // box_i: local coordinates u_x = Q x - o
-      M3<S> Q;
-      V3<S> o;
-      M3<S> Ri;
-      if (hinge) {
-        Ri = rodrigues(u, q * f);
-        Q = matmul(lift(RmT), transpose(Ri));
-        const V3<S> ci = add(matvec(Ri, sub(lift(s.mbox.c), c)), c);
-        o = matvec(Q, ci);
-      } else {
-        Q = lift(RmT);
-        o = matvec(Q, add(lift(s.mbox.c), scale(u, q * f)));
-      }
-      const M3<T> Qv = value(Q);
-      const V3<T> ov = value(o);
-      if (want_col) {
-        M3<T> gQ = zero_m3<T>();
-        V3<T> go{{0, 0, 0}};
-        col += collision_sum<T>(s, Qv, ov, s.mbox.z, margin, grad ? &gQ : nullptr, &go);
-        if (grad) push(col_l, Q, gQ, T(1)), push(col_l, o, go, T(1));
-      }
-      if (want_det && hinge) {
-        // relu(sum of the k smallest min_b |m' - b| - k r), m' = Ri (m - c) + c
-        const M3<T> Rv = value(Ri);
-        const V3<T> cv = value(c);
-        cand.clear();
-        std::vector<V3<T>> mp(static_cast<size_t>(s.cm.rows()));
-        std::vector<int> arg(mp.size());
-        for (Eigen::Index m = 0; m < s.cm.rows(); ++m) mp[m] = add(matvec(Rv, sub(row(s.cm, m), cv)), cv);
-        if constexpr (std::is_same_v<T, float>) {  // SIMD nearest contact
-          w.soa_cm.resize(s.cm.rows());
-          for (Eigen::Index m = 0; m < s.cm.rows(); ++m)
-            w.soa_cm.set(m, mp[m][0] - s.cb_ref[0], mp[m][1] - s.cb_ref[1], mp[m][2] - s.cb_ref[2]);
-          w.cnn.resize(mp.size());
-          ukmd::nearest(w.soa_cm, s.soa_cb, w.cnn.data());
-          for (Eigen::Index m = 0; m < s.cm.rows(); ++m) {
-            arg[m] = w.cnn[m];
-            const V3<T> d = sub(mp[m], row(s.cb, arg[m]));
-            cand.push_back(std::sqrt(dot(d, d)));
-          }
-        } else {
-          for (Eigen::Index m = 0; m < s.cm.rows(); ++m) {
-            T best = std::numeric_limits<T>::infinity();
-            for (Eigen::Index b = 0; b < s.cb.rows(); ++b) {
-              const T dx = mp[m][0] - s.cb(b, 0), dy = mp[m][1] - s.cb(b, 1), dz = mp[m][2] - s.cb(b, 2);
-              const T d = dx * dx + dy * dy + dz * dz;
-              if (d < best) best = d, arg[m] = static_cast<int>(b);
-            }
-            cand.push_back(std::sqrt(best));
-          }
-        }
-        const T sum = mean_k_smallest<T>(cand, W.contact_k, &sel, &w.det_bound[size_t(i - 1)]) * T(sel.size());
-        const T val = sum - T(W.contact_r * W.contact_k);
-        if (val > 0) {
-          det += val;
-          if (grad) {
-            // d|m' - b|/dm' = (m' - b)/|m' - b|; m' = Ri m + (c - Ri c)
-            M3<T> gR = zero_m3<T>();
-            V3<T> gt{{0, 0, 0}};
-            for (const int32_t m : sel) {
-              const T dist = cand[size_t(m)];
-              if (!(dist > 0)) continue;
-              const V3<T> gm = scale(sub(mp[m], row(s.cb, arg[m])), T(1) / dist);
-              const V3<T> rel = row(s.cm, m);
-              for (int r = 0; r < 3; ++r)
-                for (int cc = 0; cc < 3; ++cc) gR(r, cc) += gm[r] * rel[cc];
-              for (int r = 0; r < 3; ++r) gt[r] += gm[r];
-            }
-            // m' = Ri (m - c) + c: dm'/dRi via gR, dm'/dc = I - Ri
-            push(det_l, Ri, gR, T(1));
-            push(det_l, c, gt, T(1));
-            V3<S> Rc = matvec(Ri, c);
-            push(det_l, Rc, gt, T(-1));
-          }
-        }
-      }
-      if (want_det && !hinge) {
-        // mean of the k smallest out^2 of base points to box_i
-        cand.clear();
-        for (Eigen::Index x = 0; x < s.bs.rows(); ++x) {
-          const V3<T> ux = sub(matvec(Qv, row(s.bs, x)), ov);
-          cand.push_back(outside_sq(ux, s.mbox.z));
-        }
-        const T mean = mean_k_smallest<T>(cand, W.box_detach_k, &sel, &w.det_bound[size_t(i - 1)]);
-        const int k = static_cast<int>(sel.size());
-        M3<T> gQ = zero_m3<T>();
-        V3<T> go{{0, 0, 0}};
-        for (const int32_t x : sel) {
-          if (!grad || cand[size_t(x)] == T(0)) continue;
-          const V3<T> xv = row(s.bs, x);
-          const V3<T> ux = sub(matvec(Qv, xv), ov);
-          for (int ax = 0; ax < 3; ++ax) {
-            const T ex = std::abs(ux[ax]) - s.mbox.z[ax];
-            if (!(ex > 0)) continue;
-            const T gu = T(2) * ex * sgn(ux[ax]) / T(k);
-            for (int cc = 0; cc < 3; ++cc) gQ(ax, cc) += gu * xv[cc];
-            go[ax] -= gu;
-          }
-        }
-        det += mean;
-        if (grad) push(det_l, Q, gQ, T(1)), push(det_l, o, go, T(1));
-      }
-    }
-    if (want_col) {
-      // (1/n) mean_i sum_x pen^2, relative to the rest pose
-      const T cs = s.col_scale * inv_n / T(nsteps);
-      const T cval = col * cs;
-      if (cval - s.col0 > 0) {
-        L.collision = double(T(W.collision) * (cval - s.col0));
-        total += T(W.collision) * (cval - s.col0);
-        if (grad)
-          for (int k = 0; k < kNP; ++k) lanes[k] += T(W.collision) * cs * col_l[k];
-      }
-    }
-    if (want_det) {
-      const T ds = T(W.detach) * inv_n / T(nsteps);
-      L.detach = double(det * ds);
-      total += det * ds;
-      if (grad)
-        for (int k = 0; k < kNP; ++k) lanes[k] += ds * det_l[k];
+  if (!want_col && !want_det) return;
+  const MotionWeights& W = cfg.w;
+  const T inv_n = T(1) / T(W.path_samples);
+  const V3<D<T>> u = scale(x.a, D<T>(T(1)) / sqrt(dot(x.a, x.a)));
+  const int nsteps = W.path_samples - 1;
+  PathSum<T> p;
+  w.det_bound.resize(size_t(nsteps), std::numeric_limits<T>::infinity());
+  for (int i = 1; i <= nsteps; ++i) {
+    const PathBox<T> b = path_box(s, hinge, u, x, T(i) * inv_n);
+    if (want_col) collision_step(s, W, b, acc.grad, p);
+    if (want_det && hinge) hinge_detach_step(s, W, w, b, x.c, i, acc.grad, p);
+    if (want_det && !hinge) slider_detach_step(s, W, w, b, i, acc.grad, p);
+  }
+  if (want_col) {
+    // (1/n) mean_i sum_x pen^2, relative to the rest pose
+    const T cs = s.col_scale * inv_n / T(nsteps);
+    const T cval = p.col * cs;
+    if (cval - s.col0 > 0) {
+      acc.terms.collision = double(T(W.collision) * (cval - s.col0));
+      acc.total += T(W.collision) * (cval - s.col0);
+      if (acc.grad)
+        for (int k = 0; k < kNP; ++k) acc.lanes[k] += T(W.collision) * cs * p.col_l[k];
     }
   }
+  if (want_det) {
+    const T ds = T(W.detach) * inv_n / T(nsteps);
+    acc.terms.detach = double(p.det * ds);
+    acc.total += p.det * ds;
+    if (acc.grad)
+      for (int k = 0; k < kNP; ++k) acc.lanes[k] += ds * p.det_l[k];
+  }
+}
+
+}  // namespace
+
+template <class T>
+T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg, const T* sp,
+         const T* pp, PairWork<T>& w, T weight, T* g_src, T* g_pair, LossTerms* terms) {
+  const MotionWeights& W = cfg.w;
+  LossSum<T> acc;
+  acc.grad = g_src || g_pair;
+  reconstruction_term(s, t, w, acc);
+  const PairDuals<T> x = seed_duals(sp, pp);
+  if (cfg.terms.small_motion) acc.take(small_motion_term(x, W), acc.terms.small);
+  if (cfg.terms.local_align) acc.take(local_align_term(x, W), acc.terms.local);
+  if (cfg.terms.deform) acc.take(deform_term(pp, W), acc.terms.deform);
+  if (cfg.type == MotionType::kRotation && cfg.terms.center_detach)
+    acc.take(center_detach_term(s, x, W), acc.terms.center_detach);
+  path_terms(s, cfg, w, x, acc);
   if (g_src)
-    for (int k = 0; k < kSourceParams; ++k) g_src[k] += weight * lanes[k];
+    for (int k = 0; k < kSourceParams; ++k) g_src[k] += weight * acc.lanes[k];
   if (g_pair)
-    for (int k = 0; k < kPairParams; ++k) g_pair[k] += weight * lanes[kSourceParams + k];
-  if (terms) *terms = L;
-  return total;
+    for (int k = 0; k < kPairParams; ++k) g_pair[k] += weight * acc.lanes[kSourceParams + k];
+  if (terms) *terms = acc.terms;
+  return acc.total;
 }
 
 #define UKMD_MOTION_INST(T)                                                                      \

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <string>
 
 #include "motion_fixture.h"
 #include "ukmd/autodiff/gradcheck.h"
@@ -86,6 +87,48 @@ TEST_CASE("motion loss: gradient of the full loss matches central differences") 
     MESSAGE("terms rec " << T.rec << " small " << T.small << " local " << T.local << " col "
                          << T.collision << " det " << T.detach << " cdet " << T.center_detach
                          << " def " << T.deform);
+  }
+}
+
+TEST_CASE("motion loss: each term on its own matches central differences") {
+  // One term beside the reconstruction at a time, at the points of the full check where it is
+  // active: c 0 a hinge, c 1 a hinge swung into the body, c 2 a slider pushed into the wall.
+  using Flag = bool MotionTerms::*;
+  const std::pair<const char*, Flag> kTerms[] = {
+      {"small", &MotionTerms::small_motion}, {"local", &MotionTerms::local_align},
+      {"collision", &MotionTerms::collision}, {"detach", &MotionTerms::detach},
+      {"center_detach", &MotionTerms::center_detach}, {"deform", &MotionTerms::deform}};
+  for (int c = 0; c < 3; ++c) {
+    const bool hinge = c < 2;
+    test::SynthOptions o;
+    o.hinge = hinge, o.points = hinge ? 48 : 256, o.solid_base = hinge;
+    o.values = {hinge ? -0.5f : 0.15f};
+    const test::Synthetic syn = test::make_synthetic(o);
+    const Vec3f piv = syn.pivot + Vec3f(0.02f, 0.01f, 0.05f);
+    std::vector<double> sp = {0.1, 1.0, -0.05, piv[0], piv[1], piv[2]};
+    if (!hinge) sp[0] = 1.0, sp[1] = -0.08, sp[2] = 0.05;
+    std::vector<double> pp = pair_point(hinge, 3);
+    if (c == 1) pp[pidx::kValue] = 0.6;
+    for (const auto& [name, flag] : kTerms) {
+      if (!hinge && std::string(name) == "center_detach") continue;  // a hinge term
+      if (c == 0 && std::string(name) == "collision") continue;      // inactive at rest-side swing
+      CAPTURE(c);
+      CAPTURE(name);
+      MotionConfig cfg = MotionConfig::make(hinge ? MotionType::kRotation : MotionType::kTranslation);
+      cfg.terms = MotionTerms{false, false, false, false, false, false};
+      cfg.terms.*flag = true;
+      LossTerms T;
+      motion_pair_loss<double>(syn.joints[0], syn.joints[1], cfg, sp.data(), pp.data(), nullptr, nullptr, &T);
+      CHECK(T.total() > T.rec);  // the term is active here, so the check covers it
+      ad::GradFunction f = [&](ad::Tape<double>& t, std::span<const ad::Var<double>> x) {
+        return loss_node(t, syn.joints[0], syn.joints[1], cfg, x[0], x[1]);
+      };
+      ad::GradCheckOptions opt;
+      opt.eps = 1e-6, opt.tol = 1e-4, opt.max_checked = 26;
+      const ad::GradCheckResult r =
+          ad::grad_check(f, {{ad::Shape{kSourceParams}, sp, true}, {ad::Shape{kPairParams}, pp, true}}, opt);
+      CHECK_MESSAGE(r.ok, r.message << " (checked " << r.checked << ", skipped " << r.skipped << ")");
+    }
   }
 }
 
