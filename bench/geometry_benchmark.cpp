@@ -63,11 +63,7 @@ ukmd::Mesh rotated_box_mesh(uint64_t seed) {
               .normalized()
               .toRotationMatrix();
   box.z = ukmd::Vec3f(0.2f, 0.5f, 0.9f);
-  ukmd::Mesh m;
-  m.V = ukmd::box_corners(box);
-  m.F.resize(12, 3);
-  m.F << 0, 2, 3, 0, 3, 1, 4, 5, 7, 4, 7, 6, 0, 1, 5, 0, 5, 4, 2, 6, 7, 2, 7, 3, 0, 4, 6, 0, 6, 2, 1, 3, 7, 1, 7, 5;
-  return m;
+  return ukmd::box_mesh(box);
 }
 
 void BM_KdTreeBuild(benchmark::State& state) {

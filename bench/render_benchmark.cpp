@@ -9,20 +9,13 @@
 #include <numbers>
 #include <vector>
 
+#include "ukmd/engine/box.h"
 #include "ukmd/engine/bvh.h"
 #include "ukmd/engine/render.h"
 
 namespace {
 
-ukmd::Mesh box_mesh(const ukmd::Vec3f& lo, const ukmd::Vec3f& hi) {
-  ukmd::Mesh m;
-  m.V.resize(8, 3);
-  for (int k = 0; k < 8; ++k)
-    m.V.row(k) << ((k & 1) ? hi.x() : lo.x()), ((k & 2) ? hi.y() : lo.y()), ((k & 4) ? hi.z() : lo.z());
-  m.F.resize(12, 3);
-  m.F << 0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5;
-  return m;
-}
+ukmd::Mesh box_mesh(const ukmd::Vec3f& lo, const ukmd::Vec3f& hi) { return ukmd::box_mesh(ukmd::aabb_as_box(lo, hi)); }
 
 // Latitude/longitude sphere with 2 n^2 triangles.
 ukmd::Mesh sphere_mesh(const ukmd::Vec3f& c, float r, int n) {

@@ -15,6 +15,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "ukmd/engine/file.h"
 #include "ukmd/engine/parallel.h"
 #include "ukmd/pipeline/dataset.h"
 
@@ -110,17 +111,6 @@ std::string join_counts(const std::map<std::string, int>& m) {
   return first ? "-" : os.str();
 }
 
-void write_atomic(const fs::path& path, const std::string& text) {
-  const fs::path tmp = path.string() + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary);
-    out << text;
-    out.close();
-    if (!out) throw std::runtime_error("cannot write " + tmp.string());
-  }
-  fs::rename(tmp, path);
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -196,7 +186,7 @@ int main(int argc, char** argv) {
       text << line << "threads " << nt << ", pose level " << cfg.pose_level << ", seed " << cfg.seed << "\n";
       const std::string report = as_json ? all.dump(1) + "\n" : text.str();
       if (out_file.empty()) std::cout << report;
-      else write_atomic(out_file, report);
+      else ukmd::write_file_durable(out_file, report);
       return 0;
     }
 
@@ -233,7 +223,7 @@ int main(int argc, char** argv) {
       report = text.str();
     }
     if (out_file.empty()) std::cout << report;
-    else write_atomic(out_file, report);
+    else ukmd::write_file_durable(out_file, report);
     return 0;
   } catch (const ukmd::InputError& e) {
     std::cerr << "ukmd-inspect: " << e.what() << "\n";

@@ -265,6 +265,24 @@ Eigen::Matrix<float, 8, 3, Eigen::RowMajor> box_corners(const Box& box) {
   return out;
 }
 
+Mesh box_mesh(const Box& box) {
+  Mesh m;
+  m.V = box_corners(box);
+  m.F.resize(12, 3);
+  // two triangles per face, counter-clockwise seen from outside for a right-handed R
+  m.F << 0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5;
+  if (box.R.determinant() < 0) m.F.col(1).swap(m.F.col(2));
+  return m;
+}
+
+Box aabb_as_box(const Vec3f& lo, const Vec3f& hi) {
+  Box b;
+  b.R.setIdentity();
+  b.c = 0.5f * (lo + hi);
+  b.z = 0.5f * (hi - lo);
+  return b;
+}
+
 bool in_box(const Box& box, const Vec3f& x, float tol) {
   const Vec3f local = box.R.transpose() * (x - box.c);
   return ((box.z - local.cwiseAbs()).array() > -tol).all();

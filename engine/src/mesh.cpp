@@ -176,7 +176,7 @@ Mesh read_obj(const std::filesystem::path& path) {
   return parse_obj(text, path.string());
 }
 
-void write_obj(const std::filesystem::path& path, const Mesh& mesh) {
+std::string obj_text(const Mesh& mesh) {
   check_mesh(mesh, "[write_obj]");
   std::string out;
   out.reserve(static_cast<size_t>(mesh.V.rows() * 40 + mesh.F.rows() * 24));
@@ -205,6 +205,11 @@ void write_obj(const std::filesystem::path& path, const Mesh& mesh) {
     }
     out += '\n';
   }
+  return out;
+}
+
+void write_obj(const std::filesystem::path& path, const Mesh& mesh) {
+  const std::string out = obj_text(mesh);
   std::ofstream os(path, std::ios::binary | std::ios::trunc);
   if (!os) throw std::runtime_error("[write_obj] cannot open " + path.string() + " for writing");
   os.write(out.data(), static_cast<std::streamsize>(out.size()));

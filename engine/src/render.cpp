@@ -18,6 +18,7 @@
 
 #include "ukmd/engine/bvh.h"
 #include "ukmd/engine/check.h"
+#include "ukmd/engine/file.h"
 #include "ukmd/engine/parallel.h"
 
 // stb_image_write is compiled here and only here. STATIC keeps its functions and its three
@@ -556,20 +557,7 @@ std::vector<uint8_t> encode_png(const Image& image) {
 
 void write_png(const std::filesystem::path& path, const Image& image) {
   const std::vector<uint8_t> bytes = encode_png(image);
-  std::filesystem::path tmp = path;
-  tmp += ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::binary | std::ios::trunc);
-    if (!f) throw std::runtime_error("[render] cannot write " + tmp.string());
-    f.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
-    if (!f) throw std::runtime_error("[render] write failed: " + tmp.string());
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::filesystem::remove(tmp, ec);
-    throw std::runtime_error("[render] cannot rename " + tmp.string() + " to " + path.string());
-  }
+  write_file_durable(path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 
 }  // namespace ukmd

@@ -32,16 +32,6 @@ struct Piece {
   int depth = 0;
 };
 
-// The 12 outward triangles of `b`.
-Mesh box_solid(const Box& b) {
-  Mesh m;
-  m.V = box_corners(b);
-  m.F.resize(12, 3);
-  m.F << 0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5;
-  if (b.R.determinant() < 0) m.F.col(1).swap(m.F.col(2));
-  return m;
-}
-
 // The hull of `P` as a mesh over its own vertices; empty when P is flat.
 Mesh hull_mesh(const PointsD& P) {
   const Hull3 h = convex_hull_3d(P);
@@ -128,7 +118,7 @@ Mesh piece_solid(const Mesh& visual, const std::vector<int32_t>& faces, double t
   const Vec3f lo = local.colwise().minCoeff().transpose(), hi = local.colwise().maxCoeff().transpose();
   b.c += b.R * (0.5f * (lo + hi));
   b.z = (0.5f * (hi - lo)).cwiseMax(static_cast<float>(0.5 * thick));
-  return inset(box_solid(b), skin);
+  return inset(box_mesh(b), skin);
 }
 
 // True when every directed edge of `m` has its reverse: a closed, consistently wound surface.
@@ -420,17 +410,7 @@ std::vector<SimLink> sim_links(const Kinematics& k, const SimOptions& opt) {
 
 namespace {
 
-void put_obj(const std::filesystem::path& file, const Mesh& m) {
-  std::filesystem::path tmp = file;
-  tmp += ".tmp";
-  write_obj(tmp, m);
-  std::error_code ec;
-  std::filesystem::rename(tmp, file, ec);
-  if (ec) {
-    std::filesystem::remove(tmp, ec);
-    throw std::runtime_error("[export] cannot rename " + tmp.string() + " to " + file.string());
-  }
-}
+void put_obj(const std::filesystem::path& file, const Mesh& m) { write_file_durable(file, obj_text(m)); }
 
 }  // namespace
 

@@ -23,8 +23,9 @@ ukmd::Mat3f random_rotation(ukmd::Rng& rng) {
   return q.normalized().toRotationMatrix().cast<float>();
 }
 
-// The 12-triangle surface of `box` (outward winding not needed for sampling).
-ukmd::Mesh box_mesh(const Box& box) {
+// The 12-triangle surface of `box` (outward winding not needed for sampling). Its own
+// triangulation, not ukmd::box_mesh's: the hull figures below were measured on its samples.
+ukmd::Mesh sampling_mesh(const Box& box) {
   ukmd::Mesh m;
   m.V = ukmd::box_corners(box);
   m.F.resize(12, 3);
@@ -118,7 +119,7 @@ TEST_CASE("convex_hull_3d holds every point of box-surface samples, also jittere
   for (int trial = 0; trial < 24; ++trial) {
     CAPTURE(trial);
     const Box b = random_box(rng);
-    const ukmd::PointsD X0 = ukmd::sample_surface(box_mesh(b), 2048, rng).cast<double>();
+    const ukmd::PointsD X0 = ukmd::sample_surface(sampling_mesh(b), 2048, rng).cast<double>();
     for (int jitter = 0; jitter < 2; ++jitter) {
       ukmd::PointsD X = X0;
       if (jitter)
@@ -169,7 +170,7 @@ TEST_CASE("min_volume_box recovers random rotated boxes from surface samples") {
     truth.R = random_rotation(rng);
     truth.c = Vec3f{float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2)), float(rng.uniform(-2, 2))};
     truth.z = Vec3f{float(rng.uniform(0.05, 1)), float(rng.uniform(0.05, 1)), float(rng.uniform(0.05, 1))};
-    const Points X = ukmd::sample_surface(box_mesh(truth), 1024, rng);
+    const Points X = ukmd::sample_surface(sampling_mesh(truth), 1024, rng);
     const Box b = ukmd::min_volume_box(X);
     check_frame(b);
     CHECK(b.z[0] <= b.z[1]);
@@ -195,7 +196,7 @@ TEST_CASE("y_aligned_box: rotation about +Y only, long horizontal axis first") {
     truth.R = Eigen::AngleAxisf(phi, Vec3f::UnitY()).toRotationMatrix();
     truth.c = Vec3f{float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1))};
     truth.z = Vec3f{float(rng.uniform(0.6, 1)), float(rng.uniform(0.1, 2)), float(rng.uniform(0.1, 0.5))};
-    const Points X = ukmd::sample_surface(box_mesh(truth), 1024, rng);
+    const Points X = ukmd::sample_surface(sampling_mesh(truth), 1024, rng);
     const Box b = ukmd::y_aligned_box(X);
     check_frame(b);
     CHECK((b.R.col(1) - Vec3f::UnitY()).norm() < 1e-6f);
@@ -209,7 +210,7 @@ TEST_CASE("y_aligned_box: rotation about +Y only, long horizontal axis first") {
   Box tilted;
   tilted.R = random_rotation(rng);
   tilted.z = Vec3f(0.3f, 0.5f, 0.9f);
-  const Points T = ukmd::sample_surface(box_mesh(tilted), 512, rng);
+  const Points T = ukmd::sample_surface(sampling_mesh(tilted), 512, rng);
   const Box bt = ukmd::y_aligned_box(T);
   CHECK((bt.R.col(1) - Vec3f::UnitY()).norm() < 1e-6f);
   CHECK(all_inside(bt, T, 1e-5f));
@@ -292,7 +293,7 @@ TEST_CASE("convex_hull_3d stays a closed manifold on float samples of rotated bo
   for (int trial = 0; trial < 6; ++trial) {
     CAPTURE(trial);
     const Box b = random_box(rng);
-    const ukmd::PointsD X = ukmd::sample_surface(box_mesh(b), 2048, rng).cast<double>();
+    const ukmd::PointsD X = ukmd::sample_surface(sampling_mesh(b), 2048, rng).cast<double>();
     const ukmd::Hull3 h = ukmd::convex_hull_3d(X);
     REQUIRE(!h.empty());
     std::set<std::pair<int, int>> edges;

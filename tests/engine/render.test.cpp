@@ -10,6 +10,7 @@
 
 #include <Eigen/Geometry>
 
+#include "ukmd/engine/box.h"
 #include "ukmd/engine/bvh.h"
 #include "ukmd/engine/parallel.h"
 #include "ukmd/engine/render.h"
@@ -22,15 +23,7 @@ using ukmd::Vec3f;
 namespace {
 
 // An axis-aligned box [lo, hi] as a closed mesh.
-Mesh box_mesh(const Vec3f& lo, const Vec3f& hi) {
-  Mesh m;
-  m.V.resize(8, 3);
-  for (int k = 0; k < 8; ++k)
-    m.V.row(k) << ((k & 1) ? hi.x() : lo.x()), ((k & 2) ? hi.y() : lo.y()), ((k & 4) ? hi.z() : lo.z());
-  m.F.resize(12, 3);
-  m.F << 0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5;
-  return m;
-}
+Mesh box_mesh(const Vec3f& lo, const Vec3f& hi) { return ukmd::box_mesh(ukmd::aabb_as_box(lo, hi)); }
 
 // A cabinet-like scene: a static body, a door in front hinged on its left edge (+Y axis).
 struct Fixture {

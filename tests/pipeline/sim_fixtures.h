@@ -1,6 +1,7 @@
 // Geometry shared by the export and simulator tests: boxes and a cabinet shell with a drawer.
 #pragma once
 
+#include "ukmd/engine/box.h"
 #include "ukmd/engine/mesh.h"
 #include "ukmd/pipeline/urdf.h"
 
@@ -8,13 +9,7 @@ namespace ukmd::pipeline::testing {
 
 // The 12 outward triangles of the axis-aligned box [lo, hi] over its 8 corners.
 inline Mesh box_mesh(const Vec3d& lo, const Vec3d& hi) {
-  Mesh m;
-  m.V.resize(8, 3);
-  for (int k = 0; k < 8; ++k)
-    m.V.row(k) << float((k & 1) ? hi.x() : lo.x()), float((k & 2) ? hi.y() : lo.y()), float((k & 4) ? hi.z() : lo.z());
-  m.F.resize(12, 3);
-  m.F << 0, 2, 1, 1, 2, 3, 4, 5, 6, 5, 7, 6, 0, 1, 4, 1, 5, 4, 2, 6, 3, 3, 6, 7, 0, 4, 2, 2, 4, 6, 1, 3, 5, 3, 7, 5;
-  return m;
+  return ukmd::box_mesh(ukmd::aabb_as_box(lo.cast<float>(), hi.cast<float>()));
 }
 
 // A cabinet shell open at +z, one connected mesh (the box's faces without the two front

@@ -15,6 +15,7 @@
 
 #include <Eigen/Core>
 
+#include "ukmd/engine/mesh.h"
 #include "ukmd/engine/types.h"
 
 namespace ukmd {
@@ -55,6 +56,12 @@ Eigen::Matrix<float, 6, 3, Eigen::RowMajor> box_face_centers(const Box& box);
 
 // 8 x 3 corners c + R diag(s) z, row k having s_a = (bit a of k) ? +1 : -1.
 Eigen::Matrix<float, 8, 3, Eigen::RowMajor> box_corners(const Box& box);
+
+// The box as a closed surface: box_corners and 12 triangles wound outward (for det R = -1 too).
+Mesh box_mesh(const Box& box);
+
+// The axis-aligned box [lo, hi] (R = I).
+Box aabb_as_box(const Vec3f& lo, const Vec3f& hi);
 
 // True when z_a - |local_a| > -tol on all three axes (§2 step 3 uses tol = 0.001).
 bool in_box(const Box& box, const Vec3f& x, float tol = 0.0f);

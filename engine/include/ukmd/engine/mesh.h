@@ -42,8 +42,11 @@ Mesh read_obj(const std::filesystem::path& path);
 // As read_obj, from OBJ text already in memory; `name` is the file name used in messages.
 Mesh parse_obj(std::string_view text, std::string_view name = "<memory>");
 
-// Writes `mesh` as OBJ (`v` lines with round-trip float precision, then 1-based `f` lines).
-// Throws std::runtime_error naming the file when it cannot be written.
+// `mesh` as OBJ text: `v` lines with round-trip float precision, then 1-based `f` lines.
+std::string obj_text(const Mesh& mesh);
+
+// Writes obj_text(mesh) to `path` (a plain write; engine/file.h for a durable one). Throws
+// std::runtime_error naming the file when it cannot be written.
 void write_obj(const std::filesystem::path& path, const Mesh& mesh);
 
 // Concatenates meshes (vertex blocks stacked in order, face indices offset accordingly).
