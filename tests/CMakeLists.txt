@@ -25,6 +25,11 @@ ukmd_test_suite(autodiff DEPS ukmd::autodiff)
 ukmd_test_suite(nn DEPS ukmd::nn)
 ukmd_test_suite(pipeline DEPS ukmd::pipeline)
 ukmd_test_suite(tools DEPS ukmd::pipeline)
+include(${PROJECT_SOURCE_DIR}/cmake/mpi.cmake)
+if(TARGET MPI::MPI_CXX AND MPIEXEC_EXECUTABLE)
+  # the MPI run of ukmd-run (tests/tools/ukmd-run.test.cpp) through this mpirun
+  target_compile_definitions(ukmd_tools_tests PRIVATE UKMD_MPIEXEC="${MPIEXEC_EXECUTABLE}")
+endif()
 
 # The consumer project: install this build into a scratch prefix, then configure, build and
 # run tests/consumer against it with find_package(ukmd CONFIG REQUIRED COMPONENTS ...), and

@@ -7,6 +7,8 @@
 //   ukmd-run --resume -o <out> --config resolve.json   resolve the stored fits again with
 //                                       other resolve settings (nothing is re-fitted)
 //   ukmd-run --demo -o <out>            synthetic collection -> run -> evaluation table
+//   mpirun -np N ukmd-run <category folder> -o <out> ...   (an MPI build) the run shared by N
+//                                       ranks, the same outputs as one process (run.h WorkShare)
 // Precedence: profile defaults < --config file < flags.
 // Exit codes: 0 done, 1 bad input or a failed run, 2 bad usage, 3 stopped by --stop-after.
 #include <unistd.h>
@@ -15,10 +17,14 @@
 #include <charconv>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <optional>
+#include <stdexcept>
 #include <string>
+#include <string_view>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -27,6 +33,10 @@
 #include "ukmd/pipeline/evaluate.h"
 #include "ukmd/pipeline/run.h"
 #include "ukmd/pipeline/synthetic.h"
+
+#ifdef UKMD_WITH_MPI
+#include <mpi.h>
+#endif
 
 namespace fs = std::filesystem;
 using namespace ukmd;
@@ -88,6 +98,75 @@ struct ProgressPrinter {
   }
 };
 
+// The processes sharing this run: MPI's world in an MPI build started by mpirun, else one.
+// Each rank keeps its OpenMP threads; only the main thread calls MPI.
+class World {
+ public:
+  World(int& argc, char**& argv) {
+#ifdef UKMD_WITH_MPI
+    int provided = 0;
+    MPI_Init_thread(&argc, &argv, MPI_THREAD_FUNNELED, &provided);
+    MPI_Comm_rank(MPI_COMM_WORLD, &share.rank);
+    MPI_Comm_size(MPI_COMM_WORLD, &share.size);
+    if (share.size > 1) share.allgather = allgather;
+#else
+    (void)argc, (void)argv;
+#endif
+  }
+  ~World() {
+#ifdef UKMD_WITH_MPI
+    MPI_Finalize();
+#endif
+  }
+  World(const World&) = delete;
+  World& operator=(const World&) = delete;
+  // Ends the whole run (every rank) with `code`: one rank's error must not leave the others
+  // waiting in a gather.
+  [[noreturn]] void fail(int code) {
+#ifdef UKMD_WITH_MPI
+    if (share.size > 1) MPI_Abort(MPI_COMM_WORLD, code);
+#endif
+    std::exit(code);
+  }
+  ukmd::pipeline::WorkShare share;
+
+ private:
+#ifdef UKMD_WITH_MPI
+  static std::vector<std::string> allgather(std::string_view mine) {
+    int size = 0;
+    MPI_Comm_size(MPI_COMM_WORLD, &size);
+    long long n = static_cast<long long>(mine.size());
+    std::vector<long long> ns(static_cast<size_t>(size));
+    MPI_Allgather(&n, 1, MPI_LONG_LONG, ns.data(), 1, MPI_LONG_LONG, MPI_COMM_WORLD);
+    std::vector<int> counts(static_cast<size_t>(size)), offsets(static_cast<size_t>(size));
+    long long total = 0;
+    for (int r = 0; r < size; ++r) {
+      if (ns[size_t(r)] > (1ll << 30)) throw std::runtime_error("ukmd-run: a rank's results exceed 1 GiB");
+      counts[size_t(r)] = static_cast<int>(ns[size_t(r)]), offsets[size_t(r)] = static_cast<int>(total);
+      total += ns[size_t(r)];
+    }
+    if (total > (1ll << 31) - 1) throw std::runtime_error("ukmd-run: the gathered results exceed 2 GiB");
+    std::string all(static_cast<size_t>(total), '\0');
+    MPI_Allgatherv(mine.data(), static_cast<int>(n), MPI_BYTE, all.data(), counts.data(),
+                   offsets.data(), MPI_BYTE, MPI_COMM_WORLD);
+    std::vector<std::string> out;
+    for (int r = 0; r < size; ++r) out.push_back(all.substr(size_t(offsets[size_t(r)]), size_t(counts[size_t(r)])));
+    return out;
+  }
+#endif
+};
+
+// An error: reported (with the rank when there are several) and, under MPI, the end of every
+// rank.
+int failed(World& world, const char* what, int code) {
+  if (world.share.size > 1) {
+    std::fprintf(stderr, "ukmd-run: rank %d: %s\n", world.share.rank, what);
+    world.fail(code);
+  }
+  std::fprintf(stderr, "ukmd-run: %s\n", what);
+  return code;
+}
+
 // A folder of categories: each into out/<name>, then a summary and the evaluation of all.
 int run_sweep(const fs::path& in, const fs::path& out, const RunConfig& cfg, const RunOptions& opt,
               const std::vector<std::string>& only, ProgressPrinter& pp) {
@@ -125,6 +204,8 @@ int run_sweep(const fs::path& in, const fs::path& out, const RunConfig& cfg, con
 }  // namespace
 
 int main(int argc, char** argv) {
+  World world(argc, argv);
+  const ukmd::pipeline::WorkShare& share = world.share;
   CLI::App app{"ukmd-run: unsupervised kinematic motion detection on a part-segmented category"};
   // A decimal 0 .. 2^64-1 and nothing else: the integer conversion would wrap "-1" and
   // saturate "2^64" to the same 18446744073709551615.
@@ -140,7 +221,7 @@ int main(int argc, char** argv) {
   std::optional<uint64_t> seed;
   int threads = 0;
   bool resume = false, force = false, demo = false, quiet = false;
-  int stop_after = -1;
+  int stop_after = -1, crash_rank = -1;
   std::optional<int> iterations, targets, cluster_size, pose_level, grouping_epochs, grouping_points, encoder_epochs,
       motion_epochs;
   std::optional<std::string> forced_static, sampling;
@@ -175,6 +256,8 @@ int main(int argc, char** argv) {
   app.add_option("--sampling", sampling, "softmax_exp | exp (G8)")->check(CLI::IsMember({"softmax_exp", "exp"}));
   app.add_option("--up-rotation", up_rotation, "random rotation about +Y per shape (G3)");
   app.add_option("--stop-after", stop_after, "test hook: stop after this many checkpoints")->group("");
+  app.add_option("--test-crash-rank", crash_rank, "test hook: with --stop-after, only this rank stops, and it dies")
+      ->group("");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -269,16 +352,28 @@ int main(int argc, char** argv) {
     RunOptions opt;
     opt.resume = resume;
     opt.force = force || (demo && !resume);
-    opt.stop_after_checkpoints = stop_after;
-    opt.progress = [&](const RunProgress& p) { pp(p); };
-    opt.log = [&](const std::string& s) {
-      if (quiet) return;
-      if (pp.tty) std::fprintf(stderr, "\r\033[K");
-      std::fprintf(stderr, "ukmd-run: %s\n", s.c_str());
-    };
-    if (!demo && !category_folders(in).empty()) return run_sweep(in, outp, cfg, opt, categories, pp);
+    opt.stop_after_checkpoints = crash_rank < 0 || crash_rank == share.rank ? stop_after : -1;
+    opt.share = share;
+    if (share.root()) {  // progress and log from one rank
+      opt.progress = [&](const RunProgress& p) { pp(p); };
+      opt.log = [&](const std::string& s) {
+        if (quiet) return;
+        if (pp.tty) std::fprintf(stderr, "\r\033[K");
+        std::fprintf(stderr, "ukmd-run: %s\n", s.c_str());
+      };
+    }
+    const bool sweep = !demo && !category_folders(in).empty();
+    if (share.size > 1 && (sweep || demo)) {
+      if (share.root()) std::fprintf(stderr, "ukmd-run: under MPI, give one category folder (not --demo or a sweep)\n");
+      return 2;
+    }
+    if (sweep) return run_sweep(in, outp, cfg, opt, categories, pp);
+    if (share.size > 1 && share.root())
+      std::fprintf(stderr, "ukmd-run: %d ranks x %d threads\n", share.size, ukmd::num_threads());
     const RunSummary sum = run_category(in, outp, cfg, opt);
     pp.end();
+    if (crash_rank == share.rank && !sum.completed) std::_Exit(9);  // the test hook's crash
+    if (!share.root()) return sum.completed ? 0 : 3;
     if (!sum.completed) {
       std::fprintf(stderr, "ukmd-run: stopped after %d checkpoint(s) (--stop-after); continue with --resume\n",
                    sum.checkpoints_written);
@@ -298,13 +393,10 @@ int main(int argc, char** argv) {
     }
     return 0;
   } catch (const OutputExists& e) {
-    std::fprintf(stderr, "ukmd-run: %s\n", e.what());
-    return 1;
+    return failed(world, e.what(), 1);
   } catch (const std::invalid_argument& e) {
-    std::fprintf(stderr, "ukmd-run: %s\n", e.what());
-    return 2;
+    return failed(world, e.what(), 2);
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "ukmd-run: %s\n", e.what());
-    return 1;
+    return failed(world, e.what(), 1);
   }
 }

@@ -183,10 +183,12 @@ std::vector<std::vector<int32_t>> clusters_from_distance(std::span<const double>
   return out;
 }
 
-Grouping compute_grouping(std::span<const Joint> joints, const GroupingConfig& cfg,
-                          const std::function<void(int64_t, int64_t)>& progress) {
+std::vector<double> grouping_distances(std::span<const Joint> joints, const GroupingConfig& cfg, int64_t p0,
+                                       int64_t p1, int64_t* epochs,
+                                       const std::function<void(int64_t, int64_t)>& progress) {
   const int32_t n = static_cast<int32_t>(joints.size());
   if (n < 2) throw std::invalid_argument("[pipeline] grouping needs at least 2 joints");
+  if (p0 < 0 || p1 < p0 || p1 > int64_t(n) * n) throw std::invalid_argument("[pipeline] grouping: bad pair range");
   std::vector<Points> M(static_cast<size_t>(n)), B(static_cast<size_t>(n));
   std::vector<float> wm(static_cast<size_t>(n)), wb(static_cast<size_t>(n));
   for (int32_t j = 0; j < n; ++j) {
@@ -197,29 +199,36 @@ Grouping compute_grouping(std::span<const Joint> joints, const GroupingConfig& c
     wm[size_t(j)] = 1.0f / std::max(1e-12f, J.mov_box.z.squaredNorm());
     wb[size_t(j)] = 1.0f / std::max(1e-12f, J.base_box.z.squaredNorm());
   }
-  Grouping g;
-  g.n = n;
-  g.distance.assign(size_t(n) * size_t(n), 0.0);
-  const int64_t total = int64_t(n) * n;
+  const int64_t total = p1 - p0;
+  std::vector<double> D(static_cast<size_t>(total), 0.0);
   const int64_t block = std::max<int64_t>(int64_t(n), 64);  // pairs per progress report
   std::vector<int64_t> steps(size_t(total), 0);
   for (int64_t b0 = 0; b0 < total; b0 += block) {
     const int64_t b1 = std::min(total, b0 + block);
-    parallel_for(b0, b1, [&](int64_t p) {
+    parallel_for(b0, b1, [&](int64_t i) {
+      const int64_t p = p0 + i;
       const int32_t s = int32_t(p / n), t = int32_t(p % n);
       RigidPair<float> pair{&M[size_t(s)], &B[size_t(s)], &M[size_t(t)], &B[size_t(t)], wm[size_t(t)], wb[size_t(t)]};
       int64_t ep = 0;
       const double l = align_pair(pair, cfg, &ep);
-      steps[size_t(p)] = ep;
+      steps[size_t(i)] = ep;
       const Joint& a = joints[size_t(s)];
       const Joint& c = joints[size_t(t)];
       const bool mismatch = a.mov_comp_count != c.mov_comp_count || a.base_comp_count != c.base_comp_count;
-      g.distance[size_t(p)] = cfg.amplifier * (l + (mismatch ? cfg.mismatch_penalty : 0.0));
+      D[size_t(i)] = cfg.amplifier * (l + (mismatch ? cfg.mismatch_penalty : 0.0));
     });
     if (progress) progress(b1, total);
   }
-  g.epochs = std::accumulate(steps.begin(), steps.end(), int64_t(0));
-  g.clusters = clusters_from_distance(g.distance, n, cfg.cluster_size);
+  if (epochs) *epochs = std::accumulate(steps.begin(), steps.end(), int64_t(0));
+  return D;
+}
+
+Grouping compute_grouping(std::span<const Joint> joints, const GroupingConfig& cfg,
+                          const std::function<void(int64_t, int64_t)>& progress) {
+  Grouping g;
+  g.n = static_cast<int32_t>(joints.size());
+  g.distance = grouping_distances(joints, cfg, 0, int64_t(g.n) * g.n, &g.epochs, progress);
+  g.clusters = clusters_from_distance(g.distance, g.n, cfg.cluster_size);
   return g;
 }
 

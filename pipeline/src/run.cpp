@@ -5,10 +5,12 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <map>
 #include <optional>
 #include <sstream>
+#include <stdexcept>
 
 #include <fmt/format.h>
 
@@ -55,6 +57,42 @@ std::string read_file(const fs::path& p) {
 }
 
 const char* type_key(MotionType t) { return t == MotionType::kRotation ? "rotation" : "translation"; }
+
+// Plain values as bytes, for the results that ranks exchange (the same machine type on every
+// rank: one build, one cluster).
+struct Bytes {
+  std::string s;
+  template <class T>
+  void put(const T& v) {
+    s.append(reinterpret_cast<const char*>(&v), sizeof(T));
+  }
+  template <class T>
+  void put_vec(const std::vector<T>& v) {
+    put<uint64_t>(v.size());
+    s.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
+  }
+};
+struct BytesIn {
+  std::string_view s;
+  size_t at = 0;
+  template <class T>
+  T get() {
+    if (at + sizeof(T) > s.size()) throw std::runtime_error("[pipeline] work share: truncated result");
+    T v;
+    std::memcpy(&v, s.data() + at, sizeof(T));
+    at += sizeof(T);
+    return v;
+  }
+  template <class T>
+  std::vector<T> get_vec() {
+    const auto n = size_t(get<uint64_t>());
+    if (at + n * sizeof(T) > s.size()) throw std::runtime_error("[pipeline] work share: truncated result");
+    std::vector<T> v(n);
+    if (n) std::memcpy(v.data(), s.data() + at, n * sizeof(T));
+    at += n * sizeof(T);
+    return v;
+  }
+};
 
 // Sigma (mean OBB half-extent) and AABB diagonal of `samples` surface samples of a mesh.
 std::pair<double, double> part_measures(const Mesh& mesh, int samples, Rng rng) {
@@ -148,9 +186,18 @@ struct RunContext {
     for (const StageTime& t : stages_of(nlohmann::ordered_json::parse(read_file(ck / "timing.json"), nullptr, false)))
       timing[t.stage] = {{"seconds", t.seconds}, {"pair_epochs", t.pair_epochs}};
   }
-  void record_time(const std::string& stage, double s, int64_t pair_epochs = 0) {
+  // comm: seconds spent in the ranks' gathers (waiting for the slowest included).
+  void record_time(const std::string& stage, double s, int64_t pair_epochs = 0, double comm = -1) {
     timing[stage] = {{"seconds", s}, {"pair_epochs", pair_epochs}};
-    write_file_durable(ck / "timing.json", timing.dump(1));
+    if (comm >= 0) timing[stage]["comm_seconds"] = comm;
+    if (opt.share.root()) write_file_durable(ck / "timing.json", timing.dump(1));
+  }
+  // All ranks' bytes (WorkShare::gather), the time it took added to `comm`.
+  std::vector<std::string> gather(std::string_view mine, double& comm) const {
+    const auto t0 = Clock::now();
+    std::vector<std::string> all = opt.share.gather(mine);
+    comm += since(t0);
+    return all;
   }
   // Progress: steps weighted by their expected work. done / total count pairs or groups;
   // `within` is the work of `step` already done, in run_step_work's units (default: that
@@ -184,23 +231,13 @@ struct RunContext {
   }
 };
 
-// The output folder policy: a folder that holds a run is refused unless resuming or forced;
-// a resumed run must have the checkpoint's input and every key but the resolve keys.
-void prepare_output(const RunContext& rc, const RunCheckpoint& this_run) {
-  const fs::path &out = rc.out, &ck = rc.ck;
-  const bool has_run = fs::exists(ck / "config.json") || fs::exists(out / "run.json") || fs::exists(out / "shapes");
-  if (has_run && !rc.opt.resume && !rc.opt.force)
-    throw OutputExists("[pipeline] " + out.string() + " already holds a run (use --resume or --force)");
-  if (rc.opt.force && !rc.opt.resume) {
-    fs::remove_all(ck);
-    fs::remove_all(out / "shapes");
-    fs::remove(out / "run.json");
-  }
-  if (!rc.opt.resume || !fs::exists(ck / "config.json")) return;
+// A resumed run: the checkpoint's input and every key but the resolve keys must match.
+void check_resume(const RunContext& rc, const RunCheckpoint& this_run) {
+  const fs::path& out = rc.out;
   // Resolve settings act only after the last checkpoint, so they may change on resume. The
   // checkpoint is read back through the current reader: a key added since it was written
   // takes its default, which is the behaviour the checkpoint was computed with.
-  const fs::path cf = ck / "config.json";
+  const fs::path cf = rc.ck / "config.json";
   const RunCheckpoint was = parse_run_checkpoint(read_file(cf), cf.string());
   json old = run_config_to_json(was.config), now = run_config_to_json(rc.cfg);
   const bool resolve_changed = old["resolve"] != now["resolve"];
@@ -211,8 +248,27 @@ void prepare_output(const RunContext& rc, const RunCheckpoint& this_run) {
                        out.string());
   if (resolve_changed) {
     rc.log("resolve settings differ from the checkpointed run: resolving the stored fits again");
-    write_file_durable(cf, run_checkpoint_json(this_run));
+    if (rc.opt.share.root()) write_file_durable(cf, run_checkpoint_json(this_run));
   }
+}
+
+// The output folder policy: a folder that holds a run is refused unless resuming or forced;
+// a resumed run must have the checkpoint's input and every key but the resolve keys.
+void prepare_output(const RunContext& rc, const RunCheckpoint& this_run) {
+  const fs::path &out = rc.out, &ck = rc.ck;
+  const bool has_run = fs::exists(ck / "config.json") || fs::exists(out / "run.json") || fs::exists(out / "shapes");
+  if (has_run && !rc.opt.resume && !rc.opt.force)
+    throw OutputExists("[pipeline] " + out.string() + " already holds a run (use --resume or --force)");
+  const bool resume_check = rc.opt.resume && fs::exists(ck / "config.json");
+  // Every rank has looked before rank 0 changes anything, and waits until it has.
+  rc.opt.share.barrier();
+  if (rc.opt.force && !rc.opt.resume && rc.opt.share.root()) {
+    fs::remove_all(ck);
+    fs::remove_all(out / "shapes");
+    fs::remove(out / "run.json");
+  }
+  if (resume_check) check_resume(rc, this_run);
+  rc.opt.share.barrier();
 }
 
 // §1 - §2: the category's shapes and joints. Only now does `out` become a run: input that
@@ -222,8 +278,10 @@ Dataset load_stage(RunContext& rc, const fs::path& input, const RunCheckpoint& t
   rc.report("load", -1, 0, 0, 1);
   Dataset data = load_run_dataset(input, rc.cfg);
   if (data.joints.size() < 2) throw InputError("[pipeline] " + input.string() + ": the category has fewer than 2 joints");
-  fs::create_directories(rc.ck);
-  if (!fs::exists(rc.ck / "config.json")) write_file_durable(rc.ck / "config.json", run_checkpoint_json(this_run));
+  if (rc.opt.share.root()) {
+    fs::create_directories(rc.ck);
+    if (!fs::exists(rc.ck / "config.json")) write_file_durable(rc.ck / "config.json", run_checkpoint_json(this_run));
+  }
   rc.record_time("load", since(t0));
   RunSummary& sum = rc.sum;
   sum.shapes = int(data.shapes.size());
@@ -246,9 +304,28 @@ std::optional<Grouping> grouping_stage(RunContext& rc, const Dataset& data, int 
   const auto t0 = Clock::now();
   GroupingConfig gc = rc.cfg.grouping;
   gc.cluster_size = cluster;
-  Grouping g = compute_grouping(data.joints, gc, [&](int64_t d, int64_t t) { rc.report("grouping", -1, 0, d, t); });
-  write_file_durable(gf, grouping_checkpoint_json(g));
-  rc.record_time("grouping", since(t0), g.epochs);
+  // This rank's share of the pairs; progress as the share of the whole that it stands for.
+  const int64_t pairs = int64_t(N) * N;
+  const auto [p0, p1] = rc.opt.share.range(pairs);
+  int64_t epochs = 0;
+  const std::vector<double> mine = grouping_distances(data.joints, gc, p0, p1, &epochs, [&](int64_t d, int64_t t) {
+    rc.report("grouping", -1, 0, t > 0 ? d * pairs / t : pairs, pairs);
+  });
+  Bytes out;
+  out.put(epochs);
+  out.put_vec(mine);
+  double comm = 0;
+  Grouping g;
+  g.n = N;
+  for (const std::string& r : rc.gather(out.s, comm)) {
+    BytesIn in{r};
+    g.epochs += in.get<int64_t>();
+    const std::vector<double> d = in.get_vec<double>();
+    g.distance.insert(g.distance.end(), d.begin(), d.end());
+  }
+  g.clusters = clusters_from_distance(g.distance, N, gc.cluster_size);
+  if (rc.opt.share.root()) write_file_durable(gf, grouping_checkpoint_json(g));
+  rc.record_time("grouping", since(t0), g.epochs, rc.opt.share.size > 1 ? comm : -1.0);
   rc.log("grouping done (" + std::to_string(g.epochs) + " pair-epochs)");
   if (rc.checkpoint_hit()) return std::nullopt;
   return g;
@@ -307,29 +384,88 @@ std::vector<MotionGroup> stage_targets(const RunConfig& cfg, const Dataset& data
 // Blocks of at least 8 joints (2 per thread), so that progress can be reported between them.
 int64_t progress_block() { return std::max<int64_t>(int64_t(2 * num_threads()), 8); }
 
-// §4: every group's motion fit.
-std::vector<MotionFit> stage_fits(const RunContext& rc, std::span<const MotionJoint> mj,
-                                  std::span<const MotionGroup> groups, const MotionConfig& mc, const StageId& s,
-                                  MotionStats& stats) {
-  const int64_t N = int64_t(groups.size()), block = progress_block();
-  std::vector<MotionFit> fits;
-  fits.reserve(static_cast<size_t>(N));
-  for (int64_t b = 0; b < N; b += block) {
-    const int64_t e = std::min<int64_t>(N, b + block);
-    std::vector<MotionFit> f = fit_motion(mj, groups.subspan(size_t(b), size_t(e - b)), mc, &stats);
-    for (auto& x : f) fits.push_back(std::move(x));
-    rc.report(type_key(s.type), s.it, s.step, e, 2 * N, rc.work[size_t(s.step)].fit * double(e) / double(N));
+// What a motion stage keeps of one joint's fit and validation (what ranks exchange).
+struct JointOutcome {
+  double group_loss = 0;
+  Vec3f axis = Vec3f::UnitY(), pivot = Vec3f::Zero();  // snapped axis, pivot
+  std::vector<float> pair_loss, values, errors;         // per target; per validation member
+};
+
+// §4 and §6.1 for the groups [b, e) of this rank: each fit, then its validation with axis and
+// pivot held against the first kv members of its cluster. Progress counts this rank's share
+// as the fraction of the whole stage that it stands for.
+std::vector<JointOutcome> fit_and_validate(const RunContext& rc, std::span<const MotionJoint> mj,
+                                           const Grouping& grouping, std::span<const MotionGroup> groups,
+                                           const MotionConfig& mc, const StageId& s, MotionStats& stats) {
+  const int64_t n = int64_t(groups.size()), N = int64_t(grouping.clusters.size()), block = progress_block();
+  const StepWork& w = rc.work[size_t(s.step)];
+  std::vector<JointOutcome> out(static_cast<size_t>(n));
+  for (int64_t b = 0; b < n; b += block) {
+    const int64_t e = std::min<int64_t>(n, b + block);
+    const std::vector<MotionFit> f = fit_motion(mj, groups.subspan(size_t(b), size_t(e - b)), mc, &stats);
+    for (int64_t i = b; i < e; ++i) {
+      JointOutcome& o = out[size_t(i)];
+      const MotionFit& x = f[size_t(i - b)];
+      o.group_loss = x.group_loss, o.axis = x.axis_snapped, o.pivot = x.pivot, o.pair_loss = x.pair_loss;
+    }
+    rc.report(type_key(s.type), s.it, s.step, e * N / n, 2 * N, w.fit * double(e) / double(n));
   }
-  return fits;
+  for (int64_t b = 0; b < n; b += block) {
+    const int64_t e = std::min<int64_t>(n, b + block);
+    std::vector<MotionGroup> vg;
+    std::vector<Vec3f> axes, pivots;
+    for (int64_t i = b; i < e; ++i) {
+      const int32_t j = groups[size_t(i)].source;
+      const auto& c = grouping.clusters[size_t(j)];
+      vg.push_back({j, std::vector<int32_t>(c.begin(), c.begin() + s.kv)});
+      axes.push_back(out[size_t(i)].axis), pivots.push_back(out[size_t(i)].pivot);
+    }
+    const std::vector<MotionValidation> v = validate_motion(mj, vg, axes, pivots, mc, rc.cfg.resolve.range);
+    for (int64_t i = b; i < e; ++i) out[size_t(i)].values = v[size_t(i - b)].values, out[size_t(i)].errors = v[size_t(i - b)].errors;
+    rc.report(type_key(s.type), s.it, s.step, N + e * N / n, 2 * N, w.fit + w.validation * double(e) / double(n));
+  }
+  return out;
+}
+
+// Every rank's outcomes, in joint order, and the pair-epochs of all ranks' fits.
+std::vector<JointOutcome> gather_outcomes(const RunContext& rc, const std::vector<JointOutcome>& mine,
+                                          MotionStats& stats, double& comm) {
+  Bytes b;
+  b.put(stats.pair_epochs), b.put(stats.coarse_pair_epochs);
+  b.put<uint64_t>(mine.size());
+  for (const JointOutcome& o : mine) {
+    b.put(o.group_loss);
+    for (int d = 0; d < 3; ++d) b.put(o.axis[d]);
+    for (int d = 0; d < 3; ++d) b.put(o.pivot[d]);
+    b.put_vec(o.pair_loss), b.put_vec(o.values), b.put_vec(o.errors);
+  }
+  std::vector<JointOutcome> all;
+  stats.pair_epochs = stats.coarse_pair_epochs = 0;
+  for (const std::string& r : rc.gather(b.s, comm)) {
+    BytesIn in{r};
+    stats.pair_epochs += in.get<int64_t>(), stats.coarse_pair_epochs += in.get<int64_t>();
+    const auto n = in.get<uint64_t>();
+    for (uint64_t i = 0; i < n; ++i) {
+      JointOutcome o;
+      o.group_loss = in.get<double>();
+      for (int d = 0; d < 3; ++d) o.axis[d] = in.get<float>();
+      for (int d = 0; d < 3; ++d) o.pivot[d] = in.get<float>();
+      o.pair_loss = in.get_vec<float>(), o.values = in.get_vec<float>(), o.errors = in.get_vec<float>();
+      all.push_back(std::move(o));
+    }
+  }
+  return all;
 }
 
 // §5.4: the encoder of this type trained on this stage's errors (from it = 1; at it = 0 only
-// with G11), saved beside the stage's checkpoint.
+// with G11), saved beside the stage's checkpoint. Every rank trains the same encoder (same
+// inputs and seeds, so the same bits), which costs no exchange.
 void stage_encoder(const RunContext& rc, const Dataset& data, MotionState& ms, std::span<const MotionGroup> groups,
-                   std::span<const MotionFit> fits, const StageId& s, StageCheckpoint& stage) {
+                   std::span<const JointOutcome> fits, const StageId& s, StageCheckpoint& stage) {
   if (s.it < 1 && !rc.cfg.iteration.train_after_iteration0) return;
   const int32_t N = int32_t(groups.size());
-  rc.report(std::string(type_key(s.type)) + " encoder", s.it, s.step, N, 2 * int64_t(N), rc.work[size_t(s.step)].fit);
+  const StepWork& w = rc.work[size_t(s.step)];
+  rc.report(std::string(type_key(s.type)) + " encoder", s.it, s.step, 2 * int64_t(N), 2 * int64_t(N), w.fit + w.validation);
   JointEmbedding& enc = ms.encoder(s.ti, rc.cfg, data.joints);
   std::vector<int32_t> src(static_cast<size_t>(N));
   std::vector<std::vector<int32_t>> tg(static_cast<size_t>(N));
@@ -341,44 +477,16 @@ void stage_encoder(const RunContext& rc, const Dataset& data, MotionState& ms, s
   }
   const double loss = enc.train(src, tg, er);
   const fs::path ef = rc.ck / (s.name + ".encoder");
-  enc.save(ef);  // atomic and durable (engine/file.h)
+  if (rc.opt.share.root()) enc.save(ef);  // atomic and durable (engine/file.h)
   ms.enc_file[s.ti] = ef;
   ms.enc_alpha[s.ti] = enc.alpha();
   stage.alpha = ms.enc_alpha[s.ti];
   stage.encoder_loss = loss;
 }
 
-// §6.1: each fit's axis and pivot held, against the first kv members of its cluster.
-std::vector<MotionValidation> stage_validation(const RunContext& rc, std::span<const MotionJoint> mj,
-                                               const Grouping& grouping, std::span<const MotionFit> fits,
-                                               const MotionConfig& mc, const StageId& s) {
-  const int32_t N = int32_t(fits.size());
-  std::vector<MotionGroup> vgroups(static_cast<size_t>(N));
-  std::vector<Vec3f> axes(static_cast<size_t>(N)), pivots(static_cast<size_t>(N));
-  for (int32_t j = 0; j < N; ++j) {
-    const auto& c = grouping.clusters[size_t(j)];
-    vgroups[size_t(j)] = {j, std::vector<int32_t>(c.begin(), c.begin() + s.kv)};
-    axes[size_t(j)] = fits[size_t(j)].axis_snapped;
-    pivots[size_t(j)] = fits[size_t(j)].pivot;
-  }
-  std::vector<MotionValidation> vals;
-  vals.reserve(static_cast<size_t>(N));
-  const StepWork& w = rc.work[size_t(s.step)];
-  for (int64_t b = 0; b < N; b += progress_block()) {
-    const size_t e = size_t(std::min<int64_t>(N, b + progress_block())), bb = size_t(b);
-    auto v = validate_motion(mj, std::span<const MotionGroup>(vgroups).subspan(bb, e - bb),
-                             std::span<const Vec3f>(axes).subspan(bb, e - bb),
-                             std::span<const Vec3f>(pivots).subspan(bb, e - bb), mc, rc.cfg.resolve.range);
-    for (auto& x : v) vals.push_back(std::move(x));
-    rc.report(type_key(s.type), s.it, s.step, N + int64_t(e), 2 * int64_t(N),
-              w.fit + w.encoder + w.validation * double(e) / double(N));
-  }
-  return vals;
-}
-
 // One stage it<it>_<type> (§4, §5.4, §6.1): its checkpoint when there is one, else targets,
-// fits, encoder training and validation, written as the checkpoint. False: stopped by the
-// test hook.
+// this rank's fits and validations, the gathered outcomes, encoder training, written as the
+// checkpoint. False: stopped by the test hook.
 bool motion_stage(RunContext& rc, const Dataset& data, const Grouping& grouping, std::span<const MotionJoint> mj,
                   MotionState& ms, const StageId& s) {
   const int32_t N = int32_t(data.joints.size());
@@ -397,28 +505,29 @@ bool motion_stage(RunContext& rc, const Dataset& data, const Grouping& grouping,
   const auto t0 = Clock::now();
   const MotionConfig mc = rc.cfg.motion(s.type);
   const std::vector<MotionGroup> groups = stage_targets(rc.cfg, data, grouping, ms, s);
+  const auto [b, e] = rc.opt.share.range(N);
   MotionStats stats;
-  const std::vector<MotionFit> fits = stage_fits(rc, mj, groups, mc, s, stats);
+  double comm = 0;
+  const std::vector<JointOutcome> all = gather_outcomes(
+      rc, fit_and_validate(rc, mj, grouping, std::span(groups).subspan(size_t(b), size_t(e - b)), mc, s, stats), stats,
+      comm);
   StageCheckpoint stage;
-  stage_encoder(rc, data, ms, groups, fits, s, stage);
-  const std::vector<MotionValidation> vals = stage_validation(rc, mj, grouping, fits, mc, s);
+  stage_encoder(rc, data, ms, groups, all, s, stage);
   stage.joints.resize(static_cast<size_t>(N));
   for (int32_t j = 0; j < N; ++j) {
     TypeAnnotation& x = stage.joints[size_t(j)];
+    const JointOutcome& o = all[size_t(j)];
     x.iteration = s.it;
-    x.group_loss = fits[size_t(j)].group_loss;
-    x.axis = fits[size_t(j)].axis_snapped;
-    x.pivot = fits[size_t(j)].pivot;
+    x.group_loss = o.group_loss, x.axis = o.axis, x.pivot = o.pivot;
     x.group = {j};
     for (int32_t t : groups[size_t(j)].targets) x.group.push_back(t);
-    x.values = vals[size_t(j)].values;
-    x.errors = vals[size_t(j)].errors;
+    x.values = o.values, x.errors = o.errors;
   }
   const std::string text = stage_checkpoint_json(stage);
-  write_file_durable(jf, text);
+  if (rc.opt.share.root()) write_file_durable(jf, text);
   // Reload through the reader so a resumed and an uninterrupted run hold identical values.
   ms.ann[s.ti].push_back(parse_stage_checkpoint(text, s.type, rc.cfg.resolve.range, N, jf.string()).joints);
-  rc.record_time(s.name, since(t0), stats.pair_epochs + stats.coarse_pair_epochs);
+  rc.record_time(s.name, since(t0), stats.pair_epochs + stats.coarse_pair_epochs, rc.opt.share.size > 1 ? comm : -1.0);
   rc.log(s.name + " done");
   return !rc.checkpoint_hit();
 }
@@ -616,6 +725,9 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
       if (!motion_stage(rc, data, *grouping, mj, ms, s)) return sum;
     }
 
+  // The outputs are rank 0's to write; every other rank holds the same fits.
+  sum.seconds = since(t_start);
+  if (!rc.opt.share.root()) return sum.completed = true, sum;
   const std::map<std::string, int> predicted = resolve_stage(rc, data, ms);
   sum.stages = stages_of(rc.timing);
   write_file_durable(out / "run.json", run_json(rc, data, this_run, *grouping, predicted).dump(1));

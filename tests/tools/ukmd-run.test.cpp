@@ -7,6 +7,7 @@
 #include <string>
 
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include "ukmd/pipeline/mobility.h"
 
@@ -77,3 +78,65 @@ TEST_CASE("ukmd-run: a resumed run writes the same checkpoints as an uninterrupt
   CHECK(compared >= 8);  // config, grouping, 4 stages, 2 encoders
   fs::remove_all(dir);
 }
+
+#ifdef UKMD_MPIEXEC
+namespace {
+
+// mpirun with N ranks: more ranks than cores allowed; as root, with the permission it asks for.
+std::string mpirun(int np) {
+  std::string cmd = std::string(UKMD_MPIEXEC) + " --oversubscribe -np " + std::to_string(np) + " ";
+  if (geteuid() == 0) cmd += "--allow-run-as-root ";
+  return cmd + (kBin / "ukmd-run").string() + " ";
+}
+
+int shell(const std::string& cmd) {
+  const int st = std::system((cmd + " > /dev/null 2>&1").c_str());
+  return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+// Every file of a run's shapes/ and checkpoints/ (timing.json aside) equal to the reference's.
+int compare_run(const fs::path& ref, const fs::path& other) {
+  int compared = 0;
+  for (const char* sub : {"shapes", "checkpoints"})
+    for (const auto& e : fs::directory_iterator(ref / sub)) {
+      const std::string name = e.path().filename().string();
+      if (name == "timing.json") continue;
+      CAPTURE(name);
+      REQUIRE(fs::exists(other / sub / name));
+      CHECK(ukmd::pipeline::read_text_file(e.path()) == ukmd::pipeline::read_text_file(other / sub / name));
+      ++compared;
+    }
+  return compared;
+}
+
+}  // namespace
+
+TEST_CASE("ukmd-run under MPI: 2 and 3 ranks write what one process writes; a dead rank ends the run, which resumes under another count") {
+  const fs::path dir = fs::temp_directory_path() / "ukmd-tools-mpi";
+  fs::remove_all(dir);
+  REQUIRE(run("ukmd-gen", "--category laptop --count 4 --seed 1 -o " + (dir / "data").string()) == 0);
+  const std::string in = (dir / "data" / "Laptop").string();
+  const std::string sizes = " --iterations 2 --grouping-epochs 5 --grouping-points 32 --cluster-size 3 --targets 2"
+                            " --encoder-epochs 2 --motion-epochs 40 --threads 1 -q";
+  REQUIRE(run("ukmd-run", in + " -o " + (dir / "one").string() + sizes) == 0);
+  for (int np : {2, 3}) {
+    CAPTURE(np);
+    const fs::path o = dir / ("np" + std::to_string(np));
+    REQUIRE(shell(mpirun(np) + in + " -o " + o.string() + sizes) == 0);
+    CHECK(compare_run(dir / "one", o) >= 4 + 8);  // 4 shapes; config, grouping, 4 stages, 2 encoders
+  }
+  // Rank 1 of 3 dies after the second checkpoint: the run ends (no rank waits on it) with a
+  // failure status, and its checkpoints resume under 2 ranks to the same outputs.
+  const fs::path c = dir / "crash";
+  const int st = shell("timeout 120 " + mpirun(3) + in + " -o " + c.string() + sizes + " --stop-after 2 --test-crash-rank 1");
+  CHECK(st != 0);
+  CHECK(st != 124);  // not the timeout: nothing hung
+  CHECK(fs::exists(c / "checkpoints" / "it0_rotation.json"));
+  CHECK_FALSE(fs::exists(c / "shapes"));
+  REQUIRE(shell(mpirun(2) + "--resume -o " + c.string() + " -q") == 0);
+  CHECK(compare_run(dir / "one", c) >= 4 + 8);
+  fs::remove_all(dir);
+}
+#else
+TEST_CASE("ukmd-run under MPI (not built)") { MESSAGE("skipped: ukmd-run was built without MPI (cmake/mpi.cmake)"); }
+#endif

@@ -66,6 +66,13 @@ struct Grouping {
 Grouping compute_grouping(std::span<const Joint> joints, const GroupingConfig& cfg,
                           const std::function<void(int64_t, int64_t)>& progress = {});
 
+// D[s][t] of the ordered pairs p = s n + t in [p0, p1) (one process's share of
+// compute_grouping, the same values); `epochs` (if set) gets their optimiser steps.
+// progress(done, p1 - p0) as above.
+std::vector<double> grouping_distances(std::span<const Joint> joints, const GroupingConfig& cfg, int64_t p0,
+                                       int64_t p1, int64_t* epochs = nullptr,
+                                       const std::function<void(int64_t, int64_t)>& progress = {});
+
 // The clusters of a distance matrix (n x n row-major): per s, the k smallest t != s.
 std::vector<std::vector<int32_t>> clusters_from_distance(std::span<const double> D, int32_t n, int k);
 

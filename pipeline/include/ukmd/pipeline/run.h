@@ -27,6 +27,7 @@
 #include "ukmd/engine/check.h"
 #include "ukmd/pipeline/dataset.h"
 #include "ukmd/pipeline/run_config.h"
+#include "ukmd/pipeline/work_share.h"
 
 namespace ukmd::pipeline {
 
@@ -48,6 +49,10 @@ struct RunOptions {
   int stop_after_checkpoints = -1;
   std::function<void(const RunProgress&)> progress;  // called on the calling thread
   std::function<void(const std::string&)> log;       // one line, no newline
+  // Several processes (MPI ranks) sharing the run: each computes its share of every stage's
+  // pairs and joints, all gather the results, rank 0 alone writes. Progress and log are
+  // called on every rank; launchers set them on rank 0 only.
+  WorkShare share;
 };
 
 // One stage of a run (load, grouping, it<i>_<type>, resolve): its wall seconds and the
