@@ -39,6 +39,10 @@ target_compile_options(ukmd_flags INTERFACE -Wall -Wextra -Wpedantic -Wshadow
   # No errno from sqrt and friends: nothing reads it, and setting it keeps loops such as the
   # Adam update from vectorising. Results are unchanged (invalid input still gives NaN).
   -fno-math-errno)
+# Eigen's own OpenMP split of a large product sizes its blocks by the thread count, so the
+# order of each sum, and its last bits, followed --threads (the encoder's training did). Our
+# kernels split the work themselves, in a fixed way.
+target_compile_definitions(ukmd_flags INTERFACE EIGEN_DONT_PARALLELIZE)
 if(UKMD_NATIVE)
   target_compile_options(ukmd_flags INTERFACE -march=native)
 endif()

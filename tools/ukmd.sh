@@ -17,8 +17,9 @@ jobs=${UKMD_JOBS:-$(nproc)}
 packages=(build-essential cmake libeigen3-dev libembree-dev libnanoflann-dev libfmt-dev
   doctest-dev libbenchmark-dev nlohmann-json3-dev libcli11-dev libstb-dev liburdfdom-tools
   clang-14 libclang-rt-14-dev libomp-14-dev libfuzzer-14-dev)
-# MuJoCo: only ukmd-simcheck and its tests need it; without it they are skipped, saying so.
-optional_packages=(libmujoco-dev)
+# Optional: MuJoCo for ukmd-simcheck, Open MPI for ukmd-run on several ranks; without one, its
+# tool (or MPI build) and tests are skipped, saying so.
+optional_packages=(libmujoco-dev openmpi-bin libopenmpi-dev)
 
 ensure_packages() {
   local missing=() p
@@ -39,7 +40,7 @@ ensure_packages() {
     if [ "$(id -u)" -eq 0 ] && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "$p" >/dev/null 2>&1; then
       echo "ukmd: installed $p"
     else
-      echo "ukmd: $p could not be installed; ukmd-simcheck and its tests are skipped" >&2
+      echo "ukmd: $p could not be installed; the tool that needs it (ukmd-simcheck, or ukmd-run's MPI build) and its tests are skipped" >&2
     fi
   done
 }

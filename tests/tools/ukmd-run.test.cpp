@@ -79,6 +79,29 @@ TEST_CASE("ukmd-run: a resumed run writes the same checkpoints as an uninterrupt
   fs::remove_all(dir);
 }
 
+// The thread count changes no bit of a run (the encoder's training included: Eigen's own
+// threading, whose blocking followed the thread count, is off).
+TEST_CASE("ukmd-run: 1 and 2 threads write the same checkpoints") {
+  const fs::path dir = fs::temp_directory_path() / "ukmd-tools-threads";
+  fs::remove_all(dir);
+  REQUIRE(run("ukmd-gen", "--category laptop --count 4 --seed 1 -o " + (dir / "data").string()) == 0);
+  const std::string in = (dir / "data" / "Laptop").string();
+  const std::string sizes = " --iterations 2 --grouping-epochs 5 --grouping-points 32 --cluster-size 3 --targets 2"
+                            " --encoder-epochs 2 --motion-epochs 40 -q";
+  REQUIRE(run("ukmd-run", in + " -o " + (dir / "t1").string() + sizes + " --threads 1") == 0);
+  REQUIRE(run("ukmd-run", in + " -o " + (dir / "t2").string() + sizes + " --threads 2") == 0);
+  int compared = 0;
+  for (const auto& e : fs::directory_iterator(dir / "t1" / "checkpoints")) {
+    const std::string name = e.path().filename().string();
+    if (name == "timing.json") continue;
+    CAPTURE(name);
+    CHECK(ukmd::pipeline::read_text_file(e.path()) == ukmd::pipeline::read_text_file(dir / "t2" / "checkpoints" / name));
+    ++compared;
+  }
+  CHECK(compared >= 8);  // config, grouping, 4 stages, 2 encoders
+  fs::remove_all(dir);
+}
+
 #ifdef UKMD_MPIEXEC
 namespace {
 
