@@ -158,6 +158,11 @@ TEST_CASE("ukmd-run under MPI: 2 and 3 ranks write what one process writes; a de
   CHECK_FALSE(fs::exists(c / "shapes"));
   REQUIRE(shell(mpirun(2) + "--resume -o " + c.string() + " -q") == 0);
   CHECK(compare_run(dir / "one", c) >= 4 + 8);
+  // Every rank stopped by --stop-after (status 3), then resumed under 3 ranks.
+  const fs::path h = dir / "stopped";
+  CHECK(shell(mpirun(2) + in + " -o " + h.string() + sizes + " --stop-after 3") == 3);
+  REQUIRE(shell(mpirun(3) + "--resume -o " + h.string() + " -q") == 0);
+  CHECK(compare_run(dir / "one", h) >= 4 + 8);
   fs::remove_all(dir);
 }
 #else
