@@ -49,6 +49,10 @@ add_test(NAME build/no_mutable_globals
   COMMAND ${CMAKE_COMMAND} -DUKMD_BINARY_DIR=${PROJECT_BINARY_DIR}
     -P ${CMAKE_CURRENT_SOURCE_DIR}/check_globals.cmake)
 
+# Test names CTest can run (tests/check_test_names.cmake).
+add_test(NAME build/test_names_reach_ctest
+  COMMAND ${CMAKE_COMMAND} -DTESTS_DIR=${CMAKE_CURRENT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_test_names.cmake)
+
 if(UKMD_FUZZ)
   add_subdirectory(fuzz)
 endif()

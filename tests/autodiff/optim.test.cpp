@@ -67,7 +67,7 @@ TEST_CASE("Adam's first step moves every coordinate by lr, whatever the gradient
   CHECK(x.value[2] == doctest::Approx(3.0 - 0.05).epsilon(1e-9));
 }
 
-TEST_CASE("parameter groups keep their own learning rates; large vectors split over threads") {
+TEST_CASE("parameter groups keep their own learning rates, large vectors split over threads") {
   const int64_t n = 300000;  // above the parallel threshold
   ad::Parameter<float> a("a", {n}, 1.0f), b("b", {3}, 1.0f);
   for (int64_t i = 0; i < n; ++i) a.grad[i] = (i % 2) ? 1.0f : -1.0f;

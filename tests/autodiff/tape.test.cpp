@@ -119,7 +119,7 @@ TEST_CASE("tape misuse is an error: a Var after clear(), a second backward witho
   CHECK(p.grad[0] == 8.0);
 }
 
-TEST_CASE("tape: scalars of any arithmetic type on a float tape; Var and Shape print") {
+TEST_CASE("tape: scalars of any arithmetic type on a float tape, Var and Shape print") {
   ukmd::ad::Tape<float> t;
   const float xs[] = {1.0f, 2.0f, 3.0f};
   auto x = t.leaf(ukmd::ad::Shape{3}, xs);

@@ -93,7 +93,7 @@ TEST_CASE("convex_hull_3d: closed, outward, and only extreme points as vertices"
   }
 }
 
-TEST_CASE("convex_hull_3d on sphere points keeps them all; degenerate sets give empty") {
+TEST_CASE("convex_hull_3d on sphere points keeps them all, degenerate sets give empty") {
   ukmd::Rng rng(2);
   ukmd::PointsD S(300, 3);
   for (int i = 0; i < S.rows(); ++i) {

@@ -31,7 +31,7 @@ Mesh unit_cube() {  // quads, so the parser's fan triangulation is exercised
 
 }  // namespace
 
-TEST_CASE("parse_obj reads every face-corner form, polygons, relative indices; ignores the rest") {
+TEST_CASE("parse_obj reads every face-corner form, polygons, relative indices, ignores the rest") {
   const std::string text =
       "# a comment\r\n"
       "mtllib thing.mtl\n"

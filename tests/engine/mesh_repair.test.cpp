@@ -128,7 +128,7 @@ TEST_CASE("face_components: two boxes are two components, labels in order of fir
   CHECK(std::count(c.label.begin(), c.label.end(), 0) == 12);
 }
 
-TEST_CASE("solid_mass: a box mesh against the closed form, moved and rotated; combine of two halves") {
+TEST_CASE("solid_mass: a box mesh against the closed form, moved and rotated, combine of two halves") {
   const Mesh m = box_mesh(2, 1, 0.5, {10, 20, -5});
   const ukmd::MassProperties p = ukmd::solid_mass(m, 3.0);
   const double mass = 3.0 * 2 * 1 * 0.5;

@@ -84,7 +84,7 @@ TEST_CASE("checkpoint: a stage that does not fit the run is refused") {
   CHECK_NOTHROW(read(good.dump()));
 }
 
-TEST_CASE("checkpoint: grouping and run configuration read back; misfits refused") {
+TEST_CASE("checkpoint: grouping and run configuration read back, misfits refused") {
   Grouping g;
   g.n = 2, g.distance = {0, 0.5, 0.25, 0}, g.clusters = {{1}, {0}}, g.epochs = 12;
   const Grouping h = parse_grouping_checkpoint(grouping_checkpoint_json(g), 2, "x.json");

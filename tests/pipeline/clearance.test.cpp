@@ -94,7 +94,7 @@ TEST_CASE("clearance: the drawers of synthetic cabinets at rest are free only al
   CHECK(drawers >= 2);
 }
 
-TEST_CASE("clearance: swept motions; a drawer turned through its carcass is blocked, slid out it is not") {
+TEST_CASE("clearance: swept motions, a drawer turned through its carcass is blocked, slid out it is not") {
   EmbreeDevice dev;
   const TriangleBvh bvh(dev, carcass());
   const Joint j = drawer(5);

@@ -106,7 +106,7 @@ TEST_CASE("motion fit: without pivot re-centring the hinge pivot drifts (the ref
   CHECK(on.group_loss <= off.group_loss);  // the jump only ever lowers the loss
 }
 
-TEST_CASE("motion fit: slider recovered from a jittered drawer; fast reaches paper's answer") {
+TEST_CASE("motion fit: slider recovered from a jittered drawer, fast reaches paper's answer") {
   const Case s = make_case(false, 512);
   MotionStats ps, fs_stats;
   const MotionFit fs = fit_motion(s.syn.joints, s.groups, MotionConfig::make(MotionType::kTranslation), &ps)[0];

@@ -132,7 +132,7 @@ TEST_CASE("motion loss: each term on its own matches central differences") {
   }
 }
 
-TEST_CASE("motion loss: float and double agree; switched-off terms vanish") {
+TEST_CASE("motion loss: float and double agree, switched-off terms vanish") {
   test::SynthOptions o;
   o.points = 128;
   const test::Synthetic syn = test::make_synthetic(o);

@@ -96,7 +96,7 @@ TEST_CASE("sim_links: closed convex pieces, positive masses, and a shell split w
   for (size_t i = 0; i < sim[0].collision.size(); ++i) CHECK(again[0].collision[i].V == sim[0].collision[i].V);
 }
 
-TEST_CASE("sim_links: a flat part gets a box of the minimum thickness; an empty link a small positive mass") {
+TEST_CASE("sim_links: a flat part gets a box of the minimum thickness, an empty link a small positive mass") {
   Mesh quad;
   quad.V.resize(4, 3);
   quad.V << 0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0;

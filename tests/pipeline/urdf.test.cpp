@@ -161,7 +161,7 @@ TEST_CASE("urdf: hinge and slider joints, frames at the pivots, meshes offset ba
   fs::remove_all(dir);
 }
 
-TEST_CASE("urdf: nested joints compose frames; continuous hinges; check_urdf") {
+TEST_CASE("urdf: nested joints compose frames, continuous hinges, check_urdf") {
   Kinematics k;
   k.name = "nested";
   k.links = {{"base", box_mesh({0, 0, 0}, {1, 1, 1})}, {"lid", box_mesh({0, 1, 0}, {1, 1.1, 1})},

@@ -134,7 +134,7 @@ int compare_run(const fs::path& ref, const fs::path& other) {
 
 }  // namespace
 
-TEST_CASE("ukmd-run under MPI: 2 and 3 ranks write what one process writes; a dead rank ends the run, which resumes under another count") {
+TEST_CASE("ukmd-run under MPI: 2 and 3 ranks write what one process writes, a dead rank ends the run, which resumes under another count") {
   const fs::path dir = fs::temp_directory_path() / "ukmd-tools-mpi";
   fs::remove_all(dir);
   REQUIRE(run("ukmd-gen", "--category laptop --count 4 --seed 1 -o " + (dir / "data").string()) == 0);

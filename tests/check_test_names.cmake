@@ -1,0 +1,18 @@
+# Every test case reaches CTest whole: doctest_discover_tests splits a name at ';' (a CMake list
+# separator) into names that match no test, which then "pass" having run nothing.
+file(GLOB_RECURSE srcs "${TESTS_DIR}/*.test.cpp")
+set(bad "")
+foreach(f ${srcs})
+  file(STRINGS "${f}" lines ENCODING UTF-8 REGEX "TEST_CASE\\(\"")
+  foreach(l IN LISTS lines)
+    if(l MATCHES "TEST_CASE\\(\"[^\"]*;")
+      list(APPEND bad "${f}: ${l}")
+    endif()
+  endforeach()
+endforeach()
+if(bad)
+  string(REPLACE ";" "\n" msg "${bad}")
+  message(FATAL_ERROR "test names with ';' (CTest would run nothing for them):\n${msg}")
+endif()
+list(LENGTH srcs n)
+message(STATUS "${n} test files: no test name holds ';'")
