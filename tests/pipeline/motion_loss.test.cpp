@@ -109,9 +109,11 @@ TEST_CASE("motion loss: each term on its own matches central differences") {
     if (!hinge) sp[0] = 1.0, sp[1] = -0.08, sp[2] = 0.05;
     std::vector<double> pp = pair_point(hinge, 3);
     if (c == 1) pp[pidx::kValue] = 0.6;
-    for (const auto& [name, flag] : kTerms) {
-      if (!hinge && std::string(name) == "center_detach") continue;  // a hinge term
-      if (c == 0 && std::string(name) == "collision") continue;      // inactive at rest-side swing
+    for (const auto& term : kTerms) {
+      const std::string name = term.first;  // not a structured binding: CAPTURE's lambda takes it
+      const Flag flag = term.second;
+      if (!hinge && name == "center_detach") continue;  // a hinge term
+      if (c == 0 && name == "collision") continue;      // inactive at rest-side swing
       CAPTURE(c);
       CAPTURE(name);
       MotionConfig cfg = MotionConfig::make(hinge ? MotionType::kRotation : MotionType::kTranslation);
