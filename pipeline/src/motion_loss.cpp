@@ -420,9 +420,10 @@ struct PathBox {
   V3<T> ov;
 };
 
+// RmT: the moving box's R^T, the same at every sample.
 template <class T>
-PathBox<T> path_box(const SourceData<T>& s, bool hinge, const V3<D<T>>& u, const PairDuals<T>& x, T f) {
-  const M3<T> RmT = transpose(s.mbox.R);
+PathBox<T> path_box(const SourceData<T>& s, const M3<T>& RmT, bool hinge, const V3<D<T>>& u, const PairDuals<T>& x,
+                    T f) {
   PathBox<T> b;
   if (hinge) {
     b.Ri = rodrigues(u, x.q * f);
@@ -561,10 +562,11 @@ void path_terms(const SourceData<T>& s, const MotionConfig& cfg, PairWork<T>& w,
   const T inv_n = T(1) / T(W.path_samples);
   const V3<D<T>> u = scale(x.a, D<T>(T(1)) / sqrt(dot(x.a, x.a)));
   const int nsteps = W.path_samples - 1;
+  const M3<T> RmT = transpose(s.mbox.R);
   PathSum<T> p;
   w.det_bound.resize(size_t(nsteps), std::numeric_limits<T>::infinity());
   for (int i = 1; i <= nsteps; ++i) {
-    const PathBox<T> b = path_box(s, hinge, u, x, T(i) * inv_n);
+    const PathBox<T> b = path_box(s, RmT, hinge, u, x, T(i) * inv_n);
     if (want_col) collision_step(s, W, b, acc.grad, p);
     if (want_det && hinge) hinge_detach_step(s, W, w, b, x.c, i, acc.grad, p);
     if (want_det && !hinge) slider_detach_step(s, W, w, b, i, acc.grad, p);

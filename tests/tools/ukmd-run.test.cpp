@@ -4,6 +4,7 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <initializer_list>
 #include <string>
 
 #include <sys/wait.h>
@@ -22,6 +23,22 @@ int run(const std::string& tool, const std::string& args) {
   const std::string cmd = (kBin / tool).string() + " " + args + " > /dev/null 2>&1";
   const int st = std::system(cmd.c_str());
   return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
+}
+
+// Every file of run folder `ref`'s `sub` folders (timing.json aside) byte-equal to `other`'s;
+// returns how many were compared.
+int compare_run(const fs::path& ref, const fs::path& other, std::initializer_list<const char*> subs) {
+  int compared = 0;
+  for (const char* sub : subs)
+    for (const auto& e : fs::directory_iterator(ref / sub)) {
+      const std::string name = e.path().filename().string();
+      if (name == "timing.json") continue;
+      CAPTURE(name);
+      REQUIRE(fs::exists(other / sub / name));
+      CHECK(ukmd::pipeline::read_text_file(e.path()) == ukmd::pipeline::read_text_file(other / sub / name));
+      ++compared;
+    }
+  return compared;
 }
 
 }  // namespace
@@ -67,15 +84,7 @@ TEST_CASE("ukmd-run: a resumed run writes the same checkpoints as an uninterrupt
   REQUIRE(run("ukmd-run", in + " -o " + (dir / "r").string() + sizes + " --stop-after 3") == 3);
   REQUIRE(run("ukmd-run", "--resume -o " + (dir / "r").string() + " --threads 1 -q") == 0);
   REQUIRE(run("ukmd-run", in + " -o " + (dir / "u").string() + sizes) == 0);
-  int compared = 0;
-  for (const auto& e : fs::directory_iterator(dir / "u" / "checkpoints")) {
-    const std::string name = e.path().filename().string();
-    if (name == "timing.json") continue;
-    CAPTURE(name);
-    CHECK(ukmd::pipeline::read_text_file(e.path()) == ukmd::pipeline::read_text_file(dir / "r" / "checkpoints" / name));
-    ++compared;
-  }
-  CHECK(compared >= 8);  // config, grouping, 4 stages, 2 encoders
+  CHECK(compare_run(dir / "u", dir / "r", {"checkpoints"}) >= 8);  // config, grouping, 4 stages, 2 encoders
   fs::remove_all(dir);
 }
 
@@ -90,15 +99,7 @@ TEST_CASE("ukmd-run: 1 and 2 threads write the same checkpoints") {
                             " --encoder-epochs 2 --motion-epochs 40 -q";
   REQUIRE(run("ukmd-run", in + " -o " + (dir / "t1").string() + sizes + " --threads 1") == 0);
   REQUIRE(run("ukmd-run", in + " -o " + (dir / "t2").string() + sizes + " --threads 2") == 0);
-  int compared = 0;
-  for (const auto& e : fs::directory_iterator(dir / "t1" / "checkpoints")) {
-    const std::string name = e.path().filename().string();
-    if (name == "timing.json") continue;
-    CAPTURE(name);
-    CHECK(ukmd::pipeline::read_text_file(e.path()) == ukmd::pipeline::read_text_file(dir / "t2" / "checkpoints" / name));
-    ++compared;
-  }
-  CHECK(compared >= 8);  // config, grouping, 4 stages, 2 encoders
+  CHECK(compare_run(dir / "t1", dir / "t2", {"checkpoints"}) >= 8);  // config, grouping, 4 stages, 2 encoders
   fs::remove_all(dir);
 }
 
@@ -117,21 +118,6 @@ int shell(const std::string& cmd) {
   return WIFEXITED(st) ? WEXITSTATUS(st) : -1;
 }
 
-// Every file of a run's shapes/ and checkpoints/ (timing.json aside) equal to the reference's.
-int compare_run(const fs::path& ref, const fs::path& other) {
-  int compared = 0;
-  for (const char* sub : {"shapes", "checkpoints"})
-    for (const auto& e : fs::directory_iterator(ref / sub)) {
-      const std::string name = e.path().filename().string();
-      if (name == "timing.json") continue;
-      CAPTURE(name);
-      REQUIRE(fs::exists(other / sub / name));
-      CHECK(ukmd::pipeline::read_text_file(e.path()) == ukmd::pipeline::read_text_file(other / sub / name));
-      ++compared;
-    }
-  return compared;
-}
-
 }  // namespace
 
 TEST_CASE("ukmd-run under MPI: 2 and 3 ranks write what one process writes, a dead rank ends the run, which resumes under another count") {
@@ -146,7 +132,7 @@ TEST_CASE("ukmd-run under MPI: 2 and 3 ranks write what one process writes, a de
     CAPTURE(np);
     const fs::path o = dir / ("np" + std::to_string(np));
     REQUIRE(shell(mpirun(np) + in + " -o " + o.string() + sizes) == 0);
-    CHECK(compare_run(dir / "one", o) >= 4 + 8);  // 4 shapes; config, grouping, 4 stages, 2 encoders
+    CHECK(compare_run(dir / "one", o, {"shapes", "checkpoints"}) >= 4 + 8);  // 4 shapes; config, grouping, 4 stages, 2 encoders
   }
   // Rank 1 of 3 dies after the second checkpoint: the run ends (no rank waits on it) with a
   // failure status, and its checkpoints resume under 2 ranks to the same outputs.
@@ -157,12 +143,12 @@ TEST_CASE("ukmd-run under MPI: 2 and 3 ranks write what one process writes, a de
   CHECK(fs::exists(c / "checkpoints" / "it0_rotation.json"));
   CHECK_FALSE(fs::exists(c / "shapes"));
   REQUIRE(shell(mpirun(2) + "--resume -o " + c.string() + " -q") == 0);
-  CHECK(compare_run(dir / "one", c) >= 4 + 8);
+  CHECK(compare_run(dir / "one", c, {"shapes", "checkpoints"}) >= 4 + 8);
   // Every rank stopped by --stop-after (status 3), then resumed under 3 ranks.
   const fs::path h = dir / "stopped";
   CHECK(shell(mpirun(2) + in + " -o " + h.string() + sizes + " --stop-after 3") == 3);
   REQUIRE(shell(mpirun(3) + "--resume -o " + h.string() + " -q") == 0);
-  CHECK(compare_run(dir / "one", h) >= 4 + 8);
+  CHECK(compare_run(dir / "one", h, {"shapes", "checkpoints"}) >= 4 + 8);
   fs::remove_all(dir);
 }
 #else
