@@ -56,9 +56,11 @@ Vec3f vec3f(const json& j) {
 }
 
 json annotation_json(const TypeAnnotation& a) {
-  return {{"iteration", a.iteration}, {"group_loss", a.group_loss}, {"axis", vec(a.axis)},
-          {"pivot", vec(a.pivot)},   {"group", a.group},            {"values", a.values},
-          {"errors", a.errors}};
+  json j = {{"iteration", a.iteration}, {"group_loss", a.group_loss}, {"axis", vec(a.axis)},
+            {"pivot", vec(a.pivot)},   {"group", a.group},            {"values", a.values},
+            {"errors", a.errors}};
+  if (!a.local.empty()) j["local"] = a.local;
+  return j;
 }
 
 TypeAnnotation annotation_from(const json& j) {
@@ -70,13 +72,15 @@ TypeAnnotation annotation_from(const json& j) {
   a.group = j.at("group").get<std::vector<int32_t>>();
   a.values = finite_floats(j.at("values"));
   a.errors = finite_floats(j.at("errors"));
+  if (j.contains("local")) a.local = finite_floats(j.at("local"));
   return a;
 }
 
 // An annotation of a run of n joints: its group names joints of the run, and its validation
 // holds a value and an error per member (motion_range needs at least one).
 bool fits_run(const TypeAnnotation& a, int32_t n) {
-  return !a.group.empty() && indices_in_range(a.group, n) && !a.values.empty() && a.values.size() == a.errors.size();
+  return !a.group.empty() && indices_in_range(a.group, n) && !a.values.empty() && a.values.size() == a.errors.size() &&
+         (a.local.empty() || a.local.size() == a.errors.size());
 }
 
 }  // namespace

@@ -407,6 +407,18 @@ MotionFit select_fit(const std::vector<Run>& runs, const std::vector<int>& group
   return f;
 }
 
+// |l_t| of pair i at the run's parameters; a slider's l along its axis moves no point (§4.3),
+// so only the off-axis part counts.
+float local_norm(const Run& r, int i, MotionType type) {
+  const float* l = r.p.data() + kSourceParams + i * kPairParams + pidx::kLocal;
+  Vec3f v(l[0], l[1], l[2]);
+  if (type == MotionType::kTranslation) {
+    const Vec3f a = Vec3f(r.p[pidx::kAxis], r.p[pidx::kAxis + 1], r.p[pidx::kAxis + 2]).normalized();
+    v -= v.dot(a) * a;
+  }
+  return v.norm();
+}
+
 }  // namespace
 
 std::vector<MotionFit> fit_motion(std::span<const MotionJoint> joints,
@@ -477,6 +489,7 @@ std::vector<MotionValidation> validate_motion(std::span<const MotionJoint> joint
     for (int i = 0; i < k; ++i) {
       out[g].values.push_back(r.p[kSourceParams + i * kPairParams + pidx::kValue]);
       out[g].errors.push_back(1000.0f * r.pair_loss[i]);
+      out[g].local.push_back(local_norm(r, i, cfg.type));
     }
     out[g].range = motion_range(cfg.type, out[g].values, out[g].errors, range_cfg);
   }

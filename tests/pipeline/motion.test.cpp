@@ -237,8 +237,12 @@ TEST_CASE("motion validation: a door hinged on the wrong edge loses with collisi
   const auto v = validate_motion(s.joints, groups, axes, pivots, cfg);
   auto mean = [](const std::vector<float>& e) { double m = 0; for (float x : e) m += x / e.size(); return m; };
   MESSAGE("mean err: right edge " << mean(v[0].errors) << " wrong edge " << mean(v[1].errors));
+  MESSAGE("mean |l_t|: right edge " << mean(v[0].local) << " wrong edge " << mean(v[1].local));
   // measured 25.6 vs 29.6 (err = 1000 L_st)
   CHECK(mean(v[1].errors) > 1.1 * mean(v[0].errors));
+  // the wrong pivot leaves the door's displacement to l_t (measured 0.080 vs 0.263)
+  REQUIRE(v[1].local.size() == g.targets.size());
+  CHECK(mean(v[1].local) > 2.5 * mean(v[0].local));
 }
 
 TEST_CASE("motion fit: small-motion prior keeps a spinning roller from collapsing to zero") {
@@ -312,4 +316,32 @@ TEST_CASE("motion validation: fixed axis and pivot give per-target values, error
   CHECK(v.range.lo == doctest::Approx(v.values[5]));
   CHECK(v.range.hi == 0);
   CHECK(v.range.confidence == doctest::Approx(2 * 8 + v.range.n_bins));
+  // the right axis and pivot leave nothing to the local translation
+  REQUIRE(v.local.size() == o.values.size());
+  // beyond the targets' 3 % scale jitter (measured at most 0.032, the door's diagonal is 0.86)
+  for (float l : v.local) CHECK(l < 0.05f);
+}
+
+TEST_CASE("motion validation: a hinge held on a drawer leaves the slide to the local translation") {
+  // Validation records |l_t|, the displacement the joint's own motion did not explain: a slider
+  // along the runners needs none, a hinge about +Y through the drawer needs the whole pull.
+  test::SynthOptions o;
+  o.hinge = false, o.points = kPoints, o.jitter_rot = 0, o.jitter_t = 0;
+  o.values = {0.1f, 0.15f, 0.2f, 0.25f, 0.3f};
+  const test::Synthetic s = test::make_synthetic(o);
+  MotionGroup g;
+  for (int i = 1; i < int(s.joints.size()); ++i) g.targets.push_back(i);
+  const std::vector<MotionGroup> groups{g};
+  MotionConfig sc = MotionConfig::make(MotionType::kTranslation), hc = MotionConfig::make(MotionType::kRotation);
+  sc.validation_epochs = hc.validation_epochs = 500;
+  const auto vs = validate_motion(s.joints, groups, std::vector<Vec3f>{s.axis}, std::vector<Vec3f>{s.pivot}, sc)[0];
+  const auto vh = validate_motion(s.joints, groups, std::vector<Vec3f>{Vec3f::UnitY()}, std::vector<Vec3f>{s.pivot}, hc)[0];
+  REQUIRE(vs.local.size() == o.values.size());
+  REQUIRE(vh.local.size() == o.values.size());
+  for (size_t i = 0; i < o.values.size(); ++i) {
+    CAPTURE(i);
+    MESSAGE("pull " << o.values[i] << ": slider |l| " << vs.local[i] << ", hinge |l| " << vh.local[i]);
+    CHECK(vs.local[i] < 0.02f);
+    CHECK(vh.local[i] > 0.5f * o.values[i]);
+  }
 }

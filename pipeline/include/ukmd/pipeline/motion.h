@@ -81,6 +81,9 @@ MotionFit fit_motion_run(const MotionJoint& source, std::span<const MotionJoint*
 struct MotionValidation {
   std::vector<float> values;  // q_st per target
   std::vector<float> errors;  // 1000 L_st per target
+  // |l_t| per target, shape units: the local translation the joint's motion left unexplained
+  // (a slider's along-axis part excluded, as it moves no point)
+  std::vector<float> local;
   MotionRange range;
 };
 

@@ -33,6 +33,8 @@ struct TypeAnnotation {
   std::vector<int32_t> group;      // [source, targets...] global joint indices of the fit
   std::vector<float> values;       // validation q_st per cluster member
   std::vector<float> errors;       // validation 1000 L_st
+  std::vector<float> local;        // validation |l_t| (MotionValidation::local); empty in
+                                   // checkpoints written before it was recorded
   MotionRange range;               // §6.3 from the validation
 };
 
