@@ -45,6 +45,7 @@ uint32_t Tape<T>::new_node(const char* op, const Shape& s, bool needs_grad) {
   Node<T>& n = nodes_.emplace_back();
   n.shape = s;
   n.op = op;
+  n.born = generation_;
   const int64_t numel = s.numel();
   n.value = values_.alloc(numel);
   if (needs_grad && grad_enabled_) {
@@ -87,6 +88,7 @@ Var<T> Tape<T>::param(Parameter<T>& p) {
   Node<T>& n = nodes_.emplace_back();
   n.shape = p.shape;
   n.op = "param";
+  n.born = generation_;
   n.value = p.value.data();
   n.grad = grad_enabled_ ? p.grad.data() : nullptr;
   n.in_begin = static_cast<uint32_t>(edges_.size());
@@ -133,7 +135,7 @@ Var<T> Tape<T>::finish(uint32_t id) {
 
 template <class T>
 void Tape<T>::check_live(const Var<T>& v, const char* what) const {
-  if (v.generation != generation_ || v.id >= nodes_.size())
+  if (v.id >= nodes_.size() || nodes_[v.id].born != v.generation)
     throw std::logic_error(std::string("[autodiff] ") + what +
                            ": a Var of a graph dropped by Tape::clear() (make it again after clear)");
 }
@@ -177,10 +179,28 @@ template <class T>
 void Tape<T>::clear() {
   ++generation_;
   backward_ran_ = false;
-  nodes_.clear();
-  edges_.clear();
-  values_.reset();
-  indices_.reset();
+  nodes_.resize(kept_nodes_);
+  edges_.resize(kept_edges_);
+  values_.rewind(kept_values_);
+  indices_.rewind(kept_indices_);
+}
+
+template <class T>
+void Tape<T>::keep() {
+  for (size_t id = kept_nodes_; id < nodes_.size(); ++id)
+    if (nodes_[id].grad)
+      throw std::logic_error(std::string("[autodiff] keep: node ") + std::to_string(id) + " ('" + nodes_[id].op +
+                             "') carries a gradient; only constants and what is computed from them alone "
+                             "can be kept");
+  kept_nodes_ = nodes_.size(), kept_edges_ = edges_.size();
+  kept_values_ = values_.mark(), kept_indices_ = indices_.mark();
+}
+
+template <class T>
+void Tape<T>::reset() {
+  kept_nodes_ = kept_edges_ = 0;
+  kept_values_ = {}, kept_indices_ = {};
+  clear();
 }
 
 template <class T>

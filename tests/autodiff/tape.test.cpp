@@ -119,6 +119,48 @@ TEST_CASE("tape misuse is an error: a Var after clear(), a second backward witho
   CHECK(p.grad[0] == 8.0);
 }
 
+TEST_CASE("tape: kept constants survive clear(), the graph after them does not") {
+  // a least-squares fit of p to a fixed cloud y, the cloud recorded once and kept
+  const std::vector<double> y = {1, 2, 3, 4, 5, 6};
+  ad::Parameter<double> p("p", {2, 3}, 0.0);
+  Tape<double> t;
+  Var<double> Y = t.constant({2, 3}, y.data());
+  Var<double> twice = Y * 2.0;  // computed from constants alone: may be kept too
+  t.keep();
+  CHECK(t.kept() == 2);
+  int64_t capacity = 0;
+  Var<double> stale;
+  for (int step = 0; step < 4; ++step) {
+    t.clear();
+    p.zero_grad();
+    Var<double> f = ad::sum(ad::square(t.param(p) - Y));
+    if (step == 0) stale = f;
+    t.backward(f);
+    for (int i = 0; i < 6; ++i) CHECK(p.grad[i] == doctest::Approx(2 * (p.value[i] - y[i])));
+    for (int i = 0; i < 6; ++i) p.value[i] -= 0.25 * p.grad[i];
+    if (step == 1) capacity = t.arena_capacity();
+    if (step > 1) CHECK(t.arena_capacity() == capacity);
+    CHECK(t.size() == 2 + 4);  // kept, then param, sub, square, sum
+  }
+  for (int i = 0; i < 6; ++i) CHECK(p.value[i] == doctest::Approx(y[i]).epsilon(0.1));
+  // kept Vars are live and unchanged; a Var of a dropped graph is dead even where its id is
+  // taken again by a node of the new graph
+  CHECK(Y.data()[5] == 6.0);
+  CHECK(twice.data()[0] == 2.0);
+  CHECK_THROWS_AS(stale.item(), std::logic_error);
+  // a node with a gradient cannot be kept: its value would go stale when p moves
+  Var<double> P = t.param(p);
+  CHECK_THROWS_WITH_AS(t.keep(), doctest::Contains("carries a gradient"), std::logic_error);
+  (void)P;
+  // reset() drops the kept nodes as well
+  t.reset();
+  CHECK(t.size() == 0);
+  CHECK_THROWS_AS(Y.item(), std::logic_error);
+  Var<double> fresh = t.constant({1}, 7.0);
+  CHECK(fresh.item() == 7.0);
+  CHECK_THROWS_AS(twice.data(), std::logic_error);
+}
+
 TEST_CASE("tape: scalars of any arithmetic type on a float tape, Var and Shape print") {
   ukmd::ad::Tape<float> t;
   const float xs[] = {1.0f, 2.0f, 3.0f};

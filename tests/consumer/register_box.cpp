@@ -55,14 +55,16 @@ int main() {
   q.value[0] = 1.0f;
   ad::Adam<float> opt({&q, &tr}, 0.01);
   ad::Tape<float> tape;
+  const auto Pv = tape.constant({500, 3}, P.data()), Yv = tape.constant({500, 3}, Y.data());
+  tape.keep();  // the two clouds are recorded once and survive every clear()
   for (int step = 0; step < 1500; ++step) {
     if (step == 800) opt.set_lr(0, 0.002);
     if (step == 1200) opt.set_lr(0, 0.0004);
     tape.clear();
     opt.zero_grad();
-    auto X = ad::rotate_points(ad::quat_to_matrix(tape.param(q)), tape.constant({500, 3}, P.data()));
+    auto X = ad::rotate_points(Pv, ad::quat_to_matrix(tape.param(q)));
     X = X + ad::reshape(tape.param(tr), {1, 3});
-    tape.backward(ad::chamfer(X, tape.constant({500, 3}, Y.data())));
+    tape.backward(ad::chamfer(X, Yv));
     opt.step();
   }
   const Eigen::Quaternionf qf(q.value[0], q.value[1], q.value[2], q.value[3]);

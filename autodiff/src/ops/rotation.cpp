@@ -383,7 +383,7 @@ template <class T> Var<T> axis_angle_to_matrix(Var<T> axis, Var<T> angle) { retu
 template <class T> Var<T> rot_y(Var<T> angle) { return rot_y_impl(angle); }
 template <class T> Var<T> quat_to_matrix(Var<T> q) { return quat_impl(q); }
 template <class T> Var<T> matrix_to_quat(Var<T> r) { return matrix_quat_impl(r); }
-template <class T> Var<T> rotate_points(Var<T> r, Var<T> p) { return rigid_impl<T>("rotate_points", p, r, nullptr, nullptr); }
+template <class T> Var<T> rotate_points(Var<T> p, Var<T> r) { return rigid_impl<T>("rotate_points", p, r, nullptr, nullptr); }
 template <class T> Var<T> transform_points(Var<T> p, Var<T> r, Var<T> t, Var<T> pivot) {
   return rigid_impl<T>("transform_points", p, r, &t, &pivot);
 }

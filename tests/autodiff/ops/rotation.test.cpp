@@ -52,10 +52,10 @@ UKMD_GRAD_CASE("axis_angle_to_matrix angle from the axis (input used twice)",
 UKMD_GRAD_CASE("rot_y", [](Tape<double>&, Args x) { return ad::rot_y(x[0]); }, {rand_input({2, 3}, 406, -3, 3)});
 UKMD_GRAD_CASE("quat_to_matrix", [](Tape<double>&, Args x) { return ad::quat_to_matrix(x[0]); },
                {rand_input({5, 4}, 407)});
-UKMD_GRAD_CASE("rotate_points [3,3] x [n,3]", [](Tape<double>&, Args x) { return ad::rotate_points(x[0], x[1]); },
+UKMD_GRAD_CASE("rotate_points [3,3] x [n,3]", [](Tape<double>&, Args x) { return ad::rotate_points(x[1], x[0]); },
                {rand_input({3, 3}, 408), rand_input({6, 3}, 409)});
 UKMD_GRAD_CASE("rotate_points broadcast [b,3,3] x [n,3]",
-               [](Tape<double>&, Args x) { return ad::rotate_points(x[0], x[1]); },
+               [](Tape<double>&, Args x) { return ad::rotate_points(x[1], x[0]); },
                {rand_input({2, 3, 3}, 410), rand_input({5, 3}, 411)});
 UKMD_GRAD_CASE("rotate_points rotating the matrix itself (input used twice)",
                [](Tape<double>&, Args x) { return ad::rotate_points(x[0], x[0]); }, {rand_input({3, 3}, 412)});
@@ -116,7 +116,7 @@ TEST_CASE("Rodrigues, quaternion and rot_y agree and give proper rotations") {
   for (int i = 0; i < n * 9; ++i) CHECK(Ry.data()[i] == doctest::Approx(Ru.data()[i]).epsilon(1e-12));
   // Right-handed about +Y: a quarter turn takes +Z to +X.
   const double quarter = M_PI / 2, ez[3] = {0, 0, 1};
-  Var<double> p = ad::rotate_points(ad::rot_y(t.scalar(quarter)), t.constant({1, 3}, ez));
+  Var<double> p = ad::rotate_points(t.constant({1, 3}, ez), ad::rot_y(t.scalar(quarter)));
   CHECK(p.data()[0] == doctest::Approx(1.0));
   CHECK(std::abs(p.data()[2]) < 1e-12);
 }
@@ -129,13 +129,13 @@ TEST_CASE("rotate_points is P R^T and transform_points is the hinge motion") {
   Var<double> P = t.constant({n, 3}, pv.data());
   Var<double> R = ad::axis_angle_to_matrix(t.constant({b, 3}, av.data()), t.constant({b}, tv.data()));
   Var<double> c = t.constant({3}, cv.data()), s = t.constant({3}, sv.data());
-  Var<double> Y = ad::rotate_points(R, P);
+  Var<double> Y = ad::rotate_points(P, R);
   Var<double> Y2 = ad::matmul(ad::expand(P, {b, n, 3}), ad::transpose(R, 1, 2));
   REQUIRE(Y.shape() == Shape{b, n, 3});
   for (int i = 0; i < b * n * 3; ++i) CHECK(Y.data()[i] == doctest::Approx(Y2.data()[i]).epsilon(1e-12));
 
   Var<double> Z = ad::transform_points(P, R, s, c);
-  Var<double> Z2 = ad::rotate_points(R, P - c) + c + s;
+  Var<double> Z2 = ad::rotate_points(P - c, R) + c + s;
   for (int i = 0; i < b * n * 3; ++i) CHECK(Z.data()[i] == doctest::Approx(Z2.data()[i]).epsilon(1e-12));
 
   // The hinge keeps every point's distance to the axis line through the pivot, and points on
@@ -169,7 +169,7 @@ TEST_CASE("rotations work in float over a 1024-point cloud") {
   Var<float> ang = t.leaf({}, std::vector<float>{0.5f}.data());
   Var<float> Y = ad::transform_points(P, ad::axis_angle_to_matrix(t.constant({3}, axis), ang),
                                       t.constant({3}, 0.f), t.constant({3}, 0.f));
-  Var<float> Y2 = ad::rotate_points(ad::rot_y(ang), P);
+  Var<float> Y2 = ad::rotate_points(P, ad::rot_y(ang));
   for (int i = 0; i < 1024 * 3; ++i) CHECK(Y.data()[i] == doctest::Approx(Y2.data()[i]).epsilon(1e-5));
   t.backward(ad::sum(ad::square(Y - P)));
   CHECK(std::isfinite(ang.grad()[0]));
@@ -192,7 +192,7 @@ TEST_CASE("rotation shape errors name the op and the shapes") {
   Var<float> ax = t.constant({2, 3}, 1.f), an = t.constant({3}, 1.f), P = t.constant({4, 3}, 1.f);
   Var<float> R2 = t.constant({2, 3, 3}, 1.f), P3 = t.constant({3, 4, 3}, 1.f), v3 = t.constant({3}, 0.f);
   expect_error([&] { (void)ad::axis_angle_to_matrix(ax, an); }, "axis_angle_to_matrix", "[2,3]", "[3]");
-  expect_error([&] { (void)ad::rotate_points(R2, P3); }, "rotate_points", "[2,3,3]", "[3,4,3]");
+  expect_error([&] { (void)ad::rotate_points(P3, R2); }, "rotate_points", "[2,3,3]", "[3,4,3]");
   expect_error([&] { (void)ad::transform_points(P, R2, v3, t.constant({4}, 0.f)); }, "transform_points", "[4,3]", "[4]");
   expect_error([&] { (void)ad::quat_to_matrix(P); }, "quat_to_matrix", "[4,3]", "[..,4]");
 }
@@ -247,4 +247,20 @@ TEST_CASE("matrix_to_quat inverts quat_to_matrix on every branch, w >= 0, batche
   }
   Var<double> bad = t.constant({4, 3}, q.data());
   CHECK_THROWS_AS((void)ad::matrix_to_quat(bad), std::invalid_argument);
+}
+
+TEST_CASE("rotation: a single angle is shape [], and [1] a batch of one, as rotation.h documents") {
+  Tape<double> t;
+  const double axis[3] = {0, 1, 0};
+  Var<double> a = t.constant({3}, axis);
+  const Var<double> single = ad::axis_angle_to_matrix(a, t.scalar(0.5));
+  const Var<double> batch = ad::axis_angle_to_matrix(a, t.constant({1}, 0.5));
+  CHECK(single.shape() == ad::Shape{3, 3});
+  CHECK(batch.shape() == ad::Shape{1, 3, 3});
+  CHECK(ad::rot_y(t.scalar(0.5)).shape() == ad::Shape{3, 3});
+  for (int i = 0; i < 9; ++i) CHECK(single.data()[i] == batch.data()[i]);
+  // a batched matrix rotates an unbatched cloud into a batch of one
+  const double p[3] = {1, 0, 0};
+  CHECK(ad::rotate_points(t.constant({1, 3}, p), batch).shape() == ad::Shape{1, 1, 3});
+  CHECK(ad::rotate_points(t.constant({1, 3}, p), single).shape() == ad::Shape{1, 3});
 }

@@ -5,6 +5,12 @@
 // the same graph every step allocates nothing after its first step, and pointers into the
 // arena stay valid while the graph is built.
 //
+// Constants an optimisation loop needs at every step (the data, a target cloud) are recorded
+// once and kept: keep() marks every node recorded so far, and clear() then drops only what
+// came after, so the kept Vars stay live and their values are not copied again:
+//   Var<float> Y = t.constant({n, 3}, y);  t.keep();
+//   for (...) { t.clear(); Var<float> f = loss(t.param(p), Y); t.backward(f); opt.step(); }
+//
 // Gradients accumulate (+=), so an input used twice receives both contributions. A node
 // carries a gradient buffer only when some input needs one: constants and everything
 // computed only from constants are pruned from backward.
@@ -70,6 +76,7 @@ struct Node {
   int64_t ip[4] = {0, 0, 0, 0};
   T* saved = nullptr;
   int32_t* idx = nullptr;
+  uint32_t born = 0;  // the tape's clear() count when recorded (Var::generation must match)
 
   bool needs_grad() const { return grad != nullptr; }
   int64_t numel() const { return shape.numel(); }
@@ -81,6 +88,7 @@ struct Var {
   Tape<T>* tape = nullptr;
   uint32_t id = 0;
   uint32_t generation = 0;  // the tape's clear() count when made: a Var dies with its graph
+                            // (unless the tape kept its node, Tape::keep)
 
   const Node<T>& node() const;
   const Shape& shape() const { return node().shape; }
@@ -98,6 +106,13 @@ class Arena {
   explicit Arena(int64_t block_elems) : block_elems_(block_elems) {}
   E* alloc(int64_t n);
   void reset() { cur_ = 0, used_ = 0; }
+  // Where the next allocation starts; rewind(m) frees everything allocated after m.
+  struct Mark {
+    size_t cur = 0;
+    int64_t used = 0;
+  };
+  Mark mark() const { return {cur_, used_}; }
+  void rewind(const Mark& m) { cur_ = m.cur, used_ = m.used; }
   int64_t capacity() const;  // elements reserved over all blocks
   size_t blocks() const { return blocks_.size(); }
 
@@ -136,9 +151,17 @@ class Tape {
   void backward(Var<T> out);
   void backward(Var<T> out, const T* seed);
 
-  // Drops every node; keeps the arena's blocks so the next graph reuses them. Every Var of
-  // the old graph is dead: using one throws std::logic_error.
+  // Drops every node recorded since keep() (all of them when nothing is kept); keeps the
+  // arena's blocks so the next graph reuses them. Every Var of a dropped node is dead: using
+  // one throws std::logic_error.
   void clear();
+  // Every node recorded so far survives clear(): constants and what is computed from them
+  // alone (a node that carries a gradient throws std::logic_error, since its value would go
+  // stale when a parameter moves). May be called again to keep more.
+  void keep();
+  // Drops every node, kept ones included.
+  void reset();
+  size_t kept() const { return kept_nodes_; }
   uint32_t generation() const { return generation_; }
   // Throws std::logic_error naming `what` when v is not a live Var of this tape's graph.
   void check_live(const Var<T>& v, const char* what) const;
@@ -189,6 +212,10 @@ class Tape {
   bool grad_enabled_ = true;
   bool backward_ran_ = false;  // since the last clear()
   uint32_t generation_ = 0;
+  // the prefix keep() marked: node and edge counts, arena positions
+  size_t kept_nodes_ = 0, kept_edges_ = 0;
+  typename Arena<T>::Mark kept_values_;
+  Arena<int32_t>::Mark kept_indices_;
 };
 
 // Every op validates its inputs with this: same tape, and (optionally) a required shape.

@@ -80,9 +80,9 @@ template <class T> Var<T> matrix_to_axis_angle(Var<T> r) {
   return normalize(v) * angle;
 }
 
-// R [3,3] or [b,3,3], P [n,3] or [b,n,3] -> [n,3] or [b,n,3]: each row p becomes R p.
-// An unbatched R or P is shared by every batch.
-template <class T> Var<T> rotate_points(Var<T> r, Var<T> p);
+// P [n,3] or [b,n,3], R [3,3] or [b,3,3] -> [n,3] or [b,n,3]: each row p becomes R p.
+// An unbatched R or P is shared by every batch. Points first, as in transform_points.
+template <class T> Var<T> rotate_points(Var<T> p, Var<T> r);
 
 // P [n,3] or [b,n,3], R [3,3] or [b,3,3], t [3] or [b,3], pivot [3] or [b,3]
 // -> [n,3] or [b,n,3]: each row p becomes R (p - pivot) + pivot + t.
