@@ -105,7 +105,7 @@ int main(int argc, char** argv) {
     for (const Joint& j : data.joints) joints.push_back(motion_joint_from(j));
     if (slider_clearance) measure_clearance(data, joints);
 
-    const MotionProfile prof = profile == "paper" ? MotionProfile::Paper : MotionProfile::Fast;
+    const MotionProfile prof = profile_from_name(profile);
     std::printf("\n%-8s %-5s %-11s %-26s %9s %9s %-s\n", "shape", "part", "type", "axis (snapped)",
                 "axis err", "pivot err", "values per target");
     double sum_axis = 0, sum_pivot = 0;

@@ -5,6 +5,7 @@
 // then the mean over folders; the paper's figures (§7.1) beside each row.
 // Exit codes: 0 done, 1 unreadable or malformed output folder, 2 bad usage.
 #include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>

@@ -314,9 +314,9 @@ int main(int argc, char** argv) {
       if (ck_run != outp) in = sweep_root;
       // The flags apply over it as they would with the input given, so run_category refuses
       // a change of any non-resolve key the same way in both.
-      if (app.count("--profile") && profile != cfg.profile)
+      if (app.count("--profile") && profile != profile_name(cfg.profile))
         throw std::runtime_error("--profile " + profile + ": the run in " + ck_run.string() + " was checkpointed with " +
-                                    cfg.profile + "; start a new run (or --force) to change it");
+                                 profile_name(cfg.profile) + "; start a new run (or --force) to change it");
       if (!config_file.empty()) apply_run_config_json(read_config_file(), cfg);
       apply_flags(cfg);
     } else {
@@ -325,7 +325,7 @@ int main(int argc, char** argv) {
         const std::string p = app.count("--profile") ? profile : j.value("profile", profile);
         cfg = RunConfig::make(p);
         apply_run_config_json(j, cfg);
-        if (app.count("--profile")) cfg = [&] { RunConfig c = RunConfig::make(profile); apply_run_config_json(j, c); c.profile = profile; return c; }();
+        if (app.count("--profile")) cfg = [&] { RunConfig c = RunConfig::make(profile); apply_run_config_json(j, c); c.profile = profile_from_name(profile); return c; }();
       } else {
         cfg = RunConfig::make(profile);
       }
@@ -340,7 +340,7 @@ int main(int argc, char** argv) {
       if (!fs::exists(cat_dir)) write_synthetic_collection(cat, demo_count, cfg.seed, data);
       in = cat_dir;
       std::fprintf(stderr, "ukmd-run --demo: %d synthetic %s shapes in %s, %s profile, %d threads\n", demo_count,
-                   demo_category.c_str(), cat_dir.string().c_str(), cfg.profile.c_str(), num_threads());
+                   demo_category.c_str(), cat_dir.string().c_str(), profile_name(cfg.profile), num_threads());
     }
     if (in.empty()) {
       std::fprintf(stderr, "ukmd-run: a category folder is required (or --resume / --demo)\n");

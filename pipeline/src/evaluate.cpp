@@ -1,6 +1,8 @@
 // §7 metrics (evaluate.h).
 #include "ukmd/pipeline/evaluate.h"
 
+#include <nlohmann/json.hpp>
+
 #include <algorithm>
 #include <cmath>
 #include <numbers>

@@ -385,7 +385,7 @@ std::string report_html(const fs::path& out, const RunRecord& rec, const ExportS
        "img{max-width:100%;}section{border-top:2px solid #ccc;margin-top:1em;}.key span{padding:0 6px;color:#fff;}"
        "</style></head><body>\n";
   h << "<h1>ukmd run: " << html_escape(cat) << "</h1>\n<p>input " << html_escape(rec.input.string()) << ", seed "
-    << rec.cfg.seed << ", profile " << html_escape(rec.cfg.profile) << ", " << sum.shapes
+    << rec.cfg.seed << ", profile " << html_escape(profile_name(rec.cfg.profile)) << ", " << sum.shapes
     << " shapes. Frame: the shape frame "
     << "after pose variation (+Y up); ranges relative to the pose shown (hinges in degrees).</p>\n";
   h << "<p class=\"key\">Colours: <span style=\"background:#ff8c1a\">moving</span> "

@@ -13,6 +13,7 @@
 #include <stdexcept>
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include "ukmd/engine/box.h"
 #include "ukmd/engine/file.h"

@@ -2,6 +2,8 @@
 #include <algorithm>
 #include <fstream>
 
+#include <nlohmann/json.hpp>
+
 #include "ukmd/engine/file.h"
 #include "ukmd/pipeline/run.h"
 

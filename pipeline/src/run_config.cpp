@@ -2,6 +2,8 @@
 // writer, the reader and the unknown-key check cannot drift apart.
 #include "ukmd/pipeline/run_config.h"
 
+#include <nlohmann/json.hpp>
+
 #include "ukmd/nn/pointnet.h"
 #include "ukmd/pipeline/motion_init.h"
 
@@ -206,11 +208,16 @@ void flatten(const json& j, const std::string& prefix, std::map<std::string, con
 
 }  // namespace
 
-RunConfig RunConfig::make(const std::string& profile) {
+MotionProfile profile_from_name(std::string_view name) {
+  if (name == "paper") return MotionProfile::Paper;
+  if (name == "fast") return MotionProfile::Fast;
+  throw std::invalid_argument("[pipeline] unknown profile '" + std::string(name) + "' (paper | fast)");
+}
+
+RunConfig RunConfig::make(MotionProfile profile) {
   RunConfig c;
-  if (profile == "paper") return c;
-  if (profile != "fast") throw std::invalid_argument("[pipeline] unknown profile '" + profile + "' (paper | fast)");
-  c.profile = "fast";
+  if (profile == MotionProfile::Paper) return c;
+  c.profile = MotionProfile::Fast;
   // Loading: 512-point joint clouds. The part graph and the filters keep the paper's sample
   // counts: with 1024 filter samples sparse sampling split parts into several point components,
   // and Dishwasher lost 4 of its 7 shapes to the multi-component filter (loading is seconds).
@@ -310,7 +317,6 @@ void RunConfig::validate() const {
     if (!ok) throw std::invalid_argument(std::string("[pipeline] config: ") + what);
   };
   load.validate();
-  need(profile == "paper" || profile == "fast", "profile must be paper or fast");
   need(grouping.points >= 8, "grouping.points must be >= 8");
   need(grouping.points <= load.part_points, "grouping.points must be <= load.part_points");
   need(grouping.restarts >= 1 && grouping.epochs >= 1, "grouping.restarts and epochs must be >= 1");

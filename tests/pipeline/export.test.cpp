@@ -1,6 +1,7 @@
 // export_run on a tiny synthetic ukmd-run output: URDFs (check_urdf when on PATH), mobility_v2.json
 // round trip through parse_mobility, deterministic PNGs, a self-contained report.html.
 #include <doctest/doctest.h>
+#include <nlohmann/json.hpp>
 
 #include <cstdlib>
 #include <iterator>

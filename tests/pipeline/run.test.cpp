@@ -2,6 +2,7 @@
 // their fields, refusal of an existing output, resume after a stop equals an uninterrupted
 // run, and the configuration's JSON round trip; then the accuracy of a demo-sized run.
 #include <doctest/doctest.h>
+#include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <fstream>

@@ -27,9 +27,23 @@
 #include "ukmd/engine/chamfer.h"
 #include "ukmd/engine/types.h"
 #include "ukmd/pipeline/joint.h"
-#include "ukmd/pipeline/run_config.h"
 
 namespace ukmd::pipeline {
+
+// §3 initial embedding (rigid pairwise alignment) and clustering.
+struct GroupingConfig {
+  int points = 1024;              // points of each cloud used by the fit (first rows of M, B) [C]
+  int restarts = 4;               // phi0 in {0, pi/2, pi, 3pi/2} [C]
+  int epochs = 700;               // pre_annotate_transformation_max_epoch [C], [S]
+  double lr = 0.005;              // pre_annotate_optim_learning_rate [C]
+  bool warm_start_translations = true;  // [C] quirk: u, v carry over between restarts
+  int converge_window = 0;        // fast: stop a restart when its loss improved by less than
+  double converge_tol = 0;        //   converge_tol (relative) over converge_window epochs
+  int min_epochs = 0;             // never stop a restart before this many epochs
+  double amplifier = 1000;        // recon_error_amplifier [C]
+  double mismatch_penalty = 10;   // +10 when point-component counts differ [C]; [P]: similarity 0
+  int cluster_size = 16;          // joint_cluster_size [C], [P]
+};
 
 // One pair's clouds (rows are points, source world frame) and target weights.
 template <class T>

@@ -10,12 +10,18 @@
 
 #include <cstdint>
 #include <numbers>
+#include <string_view>
 
 #include "ukmd/pipeline/mobility.h"  // MotionType: kRotation = hinge, kTranslation = slider
 
 namespace ukmd::pipeline {
 
+// The one profile enum: a run's defaults (RunConfig::profile) and the motion schedule
+// (MotionConfig::profile) both take it. Names "paper" and "fast".
 enum class MotionProfile { Paper, Fast };
+inline const char* profile_name(MotionProfile p) { return p == MotionProfile::Fast ? "fast" : "paper"; }
+// "paper" or "fast"; anything else throws std::invalid_argument naming it.
+MotionProfile profile_from_name(std::string_view name);
 
 // Loss terms that can be switched off (ablations). Reconstruction always stays on.
 struct MotionTerms {

@@ -20,9 +20,77 @@
 #include "ukmd/engine/types.h"
 #include "ukmd/pipeline/mobility.h"
 #include "ukmd/pipeline/motion_range.h"
-#include "ukmd/pipeline/run_config.h"
 
 namespace ukmd::pipeline {
+
+// §6.4: how a joint's type is chosen from its two validations (rotation wins every tie).
+enum class TypeChoice : uint8_t {
+  kConfidence,         // [C] C_rot >= C_trans at valid_error (50): both saturate there, so the
+                       // finer bins decide (Knife's sliding blades came out hinges)
+  kStrictConfidence,   // the confidences recounted at type_valid_error; [C]'s rule when both 0
+  kStrictCount,        // the counts of validation errors below type_valid_error (no bins)
+  kBestQuarter,        // the mean of the best quarter of each type's validation errors
+  kBestQuarterAdjusted,  // the same, less each type's small-motion prior (resolve.h)
+};
+
+// G7 forced-static override (§6.5).
+enum class ForcedStatic : uint8_t {
+  kPartZero,      // [C] largest_as_static labels filtered part index 0 (the index never updates)
+  kLargestArea,   // [P] corrected: the part with the largest mesh surface area
+  kNone,
+};
+
+// §6.2: how resolve ranks one type's iterations for a joint.
+enum class IterationChoice : uint8_t {
+  kGroupLoss,       // [C] the smallest E_g of the annotation fit
+  kValidationHalf,  // the smallest mean of the better half of the validation errors
+};
+
+// §6.2 - §6.5. These act only after the last checkpoint, so `--resume` may change them.
+struct ResolveConfig {
+  // §6.2 deviations, measured on the same fits of 10 categories (README "ukmd-run"): E_g is
+  // not comparable across iterations (each fit has its own 5 targets), while every
+  // iteration's validation covers the same 16 cluster members; and the embedding-sampled
+  // targets of it >= 1 were often worse than it = 0's nearest ones (fast profile).
+  // Mean axis error 14.1 -> 11.0 degrees, pivot 10.9 -> 9.8 %. Parity: kGroupLoss, 1.
+  IterationChoice iteration_choice = IterationChoice::kValidationHalf;
+  int first_iteration = 0;        // it* among it >= this; [C resolve.py] 1
+  RangeConfig range;              // valid error 50, lambda1 = 2, lambda2 = 1, N_bin > 2 [C]
+  double k3 = 1, k4_moving = 3, k5_base = 10;  // lambda3, lambda4 (moving / base) [C]
+  bool force_most_movable = true; // override 1 [C]
+  bool force_most_static = true;  // override 2 [C]
+  // Ground contact: a part that touches the bottom of the shape (§1.4 root) has its static
+  // score, and a part that does not its movable score, multiplied by this before the static
+  // test and the overrides. Why: an object stands on the part that does not move, and the
+  // confidences of a two-part shape's two joints describe the same relative motion, so
+  // without it the larger part is called static (Knife blades, Faucet frames). 1: [C].
+  double root_static_weight = 2;
+  // override 3, G7. Default none, not parity: overrides 1 and 2 already leave every shape one
+  // moving and one static part, and a third one contradicts them where the moving part is
+  // the first listed or the larger. Same fits, type accuracy without static parts: Knife
+  // 0.00 part_zero (every blade forced static), 0.38 largest_area, 0.38 none; synthetic
+  // laptops 1.00 part_zero, 0.00 largest_area (the lid with its screen has more area), 1.00 none.
+  ForcedStatic forced_static = ForcedStatic::kNone;
+  int sigma_samples = 1000;       // samples of part j for sigma_j and the eval diagonal (G32)
+  // §6.4 type choice (TypeChoice); type_valid_error is the stricter valid error of the
+  // kStrict* rules. README "Resolve" has the measurements behind the default.
+  TypeChoice type_choice = TypeChoice::kBestQuarterAdjusted;
+  double type_valid_error = 10;
+  // A hinge part rotationally symmetric about one box axis (symmetry.h: a knob, a turntable)
+  // gets that axis through its box centre: turning about it changes no geometry, so the fit's
+  // own axis is arbitrary there (Microwave turntables came out 60-90 degrees off). A round lid
+  // hinged at its rim would be mislabelled. Not in the paper or the code ([C]: false).
+  bool symmetric_hinge_axis = true;
+  // The error scale of trust's fit factor, exp(-q / scale) (resolve.h joint_trust). 40: on
+  // the shared categories 43 % of the moving answers are then above the trust line, 94 % of
+  // them right, against 64 % of the rest (20: 23 % above, 98 % right).
+  double trust_fit_scale = 40;
+  // > 0: after the type rule, a type whose motion over its own fitted range carries at least
+  // this share more of the part through the rest of its shape than the other type's does is
+  // replaced by the other (clearance.h range_blocked_fraction). Why: a drawer's hinge fit can
+  // reconstruct its targets by turning it 90 degrees through its carcass. 0: off ([C]).
+  double type_blocked_margin = 0;
+};
 
 // One joint's annotation and validation for one type in one iteration.
 struct TypeAnnotation {
@@ -60,7 +128,7 @@ struct JointDecision {
   const TypeAnnotation& chosen() const { return type == MotionType::kRotation ? *rotation : *translation; }
 };
 
-// §6.4 by cfg.type_choice (TypeChoice, run_config.h; rotation wins ties). The priors serve
+// §6.4 by cfg.type_choice (TypeChoice above; rotation wins ties). The priors serve
 // kBestQuarterAdjusted. `confidence` is always C* = max(C_rot, C_trans) of the range
 // confidences (§6.4), which §6.5 uses.
 JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& translation,

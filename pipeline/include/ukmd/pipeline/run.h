@@ -22,8 +22,6 @@
 #include <string>
 #include <vector>
 
-#include <nlohmann/json.hpp>
-
 #include "ukmd/engine/check.h"
 #include "ukmd/pipeline/dataset.h"
 #include "ukmd/pipeline/run_config.h"
