@@ -123,7 +123,7 @@ struct BoxProblem {
                                  ukmd::Vec3T<float>{float(rng.uniform(0.1, 0.3)), float(rng.uniform(0.1, 0.3)),
                                                     float(rng.uniform(0.1, 0.3))}};
       boxes.push_back(b);
-      motions.push_back({ukmd::MotionType::Hinge, a, c, float(rng.uniform(0.5, 1.5))});
+      motions.push_back({ukmd::MotionType::kRotation, a, c, float(rng.uniform(0.5, 1.5))});
       for (int64_t i = 0; i < points; ++i)
         for (int d = 0; d < 3; ++d) X(j * points + i, d) = b.c(d) + 0.5f * float(rng.uniform(-0.5, 0.5));
       off.push_back((j + 1) * points);

@@ -51,7 +51,7 @@ StepMap<T> step_map(const OrientedBox<T>& box, const BoxMotion<T>& m, T t) {
   StepMap<T> s;
   s.t = t;
   s.phi = t * m.amount;
-  if (m.type == MotionType::Hinge) {
+  if (m.type == MotionType::kRotation) {
     // box moved: R' = K R, c' = K (c - p) + p  =>  u = R^T K^T (x - p) - R^T (c - p)
     s.K = rodrigues(m.axis, s.phi);
     s.A = box.R.transpose() * s.K.transpose();
@@ -80,7 +80,7 @@ template <class T>
 void step_backward(const OrientedBox<T>& box, const BoxMotion<T>& m, const StepMap<T>& s,
                    const Mat3T<T>& dA_in, const Vec3T<T>& db, StepAcc<T>& acc) {
   const Vec3T<T> Rdb = box.R * db;
-  if (m.type == MotionType::Hinge) {
+  if (m.type == MotionType::kRotation) {
     // b = -A p - R^T c + R^T p
     const Mat3T<T> dA = dA_in - db * m.pivot.transpose();
     acc.dp += -s.A.transpose() * db + Rdb;
@@ -177,7 +177,7 @@ T collision_step(const T* xs, const T* ys, const T* zs, int64_t n, const Mat3T<T
 template <class T>
 void finish_grad(const BoxMotion<T>& m, const StepAcc<T>& acc, MotionGrad<T>& grad) {
   grad.axis += acc.da;
-  grad.pivot += m.type == MotionType::Hinge ? acc.dp : Vec3T<T>::Zero();
+  grad.pivot += m.type == MotionType::kRotation ? acc.dp : Vec3T<T>::Zero();
   grad.amount += acc.damount;
   grad.centre += acc.dc;
   grad.extents += acc.dz;
@@ -336,7 +336,7 @@ T swept_contact_detach(const PointsT<T>& Cm, const PointsT<T>& Cb, const BoxMoti
                        const SweepOptions<T>& opt, MotionGrad<T>* grad, PointsT<T>* dCm,
                        PointsT<T>* dCb, T g) {
   check_motion(motion);
-  UKMD_CHECK(motion.type == MotionType::Hinge, "[penetration] contact detachment is a hinge term");
+  UKMD_CHECK(motion.type == MotionType::kRotation, "[penetration] contact detachment is a hinge term");
   UKMD_CHECK(Cm.rows() > 0 && Cb.rows() > 0, "[penetration] empty contact set");
   UKMD_CHECK(!opt.fractions.empty(), "[penetration] no sweep fractions");
   const int64_t nm = Cm.rows(), nb = Cb.rows();

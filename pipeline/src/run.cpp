@@ -232,22 +232,27 @@ struct RunContext {
   }
 };
 
-// A resumed run: the checkpoint's input and every key but the resolve keys must match.
+// A resumed run: the checkpoint's input and every key that the configuration visitor does not
+// declare changeable on resume (Resume, run_config.h) must match.
 void check_resume(const RunContext& rc, const RunCheckpoint& this_run) {
   const fs::path& out = rc.out;
-  // Resolve settings act only after the last checkpoint, so they may change on resume. The
-  // checkpoint is read back through the current reader: a key added since it was written
+  // The checkpoint is read back through the current reader: a key added since it was written
   // takes its default, which is the behaviour the checkpoint was computed with.
   const fs::path cf = rc.ck / "config.json";
   const RunCheckpoint was = parse_run_checkpoint(read_file(cf), cf.string());
-  json old = run_config_to_json(was.config), now = run_config_to_json(rc.cfg);
-  const bool resolve_changed = old["resolve"] != now["resolve"];
-  old.erase("resolve");
-  now.erase("resolve");
-  if (was.input != this_run.input || old != now)
-    throw OutputExists("[pipeline] --resume: the input or configuration differs from the checkpointed run in " +
-                       out.string());
-  if (resolve_changed) {
+  bool changeable_changed = false;
+  std::string fixed;
+  for (const ConfigDifference& d : config_differences(was.config, rc.cfg)) {
+    if (d.may_change_on_resume) changeable_changed = true;
+    else fixed += (fixed.empty() ? "" : ", ") + d.key + " " + d.was + " -> " + d.now;
+  }
+  if (was.input != this_run.input)
+    throw OutputExists("[pipeline] --resume: the input differs from the checkpointed run in " + out.string() + " (" +
+                       was.input.string() + ")");
+  if (!fixed.empty())
+    throw OutputExists("[pipeline] --resume: the configuration differs from the checkpointed run in " + out.string() +
+                       " in keys that only a new run may change: " + fixed);
+  if (changeable_changed) {
     rc.log("resolve settings differ from the checkpointed run: resolving the stored fits again");
     if (rc.opt.share.root()) write_file_durable(cf, run_checkpoint_json(this_run));
   }

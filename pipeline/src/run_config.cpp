@@ -75,89 +75,90 @@ void enum_from_json(const json& j, E& e, const std::string& key) {
   throw std::invalid_argument("[pipeline] config: bad value for " + key + ": " + j.dump());
 }
 
-// Calls v(dotted_key, field) for every field.
+// Calls v(dotted_key, field, resume) for every field; `resume` says whether a resumed run
+// may change the key (the resolve keys act only after the last checkpoint).
 template <class V>
 void visit_fields(RunConfig& c, V&& v) {
-  v("profile", c.profile);
-  v("seed", c.seed);
+  v("profile", c.profile, Resume::kFixed);
+  v("seed", c.seed, Resume::kFixed);
   LoadConfig& l = c.load;
-  v("load.category", l.category);
-  v("load.pose_level", l.pose_level);
-  v("load.random_up_rotation", l.random_up_rotation);
-  v("load.fix_slider_child_centre", l.fix_slider_child_centre);
-  v("load.pre_graph", l.pre_graph);
-  v("load.pre_graph_threshold", l.pre_graph_threshold);
-  v("load.pre_graph_samples", l.pre_graph_samples);
-  v("load.root_samples", l.root_samples);
-  v("load.root_band", l.root_band);
-  v("load.relabel_roots_after_filter", l.relabel_roots_after_filter);
-  v("load.filter_samples", l.filter_samples);
-  v("load.small_part_ratio", l.small_part_ratio);
-  v("load.graph_samples", l.graph_samples);
-  v("load.graph_threshold", l.graph_threshold);
-  v("load.graph_fresh_samples", l.graph_fresh_samples);
-  v("load.graph_fallback_all_parts", l.graph_fallback_all_parts);
-  v("load.part_points", l.part_points);
-  v("load.base_neighbours", l.base_neighbours);
-  v("load.base_pool_samples", l.base_pool_samples);
-  v("load.contact_fraction", l.contact_fraction);
-  v("load.contact_step", l.contact_step);
-  v("load.unknown_joint_as_static", l.unknown_joint_as_static);
+  v("load.category", l.category, Resume::kFixed);
+  v("load.pose_level", l.pose_level, Resume::kFixed);
+  v("load.random_up_rotation", l.random_up_rotation, Resume::kFixed);
+  v("load.fix_slider_child_centre", l.fix_slider_child_centre, Resume::kFixed);
+  v("load.pre_graph", l.pre_graph, Resume::kFixed);
+  v("load.pre_graph_threshold", l.pre_graph_threshold, Resume::kFixed);
+  v("load.pre_graph_samples", l.pre_graph_samples, Resume::kFixed);
+  v("load.root_samples", l.root_samples, Resume::kFixed);
+  v("load.root_band", l.root_band, Resume::kFixed);
+  v("load.relabel_roots_after_filter", l.relabel_roots_after_filter, Resume::kFixed);
+  v("load.filter_samples", l.filter_samples, Resume::kFixed);
+  v("load.small_part_ratio", l.small_part_ratio, Resume::kFixed);
+  v("load.graph_samples", l.graph_samples, Resume::kFixed);
+  v("load.graph_threshold", l.graph_threshold, Resume::kFixed);
+  v("load.graph_fresh_samples", l.graph_fresh_samples, Resume::kFixed);
+  v("load.graph_fallback_all_parts", l.graph_fallback_all_parts, Resume::kFixed);
+  v("load.part_points", l.part_points, Resume::kFixed);
+  v("load.base_neighbours", l.base_neighbours, Resume::kFixed);
+  v("load.base_pool_samples", l.base_pool_samples, Resume::kFixed);
+  v("load.contact_fraction", l.contact_fraction, Resume::kFixed);
+  v("load.contact_step", l.contact_step, Resume::kFixed);
+  v("load.unknown_joint_as_static", l.unknown_joint_as_static, Resume::kFixed);
   GroupingConfig& g = c.grouping;
-  v("grouping.points", g.points);
-  v("grouping.restarts", g.restarts);
-  v("grouping.epochs", g.epochs);
-  v("grouping.lr", g.lr);
-  v("grouping.warm_start_translations", g.warm_start_translations);
-  v("grouping.converge_window", g.converge_window);
-  v("grouping.converge_tol", g.converge_tol);
-  v("grouping.min_epochs", g.min_epochs);
-  v("grouping.amplifier", g.amplifier);
-  v("grouping.mismatch_penalty", g.mismatch_penalty);
-  v("grouping.cluster_size", g.cluster_size);
+  v("grouping.points", g.points, Resume::kFixed);
+  v("grouping.restarts", g.restarts, Resume::kFixed);
+  v("grouping.epochs", g.epochs, Resume::kFixed);
+  v("grouping.lr", g.lr, Resume::kFixed);
+  v("grouping.warm_start_translations", g.warm_start_translations, Resume::kFixed);
+  v("grouping.converge_window", g.converge_window, Resume::kFixed);
+  v("grouping.converge_tol", g.converge_tol, Resume::kFixed);
+  v("grouping.min_epochs", g.min_epochs, Resume::kFixed);
+  v("grouping.amplifier", g.amplifier, Resume::kFixed);
+  v("grouping.mismatch_penalty", g.mismatch_penalty, Resume::kFixed);
+  v("grouping.cluster_size", g.cluster_size, Resume::kFixed);
   IterationConfig& it = c.iteration;
-  v("iteration.iterations", it.iterations);
-  v("iteration.targets", it.targets);
-  v("iteration.validation_targets", it.validation_targets);
-  v("iteration.greedy_last", it.greedy_last);
-  v("iteration.sampling", it.sampling);
-  v("iteration.sampling_temperature", it.sampling_temperature);
-  v("iteration.train_after_iteration0", it.train_after_iteration0);
+  v("iteration.iterations", it.iterations, Resume::kFixed);
+  v("iteration.targets", it.targets, Resume::kFixed);
+  v("iteration.validation_targets", it.validation_targets, Resume::kFixed);
+  v("iteration.greedy_last", it.greedy_last, Resume::kFixed);
+  v("iteration.sampling", it.sampling, Resume::kFixed);
+  v("iteration.sampling_temperature", it.sampling_temperature, Resume::kFixed);
+  v("iteration.train_after_iteration0", it.train_after_iteration0, Resume::kFixed);
   EncoderTrainConfig& e = c.encoder;
-  v("encoder.epochs", e.epochs);
-  v("encoder.lr", e.lr);
-  v("encoder.batch", e.batch);
-  v("encoder.chunk", e.chunk);
-  v("encoder.points", e.points);
-  v("encoder.paper_variant", e.paper_variant);
-  v("encoder.enc_dim", e.enc_dim);
-  v("motion.profile", c.motion_profile);
-  v("motion.epochs", c.motion_epochs);
-  v("motion.slider_box_axes", c.motion_slider_box_axes);
-  v("motion.slider_clearance", c.motion_slider_clearance);
-  v("motion.hinge_box_axes", c.motion_hinge_box_axes);
+  v("encoder.epochs", e.epochs, Resume::kFixed);
+  v("encoder.lr", e.lr, Resume::kFixed);
+  v("encoder.batch", e.batch, Resume::kFixed);
+  v("encoder.chunk", e.chunk, Resume::kFixed);
+  v("encoder.points", e.points, Resume::kFixed);
+  v("encoder.paper_variant", e.paper_variant, Resume::kFixed);
+  v("encoder.enc_dim", e.enc_dim, Resume::kFixed);
+  v("motion.profile", c.motion_profile, Resume::kFixed);
+  v("motion.epochs", c.motion_epochs, Resume::kFixed);
+  v("motion.slider_box_axes", c.motion_slider_box_axes, Resume::kFixed);
+  v("motion.slider_clearance", c.motion_slider_clearance, Resume::kFixed);
+  v("motion.hinge_box_axes", c.motion_hinge_box_axes, Resume::kFixed);
   ResolveConfig& r = c.resolve;
-  v("resolve.iteration_choice", r.iteration_choice);
-  v("resolve.first_iteration", r.first_iteration);
-  v("resolve.valid_error", r.range.valid_error);
-  v("resolve.lambda_valid", r.range.lambda_valid);
-  v("resolve.lambda_bins", r.range.lambda_bins);
-  v("resolve.min_bins", r.range.min_bins);
-  v("resolve.k3", r.k3);
-  v("resolve.k4_moving", r.k4_moving);
-  v("resolve.k5_base", r.k5_base);
-  v("resolve.force_most_movable", r.force_most_movable);
-  v("resolve.force_most_static", r.force_most_static);
-  v("resolve.root_static_weight", r.root_static_weight);
-  v("resolve.forced_static", r.forced_static);
-  v("resolve.sigma_samples", r.sigma_samples);
-  v("resolve.type_valid_error", r.type_valid_error);
-  v("resolve.type_choice", r.type_choice);
-  v("resolve.symmetric_hinge_axis", r.symmetric_hinge_axis);
-  v("resolve.trust_fit_scale", r.trust_fit_scale);
-  v("resolve.type_blocked_margin", r.type_blocked_margin);
-  v("split.train_fraction", c.split.train_fraction);
-  v("split.seed", c.split.seed);
+  v("resolve.iteration_choice", r.iteration_choice, Resume::kMayChange);
+  v("resolve.first_iteration", r.first_iteration, Resume::kMayChange);
+  v("resolve.valid_error", r.range.valid_error, Resume::kMayChange);
+  v("resolve.lambda_valid", r.range.lambda_valid, Resume::kMayChange);
+  v("resolve.lambda_bins", r.range.lambda_bins, Resume::kMayChange);
+  v("resolve.min_bins", r.range.min_bins, Resume::kMayChange);
+  v("resolve.k3", r.k3, Resume::kMayChange);
+  v("resolve.k4_moving", r.k4_moving, Resume::kMayChange);
+  v("resolve.k5_base", r.k5_base, Resume::kMayChange);
+  v("resolve.force_most_movable", r.force_most_movable, Resume::kMayChange);
+  v("resolve.force_most_static", r.force_most_static, Resume::kMayChange);
+  v("resolve.root_static_weight", r.root_static_weight, Resume::kMayChange);
+  v("resolve.forced_static", r.forced_static, Resume::kMayChange);
+  v("resolve.sigma_samples", r.sigma_samples, Resume::kMayChange);
+  v("resolve.type_valid_error", r.type_valid_error, Resume::kMayChange);
+  v("resolve.type_choice", r.type_choice, Resume::kMayChange);
+  v("resolve.symmetric_hinge_axis", r.symmetric_hinge_axis, Resume::kMayChange);
+  v("resolve.trust_fit_scale", r.trust_fit_scale, Resume::kMayChange);
+  v("resolve.type_blocked_margin", r.type_blocked_margin, Resume::kMayChange);
+  v("split.train_fraction", c.split.train_fraction, Resume::kFixed);
+  v("split.seed", c.split.seed, Resume::kFixed);
 }
 
 json::json_pointer pointer_of(const std::string& dotted) {
@@ -344,7 +345,7 @@ void RunConfig::validate() const {
 nlohmann::json run_config_to_json(const RunConfig& c_in) {
   RunConfig c = c_in;
   json j = json::object();
-  visit_fields(c, [&](const char* key, auto& v) { j[pointer_of(key)] = write_value(v); });
+  visit_fields(c, [&](const char* key, auto& v, Resume) { j[pointer_of(key)] = write_value(v); });
   return j;
 }
 
@@ -353,7 +354,7 @@ void apply_run_config_json(const nlohmann::json& j, RunConfig& c) {
   std::map<std::string, const json*> given;
   flatten(j, "", given);
   std::map<std::string, std::function<void(const json&)>> setters;
-  visit_fields(c, [&](const char* key, auto& v) {
+  visit_fields(c, [&](const char* key, auto& v, Resume) {
     const std::string k = key;
     setters[k] = [&v, k](const json& x) { read_value(x, v, k); };
   });
@@ -362,6 +363,19 @@ void apply_run_config_json(const nlohmann::json& j, RunConfig& c) {
     if (it == setters.end()) throw std::invalid_argument("[pipeline] config: unknown key " + k);
     it->second(*val);
   }
+}
+
+std::vector<ConfigDifference> config_differences(const RunConfig& a_in, const RunConfig& b_in) {
+  RunConfig a = a_in, b = b_in;
+  std::map<std::string, std::pair<json, Resume>> left;
+  visit_fields(a, [&](const char* key, auto& v, Resume r) { left[key] = {write_value(v), r}; });
+  std::vector<ConfigDifference> out;
+  visit_fields(b, [&](const char* key, auto& v, Resume) {
+    const auto& [was, r] = left.at(key);
+    const json now = write_value(v);
+    if (was != now) out.push_back({key, was.dump(), now.dump(), r == Resume::kMayChange});
+  });
+  return out;
 }
 
 }  // namespace ukmd::pipeline

@@ -30,7 +30,7 @@ Mat3 random_rotation(ukmd::Rng& rng) {
 // The definition, with the box moved explicitly (independent of the u = A x + b algebra).
 OrientedBox<double> moved_box(const OrientedBox<double>& b, const BoxMotion<double>& m, double t) {
   const Vec3 u = m.axis.normalized();
-  if (m.type == MotionType::Slider) return {b.R, b.c + t * m.amount * u, b.z};
+  if (m.type == MotionType::kTranslation) return {b.R, b.c + t * m.amount * u, b.z};
   const Mat3 K = ukmd::rodrigues<double>(m.axis, t * m.amount);
   return {K * b.R, K * (b.c - m.pivot) + m.pivot, b.z};
 }
@@ -63,7 +63,7 @@ Problem random_problem(ukmd::Rng& rng, MotionType type, int n) {
   p.motion.type = type;
   p.motion.axis = Vec3{rng.normal(), rng.normal(), rng.normal()};
   p.motion.pivot = p.box.c + Vec3{rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3)};
-  p.motion.amount = type == MotionType::Hinge ? rng.uniform(0.3, 1.5) : rng.uniform(0.1, 0.4);
+  p.motion.amount = type == MotionType::kRotation ? rng.uniform(0.3, 1.5) : rng.uniform(0.1, 0.4);
   p.X.resize(n, 3);
   for (int i = 0; i < n; ++i)
     for (int d = 0; d < 3; ++d) p.X(i, d) = rng.uniform(-0.7, 0.7);
@@ -155,7 +155,7 @@ TEST_CASE("swept collision: closed forms, the 0.001 jump, and a moved-box oracle
   SweepOptions<double> o;
   const OrientedBox<double> unit(Mat3::Identity(), Vec3::Zero(), Vec3::Ones());
   BoxMotion<double> still;
-  still.type = MotionType::Slider;
+  still.type = MotionType::kTranslation;
   still.amount = 0;
   PD X(1, 3);
   X << 0, 0, 0;  // depth 1 at every step: (1/10) * mean(1) = 0.1
@@ -166,7 +166,7 @@ TEST_CASE("swept collision: closed forms, the 0.001 jump, and a moved-box oracle
   CHECK(ukmd::swept_collision(X, unit, still, o) == doctest::Approx(0.1 * 0.002 * 0.002));
   // slide the unit box by 2 along x: the origin is inside only for t <= 0.5 (depth 1 - 2t)
   BoxMotion<double> slide;
-  slide.type = MotionType::Slider;
+  slide.type = MotionType::kTranslation;
   slide.axis = Vec3(3, 0, 0);  // not unit on purpose
   slide.amount = 2;
   X << 0, 0, 0;
@@ -175,7 +175,7 @@ TEST_CASE("swept collision: closed forms, the 0.001 jump, and a moved-box oracle
   CHECK(ukmd::swept_collision(X, unit, slide, o) == doctest::Approx(expect / 9 / 10));
 
   ukmd::Rng rng(2);
-  for (MotionType type : {MotionType::Hinge, MotionType::Slider}) {
+  for (MotionType type : {MotionType::kRotation, MotionType::kTranslation}) {
     const Problem p = random_problem(rng, type, 200);
     CHECK(ukmd::swept_collision(p.X, p.box, p.motion, o) ==
           doctest::Approx(oracle_collision(p.X, p.box, p.motion, o)).epsilon(1e-12));
@@ -192,7 +192,7 @@ TEST_CASE("swept collision: closed forms, the 0.001 jump, and a moved-box oracle
 TEST_CASE("swept collision gradients match central differences in double") {
   ukmd::Rng rng(3);
   const SweepOptions<double> o;
-  for (MotionType type : {MotionType::Hinge, MotionType::Slider}) {
+  for (MotionType type : {MotionType::kRotation, MotionType::kTranslation}) {
     const Problem p = random_problem(rng, type, 40);
     MotionGrad<double> g;
     PD dX = PD::Zero(p.X.rows(), 3);
@@ -201,14 +201,14 @@ TEST_CASE("swept collision gradients match central differences in double") {
     auto f = [&](const Problem& q) { return ukmd::swept_collision(q.X, q.box, q.motion, o); };
     CAPTURE(static_cast<int>(type));
     CHECK(fd_error(p, pack_grad(g, dX), f) < 1e-6);
-    if (type == MotionType::Slider) CHECK(g.pivot.norm() == 0.0);
+    if (type == MotionType::kTranslation) CHECK(g.pivot.norm() == 0.0);
   }
 }
 
 TEST_CASE("swept box detachment (mean of the 50 smallest out^2) and gradients") {
   ukmd::Rng rng(4);
   const SweepOptions<double> o;
-  for (MotionType type : {MotionType::Slider, MotionType::Hinge}) {
+  for (MotionType type : {MotionType::kTranslation, MotionType::kRotation}) {
     Problem p = random_problem(rng, type, 120);
     p.X *= 2.0;  // most points outside
     // forward against the moved-box definition
@@ -234,7 +234,7 @@ TEST_CASE("swept box detachment (mean of the 50 smallest out^2) and gradients") 
 TEST_CASE("swept contact detachment (hinge) and gradients") {
   ukmd::Rng rng(5);
   SweepOptions<double> o;
-  Problem p = random_problem(rng, MotionType::Hinge, 30);
+  Problem p = random_problem(rng, MotionType::kRotation, 30);
   PD Cb(25, 3);
   for (int i = 0; i < 25; ++i)
     for (int d = 0; d < 3; ++d) Cb(i, d) = rng.uniform(-0.7, 0.7) + 0.3;
@@ -332,7 +332,7 @@ TEST_CASE("swept collision batch equals per-joint calls, for 1 and 2 threads") {
   std::vector<int64_t> off = {0};
   std::vector<ukmd::PointsT<float>> clouds;
   for (int j = 0; j < nj; ++j) {
-    const Problem p = random_problem(rng, j % 2 ? MotionType::Slider : MotionType::Hinge, 50 + 10 * j);
+    const Problem p = random_problem(rng, j % 2 ? MotionType::kTranslation : MotionType::kRotation, 50 + 10 * j);
     clouds.push_back(p.X.cast<float>());
     boxes.emplace_back(p.box.R.cast<float>(), p.box.c.cast<float>(), p.box.z.cast<float>());
     motions.push_back({p.motion.type, p.motion.axis.cast<float>(), p.motion.pivot.cast<float>(), float(p.motion.amount)});

@@ -80,6 +80,27 @@ TEST_CASE("run_config: JSON round trip, unknown keys refused") {
   CHECK_THROWS_WITH_AS(b.validate(), doctest::Contains("slider_box_axes"), std::invalid_argument);
 }
 
+TEST_CASE("run_config: the visitor declares which keys a resumed run may change") {
+  const RunConfig a = RunConfig::make("fast");
+  CHECK(config_differences(a, a).empty());
+  RunConfig b = a;
+  b.seed = 3;
+  b.resolve.root_static_weight = 1;
+  b.resolve.type_choice = TypeChoice::kConfidence;
+  const std::vector<ConfigDifference> d = config_differences(a, b);
+  REQUIRE(d.size() == 3);
+  CHECK(d[0].key == "seed");
+  CHECK(d[0].was == "0");
+  CHECK(d[0].now == "3");
+  CHECK_FALSE(d[0].may_change_on_resume);
+  for (size_t i = 1; i < 3; ++i) CHECK(d[i].may_change_on_resume);  // resolve keys
+  CHECK(d[2].now == "\"confidence\"");
+  b = a;
+  b.profile = MotionProfile::Paper;
+  b.motion_slider_box_axes = false;
+  for (const ConfigDifference& x : config_differences(a, b)) CHECK_FALSE(x.may_change_on_resume);
+}
+
 TEST_CASE("run_category: tiny collection end to end, refusal, resume equality") {
   TempDir tmp;
   write_synthetic_collection(SynthCategory::kLaptop, 3, 5, tmp.path / "data");
@@ -160,7 +181,8 @@ TEST_CASE("run_category: tiny collection end to end, refusal, resume equality") 
   other.seed = 12;
   RunOptions res;
   res.resume = true;
-  CHECK_THROWS_AS(run_category(in, b, other, res), OutputExists);  // config differs
+  // the configuration differs in a key only a new run may change: refused, naming it
+  CHECK_THROWS_WITH_AS(run_category(in, b, other, res), doctest::Contains("seed 11 -> 12"), OutputExists);
   const RunSummary sr = run_category(in, b, cfg, res);
   REQUIRE(sr.completed);
   CHECK(sr.checkpoints_loaded == 2);

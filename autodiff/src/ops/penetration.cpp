@@ -148,7 +148,7 @@ Var<T> swept_contact_detach(Var<T> cm, Var<T> cb, Var<T> axis, Var<T> pivot, Var
   need(op, angle.shape(), Shape{}, "angle");
   const uint32_t id = t.add_node(op, Shape{}, {cm, cb, axis, pivot, angle}, &sweep_backward<T>);
   Node<T>& n = t.node(id);
-  save_options<T>(t, n, kContact, MotionType::Hinge, opt, nullptr);
+  save_options<T>(t, n, kContact, MotionType::kRotation, opt, nullptr);
   n.value[0] = run(t, n, false, T(1));
   return t.finish(id);
 }

@@ -21,17 +21,17 @@ std::vector<ad::GradInput> box_inputs(uint64_t s, double spread) {
 
 UKMD_GRAD_CASE("swept_collision hinge",
                [](Tape<double>&, Args x) {
-                 return ad::swept_collision(x[0], x[1], x[2], x[3], x[4], x[5], frame(), MotionType::Hinge);
+                 return ad::swept_collision(x[0], x[1], x[2], x[3], x[4], x[5], frame(), MotionType::kRotation);
                },
                box_inputs(601, 0.4));
 UKMD_GRAD_CASE("swept_collision slider",
                [](Tape<double>&, Args x) {
-                 return ad::swept_collision(x[0], x[1], x[2], x[3], x[4], x[5], frame(), MotionType::Slider);
+                 return ad::swept_collision(x[0], x[1], x[2], x[3], x[4], x[5], frame(), MotionType::kTranslation);
                },
                box_inputs(611, 0.4));
 UKMD_GRAD_CASE("swept_box_detach slider",
                [](Tape<double>&, Args x) {
-                 return ad::swept_box_detach(x[0], x[1], x[2], x[3], x[4], x[5], frame(), MotionType::Slider);
+                 return ad::swept_box_detach(x[0], x[1], x[2], x[3], x[4], x[5], frame(), MotionType::kTranslation);
                },
                box_inputs(621, 1.2));
 UKMD_GRAD_CASE("swept_contact_detach hinge",
@@ -45,10 +45,10 @@ TEST_CASE("swept_collision op equals the engine term") {
   Tape<double> t;
   std::vector<Var<double>> v;
   for (const auto& i : in) v.push_back(t.leaf(i.shape, i.value.data()));
-  const Var<double> c = ad::swept_collision(v[0], v[1], v[2], v[3], v[4], v[5], frame(), MotionType::Hinge);
+  const Var<double> c = ad::swept_collision(v[0], v[1], v[2], v[3], v[4], v[5], frame(), MotionType::kRotation);
   const PointsT<double> X = Eigen::Map<const PointsT<double>>(in[0].value.data(), 24, 3);
   const OrientedBox<double> box(frame(), Vec3T<double>(in[4].value.data()), Vec3T<double>(in[5].value.data()));
-  const BoxMotion<double> m{MotionType::Hinge, Vec3T<double>(in[1].value.data()), Vec3T<double>(in[2].value.data()),
+  const BoxMotion<double> m{MotionType::kRotation, Vec3T<double>(in[1].value.data()), Vec3T<double>(in[2].value.data()),
                             in[3].value[0]};
   CHECK(c.item() == doctest::Approx(swept_collision<double>(X, box, m, {})).epsilon(1e-14));
 }

@@ -40,13 +40,11 @@ struct OrientedBox {
   explicit OrientedBox(const Box& b) : R(b.R.cast<T>()), c(b.c.cast<T>()), z(b.z.cast<T>()) {}
 };
 
-enum class MotionType { Hinge, Slider };
-
 // The joint motion at fraction 1: hinge uses axis, pivot, amount = theta (radians); slider
 // uses axis and amount = d (dataset units; pivot unused). axis need not be unit (|axis| > 0).
 template <class T>
 struct BoxMotion {
-  MotionType type = MotionType::Hinge;
+  MotionType type = MotionType::kRotation;  // kRotation (hinge) or kTranslation (slider)
   Vec3T<T> axis = Vec3T<T>::UnitY();
   Vec3T<T> pivot = Vec3T<T>::Zero();
   T amount = 0;

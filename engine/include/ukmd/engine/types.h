@@ -3,7 +3,10 @@
 //           in place (nanoflann adaptors and Embree queries never copy it).
 //   Box     an oriented box (R, c, z): R's columns are the box axes (a proper rotation), c the
 //           centre, z the half-extents; a world point x has local coordinates R^T (x - c).
+//   MotionType  what a part does: nothing, turn about an axis (a hinge), or slide along it.
 #pragma once
+
+#include <cstdint>
 
 #include <Eigen/Core>
 
@@ -21,5 +24,8 @@ struct Box {
   Vec3f c = Vec3f::Zero();      // centre, world frame
   Vec3f z = Vec3f::Zero();      // half-extents along R's columns
 };
+
+// The project's one motion type: the engine's kernels, the fits and the output all use it.
+enum class MotionType : uint8_t { kStatic, kRotation, kTranslation };
 
 }  // namespace ukmd

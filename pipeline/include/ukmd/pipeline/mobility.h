@@ -26,7 +26,7 @@
 
 namespace ukmd::pipeline {
 
-enum class MotionType : uint8_t { kStatic, kRotation, kTranslation };
+using ukmd::MotionType;  // engine/types.h
 std::string_view to_string(MotionType t);  // "static", "rotation", "translation"
 
 // Ground truth of one part. Frame: the shape frame the geometry is in (the OBJ frame, moved by

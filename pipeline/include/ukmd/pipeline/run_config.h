@@ -95,6 +95,19 @@ struct StepWork {
 std::vector<StepWork> run_step_work(const RunConfig& c, int joints);
 inline constexpr double kEncoderFlopsPerUnit = 30;
 
+// Whether a resumed run may change a key: declared key by key beside the key itself in the
+// configuration visitor (run_config.cpp); today the resolve keys, which act only after the
+// last checkpoint.
+enum class Resume : uint8_t { kFixed, kMayChange };
+
+// The keys whose values differ between two configurations, in visitor order, with both values
+// as JSON text and whether a resumed run may change the key.
+struct ConfigDifference {
+  std::string key, was, now;
+  bool may_change_on_resume = false;
+};
+std::vector<ConfigDifference> config_differences(const RunConfig& was, const RunConfig& now);
+
 nlohmann::json run_config_to_json(const RunConfig& c);
 // Overrides the fields `j` names; unknown keys or wrongly typed values throw
 // std::invalid_argument("[pipeline] config: ...").
