@@ -201,6 +201,59 @@ int run_sweep(const fs::path& in, const fs::path& out, const RunConfig& cfg, con
   return done.size() == res.size() ? 0 : 1;
 }
 
+// The flags that set one configuration key each: the one table that --help, parsing and
+// application read. A value is checked by its validator here and by the configuration reader
+// (apply_run_config_json) for its key's type, so a flag and the same key in --config behave
+// alike. Adding such a flag is one row.
+struct ConfigFlag {
+  const char* flag;
+  const char* key;  // dotted, as in run.json "config"
+  const char* help;
+  CLI::Validator check;
+};
+const std::vector<ConfigFlag>& config_flags() {
+  static const std::vector<ConfigFlag> table = {
+      {"--iterations", "iteration.iterations", "outer iterations (it = 0 .. n-1)", CLI::PositiveNumber},
+      {"--targets", "iteration.targets", "targets per source (k)", CLI::PositiveNumber},
+      {"--cluster-size", "grouping.cluster_size", "cluster members per joint (16); the validation targets follow it down",
+       CLI::PositiveNumber},
+      {"--pose-level", "load.pose_level", "pose variation level 0..5", CLI::Range(0, 5)},
+      {"--grouping-epochs", "grouping.epochs", "pre-train epochs per restart", CLI::NonNegativeNumber},
+      {"--grouping-points", "grouping.points", "points per cloud in the pre-train fit", CLI::PositiveNumber},
+      {"--encoder-epochs", "encoder.epochs", "encoder training epochs per iteration", CLI::NonNegativeNumber},
+      {"--motion-epochs", "motion.epochs", "motion fit and validation epochs (both types; 0: the profile's)",
+       CLI::NonNegativeNumber},
+      {"--forced-static", "resolve.forced_static", "part_zero | largest_area | none (G7)",
+       CLI::IsMember({"part_zero", "largest_area", "none"})},
+      {"--sampling", "iteration.sampling", "softmax_exp | exp (G8)", CLI::IsMember({"softmax_exp", "exp"})},
+      {"--up-rotation", "load.random_up_rotation", "random rotation about +Y per shape (G3): true | false",
+       CLI::IsMember({"true", "false"})},
+  };
+  return table;
+}
+
+nlohmann::json::json_pointer key_pointer(std::string key) {
+  for (char& ch : key)
+    if (ch == '.') ch = '/';
+  return nlohmann::json::json_pointer("/" + key);
+}
+
+// The given flags' values over `c`, each as JSON of its key's kind (a number, a boolean or a
+// name), through the configuration reader.
+void apply_config_flags(const CLI::App& app, const std::vector<std::string>& values, RunConfig& c) {
+  const nlohmann::json now = run_config_to_json(c);
+  nlohmann::json j = nlohmann::json::object();
+  const auto& table = config_flags();
+  for (size_t i = 0; i < table.size(); ++i) {
+    if (!app.count(table[i].flag)) continue;
+    const auto ptr = key_pointer(table[i].key);
+    j[ptr] = now.at(ptr).is_string() ? nlohmann::json(values[i]) : nlohmann::json::parse(values[i]);
+  }
+  apply_run_config_json(j, c);
+  if (app.count("--cluster-size"))
+    c.iteration.validation_targets = std::min(c.iteration.validation_targets, c.grouping.cluster_size);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -222,10 +275,7 @@ int main(int argc, char** argv) {
   int threads = 0;
   bool resume = false, force = false, demo = false, quiet = false;
   int stop_after = -1, crash_rank = -1;
-  std::optional<int> iterations, targets, cluster_size, pose_level, grouping_epochs, grouping_points, encoder_epochs,
-      motion_epochs;
-  std::optional<std::string> forced_static, sampling;
-  std::optional<bool> up_rotation;
+  std::vector<std::string> flag_values(config_flags().size());
   std::string demo_category = "laptop";
   int demo_count = 6;
   std::vector<std::string> categories;
@@ -243,18 +293,14 @@ int main(int argc, char** argv) {
   app.add_option("--demo-category", demo_category, "cabinet | laptop | box | bucket")->capture_default_str();
   app.add_option("--demo-count", demo_count, "shapes the demo generates")->capture_default_str()->check(CLI::Range(2, 100));
   app.add_flag("-q,--quiet", quiet, "no progress output");
-  app.add_option("--iterations", iterations, "outer iterations (it = 0 .. n-1)")->check(CLI::PositiveNumber);
-  app.add_option("--targets", targets, "targets per source (k)")->check(CLI::PositiveNumber);
-  app.add_option("--cluster-size", cluster_size, "cluster members per joint (16)")->check(CLI::PositiveNumber);
-  app.add_option("--pose-level", pose_level, "pose variation level 0..5")->check(CLI::Range(0, 5));
-  app.add_option("--grouping-epochs", grouping_epochs, "pre-train epochs per restart")->check(CLI::NonNegativeNumber);
-  app.add_option("--grouping-points", grouping_points, "points per cloud in the pre-train fit")->check(CLI::PositiveNumber);
-  app.add_option("--encoder-epochs", encoder_epochs, "encoder training epochs per iteration")->check(CLI::NonNegativeNumber);
-  app.add_option("--motion-epochs", motion_epochs, "motion fit and validation epochs (both types; 0: the profile's)")->check(CLI::NonNegativeNumber);
-  app.add_option("--forced-static", forced_static, "part_zero | largest_area | none (G7)")
-      ->check(CLI::IsMember({"part_zero", "largest_area", "none"}));
-  app.add_option("--sampling", sampling, "softmax_exp | exp (G8)")->check(CLI::IsMember({"softmax_exp", "exp"}));
-  app.add_option("--up-rotation", up_rotation, "random rotation about +Y per shape (G3)");
+  const nlohmann::json kinds = run_config_to_json(RunConfig{});
+  for (size_t i = 0; i < config_flags().size(); ++i) {
+    const ConfigFlag& f = config_flags()[i];
+    const nlohmann::json& k = kinds.at(key_pointer(f.key));
+    app.add_option(f.flag, flag_values[i], std::string(f.help) + " [" + f.key + "]")
+        ->check(f.check)
+        ->type_name(k.is_boolean() ? "BOOL" : k.is_number_integer() ? "INT" : k.is_number() ? "FLOAT" : "NAME");
+  }
   app.add_option("--stop-after", stop_after, "test hook: stop after this many checkpoints")->group("");
   app.add_option("--test-crash-rank", crash_rank, "test hook: with --stop-after, only this rank stops, and it dies")
       ->group("");
@@ -276,21 +322,7 @@ int main(int argc, char** argv) {
     };
     auto apply_flags = [&](RunConfig& c) {
       if (seed) c.seed = *seed;
-      if (iterations) c.iteration.iterations = *iterations;
-      if (targets) c.iteration.targets = *targets;
-      if (cluster_size) c.grouping.cluster_size = *cluster_size, c.iteration.validation_targets = std::min(c.iteration.validation_targets, *cluster_size);
-      if (pose_level) c.load.pose_level = *pose_level;
-      if (grouping_epochs) c.grouping.epochs = *grouping_epochs;
-      if (grouping_points) c.grouping.points = *grouping_points;
-      if (encoder_epochs) c.encoder.epochs = *encoder_epochs;
-      if (motion_epochs) c.motion_epochs = *motion_epochs;
-      if (up_rotation) c.load.random_up_rotation = *up_rotation;
-      if (forced_static || sampling) {
-        nlohmann::json j = nlohmann::json::object();
-        if (forced_static) j["resolve"]["forced_static"] = *forced_static;
-        if (sampling) j["iteration"]["sampling"] = *sampling;
-        apply_run_config_json(j, c);
-      }
+      apply_config_flags(app, flag_values, c);
     };
     // A sweep resumed with no input: its root and categories from sweep.json, the
     // configuration from the first category that checkpointed one.

@@ -7,6 +7,7 @@
 #include <initializer_list>
 #include <string>
 
+#include <nlohmann/json.hpp>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -58,6 +59,36 @@ TEST_CASE("ukmd-run --resume refuses a changed non-resolve flag with or without 
   }
   // The unchanged flags resume (and stop again after one more checkpoint).
   CHECK(run("ukmd-run", "--resume -o " + out + " --seed 0 -q --stop-after 1") == 3);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("ukmd-run: each configuration flag sets its key, as the same key in --config would") {
+  const fs::path dir = fs::temp_directory_path() / "ukmd-tools-flags";
+  fs::remove_all(dir);
+  REQUIRE(run("ukmd-gen", "--category laptop --count 3 --seed 1 -o " + (dir / "data").string()) == 0);
+  const std::string in = (dir / "data" / "Laptop").string();
+  const std::string flags =
+      " --iterations 2 --targets 1 --cluster-size 2 --pose-level 2 --grouping-epochs 5 --grouping-points 32"
+      " --encoder-epochs 3 --motion-epochs 7 --forced-static largest_area --sampling exp --up-rotation true";
+  REQUIRE(run("ukmd-run", in + " -o " + (dir / "a").string() + flags + " --stop-after 1 --threads 1 -q") == 3);
+  const nlohmann::json c =
+      nlohmann::json::parse(ukmd::pipeline::read_text_file(dir / "a" / "checkpoints" / "config.json")).at("config");
+  CHECK(c["iteration"]["iterations"] == 2);
+  CHECK(c["iteration"]["targets"] == 1);
+  CHECK(c["grouping"]["cluster_size"] == 2);
+  CHECK(c["iteration"]["validation_targets"] == 2);  // follows the cluster size down
+  CHECK(c["load"]["pose_level"] == 2);
+  CHECK(c["grouping"]["epochs"] == 5);
+  CHECK(c["grouping"]["points"] == 32);
+  CHECK(c["encoder"]["epochs"] == 3);
+  CHECK(c["motion"]["epochs"] == 7);
+  CHECK(c["resolve"]["forced_static"] == "largest_area");
+  CHECK(c["iteration"]["sampling"] == "exp");
+  CHECK(c["load"]["random_up_rotation"] == true);
+  // a value of the wrong kind for its key is a usage error before anything runs
+  CHECK(run("ukmd-run", in + " -o " + (dir / "b").string() + " --up-rotation 1") == 2);
+  CHECK(run("ukmd-run", in + " -o " + (dir / "b").string() + " --iterations 2.5") == 2);
+  CHECK_FALSE(fs::exists(dir / "b"));
   fs::remove_all(dir);
 }
 
