@@ -63,7 +63,7 @@ function(ukmd_library name)
     add_library(ukmd_${name} STATIC ${srcs})
     set(scope PUBLIC)
     target_link_libraries(ukmd_${name} PRIVATE ukmd_flags ${ARG_PRIVATE_DEPS})
-  else()  # a layer whose issue has not landed yet: headers only
+  else()  # a layer with no sources would be headers only
     add_library(ukmd_${name} INTERFACE)
     set(scope INTERFACE)
   endif()
@@ -117,8 +117,8 @@ ukmd_library(pipeline DEPS ukmd::nn nlohmann_json::nlohmann_json
 if(UKMD_FUZZ)
   # Coverage guides the fuzzers (tests/fuzz) through the readers they drive; only those
   # sources carry it, so the rest of the suite runs at sanitizer speed, not coverage speed.
-  set_source_files_properties(engine/src/mesh.cpp nn/src/state_io.cpp pipeline/src/mobility.cpp
-    pipeline/src/checkpoint.cpp pipeline/src/shape_result.cpp pipeline/src/run_config.cpp
+  set_source_files_properties(engine/src/mesh.cpp nn/src/state_io.cpp pipeline/src/load/mobility.cpp
+    pipeline/src/run/checkpoint.cpp pipeline/src/output/shape_result.cpp pipeline/src/run/run_config.cpp
     PROPERTIES COMPILE_OPTIONS -fsanitize=fuzzer-no-link)
 endif()
 # ukmd.pc: the whole engine (every component).

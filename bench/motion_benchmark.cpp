@@ -18,7 +18,7 @@
 #include "../tests/pipeline/motion_fixture.h"
 #include "ukmd/engine/parallel.h"
 #include "ukmd/engine/rng.h"
-#include "ukmd/pipeline/motion.h"
+#include "ukmd/pipeline/motion/motion.h"
 
 using namespace ukmd;
 using namespace ukmd::pipeline;

@@ -17,14 +17,14 @@
 #include <vector>
 
 #include "ukmd/engine/parallel.h"
-#include "ukmd/pipeline/clearance.h"
-#include "ukmd/pipeline/dataset.h"
-#include "ukmd/pipeline/grouping.h"
-#include "ukmd/pipeline/motion.h"
-#include "ukmd/pipeline/motion_joint.h"
-#include "ukmd/pipeline/run_config.h"
-#include "ukmd/pipeline/shape_result.h"
-#include "ukmd/pipeline/synthetic.h"
+#include "ukmd/pipeline/motion/clearance.h"
+#include "ukmd/pipeline/load/dataset.h"
+#include "ukmd/pipeline/grouping/grouping.h"
+#include "ukmd/pipeline/motion/motion.h"
+#include "ukmd/pipeline/motion/motion_joint.h"
+#include "ukmd/pipeline/run/run_config.h"
+#include "ukmd/pipeline/output/shape_result.h"
+#include "ukmd/pipeline/load/synthetic.h"
 
 namespace fs = std::filesystem;
 using namespace ukmd;

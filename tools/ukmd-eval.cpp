@@ -1,4 +1,4 @@
-// ukmd-eval: pipeline/METHOD.md §7 metrics of ukmd-run output folders (see pipeline/evaluate.h).
+// ukmd-eval: pipeline/METHOD.md §7 metrics of ukmd-run output folders (see pipeline/output/evaluate.h).
 //   ukmd-eval <out> [<out> ...] [--format md|csv|json] [-o <file>]
 // Per folder (category): the released code's numbers (all shapes, GT ranges not rebased), the
 // corrected ones (rebased by the pose offset) and both on the test 40 % of the seeded split;
@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "ukmd/pipeline/evaluate.h"
+#include "ukmd/pipeline/output/evaluate.h"
 
 namespace fs = std::filesystem;
 using namespace ukmd::pipeline;

@@ -1,5 +1,5 @@
 // ukmd-export: kinematics files, pictures and an offline HTML report of a ukmd-run output folder
-// (see pipeline/export.h; geometry is reloaded from the run's input with the run's configuration).
+// (see pipeline/output/export.h; geometry is reloaded from the run's input with the run's configuration).
 //   ukmd-export <out> [--urdf] [--mjcf] [--mobility] [--png] [--report] [--gt] [--density D]
 //               [--threads N]
 // With none of --urdf/--mjcf/--mobility/--png/--report, all five. --gt also writes the ground truth's
@@ -10,7 +10,7 @@
 #include <string>
 
 #include "ukmd/engine/parallel.h"
-#include "ukmd/pipeline/export.h"
+#include "ukmd/pipeline/output/export.h"
 
 using namespace ukmd;
 using namespace ukmd::pipeline;

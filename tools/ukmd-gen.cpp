@@ -1,5 +1,5 @@
 // ukmd-gen: write seeded synthetic part-segmented collections in the PartNet-Mobility layout
-// (see ukmd/pipeline/synthetic.h) for tests and demos:
+// (see ukmd/pipeline/load/synthetic.h) for tests and demos:
 //   ukmd-gen --category cabinet|laptop|box|bucket|all --count N --seed S -o DIR
 // writes DIR/<ModelCat>/<id>/{meta.json,result.json,mobility_v2.json,textured_objs/*.obj}, each
 // object folder atomically. Exit codes: 0 written, 1 I/O error, 2 bad usage.
@@ -9,7 +9,7 @@
 
 #include <CLI/CLI.hpp>
 
-#include "ukmd/pipeline/synthetic.h"
+#include "ukmd/pipeline/load/synthetic.h"
 
 using namespace ukmd::pipeline;
 

@@ -17,7 +17,7 @@
 
 #include "ukmd/engine/file.h"
 #include "ukmd/engine/parallel.h"
-#include "ukmd/pipeline/dataset.h"
+#include "ukmd/pipeline/load/dataset.h"
 
 namespace fs = std::filesystem;
 using nlohmann::json;

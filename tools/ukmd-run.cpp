@@ -1,4 +1,4 @@
-// ukmd-run: the whole method on one category folder (pipeline/METHOD.md §1-§6), see pipeline/run.h.
+// ukmd-run: the whole method on one category folder (pipeline/METHOD.md §1-§6), see pipeline/run/run.h.
 //   ukmd-run <category folder> -o <out> [--profile paper|fast] [--config file.json] [--seed S]
 //            [--threads T] [--resume | --force] [common overrides]
 //   ukmd-run <folder of categories> -o <out> [--categories A,B]   each category into
@@ -30,9 +30,9 @@
 
 #include "ukmd/engine/file.h"
 #include "ukmd/engine/parallel.h"
-#include "ukmd/pipeline/evaluate.h"
-#include "ukmd/pipeline/run.h"
-#include "ukmd/pipeline/synthetic.h"
+#include "ukmd/pipeline/output/evaluate.h"
+#include "ukmd/pipeline/run/run.h"
+#include "ukmd/pipeline/load/synthetic.h"
 
 #ifdef UKMD_WITH_MPI
 #include <mpi.h>
@@ -361,7 +361,7 @@ int main(int argc, char** argv) {
       } else {
         cfg = RunConfig::make(profile);
       }
-      if (demo) apply_demo_sizes(cfg);  // the whole demo in well under a minute on 2 threads
+      if (demo) apply_demo_sizes(cfg);  // the whole demo in about a minute on 2 threads
       apply_flags(cfg);
     }
     const auto t0 = Clock::now();

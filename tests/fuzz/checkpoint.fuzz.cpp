@@ -1,4 +1,4 @@
-// Fuzzes the checkpoint readers (pipeline/checkpoint.h) and the run configuration reader
+// Fuzzes the checkpoint readers (pipeline/run/checkpoint.h) and the run configuration reader
 // (run_config.h), each on every input. The joint count a grouping or stage reader is given
 // is the one the text itself claims, so the checks past the count are reached too. What is
 // read writes out and reads back to the same text.
@@ -6,7 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "ukmd/pipeline/checkpoint.h"
+#include "ukmd/pipeline/run/checkpoint.h"
 
 namespace {
 

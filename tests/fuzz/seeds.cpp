@@ -9,8 +9,8 @@
 
 #include "fuzz.h"
 #include "ukmd/engine/file.h"
-#include "ukmd/pipeline/checkpoint.h"
-#include "ukmd/pipeline/shape_result.h"
+#include "ukmd/pipeline/run/checkpoint.h"
+#include "ukmd/pipeline/output/shape_result.h"
 
 using namespace ukmd;
 using namespace ukmd::pipeline;

@@ -1,11 +1,11 @@
-// Fuzzes the readers of a PartNet-Mobility folder's JSON files (pipeline/mobility.h):
+// Fuzzes the readers of a PartNet-Mobility folder's JSON files (pipeline/load/mobility.h):
 // mobility_v2.json (both unknown-joint policies), result.json and meta.json, each on every
 // input. What is read holds finite axes and ranges.
 #include "fuzz.h"
 
 #include <cmath>
 
-#include "ukmd/pipeline/mobility.h"
+#include "ukmd/pipeline/load/mobility.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace ukmd;

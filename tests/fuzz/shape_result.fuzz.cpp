@@ -1,9 +1,9 @@
-// Fuzzes the shape-result reader (pipeline/shape_result.h), which ukmd-eval and ukmd-export use
+// Fuzzes the shape-result reader (pipeline/output/shape_result.h), which ukmd-eval and ukmd-export use
 // on shapes/<id>.json: what is read writes out and reads back to the same text, and every
 // moving part has an axis of non-zero length.
 #include "fuzz.h"
 
-#include "ukmd/pipeline/shape_result.h"
+#include "ukmd/pipeline/output/shape_result.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace ukmd;

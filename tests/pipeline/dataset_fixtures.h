@@ -14,7 +14,7 @@
 #include <random>
 #include <string>
 
-#include "ukmd/pipeline/synthetic.h"
+#include "ukmd/pipeline/load/synthetic.h"
 
 namespace ukmd::pipeline::testing {
 

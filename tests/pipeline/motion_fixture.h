@@ -15,7 +15,7 @@
 #include <vector>
 
 #include "ukmd/engine/rng.h"
-#include "ukmd/pipeline/motion_joint.h"
+#include "ukmd/pipeline/motion/motion_joint.h"
 
 namespace ukmd::test {
 

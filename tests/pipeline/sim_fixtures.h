@@ -3,7 +3,7 @@
 
 #include "ukmd/engine/box.h"
 #include "ukmd/engine/mesh.h"
-#include "ukmd/pipeline/urdf.h"
+#include "ukmd/pipeline/output/urdf.h"
 
 namespace ukmd::pipeline::testing {
 

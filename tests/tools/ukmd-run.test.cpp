@@ -11,7 +11,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include "ukmd/pipeline/mobility.h"
+#include "ukmd/pipeline/load/mobility.h"
 
 namespace fs = std::filesystem;
 

@@ -12,9 +12,9 @@
 
 #include "pipeline/sim_fixtures.h"
 #include "ukmd/engine/file.h"
-#include "ukmd/pipeline/mobility.h"
-#include "ukmd/pipeline/sim.h"
-#include "ukmd/pipeline/urdf.h"
+#include "ukmd/pipeline/load/mobility.h"
+#include "ukmd/pipeline/output/sim.h"
+#include "ukmd/pipeline/output/urdf.h"
 
 namespace fs = std::filesystem;
 using ukmd::Mesh;

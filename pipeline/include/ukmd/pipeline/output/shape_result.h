@@ -1,0 +1,66 @@
+// ShapeResult: what a run says about one shape, the content of <out>/shapes/<id>.json. The run
+// writes it, ukmd-eval and ukmd-export read it, all through this one type and its two
+// functions. Frame: the shape frame after pose variation (+Y up); a range of 0 is the pose the
+// shape was fitted in. Hinge ranges are radians, slider ranges lengths.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "ukmd/engine/types.h"
+#include "ukmd/pipeline/load/mobility.h"
+
+namespace ukmd::pipeline {
+
+// "hinge", "slider", "static" (also read: "rotation", "translation"). Unknown names throw
+// std::invalid_argument naming them.
+std::string_view motion_name(MotionType t);
+MotionType motion_from_name(std::string_view s);
+
+struct PartResult {
+  int32_t mobility_index = -1;     // entry of mobility_v2.json
+  int32_t filtered_index = -1;     // part index among the shape's loaded parts
+  std::string name;
+  MotionType type = MotionType::kStatic;    // the answer (static when §6.5 holds the part still)
+  MotionType motion = MotionType::kStatic;  // the motion the joint chose before that decision
+  Vec3d axis = Vec3d::Zero();      // unit direction of the chosen motion
+  Vec3d origin = Vec3d::Zero();    // pivot (meaningful for a hinge: origin_used)
+  bool origin_used = false, symmetry_axis = false;
+  double lo = 0, hi = 0;           // range of motion about/along `axis`
+  std::vector<int32_t> moving_group, base;  // mobility indices of the moving parts and the base
+  struct {
+    double rotation = 0, translation = 0, joint = 0, moving = 0, base = 0;
+  } confidence;
+  std::optional<std::array<double, 4>> trust;  // value, agreement, margin, fit (resolve.h JointTrust)
+  int chosen_rotation = -1, chosen_translation = -1;  // iteration of each type's annotation
+  std::vector<int32_t> group;      // [source, targets...] joints of the chosen fit
+  int n_valid = 0, n_bins = 0;
+  bool root = false;
+  double sigma = 0, part_diag = 0, pose_offset = 0;
+  struct GroundTruthResult {
+    MotionType type = MotionType::kStatic;
+    Vec3d axis = Vec3d::Zero(), origin = Vec3d::Zero();
+    double lo = 0, hi = 0, rebased_lo = 0, rebased_hi = 0;
+  };
+  GroundTruthResult gt;
+  std::optional<std::array<double, 2>> blocked;  // rotation, translation (when measured)
+  double trust_value() const { return trust ? (*trust)[0] : 0.0; }
+};
+
+struct ShapeResult {
+  std::string shape_id, category;
+  double up_rotation = 0;
+  std::vector<PartResult> parts;
+};
+
+std::string shape_result_json(const ShapeResult& s);
+// Throws InputError naming `file` for text that is not a shape result: bad JSON, a missing key,
+// a value of the wrong kind, an unknown type name, or a moving part whose axis is not a finite
+// vector of non-zero length.
+ShapeResult parse_shape_result(std::string_view text, const std::string& file);
+
+}  // namespace ukmd::pipeline

@@ -1,0 +1,186 @@
+// Resolution (METHOD.md §6.2 - §6.5, [C resolve.py]): from every iteration's annotation and
+// validation of each joint, pick one potential motion per type, choose the joint's type by
+// confidence, then decide per part of a shape whether it moves at all.
+//   §6.2  per type: the iteration it* >= first_iteration with the smallest group error E_g [C]
+//         or validation score (ResolveConfig); its validation gives range and confidence.
+//   §6.4  rotation if C_rot >= C_trans (rotation wins ties, 0 = 0 included), optionally with
+//         confidences recounted at a stricter valid error; C* = max(C_rot, C_trans).
+//   §6.5  per part j: C_mov = k3 mean(M_mov) + k4 |M_mov| over the C* of the joints whose moving
+//         group holds j, C_base = k3 mean(M_base) + k5 |M_base| over the joints whose base is j
+//         (empty: 1e-13); static when C_base sigma_j > C_mov (sigma_j the mean OBB half-extent of
+//         part j), each side first weighted by ground contact (ResolveConfig::root_static_weight); then the overrides (largest movable -> moving, largest static -> static, last
+//         maximum on ties; then the forced-static part, G7).
+// Part indices are the shape's filtered part ids (0..n-1); joint k of a shape is part k's joint.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include "ukmd/engine/types.h"
+#include "ukmd/pipeline/load/mobility.h"
+#include "ukmd/pipeline/motion/motion_range.h"
+
+namespace ukmd::pipeline {
+
+// §6.4: how a joint's type is chosen from its two validations (rotation wins every tie).
+enum class TypeChoice : uint8_t {
+  kConfidence,         // [C] C_rot >= C_trans at valid_error (50): both saturate there, so the
+                       // finer bins decide (Knife's sliding blades came out hinges)
+  kStrictConfidence,   // the confidences recounted at type_valid_error; [C]'s rule when both 0
+  kStrictCount,        // the counts of validation errors below type_valid_error (no bins)
+  kBestQuarter,        // the mean of the best quarter of each type's validation errors
+  kBestQuarterAdjusted,  // the same, less each type's small-motion prior (resolve.h)
+};
+
+// G7 forced-static override (§6.5).
+enum class ForcedStatic : uint8_t {
+  kPartZero,      // [C] largest_as_static labels filtered part index 0 (the index never updates)
+  kLargestArea,   // [P] corrected: the part with the largest mesh surface area
+  kNone,
+};
+
+// §6.2: how resolve ranks one type's iterations for a joint.
+enum class IterationChoice : uint8_t {
+  kGroupLoss,       // [C] the smallest E_g of the annotation fit
+  kValidationHalf,  // the smallest mean of the better half of the validation errors
+};
+
+// §6.2 - §6.5. These act only after the last checkpoint, so `--resume` may change them.
+struct ResolveConfig {
+  // §6.2 deviations, measured on the same fits of 10 categories (README "ukmd-run"): E_g is
+  // not comparable across iterations (each fit has its own 5 targets), while every
+  // iteration's validation covers the same 16 cluster members; and the embedding-sampled
+  // targets of it >= 1 were often worse than it = 0's nearest ones (fast profile).
+  // Mean axis error 14.1 -> 11.0 degrees, pivot 10.9 -> 9.8 %. Parity: kGroupLoss, 1.
+  IterationChoice iteration_choice = IterationChoice::kValidationHalf;
+  int first_iteration = 0;        // it* among it >= this; [C resolve.py] 1
+  RangeConfig range;              // valid error 50, lambda1 = 2, lambda2 = 1, N_bin > 2 [C]
+  double k3 = 1, k4_moving = 3, k5_base = 10;  // lambda3, lambda4 (moving / base) [C]
+  bool force_most_movable = true; // override 1 [C]
+  bool force_most_static = true;  // override 2 [C]
+  // Ground contact: a part that touches the bottom of the shape (§1.4 root) has its static
+  // score, and a part that does not its movable score, multiplied by this before the static
+  // test and the overrides. Why: an object stands on the part that does not move, and the
+  // confidences of a two-part shape's two joints describe the same relative motion, so
+  // without it the larger part is called static (Knife blades, Faucet frames). 1: [C].
+  double root_static_weight = 2;
+  // override 3, G7. Default none, not parity: overrides 1 and 2 already leave every shape one
+  // moving and one static part, and a third one contradicts them where the moving part is
+  // the first listed or the larger. Same fits, type accuracy without static parts: Knife
+  // 0.00 part_zero (every blade forced static), 0.38 largest_area, 0.38 none; synthetic
+  // laptops 1.00 part_zero, 0.00 largest_area (the lid with its screen has more area), 1.00 none.
+  ForcedStatic forced_static = ForcedStatic::kNone;
+  int sigma_samples = 1000;       // samples of part j for sigma_j and the eval diagonal (G32)
+  // §6.4 type choice (TypeChoice); type_valid_error is the stricter valid error of the
+  // kStrict* rules. README "Resolve" has the measurements behind the default.
+  TypeChoice type_choice = TypeChoice::kBestQuarterAdjusted;
+  double type_valid_error = 10;
+  // A hinge part rotationally symmetric about one box axis (symmetry.h: a knob, a turntable)
+  // gets that axis through its box centre: turning about it changes no geometry, so the fit's
+  // own axis is arbitrary there (Microwave turntables came out 60-90 degrees off). A round lid
+  // hinged at its rim would be mislabelled. Not in the paper or the code ([C]: false).
+  bool symmetric_hinge_axis = true;
+  // The error scale of trust's fit factor, exp(-q / scale) (resolve.h joint_trust). 40: on
+  // the shared categories 43 % of the moving answers are then above the trust line, 94 % of
+  // them right, against 64 % of the rest (20: 23 % above, 98 % right).
+  double trust_fit_scale = 40;
+  // > 0: after the type rule, a type whose motion over its own fitted range carries at least
+  // this share more of the part through the rest of its shape than the other type's does is
+  // replaced by the other (clearance.h range_blocked_fraction). Why: a drawer's hinge fit can
+  // reconstruct its targets by turning it 90 degrees through its carcass. 0: off ([C]).
+  double type_blocked_margin = 0;
+};
+
+// One joint's annotation and validation for one type in one iteration.
+struct TypeAnnotation {
+  int iteration = -1;
+  double group_loss = 0;           // E_g of the annotation fit
+  Vec3f axis = Vec3f::UnitY();     // snapped axis
+  Vec3f pivot = Vec3f::Zero();     // hinge pivot; slider: the moving OBB centre (unused, G34)
+  std::vector<int32_t> group;      // [source, targets...] global joint indices of the fit
+  std::vector<float> values;       // validation q_st per cluster member
+  std::vector<float> errors;       // validation 1000 L_st
+  std::vector<float> local;        // validation |l_t| (MotionValidation::local); empty in
+                                   // checkpoints written before it was recorded
+  MotionRange range;               // §6.3 from the validation
+};
+
+// §6.2: the annotation of `per_iteration` (index = iteration) with the best score among
+// iterations >= first (when none is that late, among all; strict <, so the earliest wins
+// ties). Score: E_g ([C], kGroupLoss) or the mean of the better half (ceil(n/2)) of the
+// validation errors (kValidationHalf; E_g when there are none). Empty input throws.
+const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_iteration, int first,
+                                       IterationChoice how = IterationChoice::kGroupLoss);
+
+// The small-motion prior of a type in validation-error units: 1000 weight relu(tau - |q|)
+// (MotionWeights::small, small_tau): every near-rest target pays it, a hinge up to 3.1 and a
+// slider up to 1, so comparisons between the types may leave it out.
+struct SmallMotionPrior {
+  double weight = 0.001, tau = 0;  // err units: 1000 weight relu(tau - |q|) (MotionWeights)
+};
+
+struct JointDecision {
+  MotionType type = MotionType::kRotation;  // kRotation or kTranslation (§6.4)
+  double confidence = 0;                     // C* = max(C_rot, C_trans)
+  const TypeAnnotation* rotation = nullptr;
+  const TypeAnnotation* translation = nullptr;
+  const TypeAnnotation& chosen() const { return type == MotionType::kRotation ? *rotation : *translation; }
+};
+
+// §6.4 by cfg.type_choice (TypeChoice above; rotation wins ties). The priors serve
+// kBestQuarterAdjusted. `confidence` is always C* = max(C_rot, C_trans) of the range
+// confidences (§6.4), which §6.5 uses.
+JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& translation,
+                          const ResolveConfig& cfg = {}, const SmallMotionPrior& rotation_prior = {},
+                          const SmallMotionPrior& translation_prior = {});
+
+// The other type when the chosen one's blocked share (clearance.h range_blocked_fraction, in
+// [0, 1]) exceeds the other's by at least `margin` (> 0); `d` unchanged otherwise. Returns
+// whether it switched.
+bool prefer_unblocked(JointDecision& d, double blocked_rotation, double blocked_translation, double margin);
+
+// The mean of the best quarter (at least one) of a validation's errors, each less its
+// small-motion prior 1000 weight relu(tau - |q|) (tau 0: the raw errors); E_g (x 1000)
+// when there is no validation.
+double best_quarter(const TypeAnnotation& a, const SmallMotionPrior& prior);
+
+// Trust: how far a user can believe one joint's answer, in [0, 1], from what the run saw
+// without labels. Three factors, each in [0, 1], multiplied:
+//   agreement  the share of iterations whose fit of the chosen type has its axis within 10
+//              degrees of the chosen axis (1 when the symmetric-part rule set the axis): an
+//              answer that other targets reproduce
+//   margin     how clearly the two types differ: |ln(q_rot / q_trans)| / ln 2, clipped to 1,
+//              q = the mean of the best quarter of a type's validation errors less its
+//              small-motion prior (the type-specific term every near-rest target pays)
+//   fit        exp(-q_chosen / fit_scale): how well the chosen type explains its best
+//              cluster members
+// value = agreement (0.5 + 0.5 margin) fit. Measured on the shared categories (README
+// "Trust"): parts above 0.5 are right far more often than those below.
+struct JointTrust {
+  double agreement = 0, margin = 0, fit = 0, value = 0;
+};
+JointTrust joint_trust(std::span<const TypeAnnotation> rotation_iterations,
+                       std::span<const TypeAnnotation> translation_iterations, const JointDecision& d,
+                       bool symmetry_axis, const SmallMotionPrior& rotation_prior,
+                       const SmallMotionPrior& translation_prior, double fit_scale = 40.0);
+
+struct PartStaticInput {
+  std::vector<int32_t> moving_group;  // the part's joint: mov_part_indices (its own id first)
+  int32_t base = -1;                  // the part's joint: base part id
+  double joint_confidence = 0;        // C* of the part's joint
+  double sigma = 1;                   // mean OBB half-extent of the part
+  double area = 0;                    // mesh surface area (ForcedStatic::kLargestArea)
+  bool root = false;                  // touches the bottom of the shape (root_static_weight)
+};
+
+struct PartStaticDecision {
+  bool is_static = false;
+  double c_mov = 0, c_base = 0;
+  double movable = 0, static_score = 0;  // (C_mov / C_base) / sigma, (C_base / C_mov) sigma
+};
+
+// §6.5 over the parts of one shape (index = part id).
+std::vector<PartStaticDecision> decide_static(std::span<const PartStaticInput> parts, const ResolveConfig& cfg);
+
+}  // namespace ukmd::pipeline

@@ -1,0 +1,158 @@
+// §6.2 - §6.5 resolution (resolve.h).
+#include "ukmd/pipeline/resolve/resolve.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "ukmd/pipeline/output/evaluate.h"
+
+namespace ukmd::pipeline {
+
+namespace {
+// The mean of the n smallest of e (1 <= n <= e.size()).
+double mean_of_smallest(std::vector<double> e, size_t n) {
+  std::partial_sort(e.begin(), e.begin() + std::ptrdiff_t(n), e.end());
+  double s = 0;
+  for (size_t i = 0; i < n; ++i) s += e[i];
+  return s / double(n);
+}
+
+// Lower is better. The validation errors cover the same cluster members in every iteration;
+// the better half ignores members that no motion of this type explains.
+double iteration_score(const TypeAnnotation& a, IterationChoice how) {
+  if (how == IterationChoice::kGroupLoss || a.errors.empty()) return a.group_loss;
+  return mean_of_smallest(std::vector<double>(a.errors.begin(), a.errors.end()), (a.errors.size() + 1) / 2);
+}
+}  // namespace
+
+double best_quarter(const TypeAnnotation& a, const SmallMotionPrior& prior) {
+  if (a.errors.empty()) return 1000.0 * a.group_loss;
+  std::vector<double> e(a.errors.size());
+  for (size_t i = 0; i < e.size(); ++i)
+    e[i] = a.errors[i] - 1000.0 * prior.weight * std::max(0.0, prior.tau - std::abs(double(a.values[i])));
+  const size_t n = std::max<size_t>(1, (e.size() + 2) / 4);
+  return mean_of_smallest(std::move(e), n);
+}
+
+JointTrust joint_trust(std::span<const TypeAnnotation> rotation_iterations,
+                       std::span<const TypeAnnotation> translation_iterations, const JointDecision& d,
+                       bool symmetry_axis, const SmallMotionPrior& rotation_prior,
+                       const SmallMotionPrior& translation_prior, double fit_scale) {
+  JointTrust t;
+  const bool rot = d.type == MotionType::kRotation;
+  const auto iters = rot ? rotation_iterations : translation_iterations;
+  const TypeAnnotation& c = d.chosen();
+  int agree = 0;
+  for (const TypeAnnotation& a : iters) agree += axis_error_deg(a.axis.cast<double>(), c.axis.cast<double>()) <= 10.0;
+  t.agreement = symmetry_axis ? 1.0 : iters.empty() ? 0.0 : double(agree) / double(iters.size());
+  const double qr = std::max(best_quarter(*d.rotation, rotation_prior), 0.1);
+  const double qt = std::max(best_quarter(*d.translation, translation_prior), 0.1);
+  t.margin = std::min(1.0, std::abs(std::log(qr / qt)) / std::log(2.0));
+  t.fit = std::exp(-(rot ? qr : qt) / fit_scale);
+  t.value = t.agreement * (0.5 + 0.5 * t.margin) * t.fit;
+  return t;
+}
+
+const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_iteration, int first,
+                                       IterationChoice how) {
+  if (per_iteration.empty()) throw std::logic_error("[pipeline] choose_iteration: no annotation");
+  if (first >= int(per_iteration.size())) first = 0;
+  size_t best = size_t(first);
+  double best_score = iteration_score(per_iteration[best], how);
+  for (size_t i = size_t(first) + 1; i < per_iteration.size(); ++i) {
+    const double sc = iteration_score(per_iteration[i], how);
+    if (sc < best_score) best = i, best_score = sc;
+  }
+  return per_iteration[best];
+}
+
+JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& translation,
+                          const ResolveConfig& cfg, const SmallMotionPrior& rotation_prior,
+                          const SmallMotionPrior& translation_prior) {
+  JointDecision d;
+  d.rotation = &rotation;
+  d.translation = &translation;
+  const double cr = rotation.range.confidence, ct = translation.range.confidence;
+  bool rot = cr >= ct;  // TypeChoice::kConfidence
+  auto below = [&](const TypeAnnotation& a) {
+    return std::count_if(a.errors.begin(), a.errors.end(), [&](float e) { return e < cfg.type_valid_error; });
+  };
+  switch (cfg.type_choice) {
+    case TypeChoice::kConfidence: break;
+    case TypeChoice::kStrictConfidence: {
+      RangeConfig strict = cfg.range;
+      strict.valid_error = cfg.type_valid_error;
+      const double sr = motion_range(MotionType::kRotation, rotation.values, rotation.errors, strict).confidence;
+      const double st = motion_range(MotionType::kTranslation, translation.values, translation.errors, strict).confidence;
+      if (sr > 0 || st > 0) rot = sr >= st;
+      break;
+    }
+    case TypeChoice::kStrictCount: rot = below(rotation) >= below(translation); break;
+    case TypeChoice::kBestQuarter: rot = best_quarter(rotation, {}) <= best_quarter(translation, {}); break;
+    case TypeChoice::kBestQuarterAdjusted:
+      rot = best_quarter(rotation, rotation_prior) <= best_quarter(translation, translation_prior);
+      break;
+  }
+  d.type = rot ? MotionType::kRotation : MotionType::kTranslation;
+  d.confidence = std::max(cr, ct);
+  return d;
+}
+
+bool prefer_unblocked(JointDecision& d, double blocked_rotation, double blocked_translation, double margin) {
+  if (!(margin > 0)) return false;
+  const bool rot = d.type == MotionType::kRotation;
+  const double mine = rot ? blocked_rotation : blocked_translation, other = rot ? blocked_translation : blocked_rotation;
+  if (mine - other < margin) return false;
+  d.type = rot ? MotionType::kTranslation : MotionType::kRotation;
+  return true;
+}
+
+std::vector<PartStaticDecision> decide_static(std::span<const PartStaticInput> parts, const ResolveConfig& cfg) {
+  const size_t n = parts.size();
+  std::vector<PartStaticDecision> out(n);
+  if (n == 0) return out;
+  for (size_t j = 0; j < n; ++j) {
+    double sum_mov = 0, sum_base = 0;
+    int n_mov = 0, n_base = 0;
+    for (const PartStaticInput& k : parts) {
+      for (int32_t m : k.moving_group)
+        if (m == int32_t(j)) {
+          sum_mov += k.joint_confidence;
+          ++n_mov;
+          break;
+        }
+      if (k.base == int32_t(j)) sum_base += k.joint_confidence, ++n_base;
+    }
+    PartStaticDecision& d = out[j];
+    d.c_mov = n_mov ? cfg.k3 * (sum_mov / n_mov) + cfg.k4_moving * n_mov : 1e-13;
+    d.c_base = n_base ? cfg.k3 * (sum_base / n_base) + cfg.k5_base * n_base : 1e-13;
+    const double w = cfg.root_static_weight;
+    d.movable = (d.c_mov / d.c_base) / parts[j].sigma * (parts[j].root ? 1.0 : w);
+    d.static_score = (d.c_base / d.c_mov) * parts[j].sigma * (parts[j].root ? w : 1.0);
+    d.is_static = d.static_score > d.movable;
+  }
+  if (cfg.force_most_movable) {
+    size_t best = 0;
+    for (size_t j = 1; j < n; ++j)
+      if (out[j].movable >= out[best].movable) best = j;  // last maximum [C]
+    out[best].is_static = false;
+  }
+  if (cfg.force_most_static) {
+    size_t best = 0;
+    for (size_t j = 1; j < n; ++j)
+      if (out[j].static_score >= out[best].static_score) best = j;
+    out[best].is_static = true;
+  }
+  if (cfg.forced_static == ForcedStatic::kPartZero) {
+    out[0].is_static = true;  // [C] largest_part_index never leaves 0 (G7)
+  } else if (cfg.forced_static == ForcedStatic::kLargestArea) {
+    size_t best = 0;
+    for (size_t j = 1; j < n; ++j)
+      if (parts[j].area > parts[best].area) best = j;
+    out[best].is_static = true;
+  }
+  return out;
+}
+
+}  // namespace ukmd::pipeline

@@ -1,0 +1,211 @@
+// §6.2 - §6.5 on hand-made inputs: iteration choice, type ties, static decision and overrides.
+#include <doctest/doctest.h>
+
+#include <cmath>
+
+#include "ukmd/pipeline/resolve/resolve.h"
+
+using namespace ukmd;
+using namespace ukmd::pipeline;
+
+TEST_CASE("choose_iteration skips it = 0 and keeps the earliest minimum") {
+  std::vector<TypeAnnotation> a(4);
+  const double loss[4] = {0.01, 0.5, 0.2, 0.2};
+  for (int i = 0; i < 4; ++i) a[size_t(i)].iteration = i, a[size_t(i)].group_loss = loss[i];
+  CHECK(choose_iteration(a, 1).iteration == 2);
+  CHECK(choose_iteration(a, 0).iteration == 0);
+  CHECK(choose_iteration(std::span<const TypeAnnotation>(a).first(1), 1).iteration == 0);  // fallback
+}
+
+TEST_CASE("choose_iteration by validation: the better half of the errors, not E_g") {
+  std::vector<TypeAnnotation> a(3);
+  for (int i = 0; i < 3; ++i) a[size_t(i)].iteration = i;
+  a[0].group_loss = 0.01, a[0].errors = {40, 30, 9, 50};   // better half {9, 30}: 19.5
+  a[1].group_loss = 0.02, a[1].errors = {10, 12, 90, 99};  // {10, 12}: 11, the two bad ones ignored
+  a[2].group_loss = 0.03, a[2].errors = {11, 11, 11, 11};  // 11: a tie, the earlier wins
+  CHECK(choose_iteration(a, 0, IterationChoice::kGroupLoss).iteration == 0);
+  CHECK(choose_iteration(a, 0, IterationChoice::kValidationHalf).iteration == 1);
+  a[2].errors = {11, 10.5f, 80, 80};
+  CHECK(choose_iteration(a, 0, IterationChoice::kValidationHalf).iteration == 2);
+  a[2].errors.clear();  // no validation: E_g (0.03) against 19.5 and 11
+  CHECK(choose_iteration(a, 2, IterationChoice::kValidationHalf).iteration == 2);
+}
+
+TEST_CASE("choose_type with a stricter type valid error") {
+  // Both types explain all 6 targets under 50; the hinge's values spread over more bins,
+  // so [C]'s rule picks it, but only the slider explains them well.
+  TypeAnnotation r, t;
+  r.values = {-0.6f, -0.4f, -0.2f, 0.2f, 0.4f, 0.6f};
+  r.errors = {30, 25, 35, 28, 40, 33};
+  t.values = {-0.04f, -0.04f, 0.0f, 0.0f, 0.04f, 0.04f};
+  t.errors = {4, 6, 3, 5, 30, 7};
+  ResolveConfig cfg;
+  r.range = motion_range(MotionType::kRotation, r.values, r.errors, cfg.range);
+  t.range = motion_range(MotionType::kTranslation, t.values, t.errors, cfg.range);
+  REQUIRE(r.range.confidence > t.range.confidence);  // 2*6 + 6 bins against 2*6 + 3 bins
+  cfg.type_choice = TypeChoice::kConfidence;
+  CHECK(choose_type(r, t, cfg).type == MotionType::kRotation);
+  cfg.type_choice = TypeChoice::kStrictConfidence;
+  cfg.type_valid_error = 10;  // the slider keeps 5 valid in 3 bins (13), the hinge none (0)
+  const JointDecision d = choose_type(r, t, cfg);
+  CHECK(d.type == MotionType::kTranslation);
+  CHECK(d.confidence == r.range.confidence);  // C* stays max(C_rot, C_trans) at 50
+  // Neither type under 10: [C]'s rule decides.
+  t.errors = {20, 20, 20, 20, 20, 20};
+  CHECK(choose_type(r, t, cfg).type == MotionType::kRotation);
+}
+
+TEST_CASE("choose_type: rotation wins ties, including 0 = 0") {
+  TypeAnnotation r, t;
+  ResolveConfig paper;
+  paper.type_choice = TypeChoice::kConfidence;
+  CHECK(choose_type(r, t, paper).type == MotionType::kRotation);
+  t.range.confidence = 12;
+  CHECK(choose_type(r, t, paper).type == MotionType::kTranslation);
+  CHECK(choose_type(r, t, paper).confidence == 12);
+  r.range.confidence = 12;
+  CHECK(choose_type(r, t, paper).type == MotionType::kRotation);
+  ResolveConfig counts;
+  counts.type_choice = TypeChoice::kStrictCount;
+  CHECK(choose_type(r, t, counts).type == MotionType::kRotation);  // 0 = 0
+}
+
+TEST_CASE("choose_type by count: the type with more validation errors below type_valid_error") {
+  // The hinge explains 4 members closely with nearly equal values (one bin: confidence 0 at
+  // 10); the slider explains 3, spread over 3 bins (confidence 9 at 10).
+  TypeAnnotation r, t;
+  r.values = {0.01f, 0.02f, 0.0f, 0.01f, 1.0f, 2.0f};
+  r.errors = {4, 5, 6, 7, 60, 70};
+  t.values = {0.0f, 0.1f, 0.2f, 0.3f, 0.4f, 0.5f};
+  t.errors = {8, 9, 9.5f, 30, 40, 45};
+  ResolveConfig cfg;
+  cfg.type_choice = TypeChoice::kStrictCount;  // type_valid_error 10
+  r.range = motion_range(MotionType::kRotation, r.values, r.errors, cfg.range);
+  t.range = motion_range(MotionType::kTranslation, t.values, t.errors, cfg.range);
+  CHECK(choose_type(r, t, cfg).type == MotionType::kRotation);  // 4 against 3
+  cfg.type_choice = TypeChoice::kStrictConfidence;
+  CHECK(choose_type(r, t, cfg).type == MotionType::kTranslation);  // confidences 0 against 9
+  cfg.type_choice = TypeChoice::kStrictCount;
+  t.errors = {8, 9, 9.5f, 9.9f, 9.9f, 45};  // 5 against 4
+  CHECK(choose_type(r, t, cfg).type == MotionType::kTranslation);
+  r.errors[4] = 9;  // 5 against 5: rotation wins the tie
+  CHECK(choose_type(r, t, cfg).type == MotionType::kRotation);
+}
+
+TEST_CASE("decide_static: C_base sigma > C_mov, overrides in order") {
+  // Shape: part 0 body (base of 1 and 2), parts 1 and 2 doors moving against 0; part 0's own
+  // joint moves it against part 1.
+  std::vector<PartStaticInput> p(3);
+  p[0] = {{0}, 1, 0.0, 0.5, 10.0};
+  p[1] = {{1}, 0, 30.0, 0.2, 2.0};
+  p[2] = {{2}, 0, 20.0, 0.2, 3.0};
+  ResolveConfig cfg;
+  cfg.forced_static = ForcedStatic::kNone;
+  cfg.force_most_movable = cfg.force_most_static = false;
+  auto d = decide_static(p, cfg);
+  // part 0: M_mov = {0} -> C_mov = 0 + 3 = 3; M_base = {30, 20} -> 25 + 20 = 45; 45 * 0.5 > 3
+  CHECK(d[0].c_mov == doctest::Approx(3));
+  CHECK(d[0].c_base == doctest::Approx(45));
+  CHECK(d[0].is_static);
+  // part 1: C_mov = 30 + 3 = 33, C_base = 0 + 10 = 10 (base of joint 0); 10 * 0.2 < 33
+  CHECK(d[1].c_mov == doctest::Approx(33));
+  CHECK(d[1].c_base == doctest::Approx(10));
+  CHECK_FALSE(d[1].is_static);
+  // part 2: no joint has it as base -> C_base = 1e-13
+  CHECK(d[2].c_base == doctest::Approx(1e-13));
+  CHECK_FALSE(d[2].is_static);
+  // Overrides: most static -> static; forced part 0 / largest area
+  cfg.force_most_static = true;
+  cfg.forced_static = ForcedStatic::kLargestArea;
+  d = decide_static(p, cfg);
+  CHECK(d[0].is_static);
+  p[0].area = 1.0;  // now part 2 has the largest area
+  d = decide_static(p, cfg);
+  CHECK(d[2].is_static);
+  cfg.forced_static = ForcedStatic::kPartZero;
+  d = decide_static(p, cfg);
+  CHECK(d[0].is_static);
+}
+
+TEST_CASE("decide_static: ground contact decides a two-part shape's static part") {
+  // Parts 0 and 1 are each other's base with equal joint confidences (one relative motion):
+  // part 0 is larger, part 1 touches the bottom of the shape.
+  std::vector<PartStaticInput> p(2);
+  p[0] = {{0}, 1, 30.0, 0.4, 1.0, false};
+  p[1] = {{1}, 0, 30.0, 0.3, 1.0, true};
+  ResolveConfig cfg;
+  cfg.root_static_weight = 1;  // [C]: the larger part is the static one
+  auto d = decide_static(p, cfg);
+  CHECK(d[0].is_static);
+  CHECK_FALSE(d[1].is_static);
+  // C_mov 33, C_base 40: static scores 40/33 0.4 = 0.485 against 40/33 0.3 2 = 0.727.
+  cfg.root_static_weight = 2;
+  d = decide_static(p, cfg);
+  CHECK(d[1].static_score == doctest::Approx(40.0 / 33.0 * 0.3 * 2));
+  CHECK(d[0].movable == doctest::Approx(33.0 / 40.0 / 0.4 * 2));
+  CHECK(d[1].is_static);
+  CHECK_FALSE(d[0].is_static);
+}
+
+TEST_CASE("joint_trust: agreement over iterations, type margin, fit") {
+  std::vector<TypeAnnotation> rot(3), tra(3);
+  for (int i = 0; i < 3; ++i) {
+    rot[size_t(i)].iteration = tra[size_t(i)].iteration = i;
+    rot[size_t(i)].values = tra[size_t(i)].values = std::vector<float>(8, 0.0f);
+    rot[size_t(i)].errors = std::vector<float>(8, 13.0f);  // less the prior pi: 9.86 at q = 0
+    tra[size_t(i)].errors = std::vector<float>(8, 30.0f);  // less 1: 29
+  }
+  rot[0].axis = Vec3f::UnitY();
+  rot[1].axis = Vec3f(0.1f, 1.0f, 0.0f).normalized();  // 5.7 degrees: agrees
+  rot[2].axis = Vec3f::UnitX();                         // 90 degrees: does not
+  const SmallMotionPrior pr{0.001, 3.14159265358979}, pt{0.001, 1.0};
+  const JointDecision d = choose_type(rot[0], tra[0]);
+  REQUIRE(d.type == MotionType::kRotation);
+  const JointTrust t = joint_trust(rot, tra, d, false, pr, pt);
+  CHECK(t.agreement == doctest::Approx(2.0 / 3));
+  const double qr = 13.0 - 3.14159265358979, qt = 29.0;
+  CHECK(t.margin == doctest::Approx(std::min(1.0, std::log(qt / qr) / std::log(2.0))));
+  CHECK(t.fit == doctest::Approx(std::exp(-qr / 40.0)));  // the default fit scale
+  CHECK(joint_trust(rot, tra, d, false, pr, pt, 20.0).fit == doctest::Approx(std::exp(-qr / 20.0)));
+  CHECK(t.value == doctest::Approx(t.agreement * (0.5 + 0.5 * t.margin) * t.fit));
+  CHECK(joint_trust(rot, tra, d, true, pr, pt).agreement == 1.0);  // the symmetry axis
+  // Types alike: no margin, lower trust.
+  for (auto& a : tra) a.errors = std::vector<float>(8, 13.0f - 3.14159265f + 1.0f);
+  const JointTrust u = joint_trust(rot, tra, d, false, pr, pt);
+  CHECK(u.margin == doctest::Approx(0).epsilon(1e-6));
+  CHECK(u.value < t.value);
+}
+
+TEST_CASE("choose_type by the best quarter of the errors, raw or less the small-motion priors") {
+  // 8 members each. Best quarter (2): hinge {6, 6} at q = 0 pays the prior pi each; slider
+  // {7, 7} at d = 0 pays 1 each.
+  TypeAnnotation r, t;
+  r.values = t.values = std::vector<float>(8, 0.0f);
+  r.errors = {6, 6, 20, 30, 40, 50, 60, 70};
+  t.errors = {7, 7, 9, 9, 9, 9, 9, 9};
+  ResolveConfig cfg;
+  cfg.type_choice = TypeChoice::kBestQuarter;
+  const SmallMotionPrior pr{0.001, 3.14159265358979}, pt{0.001, 1.0};
+  CHECK(best_quarter(r, {}) == doctest::Approx(6));
+  CHECK(best_quarter(r, pr) == doctest::Approx(6 - 3.14159265358979));
+  CHECK(choose_type(r, t, cfg, pr, pt).type == MotionType::kRotation);  // 6 against 7
+  t.errors[0] = t.errors[1] = 5;
+  CHECK(choose_type(r, t, cfg, pr, pt).type == MotionType::kTranslation);  // 6 against 5
+  cfg.type_choice = TypeChoice::kBestQuarterAdjusted;
+  CHECK(choose_type(r, t, cfg, pr, pt).type == MotionType::kRotation);  // 2.86 against 4
+  t.errors[0] = t.errors[1] = 3;
+  CHECK(choose_type(r, t, cfg, pr, pt).type == MotionType::kTranslation);  // 2.86 against 2
+}
+
+TEST_CASE("prefer_unblocked: the other type only when the chosen one is blocked by the margin more") {
+  TypeAnnotation r, t;
+  JointDecision d = choose_type(r, t);
+  REQUIRE(d.type == MotionType::kRotation);
+  CHECK_FALSE(prefer_unblocked(d, 0.9, 0.0, 0.0));  // margin 0: off
+  CHECK_FALSE(prefer_unblocked(d, 0.3, 0.1, 0.25));
+  CHECK(d.type == MotionType::kRotation);
+  CHECK(prefer_unblocked(d, 0.6, 0.1, 0.25));
+  CHECK(d.type == MotionType::kTranslation);
+  CHECK(&d.chosen() == &t);
+  CHECK_FALSE(prefer_unblocked(d, 0.6, 0.1, 0.25));  // the slider is the freer one: stays
+}
