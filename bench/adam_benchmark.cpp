@@ -31,10 +31,7 @@ static void BM_AdamStep(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * n);
   state.SetBytesProcessed(state.iterations() * n * 28);
 }
-BENCHMARK(BM_AdamStep)
-    ->ArgsProduct({{1000, 100000, 10000000}, {1, 2}})
-    ->UseRealTime()
-    ->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_AdamStep)->ArgsProduct({{1000, 100000, 10000000}, {1, 2}})->UseRealTime()->Unit(benchmark::kMicrosecond);
 
 static void tape_nodes(benchmark::State& state, bool with_backward) {
   const int64_t nodes = state.range(0);
@@ -52,8 +49,8 @@ static void tape_nodes(benchmark::State& state, bool with_backward) {
   }
   state.SetItemsProcessed(state.iterations() * nodes);
   // Seconds per node (printed with an SI prefix, e.g. 23n = 23 ns).
-  state.counters["s_per_node"] = benchmark::Counter(
-      double(nodes), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
+  state.counters["s_per_node"] =
+      benchmark::Counter(double(nodes), benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
 static void BM_TapeNode(benchmark::State& state) { tape_nodes(state, false); }
 static void BM_TapeNodeBackward(benchmark::State& state) { tape_nodes(state, true); }

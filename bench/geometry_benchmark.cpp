@@ -43,7 +43,8 @@ ukmd::Mesh sphere_mesh(int64_t faces) {
   for (int i = 0; i <= n; ++i)
     for (int j = 0; j <= n; ++j) {
       const double th = M_PI * i / n, ph = 2 * M_PI * j / n;
-      m.V.row(i * (n + 1) + j) << float(std::sin(th) * std::cos(ph)), float(std::cos(th)), float(std::sin(th) * std::sin(ph));
+      m.V.row(i * (n + 1) + j) << float(std::sin(th) * std::cos(ph)), float(std::cos(th)),
+          float(std::sin(th) * std::sin(ph));
     }
   m.F.resize(2 * n * n, 3);
   int f = 0;

@@ -118,10 +118,9 @@ struct BoxProblem {
     for (int64_t j = 0; j < joints; ++j) {
       const ukmd::Vec3T<float> a{float(rng.normal()), float(rng.normal()), float(rng.normal())};
       const ukmd::Vec3T<float> c{0.1f * float(rng.normal()), 0.1f * float(rng.normal()), 0.1f * float(rng.normal())};
-      ukmd::OrientedBox<float> b{ukmd::rodrigues<float>(a, float(rng.uniform(-3, 3))),
-                                 c + ukmd::Vec3T<float>(0.2f, 0.0f, 0.1f),
-                                 ukmd::Vec3T<float>{float(rng.uniform(0.1, 0.3)), float(rng.uniform(0.1, 0.3)),
-                                                    float(rng.uniform(0.1, 0.3))}};
+      ukmd::OrientedBox<float> b{
+          ukmd::rodrigues<float>(a, float(rng.uniform(-3, 3))), c + ukmd::Vec3T<float>(0.2f, 0.0f, 0.1f),
+          ukmd::Vec3T<float>{float(rng.uniform(0.1, 0.3)), float(rng.uniform(0.1, 0.3)), float(rng.uniform(0.1, 0.3))}};
       boxes.push_back(b);
       motions.push_back({ukmd::MotionType::kRotation, a, c, float(rng.uniform(0.5, 1.5))});
       for (int64_t i = 0; i < points; ++i)
@@ -140,8 +139,7 @@ void box_bench(benchmark::State& state, bool backward) {
   std::vector<ukmd::MotionGrad<float>> grads(backward ? static_cast<size_t>(joints) : 0);
   ukmd::Points dX = ukmd::Points::Zero(pb.X.rows(), 3);
   for (auto _ : state) {
-    ukmd::swept_collision_batch(pb.X, pb.off, pb.boxes, pb.motions, opt, values, grads,
-                                backward ? &dX : nullptr);
+    ukmd::swept_collision_batch(pb.X, pb.off, pb.boxes, pb.motions, opt, values, grads, backward ? &dX : nullptr);
     benchmark::DoNotOptimize(values.data());
     benchmark::ClobberMemory();
   }
@@ -152,7 +150,11 @@ void box_bench(benchmark::State& state, bool backward) {
 void BM_BoxPenetration(benchmark::State& state) { box_bench(state, false); }
 void BM_BoxPenetrationFwdBwd(benchmark::State& state) { box_bench(state, true); }
 BENCHMARK(BM_BoxPenetration)->Args({16, 1024, 1})->Args({16, 1024, 2})->UseRealTime()->Unit(benchmark::kMicrosecond);
-BENCHMARK(BM_BoxPenetrationFwdBwd)->Args({16, 1024, 1})->Args({16, 1024, 2})->UseRealTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_BoxPenetrationFwdBwd)
+    ->Args({16, 1024, 1})
+    ->Args({16, 1024, 2})
+    ->UseRealTime()
+    ->Unit(benchmark::kMicrosecond);
 
 // ---------------------------------------------------------------------------------------
 // FP32 FMA peak: 16 independent accumulator chains per thread (hides the 4-cycle latency on

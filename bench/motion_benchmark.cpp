@@ -37,7 +37,8 @@ Proxy make_proxy(uint64_t seed) {
     Points P(1024, 3);
     for (int i = 0; i < 1024; ++i)
       P.row(i) = Vec3f(float(g.uniform()) * 0.6f + 0.05f, float(g.uniform()) * 0.3f - 0.15f,
-                       float(g.uniform()) * 0.05f - 0.025f).transpose();
+                       float(g.uniform()) * 0.05f - 0.025f)
+                     .transpose();
     return P;
   };
   Proxy p;
@@ -95,8 +96,7 @@ void BM_MotionHingeRun(benchmark::State& state) {
   cfg.epochs = int(state.range(0));
   MotionFit f;
   for (auto _ : state) {
-    f = fit_motion_run(s.joints[0], tp, Vec3f(0.1f, 1, 0.05f).normalized(),
-                       s.pivot + Vec3f(0.03f, 0, 0.02f), cfg);
+    f = fit_motion_run(s.joints[0], tp, Vec3f(0.1f, 1, 0.05f).normalized(), s.pivot + Vec3f(0.03f, 0, 0.02f), cfg);
     benchmark::DoNotOptimize(f.group_loss);
   }
   state.counters["final_loss"] = f.group_loss;

@@ -23,7 +23,8 @@ ukmd::Mesh sphere_mesh(const ukmd::Vec3f& c, float r, int n) {
   m.V.resize((n + 1) * n, 3);
   for (int i = 0; i <= n; ++i)
     for (int j = 0; j < n; ++j) {
-      const float th = std::numbers::pi_v<float> * float(i) / float(n), ph = 2 * std::numbers::pi_v<float> * float(j) / float(n);
+      const float th = std::numbers::pi_v<float> * float(i) / float(n),
+                  ph = 2 * std::numbers::pi_v<float> * float(j) / float(n);
       m.V.row(i * n + j) << c.x() + r * std::sin(th) * std::cos(ph), c.y() + r * std::cos(th),
           c.z() + r * std::sin(th) * std::sin(ph);
     }
@@ -47,8 +48,8 @@ void BM_Render(benchmark::State& state) {
   }
   const ukmd::Articulation hinge{ukmd::Articulation::Kind::kRotation, ukmd::Vec3f::UnitY(),
                                  ukmd::Vec3f(-0.5f, 0.0f, 0.36f), -1.5f, 0.0f};
-  scene.push_back({ukmd::articulate(box_mesh({-0.5f, -0.5f, 0.32f}, {0.5f, 0.5f, 0.36f}), hinge, -0.7f),
-                   ukmd::kColorMoving});
+  scene.push_back(
+      {ukmd::articulate(box_mesh({-0.5f, -0.5f, 0.32f}, {0.5f, 0.5f, 0.36f}), hinge, -0.7f), ukmd::kColorMoving});
   scene.push_back({sphere_mesh({0.0f, 0.75f, 0.0f}, 0.25f, 141), ukmd::kColorMoving});
   scene.push_back(ukmd::axis_arrow(hinge, ukmd::bounding_box(scene[0].mesh)));
   ukmd::RenderOptions opt;

@@ -53,6 +53,17 @@ add_test(NAME build/no_mutable_globals
 add_test(NAME build/test_names_reach_ctest
   COMMAND ${CMAKE_COMMAND} -DTESTS_DIR=${CMAKE_CURRENT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/check_test_names.cmake)
 
+# The tree follows .clang-format (tests/check_format.cmake); skipped, saying so, without
+# clang-format-14 (tools/ukmd.sh installs it).
+find_program(UKMD_CLANG_FORMAT NAMES clang-format-14)
+if(UKMD_CLANG_FORMAT)
+  add_test(NAME build/clang_format
+    COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DCLANG_FORMAT=${UKMD_CLANG_FORMAT}
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/check_format.cmake)
+else()
+  add_test(NAME build/clang_format COMMAND ${CMAKE_COMMAND} -E echo "skipped: clang-format-14 not found")
+endif()
+
 if(UKMD_FUZZ)
   add_subdirectory(fuzz)
 endif()

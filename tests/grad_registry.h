@@ -40,6 +40,5 @@ inline ad::GradInput rand_input(const ad::Shape& s, uint64_t seed, double lo = -
 
 #define UKMD_GRAD_CAT2(a, b) a##b
 #define UKMD_GRAD_CAT(a, b) UKMD_GRAD_CAT2(a, b)
-#define UKMD_GRAD_CASE(...)                                                   \
-  static ::ukmd::test::GradCaseRegistrar UKMD_GRAD_CAT(ukmd_grad_case_, __LINE__)( \
-      ::ukmd::test::GradCase{__VA_ARGS__})
+#define UKMD_GRAD_CASE(...) \
+  static ::ukmd::test::GradCaseRegistrar UKMD_GRAD_CAT(ukmd_grad_case_, __LINE__)(::ukmd::test::GradCase{__VA_ARGS__})

@@ -65,21 +65,28 @@ int main(int argc, char** argv) {
   app.add_option("--category", category, "cabinet | laptop | box | bucket")->capture_default_str();
   app.add_option("--count", count, "shapes to generate")->capture_default_str()->check(CLI::Range(2, 200));
   app.add_option("--seed", seed, "seed of generation, sampling and pose variation")->capture_default_str();
-  app.add_option("--threads", threads, "threads (0: all cores)")->check(CLI::Range(0, ukmd::kMaxThreads))->capture_default_str();
+  app.add_option("--threads", threads, "threads (0: all cores)")
+      ->check(CLI::Range(0, ukmd::kMaxThreads))
+      ->capture_default_str();
   app.add_option("--targets", targets, "targets per source joint (k)")->capture_default_str()->check(CLI::Range(1, 16));
   app.add_option("--profile", profile, "fast | paper")->capture_default_str()->check(CLI::IsMember({"fast", "paper"}));
   app.add_option("-o,--out", out, "folder for the generated category (default: a temporary folder)");
   app.add_option("--input", input, "a real category folder (PartNet-Mobility layout) instead of a synthetic one");
-  app.add_option("--max-joints", max_joints, "fit at most this many joints of each type (0: all)")->check(CLI::NonNegativeNumber);
+  app.add_option("--max-joints", max_joints, "fit at most this many joints of each type (0: all)")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--targets-by", targets_by, "next (in loading order) | nearest (§3 joint alignment)")
-      ->capture_default_str()->check(CLI::IsMember({"next", "nearest"}));
+      ->capture_default_str()
+      ->check(CLI::IsMember({"next", "nearest"}));
   bool slider_box_axes = false;
   std::string types = "both";
-  app.add_option("--types", types, "hinge | slider | both")->capture_default_str()->check(CLI::IsMember({"hinge", "slider", "both"}));
+  app.add_option("--types", types, "hinge | slider | both")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"hinge", "slider", "both"}));
   app.add_flag("--slider-box-axes", slider_box_axes, "slider directions held at the moving part's box axes");
   bool slider_clearance = false, hinge_box_axes = false;
   app.add_flag("--hinge-box-axes", hinge_box_axes, "hinge axes held at the moving part's box axes");
-  app.add_flag("--slider-clearance", slider_clearance, "with --slider-box-axes: only the axes the part can slide along");
+  app.add_flag("--slider-clearance", slider_clearance,
+               "with --slider-box-axes: only the axes the part can slide along");
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -88,7 +95,8 @@ int main(int argc, char** argv) {
     fs::path folder = input;
     if (input.empty()) {
       const SynthCategory cat = synth_category_from_string(category);
-      const fs::path dir = out.empty() ? fs::temp_directory_path() / ("ukmd-demo-" + std::to_string(seed)) : fs::path(out);
+      const fs::path dir =
+          out.empty() ? fs::temp_directory_path() / ("ukmd-demo-" + std::to_string(seed)) : fs::path(out);
       fs::remove_all(dir / std::string(model_cat(cat)));
       write_synthetic_collection(cat, count, seed, dir);
       folder = dir / std::string(model_cat(cat));
@@ -97,8 +105,8 @@ int main(int argc, char** argv) {
     load.seed = seed;
     const Dataset data = load_dataset(folder, load);
     std::printf("ukmd demo: %zu %s shapes in %s, %zu joints loaded (%zu drops) in %.1f s, %d threads\n",
-                data.shapes.size(), input.empty() ? "synthetic" : "real", folder.string().c_str(),
-                data.joints.size(), data.drops.size(), seconds_since(t0), num_threads());
+                data.shapes.size(), input.empty() ? "synthetic" : "real", folder.string().c_str(), data.joints.size(),
+                data.drops.size(), seconds_since(t0), num_threads());
 
     std::vector<MotionJoint> joints;
     joints.reserve(data.joints.size());
@@ -106,8 +114,8 @@ int main(int argc, char** argv) {
     if (slider_clearance) measure_clearance(data, joints);
 
     const MotionProfile prof = profile_from_name(profile);
-    std::printf("\n%-8s %-5s %-11s %-26s %9s %9s %-s\n", "shape", "part", "type", "axis (snapped)",
-                "axis err", "pivot err", "values per target");
+    std::printf("\n%-8s %-5s %-11s %-26s %9s %9s %-s\n", "shape", "part", "type", "axis (snapped)", "axis err",
+                "pivot err", "values per target");
     double sum_axis = 0, sum_pivot = 0;
     std::vector<double> axis_errs, pivot_errs;
     int n_fit = 0, n_hinge = 0;
@@ -162,22 +170,22 @@ int main(int argc, char** argv) {
           pivot_errs.push_back(p);
           ++n_hinge;
         }
-        std::printf("%-8s %-5d %-11s (%6.3f, %6.3f, %6.3f)    %8.2f° %9s %s\n", j.shape_id.c_str(),
-                    j.part_id, motion_name(type).data(), axis.x(), axis.y(),
-                    axis.z(), ae, pe, values.c_str());
+        std::printf("%-8s %-5d %-11s (%6.3f, %6.3f, %6.3f)    %8.2f° %9s %s\n", j.shape_id.c_str(), j.part_id,
+                    motion_name(type).data(), axis.x(), axis.y(), axis.z(), ae, pe, values.c_str());
         sum_axis += ae;
         axis_errs.push_back(ae);
         ++n_fit;
       }
-      std::printf("  (%zu %s groups fitted in %.1f s, %s profile)\n", groups.size(),
-                  motion_name(type).data(), seconds_since(tf), profile.c_str());
+      std::printf("  (%zu %s groups fitted in %.1f s, %s profile)\n", groups.size(), motion_name(type).data(),
+                  seconds_since(tf), profile.c_str());
     }
     if (n_fit == 0) {
       std::fprintf(stderr, "ukmd-demo: no movable joints to fit\n");
       return 1;
     }
     std::printf("\nmean axis error %.2f° over %d joints", sum_axis / n_fit, n_fit);
-    if (n_hinge) std::printf(", mean pivot error %.2f%% of the part diagonal over %d hinges", sum_pivot / n_hinge, n_hinge);
+    if (n_hinge)
+      std::printf(", mean pivot error %.2f%% of the part diagonal over %d hinges", sum_pivot / n_hinge, n_hinge);
     std::printf("; total %.1f s\n", seconds_since(t0));
     auto median = [](std::vector<double> v) {
       std::sort(v.begin(), v.end());

@@ -22,7 +22,9 @@ int main(int argc, char** argv) {
   std::vector<std::string> outs;
   std::string format = "md", file;
   app.add_option("outs", outs, "ukmd-run output folders")->required();
-  app.add_option("--format", format, "md | csv | json")->capture_default_str()->check(CLI::IsMember({"md", "csv", "json"}));
+  app.add_option("--format", format, "md | csv | json")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"md", "csv", "json"}));
   app.add_option("-o,--output", file, "write here instead of stdout");
   try {
     app.parse(argc, argv);
@@ -32,7 +34,9 @@ int main(int argc, char** argv) {
   try {
     std::vector<fs::path> paths(outs.begin(), outs.end());
     const nlohmann::json rep = evaluate_runs(paths);
-    const std::string text = format == "md" ? evaluation_markdown(rep) : format == "csv" ? evaluation_csv(rep) : rep.dump(1) + "\n";
+    const std::string text = format == "md"    ? evaluation_markdown(rep)
+                             : format == "csv" ? evaluation_csv(rep)
+                                               : rep.dump(1) + "\n";
     if (file.empty()) {
       std::fputs(text.c_str(), stdout);
     } else {

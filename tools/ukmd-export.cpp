@@ -25,14 +25,21 @@ int main(int argc, char** argv) {
   app.add_flag("--urdf", urdf, "one URDF per shape (export/urdf/<id>/)");
   app.add_flag("--mjcf", mjcf, "one MJCF (MuJoCo) model per shape, beside the URDF (export/urdf/<id>/<id>.xml)");
   app.add_option("--density", opt.sim.density, "mass per unit volume of the exported links (shape units)")
-      ->capture_default_str()->check(CLI::PositiveNumber);
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   app.add_flag("--mobility", mobility, "one mobility_v2.json per shape (export/mobility/<id>/)");
   app.add_flag("--png", png, "pictures (export/png/)");
   app.add_flag("--report", report, "<out>/report.html");
   app.add_flag("--gt", gt, "also export the ground truth's URDF / mobility (export/gt/)");
-  app.add_option("--threads", threads, "threads (0: all cores)")->capture_default_str()->check(CLI::Range(0, ukmd::kMaxThreads));
-  app.add_option("--size", opt.image_size, "per-shape picture size")->capture_default_str()->check(CLI::Range(16, 4096));
-  app.add_option("--frame-size", opt.frame_size, "strip frame size")->capture_default_str()->check(CLI::Range(16, 4096));
+  app.add_option("--threads", threads, "threads (0: all cores)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, ukmd::kMaxThreads));
+  app.add_option("--size", opt.image_size, "per-shape picture size")
+      ->capture_default_str()
+      ->check(CLI::Range(16, 4096));
+  app.add_option("--frame-size", opt.frame_size, "strip frame size")
+      ->capture_default_str()
+      ->check(CLI::Range(16, 4096));
   app.add_option("--frames", opt.frames, "frames per strip")->capture_default_str()->check(CLI::Range(1, 32));
   app.add_flag("-q,--quiet", quiet, "no progress lines");
   try {
@@ -53,8 +60,8 @@ int main(int argc, char** argv) {
   try {
     const ExportSummary s = export_run(out, opt);
     std::printf("%d shapes: %d URDF, %d MJCF, %d mobility_v2.json, %d PNG%s%s\n", s.shapes, s.urdf_files, s.mjcf_files,
-                s.mobility_files,
-                s.pngs, s.report.empty() ? "" : ", ", s.report.empty() ? "" : s.report.string().c_str());
+                s.mobility_files, s.pngs, s.report.empty() ? "" : ", ",
+                s.report.empty() ? "" : s.report.string().c_str());
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "ukmd-export: %s\n", e.what());

@@ -65,9 +65,11 @@ json dataset_json(const Dataset& ds, const Summary& s, int threads) {
   j["category"] = ds.category;
   j["threads"] = threads;
   j["seconds"] = s.seconds;
-  j["counts"] = {{"folders", s.folders}, {"shapes", s.shapes}, {"parts", s.parts}, {"joints", s.joints},
-                 {"rotation", s.rot}, {"translation", s.trans}, {"static", s.stat}};
-  j["notes"] = {{"wrapped_hinge_limits", s.wrapped}, {"screw_sliders", s.screw}, {"no_limit_hinges", s.no_limit},
+  j["counts"] = {{"folders", s.folders}, {"shapes", s.shapes},     {"parts", s.parts}, {"joints", s.joints},
+                 {"rotation", s.rot},    {"translation", s.trans}, {"static", s.stat}};
+  j["notes"] = {{"wrapped_hinge_limits", s.wrapped},
+                {"screw_sliders", s.screw},
+                {"no_limit_hinges", s.no_limit},
                 {"parts_carrying_others", s.carrying}};
   j["shape_drops"] = s.shape_drops;
   j["part_drops"] = s.part_drops;
@@ -75,9 +77,14 @@ json dataset_json(const Dataset& ds, const Summary& s, int threads) {
   for (const Shape& sh : ds.shapes) {
     json parts = json::array();
     for (const Part& p : sh.parts)
-      parts.push_back({{"id", p.id}, {"mobility_index", p.mobility_index}, {"name", p.name}, {"joint", p.joint},
-                       {"type", std::string(to_string(p.gt.type))}, {"root", p.is_root},
-                       {"pose_offset", p.gt.pose_offset}, {"carried", p.carried}});
+      parts.push_back({{"id", p.id},
+                       {"mobility_index", p.mobility_index},
+                       {"name", p.name},
+                       {"joint", p.joint},
+                       {"type", std::string(to_string(p.gt.type))},
+                       {"root", p.is_root},
+                       {"pose_offset", p.gt.pose_offset},
+                       {"carried", p.carried}});
     json edges = json::array();
     for (int32_t a = 0; a < sh.graph.size(); ++a)
       for (int32_t b : sh.graph.adj[a])
@@ -85,18 +92,26 @@ json dataset_json(const Dataset& ds, const Summary& s, int threads) {
     json joints = json::array();
     for (int32_t k = 0; k < sh.num_joints; ++k) {
       const Joint& jt = ds.joints[sh.first_joint + k];
-      joints.push_back({{"index", jt.index}, {"part", jt.part_id}, {"moving", jt.mov_part_indices},
-                        {"base", jt.base_part_indices}, {"mov_comps", jt.mov_comp_count},
-                        {"base_comps", jt.base_comp_count}, {"contact_threshold", jt.contact_threshold}});
+      joints.push_back({{"index", jt.index},
+                        {"part", jt.part_id},
+                        {"moving", jt.mov_part_indices},
+                        {"base", jt.base_part_indices},
+                        {"mov_comps", jt.mov_comp_count},
+                        {"base_comps", jt.base_comp_count},
+                        {"contact_threshold", jt.contact_threshold}});
     }
-    shapes.push_back({{"id", sh.id}, {"mobility_parts", sh.num_mobility_parts}, {"parts", parts},
-                      {"edges", edges}, {"cut_parts", sh.cut_parts}, {"joints", joints}});
+    shapes.push_back({{"id", sh.id},
+                      {"mobility_parts", sh.num_mobility_parts},
+                      {"parts", parts},
+                      {"edges", edges},
+                      {"cut_parts", sh.cut_parts},
+                      {"joints", joints}});
   }
   j["shapes"] = shapes;
   json drops = json::array();
   for (const Drop& d : ds.drops)
-    drops.push_back({{"shape", d.shape_id}, {"part", d.part}, {"reason", std::string(to_string(d.reason))},
-                     {"detail", d.detail}});
+    drops.push_back(
+        {{"shape", d.shape_id}, {"part", d.part}, {"reason", std::string(to_string(d.reason))}, {"detail", d.detail}});
   j["drops"] = drops;
   return j;
 }
@@ -127,7 +142,8 @@ int main(int argc, char** argv) {
   app.add_option("--seed", cfg.seed, "random seed");
   app.add_option("--threads", threads, "worker threads (0: all cores)")->check(CLI::Range(0, ukmd::kMaxThreads));
   app.add_option("--category", cfg.category, "expected meta.json model_cat (default: any)");
-  app.add_option("--pre-graph", pre_graph, "pose-variation graph: sampled | sstk")->check(CLI::IsMember({"sampled", "sstk"}));
+  app.add_option("--pre-graph", pre_graph, "pose-variation graph: sampled | sstk")
+      ->check(CLI::IsMember({"sampled", "sstk"}));
   app.add_flag("--up-rotation", up_rotation, "randomly rotate each shape about +Y (G3)");
   app.add_flag("--drops", list_drops, "list every drop with its detail");
   app.add_flag("--shapes", list_shapes, "list every loaded shape");
@@ -207,8 +223,8 @@ int main(int argc, char** argv) {
            << "part drops  " << join_counts(s.part_drops) << "\n"
            << "notes       " << s.no_limit << " noLimit hinges, " << s.wrapped << " wrapped hinge limits (G30), "
            << s.screw << " screw sliders (G29), " << s.carrying << " parts carrying others in pose variation\n"
-           << "load time   " << s.seconds << " s at " << nt << " thread(s), pose level " << cfg.pose_level
-           << ", seed " << cfg.seed << "\n";
+           << "load time   " << s.seconds << " s at " << nt << " thread(s), pose level " << cfg.pose_level << ", seed "
+           << cfg.seed << "\n";
       if (list_shapes)
         for (const Shape& sh : ds.shapes) {
           text << "  " << sh.id << ": " << sh.parts.size() << "/" << sh.num_mobility_parts << " parts;";
@@ -218,8 +234,8 @@ int main(int argc, char** argv) {
         }
       if (list_drops)
         for (const Drop& d : ds.drops)
-          text << "  drop " << d.shape_id << (d.part >= 0 ? " part " + std::to_string(d.part) : std::string())
-               << " " << to_string(d.reason) << ": " << d.detail << "\n";
+          text << "  drop " << d.shape_id << (d.part >= 0 ? " part " + std::to_string(d.part) : std::string()) << " "
+               << to_string(d.reason) << ": " << d.detail << "\n";
       report = text.str();
     }
     if (out_file.empty()) std::cout << report;

@@ -68,10 +68,8 @@ struct ProgressPrinter {
     const double eta = gained > 1e-6 ? el * (1.0 - p.fraction) / gained : -1;
     char what[160];
     const std::string cat = p.category.empty() ? "" : "[" + p.category + "] ";
-    if (p.iteration >= 0)
-      std::snprintf(what, sizeof what, "%s%-19s it %d", cat.c_str(), p.stage.c_str(), p.iteration);
-    else
-      std::snprintf(what, sizeof what, "%s%-16s", cat.c_str(), p.stage.c_str());
+    if (p.iteration >= 0) std::snprintf(what, sizeof what, "%s%-19s it %d", cat.c_str(), p.stage.c_str(), p.iteration);
+    else std::snprintf(what, sizeof what, "%s%-16s", cat.c_str(), p.stage.c_str());
     char eta_s[32] = "--:--";  // m:ss, or h:mm:ss from an hour on
     if (eta >= 0 && eta < 3600) std::snprintf(eta_s, sizeof eta_s, "%02d:%02d", int(eta) / 60, int(eta) % 60);
     else if (eta >= 3600)
@@ -147,8 +145,8 @@ class World {
     }
     if (total > (1ll << 31) - 1) throw std::runtime_error("ukmd-run: the gathered results exceed 2 GiB");
     std::string all(static_cast<size_t>(total), '\0');
-    MPI_Allgatherv(mine.data(), static_cast<int>(n), MPI_BYTE, all.data(), counts.data(),
-                   offsets.data(), MPI_BYTE, MPI_COMM_WORLD);
+    MPI_Allgatherv(mine.data(), static_cast<int>(n), MPI_BYTE, all.data(), counts.data(), offsets.data(), MPI_BYTE,
+                   MPI_COMM_WORLD);
     std::vector<std::string> out;
     for (int r = 0; r < size; ++r) out.push_back(all.substr(size_t(offsets[size_t(r)]), size_t(counts[size_t(r)])));
     return out;
@@ -215,8 +213,8 @@ const std::vector<ConfigFlag>& config_flags() {
   static const std::vector<ConfigFlag> table = {
       {"--iterations", "iteration.iterations", "outer iterations (it = 0 .. n-1)", CLI::PositiveNumber},
       {"--targets", "iteration.targets", "targets per source (k)", CLI::PositiveNumber},
-      {"--cluster-size", "grouping.cluster_size", "cluster members per joint (16); the validation targets follow it down",
-       CLI::PositiveNumber},
+      {"--cluster-size", "grouping.cluster_size",
+       "cluster members per joint (16); the validation targets follow it down", CLI::PositiveNumber},
       {"--pose-level", "load.pose_level", "pose variation level 0..5", CLI::Range(0, 5)},
       {"--grouping-epochs", "grouping.epochs", "pre-train epochs per restart", CLI::NonNegativeNumber},
       {"--grouping-points", "grouping.points", "points per cloud in the pre-train fit", CLI::PositiveNumber},
@@ -254,12 +252,20 @@ void apply_config_flags(const CLI::App& app, const std::vector<std::string>& val
     c.iteration.validation_targets = std::min(c.iteration.validation_targets, c.grouping.cluster_size);
 }
 
-}  // namespace
+// What the command line holds.
+struct Args {
+  std::string input, out, config_file, profile = "fast";
+  std::optional<uint64_t> seed;
+  int threads = 0;
+  bool resume = false, force = false, demo = false, quiet = false;
+  int stop_after = -1, crash_rank = -1;
+  std::vector<std::string> flag_values = std::vector<std::string>(config_flags().size());
+  std::string demo_category = "laptop";
+  int demo_count = 6;
+  std::vector<std::string> categories;
+};
 
-int main(int argc, char** argv) {
-  World world(argc, argv);
-  const ukmd::pipeline::WorkShare& share = world.share;
-  CLI::App app{"ukmd-run: unsupervised kinematic motion detection on a part-segmented category"};
+void add_options(CLI::App& app, Args& a) {
   // A decimal 0 .. 2^64-1 and nothing else: the integer conversion would wrap "-1" and
   // saturate "2^64" to the same 18446744073709551615.
   const CLI::Validator unsigned_64(
@@ -270,109 +276,139 @@ int main(int argc, char** argv) {
         return {};
       },
       "UINT64");
-  std::string input, out, config_file, profile = "fast";
-  std::optional<uint64_t> seed;
-  int threads = 0;
-  bool resume = false, force = false, demo = false, quiet = false;
-  int stop_after = -1, crash_rank = -1;
-  std::vector<std::string> flag_values(config_flags().size());
-  std::string demo_category = "laptop";
-  int demo_count = 6;
-  std::vector<std::string> categories;
-  app.add_option("input", input, "category folder (PartNet-Mobility layout), or a folder of category folders");
-  app.add_option("--categories", categories, "with a folder of categories: only these (folder names, comma-separated)")
+  app.add_option("input", a.input, "category folder (PartNet-Mobility layout), or a folder of category folders");
+  app.add_option("--categories", a.categories,
+                 "with a folder of categories: only these (folder names, comma-separated)")
       ->delimiter(',');
-  app.add_option("-o,--out", out, "output folder")->required();
-  app.add_option("--config", config_file, "JSON configuration (keys as in run.json \"config\")");
-  app.add_option("--profile", profile, "fast (default: minutes) | paper (the released code's schedule: hours)")->capture_default_str()->check(CLI::IsMember({"paper", "fast"}));
-  app.add_option("--seed", seed, "seed of every random choice (0 .. 2^64-1)")->check(unsigned_64);
-  app.add_option("--threads", threads, "threads (0: all cores)")->check(CLI::Range(0, ukmd::kMaxThreads))->capture_default_str();
-  app.add_flag("--resume", resume, "continue the run checkpointed in --out");
-  app.add_flag("--force", force, "replace an existing run in --out");
-  app.add_flag("--demo", demo, "generate a synthetic collection into <out>/data, run (fast profile), evaluate");
-  app.add_option("--demo-category", demo_category, "cabinet | laptop | box | bucket")->capture_default_str();
-  app.add_option("--demo-count", demo_count, "shapes the demo generates")->capture_default_str()->check(CLI::Range(2, 100));
-  app.add_flag("-q,--quiet", quiet, "no progress output");
+  app.add_option("-o,--out", a.out, "output folder")->required();
+  app.add_option("--config", a.config_file, "JSON configuration (keys as in run.json \"config\")");
+  app.add_option("--profile", a.profile, "fast (default: minutes) | paper (the released code's schedule: hours)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"paper", "fast"}));
+  app.add_option("--seed", a.seed, "seed of every random choice (0 .. 2^64-1)")->check(unsigned_64);
+  app.add_option("--threads", a.threads, "threads (0: all cores)")
+      ->check(CLI::Range(0, ukmd::kMaxThreads))
+      ->capture_default_str();
+  app.add_flag("--resume", a.resume, "continue the run checkpointed in --out");
+  app.add_flag("--force", a.force, "replace an existing run in --out");
+  app.add_flag("--demo", a.demo, "generate a synthetic collection into <out>/data, run (fast profile), evaluate");
+  app.add_option("--demo-category", a.demo_category, "cabinet | laptop | box | bucket")->capture_default_str();
+  app.add_option("--demo-count", a.demo_count, "shapes the demo generates")
+      ->capture_default_str()
+      ->check(CLI::Range(2, 100));
+  app.add_flag("-q,--quiet", a.quiet, "no progress output");
   const nlohmann::json kinds = run_config_to_json(RunConfig{});
   for (size_t i = 0; i < config_flags().size(); ++i) {
     const ConfigFlag& f = config_flags()[i];
     const nlohmann::json& k = kinds.at(key_pointer(f.key));
-    app.add_option(f.flag, flag_values[i], std::string(f.help) + " [" + f.key + "]")
+    app.add_option(f.flag, a.flag_values[i], std::string(f.help) + " [" + f.key + "]")
         ->check(f.check)
-        ->type_name(k.is_boolean() ? "BOOL" : k.is_number_integer() ? "INT" : k.is_number() ? "FLOAT" : "NAME");
+        ->type_name(k.is_boolean()          ? "BOOL"
+                    : k.is_number_integer() ? "INT"
+                    : k.is_number()         ? "FLOAT"
+                                            : "NAME");
   }
-  app.add_option("--stop-after", stop_after, "test hook: stop after this many checkpoints")->group("");
-  app.add_option("--test-crash-rank", crash_rank, "test hook: with --stop-after, only this rank stops, and it dies")
+  app.add_option("--stop-after", a.stop_after, "test hook: stop after this many checkpoints")->group("");
+  app.add_option("--test-crash-rank", a.crash_rank, "test hook: with --stop-after, only this rank stops, and it dies")
       ->group("");
+}
+
+// The run's input and configuration. Precedence: profile defaults < --config < flags; a resume
+// with no input starts from the checkpointed run (a sweep's from its first checkpointed
+// category) and the flags apply over it as they would with the input given, so run_category
+// refuses a change of a fixed key the same way in both.
+std::pair<fs::path, RunConfig> input_and_config(const CLI::App& app, Args& a) {
+  fs::path in = a.input;
+  const fs::path outp = a.out;
+  RunConfig cfg;
+  auto read_config_file = [&] {
+    std::ifstream f(a.config_file);
+    if (!f) throw InputError("cannot read " + a.config_file);
+    return nlohmann::json::parse(f);
+  };
+  auto apply_flags = [&](RunConfig& c) {
+    if (a.seed) c.seed = *a.seed;
+    apply_config_flags(app, a.flag_values, c);
+  };
+  fs::path ck_run = outp;
+  if (a.resume && a.input.empty())
+    if (const auto sw = sweep_input(outp)) {
+      in = sw->root;
+      if (a.categories.empty()) a.categories = sw->categories;
+      for (const std::string& c : sw->categories)
+        if (fs::exists(outp / c / "checkpoints" / "config.json")) {
+          ck_run = outp / c;
+          break;
+        }
+    }
+  if (a.resume && a.input.empty() && fs::exists(ck_run / "checkpoints" / "config.json")) {
+    const fs::path sweep_root = in;
+    std::tie(in, cfg) = checkpointed_run(ck_run);
+    if (ck_run != outp) in = sweep_root;
+    if (app.count("--profile") && a.profile != profile_name(cfg.profile))
+      throw std::runtime_error("--profile " + a.profile + ": the run in " + ck_run.string() +
+                               " was checkpointed with " + profile_name(cfg.profile) +
+                               "; start a new run (or --force) to change it");
+    if (!a.config_file.empty()) apply_run_config_json(read_config_file(), cfg);
+  } else {
+    const nlohmann::json j = a.config_file.empty() ? nlohmann::json::object() : read_config_file();
+    const std::string p = app.count("--profile") ? a.profile : j.value("profile", a.profile);
+    cfg = RunConfig::make(p);
+    apply_run_config_json(j, cfg);
+    cfg.profile = profile_from_name(p);
+    if (a.demo) apply_demo_sizes(cfg);  // the whole demo in about a minute on 2 threads
+  }
+  apply_flags(cfg);
+  return {in, cfg};
+}
+
+// One category's run finished (or stopped): the summary, and for --demo the evaluation.
+int report_run(const RunSummary& sum, const fs::path& outp, const Args& a, Clock::time_point t0) {
+  if (!sum.completed) {
+    std::fprintf(stderr, "ukmd-run: stopped after %d checkpoint(s) (--stop-after); continue with --resume\n",
+                 sum.checkpoints_written);
+    return 3;
+  }
+  std::fprintf(stderr, "ukmd-run: %d shapes, %d parts, %d joints -> %s (%.1f s, %d checkpoints loaded)\n", sum.shapes,
+               sum.parts, sum.joints, outp.string().c_str(), sum.seconds, sum.checkpoints_loaded);
+  if (!a.quiet) std::fprintf(stderr, "%s", stage_table(sum.stages).c_str());
+  if (a.demo) {
+    const std::vector<fs::path> outs = {outp};
+    const nlohmann::json rep = evaluate_runs(outs);
+    const std::string md = evaluation_markdown(rep);
+    write_file_durable(outp / "eval.md", md);
+    write_file_durable(outp / "eval.json", rep.dump(1));
+    std::printf("%s", md.c_str());
+    std::printf("\ndemo total %.1f s\n", std::chrono::duration<double>(Clock::now() - t0).count());
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  World world(argc, argv);
+  const ukmd::pipeline::WorkShare& share = world.share;
+  CLI::App app{"ukmd-run: unsupervised kinematic motion detection on a part-segmented category"};
+  Args a;
+  add_options(app, a);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;
   }
-
   try {
-    set_num_threads(threads);
-    RunConfig cfg;
-    fs::path in = input;
-    const fs::path outp = out;
-    auto read_config_file = [&] {
-      std::ifstream f(config_file);
-      if (!f) throw InputError("cannot read " + config_file);
-      return nlohmann::json::parse(f);
-    };
-    auto apply_flags = [&](RunConfig& c) {
-      if (seed) c.seed = *seed;
-      apply_config_flags(app, flag_values, c);
-    };
-    // A sweep resumed with no input: its root and categories from sweep.json, the
-    // configuration from the first category that checkpointed one.
-    fs::path ck_run = outp;
-    if (resume && input.empty()) {
-      if (const auto sw = sweep_input(outp)) {
-        in = sw->root;
-        if (categories.empty()) categories = sw->categories;
-        for (const std::string& c : sw->categories)
-          if (fs::exists(outp / c / "checkpoints" / "config.json")) {
-            ck_run = outp / c;
-            break;
-          }
-      }
-    }
-    if (resume && input.empty() && fs::exists(ck_run / "checkpoints" / "config.json")) {
-      // Over the checkpointed configuration, --config (it may hold only some keys) and
-      // --forced-static may change the resolve settings; the run refuses any other change.
-      const fs::path sweep_root = in;
-      std::tie(in, cfg) = checkpointed_run(ck_run);
-      if (ck_run != outp) in = sweep_root;
-      // The flags apply over it as they would with the input given, so run_category refuses
-      // a change of any non-resolve key the same way in both.
-      if (app.count("--profile") && profile != profile_name(cfg.profile))
-        throw std::runtime_error("--profile " + profile + ": the run in " + ck_run.string() + " was checkpointed with " +
-                                 profile_name(cfg.profile) + "; start a new run (or --force) to change it");
-      if (!config_file.empty()) apply_run_config_json(read_config_file(), cfg);
-      apply_flags(cfg);
-    } else {
-      if (!config_file.empty()) {
-        const nlohmann::json j = read_config_file();
-        const std::string p = app.count("--profile") ? profile : j.value("profile", profile);
-        cfg = RunConfig::make(p);
-        apply_run_config_json(j, cfg);
-        if (app.count("--profile")) cfg = [&] { RunConfig c = RunConfig::make(profile); apply_run_config_json(j, c); c.profile = profile_from_name(profile); return c; }();
-      } else {
-        cfg = RunConfig::make(profile);
-      }
-      if (demo) apply_demo_sizes(cfg);  // the whole demo in about a minute on 2 threads
-      apply_flags(cfg);
-    }
+    set_num_threads(a.threads);
+    auto [in, cfg] = input_and_config(app, a);
+    const fs::path outp = a.out;
     const auto t0 = Clock::now();
-    if (demo) {
-      const SynthCategory cat = synth_category_from_string(demo_category);
-      const fs::path data = outp / "data";
-      const fs::path cat_dir = data / std::string(model_cat(cat));
-      if (!fs::exists(cat_dir)) write_synthetic_collection(cat, demo_count, cfg.seed, data);
+    if (a.demo) {
+      const SynthCategory cat = synth_category_from_string(a.demo_category);
+      const fs::path cat_dir = outp / "data" / std::string(model_cat(cat));
+      if (!fs::exists(cat_dir)) write_synthetic_collection(cat, a.demo_count, cfg.seed, outp / "data");
       in = cat_dir;
-      std::fprintf(stderr, "ukmd-run --demo: %d synthetic %s shapes in %s, %s profile, %d threads\n", demo_count,
-                   demo_category.c_str(), cat_dir.string().c_str(), profile_name(cfg.profile), num_threads());
+      std::fprintf(stderr, "ukmd-run --demo: %d synthetic %s shapes in %s, %s profile, %d threads\n", a.demo_count,
+                   a.demo_category.c_str(), cat_dir.string().c_str(), profile_name(cfg.profile), num_threads());
     }
     if (in.empty()) {
       std::fprintf(stderr, "ukmd-run: a category folder is required (or --resume / --demo)\n");
@@ -380,50 +416,33 @@ int main(int argc, char** argv) {
     }
     ProgressPrinter pp;
     pp.tty = isatty(fileno(stderr)) != 0;
-    pp.quiet = quiet;
+    pp.quiet = a.quiet;
     RunOptions opt;
-    opt.resume = resume;
-    opt.force = force || (demo && !resume);
-    opt.stop_after_checkpoints = crash_rank < 0 || crash_rank == share.rank ? stop_after : -1;
+    opt.resume = a.resume;
+    opt.force = a.force || (a.demo && !a.resume);
+    opt.stop_after_checkpoints = a.crash_rank < 0 || a.crash_rank == share.rank ? a.stop_after : -1;
     opt.share = share;
     if (share.root()) {  // progress and log from one rank
       opt.progress = [&](const RunProgress& p) { pp(p); };
       opt.log = [&](const std::string& s) {
-        if (quiet) return;
+        if (a.quiet) return;
         if (pp.tty) std::fprintf(stderr, "\r\033[K");
         std::fprintf(stderr, "ukmd-run: %s\n", s.c_str());
       };
     }
-    const bool sweep = !demo && !category_folders(in).empty();
-    if (share.size > 1 && (sweep || demo)) {
+    const bool sweep = !a.demo && !category_folders(in).empty();
+    if (share.size > 1 && (sweep || a.demo)) {
       if (share.root()) std::fprintf(stderr, "ukmd-run: under MPI, give one category folder (not --demo or a sweep)\n");
       return 2;
     }
-    if (sweep) return run_sweep(in, outp, cfg, opt, categories, pp);
+    if (sweep) return run_sweep(in, outp, cfg, opt, a.categories, pp);
     if (share.size > 1 && share.root())
       std::fprintf(stderr, "ukmd-run: %d ranks x %d threads\n", share.size, ukmd::num_threads());
     const RunSummary sum = run_category(in, outp, cfg, opt);
     pp.end();
-    if (crash_rank == share.rank && !sum.completed) std::_Exit(9);  // the test hook's crash
+    if (a.crash_rank == share.rank && !sum.completed) std::_Exit(9);  // the test hook's crash
     if (!share.root()) return sum.completed ? 0 : 3;
-    if (!sum.completed) {
-      std::fprintf(stderr, "ukmd-run: stopped after %d checkpoint(s) (--stop-after); continue with --resume\n",
-                   sum.checkpoints_written);
-      return 3;
-    }
-    std::fprintf(stderr, "ukmd-run: %d shapes, %d parts, %d joints -> %s (%.1f s, %d checkpoints loaded)\n",
-                 sum.shapes, sum.parts, sum.joints, outp.string().c_str(), sum.seconds, sum.checkpoints_loaded);
-    if (!quiet) std::fprintf(stderr, "%s", stage_table(sum.stages).c_str());
-    if (demo) {
-      const std::vector<fs::path> outs = {outp};
-      const nlohmann::json rep = evaluate_runs(outs);
-      const std::string md = evaluation_markdown(rep);
-      std::ofstream(outp / "eval.md") << md;
-      std::ofstream(outp / "eval.json") << rep.dump(1);
-      std::printf("%s", md.c_str());
-      std::printf("\ndemo total %.1f s\n", std::chrono::duration<double>(Clock::now() - t0).count());
-    }
-    return 0;
+    return report_run(sum, outp, a, t0);
   } catch (const OutputExists& e) {
     return failed(world, e.what(), 1);
   } catch (const std::invalid_argument& e) {

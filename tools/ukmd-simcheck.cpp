@@ -75,7 +75,8 @@ double model_diagonal(const mjModel* m, const mjData* d) {
     }
   }
   if (!std::isfinite(lo[0])) return 0.0;
-  return std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) + (hi[2] - lo[2]) * (hi[2] - lo[2]));
+  return std::sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) +
+                   (hi[2] - lo[2]) * (hi[2] - lo[2]));
 }
 
 // Deepest penetration between the subtree of joint j (body `root`) and the rest at the current
@@ -151,8 +152,12 @@ json to_json(const ModelResult& r) {
   j["diagonal"] = r.diagonal;
   j["joints"] = json::array();
   for (const JointResult& jr : r.joints)
-    j["joints"].push_back({{"name", jr.name}, {"lo", jr.lo}, {"hi", jr.hi}, {"penetration", jr.penetration},
-                           {"clean", jr.clean}, {"penetration_off_pivot", jr.off_pivot},
+    j["joints"].push_back({{"name", jr.name},
+                           {"lo", jr.lo},
+                           {"hi", jr.hi},
+                           {"penetration", jr.penetration},
+                           {"clean", jr.clean},
+                           {"penetration_off_pivot", jr.off_pivot},
                            {"clean_off_pivot", jr.clean_off_pivot}});
   return j;
 }
@@ -184,9 +189,13 @@ int main(int argc, char** argv) {
   app.add_option("inputs", inputs, "model files or folders (searched for *.urdf, *.xml)")->required();
   app.add_option("--steps", steps, "sweep intervals per joint")->capture_default_str()->check(CLI::Range(1, 10000));
   app.add_option("--tolerance", tolerance, "penetration tolerance, fraction of the model diagonal")
-      ->capture_default_str()->check(CLI::Range(0.0, 1.0));
-  app.add_option("--pivot-radius", pivot_radius, "hinge contacts this close to the axis (fraction of the diagonal) are "
-                 "also reported apart")->capture_default_str()->check(CLI::Range(0.0, 1.0));
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
+  app.add_option("--pivot-radius", pivot_radius,
+                 "hinge contacts this close to the axis (fraction of the diagonal) are "
+                 "also reported apart")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
   app.add_option("--json", json_out, "write every result to this JSON file");
   app.add_flag("-q,--quiet", quiet, "only the summary");
   try {
@@ -214,14 +223,14 @@ int main(int argc, char** argv) {
       if (r.loaded)
         std::printf("%s: loaded, %d bodies, %d massless, %d/%zu joints swept cleanly (deepest %.4f of the diagonal)\n",
                     f.string().c_str(), r.bodies, r.massless, c, r.joints.size(), worst);
-      else
-        std::printf("%s: NOT LOADED: %s\n", f.string().c_str(), r.error.c_str());
+      else std::printf("%s: NOT LOADED: %s\n", f.string().c_str(), r.error.c_str());
     }
     all.push_back(to_json(r));
   }
-  std::printf("%zu models: %d loaded, %d massless bodies, %d/%d joints swept cleanly, %d/%d away from hinge pivots "
-              "(tolerance %g, pivot radius %g of the diagonal)\n",
-              files.size(), loaded, massless, clean, joints, clean_off, joints, tolerance, pivot_radius);
+  std::printf(
+      "%zu models: %d loaded, %d massless bodies, %d/%d joints swept cleanly, %d/%d away from hinge pivots "
+      "(tolerance %g, pivot radius %g of the diagonal)\n",
+      files.size(), loaded, massless, clean, joints, clean_off, joints, tolerance, pivot_radius);
   if (!json_out.empty()) ukmd::write_file_durable(json_out, all.dump(1));
   return loaded == static_cast<int>(files.size()) ? 0 : 1;
 }

@@ -16,7 +16,7 @@ jobs=${UKMD_JOBS:-$(nproc)}
 
 packages=(build-essential cmake libeigen3-dev libembree-dev libnanoflann-dev libfmt-dev
   doctest-dev libbenchmark-dev nlohmann-json3-dev libcli11-dev libstb-dev liburdfdom-tools
-  clang-14 libclang-rt-14-dev libomp-14-dev libfuzzer-14-dev)
+  clang-14 libclang-rt-14-dev libomp-14-dev libfuzzer-14-dev clang-format-14)
 # Optional: MuJoCo for ukmd-simcheck, Open MPI for ukmd-run on several ranks; without one, its
 # tool (or MPI build) and tests are skipped, saying so.
 optional_packages=(libmujoco-dev openmpi-bin libopenmpi-dev)

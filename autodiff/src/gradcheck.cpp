@@ -16,8 +16,7 @@ Var<double> build(Tape<double>& t, const GradFunction& f, const std::vector<Grad
   t.clear();
   leaves.clear();
   for (const GradInput& g : in)
-    leaves.push_back(g.needs_grad ? t.leaf(g.shape, g.value.data())
-                                  : t.constant(g.shape, g.value.data()));
+    leaves.push_back(g.needs_grad ? t.leaf(g.shape, g.value.data()) : t.constant(g.shape, g.value.data()));
   return f(t, leaves);
 }
 
@@ -29,8 +28,7 @@ double weighted(const Var<double>& y, const std::vector<double>& w) {
 
 }  // namespace
 
-GradCheckResult grad_check(const GradFunction& f, const std::vector<GradInput>& inputs,
-                           const GradCheckOptions& opt) {
+GradCheckResult grad_check(const GradFunction& f, const std::vector<GradInput>& inputs, const GradCheckOptions& opt) {
   GradCheckResult res;
   for (size_t k = 0; k < inputs.size(); ++k)
     if (static_cast<int64_t>(inputs[k].value.size()) != inputs[k].shape.numel()) {
@@ -66,8 +64,7 @@ GradCheckResult grad_check(const GradFunction& f, const std::vector<GradInput>& 
     std::vector<int64_t> coords(n);
     std::iota(coords.begin(), coords.end(), 0);
     if (n > opt.max_checked) {  // seeded partial Fisher-Yates
-      for (int i = 0; i < opt.max_checked; ++i)
-        std::swap(coords[i], coords[i + rng.below(n - i)]);
+      for (int i = 0; i < opt.max_checked; ++i) std::swap(coords[i], coords[i + rng.below(n - i)]);
       coords.resize(opt.max_checked);
     }
     for (int64_t j : coords) {
@@ -84,14 +81,13 @@ GradCheckResult grad_check(const GradFunction& f, const std::vector<GradInput>& 
         continue;
       }
       const double a = analytic[k][j];
-      const double err =
-          std::abs(a - numeric) / std::max({std::abs(a), std::abs(numeric), opt.floor});
+      const double err = std::abs(a - numeric) / std::max({std::abs(a), std::abs(numeric), opt.floor});
       ++res.checked;
       if (!std::isfinite(a) || err > res.max_error || !std::isfinite(err)) {
         res.max_error = std::isfinite(err) && std::isfinite(a) ? err : INFINITY;
         worst.str("");
-        worst << "input " << k << " " << inputs[k].shape.str() << " element " << j
-              << ": analytic " << a << ", numeric " << numeric << ", error " << err;
+        worst << "input " << k << " " << inputs[k].shape.str() << " element " << j << ": analytic " << a << ", numeric "
+              << numeric << ", error " << err;
       }
     }
   }

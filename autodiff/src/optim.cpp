@@ -13,16 +13,15 @@ void check_groups(const std::vector<ParamGroup<T>>& groups, const char* who) {
     for (const Parameter<T>* p : g.params) {
       if (!p) throw std::invalid_argument(std::string("[autodiff] ") + who + ": null parameter");
       if (p->grad.size() != p->value.size())
-        throw std::invalid_argument(std::string("[autodiff] ") + who + ": parameter '" +
-                                    p->name + "' has mismatched value and gradient sizes");
+        throw std::invalid_argument(std::string("[autodiff] ") + who + ": parameter '" + p->name +
+                                    "' has mismatched value and gradient sizes");
     }
 }
 
 }  // namespace
 
 template <class T>
-Adam<T>::Adam(std::vector<ParamGroup<T>> groups, AdamOptions opt)
-    : groups_(std::move(groups)), opt_(opt) {
+Adam<T>::Adam(std::vector<ParamGroup<T>> groups, AdamOptions opt) : groups_(std::move(groups)), opt_(opt) {
   check_groups(groups_, "Adam");
   reset();
 }
@@ -46,8 +45,8 @@ void Adam<T>::step() {
   for (const ParamGroup<T>& g : groups_) {
     const AdamCoefficients c{g.lr, opt_.beta1, opt_.beta2, opt_.eps, t_};
     for (Parameter<T>* p : g.params) {
-      adam_update(p->value.data(), m_[k].data(), v_[k].data(), p->grad.data(),
-                  static_cast<int64_t>(p->value.size()), c);
+      adam_update(p->value.data(), m_[k].data(), v_[k].data(), p->grad.data(), static_cast<int64_t>(p->value.size()),
+                  c);
       ++k;
     }
   }
@@ -60,12 +59,10 @@ void Adam<T>::zero_grad() {
 }
 
 template <class T>
-SGD<T>::SGD(std::vector<ParamGroup<T>> groups, double momentum)
-    : groups_(std::move(groups)), momentum_(momentum) {
+SGD<T>::SGD(std::vector<ParamGroup<T>> groups, double momentum) : groups_(std::move(groups)), momentum_(momentum) {
   check_groups(groups_, "SGD");
   for (const ParamGroup<T>& g : groups_)
-    for (const Parameter<T>* p : g.params)
-      buf_.emplace_back(momentum_ != 0 ? p->value.size() : 0, T(0));
+    for (const Parameter<T>* p : g.params) buf_.emplace_back(momentum_ != 0 ? p->value.size() : 0, T(0));
 }
 
 template <class T>

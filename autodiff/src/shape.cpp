@@ -7,8 +7,7 @@ namespace ukmd::ad {
 
 Shape::Shape(std::initializer_list<int64_t> d) {
   if (d.size() > static_cast<size_t>(kMaxRank))
-    throw std::invalid_argument("[autodiff] shape of rank " + std::to_string(d.size()) +
-                                " exceeds the maximum rank 4");
+    throw std::invalid_argument("[autodiff] shape of rank " + std::to_string(d.size()) + " exceeds the maximum rank 4");
   for (int64_t v : d) {
     if (v < 0) throw std::invalid_argument("[autodiff] negative dimension in shape");
     dims[rank++] = v;
@@ -35,8 +34,8 @@ Shape broadcast_shapes(const Shape& a, const Shape& b, const char* op) {
     const int64_t da = k < a.rank ? a.dims[a.rank - 1 - k] : 1;
     const int64_t db = k < b.rank ? b.dims[b.rank - 1 - k] : 1;
     if (da != db && da != 1 && db != 1)
-      throw std::invalid_argument(std::string("[autodiff] ") + op + ": shapes " + a.str() +
-                                  " and " + b.str() + " do not broadcast");
+      throw std::invalid_argument(std::string("[autodiff] ") + op + ": shapes " + a.str() + " and " + b.str() +
+                                  " do not broadcast");
     out.dims[out.rank - 1 - k] = da == 1 ? db : da;
   }
   return out;

@@ -79,11 +79,10 @@ Var<T> Tape<T>::leaf(const Shape& s, const T* data) {
 
 template <class T>
 Var<T> Tape<T>::param(Parameter<T>& p) {
-  if (static_cast<int64_t>(p.value.size()) != p.shape.numel() ||
-      p.grad.size() != p.value.size())
-    throw std::invalid_argument("[autodiff] parameter '" + p.name + "' of shape " +
-                                p.shape.str() + " has " + std::to_string(p.value.size()) +
-                                " values and " + std::to_string(p.grad.size()) + " gradients");
+  if (static_cast<int64_t>(p.value.size()) != p.shape.numel() || p.grad.size() != p.value.size())
+    throw std::invalid_argument("[autodiff] parameter '" + p.name + "' of shape " + p.shape.str() + " has " +
+                                std::to_string(p.value.size()) + " values and " + std::to_string(p.grad.size()) +
+                                " gradients");
   const uint32_t id = static_cast<uint32_t>(nodes_.size());
   Node<T>& n = nodes_.emplace_back();
   n.shape = p.shape;
@@ -96,13 +95,11 @@ Var<T> Tape<T>::param(Parameter<T>& p) {
 }
 
 template <class T>
-uint32_t Tape<T>::add_node(const char* op, const Shape& shape, std::span<const Var<T>> inputs,
-                           BackwardFn bw) {
+uint32_t Tape<T>::add_node(const char* op, const Shape& shape, std::span<const Var<T>> inputs, BackwardFn bw) {
   bool needs = false;
   for (const Var<T>& v : inputs) {
     if (v.tape != this)
-      throw std::invalid_argument(std::string("[autodiff] ") + op +
-                                  ": an input belongs to another tape");
+      throw std::invalid_argument(std::string("[autodiff] ") + op + ": an input belongs to another tape");
     check_live(v, op);
     needs = needs || nodes_[v.id].grad != nullptr;
   }
@@ -120,8 +117,8 @@ void Tape<T>::check_finite(const T* v, int64_t n, const char* op, const char* wh
   for (int64_t i = 0; i < n; ++i)
     if (!std::isfinite(v[i]))
       throw std::runtime_error(std::string("[autodiff] anomaly: op '") + op + "' produced " +
-                               (std::isnan(v[i]) ? "NaN" : "Inf") + " in its " + what +
-                               " at element " + std::to_string(i));
+                               (std::isnan(v[i]) ? "NaN" : "Inf") + " in its " + what + " at element " +
+                               std::to_string(i));
 }
 
 template <class T>
@@ -144,8 +141,7 @@ template <class T>
 void Tape<T>::backward(Var<T> out) {
   if (out.tape != this) throw std::invalid_argument("[autodiff] backward: foreign variable");
   if (nodes_[out.id].numel() != 1)
-    throw std::invalid_argument("[autodiff] backward: output of shape " +
-                                nodes_[out.id].shape.str() +
+    throw std::invalid_argument("[autodiff] backward: output of shape " + nodes_[out.id].shape.str() +
                                 " is not a single value; pass a seed");
   const T one = T(1);
   backward(out, &one);
@@ -156,8 +152,9 @@ void Tape<T>::backward(Var<T> out, const T* seed) {
   if (out.tape != this) throw std::invalid_argument("[autodiff] backward: foreign variable");
   check_live(out, "backward");
   if (backward_ran_)
-    throw std::logic_error("[autodiff] backward: this graph already ran backward (a second pass would add its "
-                           "gradients again); clear() the tape and build the graph again");
+    throw std::logic_error(
+        "[autodiff] backward: this graph already ran backward (a second pass would add its "
+        "gradients again); clear() the tape and build the graph again");
   backward_ran_ = true;
   Node<T>& root = nodes_[out.id];
   if (!root.grad) return;  // nothing upstream needs a gradient
@@ -215,8 +212,7 @@ template <class T>
 T Var<T>::item() const {
   const Node<T>& n = node();
   if (n.numel() != 1)
-    throw std::invalid_argument(std::string("[autodiff] item() on '") + n.op + "' of shape " +
-                                n.shape.str());
+    throw std::invalid_argument(std::string("[autodiff] item() on '") + n.op + "' of shape " + n.shape.str());
   return n.value[0];
 }
 
@@ -225,8 +221,7 @@ Tape<T>& tape_of(const char* op, std::initializer_list<Var<T>> vars) {
   Tape<T>* t = nullptr;
   for (const Var<T>& v : vars) {
     if (!v.tape) throw std::invalid_argument(std::string("[autodiff] ") + op + ": empty variable");
-    if (t && v.tape != t)
-      throw std::invalid_argument(std::string("[autodiff] ") + op + ": inputs on different tapes");
+    if (t && v.tape != t) throw std::invalid_argument(std::string("[autodiff] ") + op + ": inputs on different tapes");
     t = v.tape;
   }
   return *t;

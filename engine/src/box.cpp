@@ -184,28 +184,31 @@ Box min_volume_box(const Points& X) {
   // signs (zero counting as both), not on every hull vertex. One slot per normal, so the choice
   // (least volume, then lowest key) is the same for any thread count.
   std::vector<double> volume(keys.size());
-  parallel_for(0, static_cast<int64_t>(keys.size()), [&](int64_t k) {
-    const Vec3d d = normal_of(static_cast<size_t>(k));
-    std::vector<uint8_t> side(static_cast<size_t>(X.rows()), 0);  // bit 0: faces +d, bit 1: -d
-    for (size_t f = 0; f < nf; ++f) {
-      const double s = face_n[f].dot(d);
-      const uint8_t bits = static_cast<uint8_t>((s > -1e-9 ? 1 : 0) | (s < 1e-9 ? 2 : 0));
-      for (int j = 0; j < 3; ++j) side[static_cast<size_t>(hull.faces[f][j])] |= bits;
-    }
-    std::vector<int32_t> rows;
-    for (int32_t v : hull.vertices)
-      if (side[static_cast<size_t>(v)] == 3) rows.push_back(v);
-    // Height over every hull vertex (the silhouette need not hold the extremes along d).
-    double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-    for (int32_t v : hull.vertices) {
-      const double h = XD.row(v).dot(d.transpose());
-      lo = std::min(lo, h);
-      hi = std::max(hi, h);
-    }
-    SlabFit fit = rows.size() >= 3 ? fit_slab(XD, rows, d) : SlabFit{};
-    volume[static_cast<size_t>(k)] = 4 * fit.rect.half[0] * fit.rect.half[1] * (hi - lo);
-    if (!std::isfinite(fit.volume)) volume[static_cast<size_t>(k)] = std::numeric_limits<double>::infinity();
-  }, 16);
+  parallel_for(
+      0, static_cast<int64_t>(keys.size()),
+      [&](int64_t k) {
+        const Vec3d d = normal_of(static_cast<size_t>(k));
+        std::vector<uint8_t> side(static_cast<size_t>(X.rows()), 0);  // bit 0: faces +d, bit 1: -d
+        for (size_t f = 0; f < nf; ++f) {
+          const double s = face_n[f].dot(d);
+          const uint8_t bits = static_cast<uint8_t>((s > -1e-9 ? 1 : 0) | (s < 1e-9 ? 2 : 0));
+          for (int j = 0; j < 3; ++j) side[static_cast<size_t>(hull.faces[f][j])] |= bits;
+        }
+        std::vector<int32_t> rows;
+        for (int32_t v : hull.vertices)
+          if (side[static_cast<size_t>(v)] == 3) rows.push_back(v);
+        // Height over every hull vertex (the silhouette need not hold the extremes along d).
+        double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+        for (int32_t v : hull.vertices) {
+          const double h = XD.row(v).dot(d.transpose());
+          lo = std::min(lo, h);
+          hi = std::max(hi, h);
+        }
+        SlabFit fit = rows.size() >= 3 ? fit_slab(XD, rows, d) : SlabFit{};
+        volume[static_cast<size_t>(k)] = 4 * fit.rect.half[0] * fit.rect.half[1] * (hi - lo);
+        if (!std::isfinite(fit.volume)) volume[static_cast<size_t>(k)] = std::numeric_limits<double>::infinity();
+      },
+      16);
   const size_t best = static_cast<size_t>(std::min_element(volume.begin(), volume.end()) - volume.begin());
   if (!std::isfinite(volume[best])) return pca_box(X);
 

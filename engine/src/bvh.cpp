@@ -35,13 +35,20 @@ using GeometryPtr = std::unique_ptr<RTCGeometryTy, GeometryDeleter>;
 
 const char* error_name(RTCError code) {
   switch (code) {
-    case RTC_ERROR_NONE: return "none";
-    case RTC_ERROR_UNKNOWN: return "unknown";
-    case RTC_ERROR_INVALID_ARGUMENT: return "invalid argument";
-    case RTC_ERROR_INVALID_OPERATION: return "invalid operation";
-    case RTC_ERROR_OUT_OF_MEMORY: return "out of memory";
-    case RTC_ERROR_UNSUPPORTED_CPU: return "unsupported CPU";
-    case RTC_ERROR_CANCELLED: return "cancelled";
+    case RTC_ERROR_NONE:
+      return "none";
+    case RTC_ERROR_UNKNOWN:
+      return "unknown";
+    case RTC_ERROR_INVALID_ARGUMENT:
+      return "invalid argument";
+    case RTC_ERROR_INVALID_OPERATION:
+      return "invalid operation";
+    case RTC_ERROR_OUT_OF_MEMORY:
+      return "out of memory";
+    case RTC_ERROR_UNSUPPORTED_CPU:
+      return "unsupported CPU";
+    case RTC_ERROR_CANCELLED:
+      return "cancelled";
   }
   return "?";
 }
@@ -63,8 +70,8 @@ Vec3f closest_point_on_triangle(const Vec3f& p, const Vec3f& a, const Vec3f& b, 
 // EmbreeDevice
 
 struct EmbreeDevice::Impl {
-  std::mutex mutex;     // the callback may fire on Embree's worker threads
-  std::string errors;   // recorded since the last throw_if_error
+  std::mutex mutex;    // the callback may fire on Embree's worker threads
+  std::string errors;  // recorded since the last throw_if_error
   DevicePtr device;
 };
 
@@ -136,8 +143,9 @@ TriangleBvh::TriangleBvh(const EmbreeDevice& device, const Mesh& mesh) : impl_(s
     // row, unpadded) cannot be shared directly.
     auto* vb = static_cast<float*>(rtcSetNewGeometryBuffer(geom.get(), RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3,
                                                            3 * sizeof(float), static_cast<size_t>(mesh.V.rows())));
-    auto* ib = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(geom.get(), RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
-                                                              3 * sizeof(uint32_t), static_cast<size_t>(mesh.F.rows())));
+    auto* ib =
+        static_cast<uint32_t*>(rtcSetNewGeometryBuffer(geom.get(), RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3,
+                                                       3 * sizeof(uint32_t), static_cast<size_t>(mesh.F.rows())));
     device.throw_if_error("rtcSetNewGeometryBuffer");
     std::memcpy(vb, mesh.V.data(), sizeof(float) * 3 * static_cast<size_t>(mesh.V.rows()));
     std::memcpy(ib, mesh.F.data(), sizeof(int32_t) * 3 * static_cast<size_t>(mesh.F.rows()));
@@ -203,12 +211,15 @@ void TriangleBvh::closest_points(const Points& P, Eigen::VectorXf& sq_dist, Eige
   sq_dist.resize(P.rows());
   face.resize(P.rows());
   if (closest) closest->resize(P.rows(), 3);
-  parallel_for(0, P.rows(), [&](int64_t i) {
-    const ClosestPoint cp = closest_point(P.row(i).transpose());
-    sq_dist[i] = cp.sq_dist;
-    face[i] = cp.face;
-    if (closest) closest->row(i) = cp.point.transpose();
-  }, 64);
+  parallel_for(
+      0, P.rows(),
+      [&](int64_t i) {
+        const ClosestPoint cp = closest_point(P.row(i).transpose());
+        sq_dist[i] = cp.sq_dist;
+        face[i] = cp.face;
+        if (closest) closest->row(i) = cp.point.transpose();
+      },
+      64);
 }
 
 RayHit TriangleBvh::intersect(const Vec3f& origin, const Vec3f& dir, float tnear, float tfar) const {
@@ -245,9 +256,9 @@ RayHit TriangleBvh::intersect(const Vec3f& origin, const Vec3f& dir, float tnear
 void TriangleBvh::intersect(const Points& O, const Points& D, std::vector<RayHit>& hits) const {
   UKMD_CHECK_EQ(O.rows(), D.rows(), "[bvh] ray origins and directions differ in count");
   hits.resize(static_cast<size_t>(O.rows()));
-  parallel_for(0, O.rows(), [&](int64_t i) {
-    hits[static_cast<size_t>(i)] = intersect(O.row(i).transpose(), D.row(i).transpose());
-  }, 64);
+  parallel_for(
+      0, O.rows(),
+      [&](int64_t i) { hits[static_cast<size_t>(i)] = intersect(O.row(i).transpose(), D.row(i).transpose()); }, 64);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -293,9 +304,13 @@ MeshDistance mesh_distance(const TriangleBvh& a, const TriangleBvh& b) {
   for (Eigen::Index f = A.F.rows(); f-- > 0;)
     for (int k = 0; k < 3; ++k) vert_face[static_cast<size_t>(A.F(f, k))] = static_cast<int32_t>(f);
   std::vector<ClosestPoint> vq(static_cast<size_t>(A.V.rows()));
-  parallel_for(0, A.V.rows(), [&](int64_t v) {
-    if (vert_face[static_cast<size_t>(v)] >= 0) vq[static_cast<size_t>(v)] = b.closest_point(A.V.row(v).transpose());
-  }, 64);
+  parallel_for(
+      0, A.V.rows(),
+      [&](int64_t v) {
+        if (vert_face[static_cast<size_t>(v)] >= 0)
+          vq[static_cast<size_t>(v)] = b.closest_point(A.V.row(v).transpose());
+      },
+      64);
   double bound = std::numeric_limits<double>::infinity();
   for (size_t v = 0; v < vq.size(); ++v)
     if (vert_face[v] >= 0 && vq[v].sq_dist < bound) {
@@ -313,23 +328,26 @@ MeshDistance mesh_distance(const TriangleBvh& a, const TriangleBvh& b) {
   // Per triangle of a: b's triangles that may beat the bound. One slot per triangle.
   std::vector<double> tri_sq(static_cast<size_t>(A.F.rows()), std::numeric_limits<double>::infinity());
   std::vector<int32_t> tri_face(static_cast<size_t>(A.F.rows()), -1);
-  parallel_for(0, A.F.rows(), [&](int64_t f) {
-    TriQueryState st{&A, &B, triangle(A, f), 0.0, bound};
-    const V3 centre = (st.tri[0] + st.tri[1] + st.tri[2]) / 3;
-    for (const V3& p : st.tri) st.reach = std::max(st.reach, (p - centre).norm());
-    RTCPointQuery q;
-    q.x = static_cast<float>(centre.x());
-    q.y = static_cast<float>(centre.y());
-    q.z = static_cast<float>(centre.z());
-    q.time = 0.0f;
-    // Slightly inflated so float rounding of the centre cannot cull a qualifying triangle.
-    q.radius = static_cast<float>(std::sqrt(bound) + st.reach) * (1 + 1e-6f) + 1e-30f;
-    RTCPointQueryContext ctx;
-    rtcInitPointQueryContext(&ctx);
-    rtcPointQuery(b.impl_->scene.get(), &q, &ctx, tri_query_callback, &st);
-    tri_sq[static_cast<size_t>(f)] = st.best_sq;
-    tri_face[static_cast<size_t>(f)] = st.best_face;
-  }, 16);
+  parallel_for(
+      0, A.F.rows(),
+      [&](int64_t f) {
+        TriQueryState st{&A, &B, triangle(A, f), 0.0, bound};
+        const V3 centre = (st.tri[0] + st.tri[1] + st.tri[2]) / 3;
+        for (const V3& p : st.tri) st.reach = std::max(st.reach, (p - centre).norm());
+        RTCPointQuery q;
+        q.x = static_cast<float>(centre.x());
+        q.y = static_cast<float>(centre.y());
+        q.z = static_cast<float>(centre.z());
+        q.time = 0.0f;
+        // Slightly inflated so float rounding of the centre cannot cull a qualifying triangle.
+        q.radius = static_cast<float>(std::sqrt(bound) + st.reach) * (1 + 1e-6f) + 1e-30f;
+        RTCPointQueryContext ctx;
+        rtcInitPointQueryContext(&ctx);
+        rtcPointQuery(b.impl_->scene.get(), &q, &ctx, tri_query_callback, &st);
+        tri_sq[static_cast<size_t>(f)] = st.best_sq;
+        tri_face[static_cast<size_t>(f)] = st.best_face;
+      },
+      16);
   double best = bound;
   for (size_t f = 0; f < tri_sq.size(); ++f)
     if (tri_face[f] >= 0 && tri_sq[f] < best) {

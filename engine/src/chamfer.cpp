@@ -22,11 +22,11 @@ namespace ukmd {
 namespace {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
-constexpr int64_t kLanes = 16;  // AVX-512 float lanes
-constexpr int64_t kQv = 4;      // query vectors per register tile (AVX-512 kernel)
+constexpr int64_t kLanes = 16;           // AVX-512 float lanes
+constexpr int64_t kQv = 4;               // query vectors per register tile (AVX-512 kernel)
 constexpr int64_t kTile = kQv * kLanes;  // query points per work unit (one cost unit)
-constexpr int64_t kBlock = 32;  // targets per min-block of the AVX-512 kernel
-constexpr int64_t kPad = kBlock;  // SoA length multiple: whole vectors and whole re-scan blocks
+constexpr int64_t kBlock = 32;           // targets per min-block of the AVX-512 kernel
+constexpr int64_t kPad = kBlock;         // SoA length multiple: whole vectors and whole re-scan blocks
 
 int64_t pad_to(int64_t n, int64_t m) { return (n + m - 1) / m * m; }
 
@@ -61,17 +61,17 @@ struct Slice {
   size_t kdtree_get_point_count() const { return n; }
   float kdtree_get_pt(size_t i, size_t d) const { return p[3 * i + d]; }
   template <class BBox>
-  bool kdtree_get_bbox(BBox&) const { return false; }
+  bool kdtree_get_bbox(BBox&) const {
+    return false;
+  }
 };
-using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Slice>, Slice, 3,
-                                                 uint32_t>;
+using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Slice>, Slice, 3, uint32_t>;
 
 // Tree and the adaptor it references, kept together.
 struct KdEntry {
   Slice slice;
   Tree tree;
-  KdEntry(const float* p, size_t n)
-      : slice{p, n}, tree(3, slice, nanoflann::KDTreeSingleIndexAdaptorParams(12)) {}
+  KdEntry(const float* p, size_t n) : slice{p, n}, tree(3, slice, nanoflann::KDTreeSingleIndexAdaptorParams(12)) {}
 };
 
 // 1-NN result set that breaks exact ties toward the smallest index (like the brute path).
@@ -148,8 +148,8 @@ template <int K>
     bid[k] = _mm512_setzero_si512();
   }
   auto cand = [&](int64_t j, bool first) {
-    const __m512 bx = _mm512_set1_ps(Tx[j]), by = _mm512_set1_ps(Ty[j]),
-                 bz = _mm512_set1_ps(Tz[j]), bn = _mm512_set1_ps(Tn[j]);
+    const __m512 bx = _mm512_set1_ps(Tx[j]), by = _mm512_set1_ps(Ty[j]), bz = _mm512_set1_ps(Tz[j]),
+                 bn = _mm512_set1_ps(Tn[j]);
     for (int k = 0; k < K; ++k) {
       __m512 d = _mm512_fmadd_ps(qz[k], bz, bn);
       d = _mm512_fmadd_ps(qy[k], by, d);
@@ -212,11 +212,20 @@ static_assert(kBlock == 2 * kLanes, "the re-scan reads two vectors");
     // the cloud's last tile uses only the query vectors it needs
     const int64_t nv = std::min<int64_t>(kQv, (Q.count - q0 + kLanes - 1) / kLanes);
     switch (nv) {
-      case 4: tile_avx512<4>(Q, T, q0, nn); break;
-      case 3: tile_avx512<3>(Q, T, q0, nn); break;
-      case 2: tile_avx512<2>(Q, T, q0, nn); break;
-      case 1: tile_avx512<1>(Q, T, q0, nn); break;
-      default: break;
+      case 4:
+        tile_avx512<4>(Q, T, q0, nn);
+        break;
+      case 3:
+        tile_avx512<3>(Q, T, q0, nn);
+        break;
+      case 2:
+        tile_avx512<2>(Q, T, q0, nn);
+        break;
+      case 1:
+        tile_avx512<1>(Q, T, q0, nn);
+        break;
+      default:
+        break;
     }
   }
 }
@@ -248,8 +257,8 @@ void brute_avx2(const Soa& Q, const Soa& T, int64_t t0, int64_t t1, int32_t* nn)
     const __m256 step = _mm256_set1_ps(8.0f);
     for (int64_t v = 0; v < nvec; ++v) {
       const int64_t o = v * 8;
-      const __m256 tx = _mm256_loadu_ps(Tx + o), ty = _mm256_loadu_ps(Ty + o),
-                   tz = _mm256_loadu_ps(Tz + o), tn = _mm256_loadu_ps(Tn + o);
+      const __m256 tx = _mm256_loadu_ps(Tx + o), ty = _mm256_loadu_ps(Ty + o), tz = _mm256_loadu_ps(Tz + o),
+                   tn = _mm256_loadu_ps(Tn + o);
       for (int k = 0; k < kSub; ++k) {
         __m256 d = _mm256_fmadd_ps(az[k], tz, tn);
         d = _mm256_fmadd_ps(ay[k], ty, d);
@@ -279,8 +288,7 @@ void brute_avx2(const Soa& Q, const Soa& T, int64_t t0, int64_t t1, int32_t* nn)
 #endif
 
 // The scalar twin and oracle of the SIMD kernels: direct differences on raw coordinates.
-void brute_scalar(const float* Qraw, int64_t nq, const float* Traw, int64_t nt, int64_t t0,
-                  int64_t t1, int32_t* nn) {
+void brute_scalar(const float* Qraw, int64_t nq, const float* Traw, int64_t nt, int64_t t0, int64_t t1, int32_t* nn) {
   const int64_t q1 = std::min(nq, t1 * kTile);
   for (int64_t q = t0 * kTile; q < q1; ++q) {
     const float* a = Qraw + 3 * q;
@@ -333,20 +341,29 @@ void nearest(const NearestCloud& Q, const NearestCloud& T, int32_t* nn, ChamferI
   const int64_t tiles = pad_to(Q.count, kTile) / kTile;
   switch (resolve_isa(isa)) {
 #if defined(__AVX512F__)
-    case ChamferIsa::Avx512: brute_avx512(soa(Q), soa(T), 0, tiles, nn); return;
+    case ChamferIsa::Avx512:
+      brute_avx512(soa(Q), soa(T), 0, tiles, nn);
+      return;
 #endif
 #if defined(__AVX2__) && defined(__FMA__)
-    case ChamferIsa::Avx2: brute_avx2(soa(Q), soa(T), 0, tiles, nn); return;
+    case ChamferIsa::Avx2:
+      brute_avx2(soa(Q), soa(T), 0, tiles, nn);
+      return;
 #endif
-    default: nearest_scalar(Q, T, nn); return;
+    default:
+      nearest_scalar(Q, T, nn);
+      return;
   }
 }
 
 const char* chamfer_best_isa() {
   switch (resolve_isa(ChamferIsa::Best)) {
-    case ChamferIsa::Avx512: return "avx512";
-    case ChamferIsa::Avx2: return "avx2";
-    default: return "scalar";
+    case ChamferIsa::Avx512:
+      return "avx512";
+    case ChamferIsa::Avx2:
+      return "avx2";
+    default:
+      return "scalar";
   }
 }
 
@@ -356,7 +373,7 @@ struct ChamferWorkspace::Impl {
   std::vector<std::unique_ptr<KdEntry>> x_kd, y_kd;
   std::vector<Segment> segs;
   std::vector<Task> tasks;
-  std::vector<int64_t> thread_task;   // tasks of thread t: [thread_task[t], thread_task[t+1])
+  std::vector<int64_t> thread_task;  // tasks of thread t: [thread_task[t], thread_task[t+1])
 };
 
 ChamferWorkspace::ChamferWorkspace() : impl_(std::make_unique<Impl>()) {}
@@ -375,9 +392,8 @@ void check_offsets(std::span<const int64_t> off, int64_t rows, const char* name)
 
 }  // namespace
 
-void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Points& Y,
-                     std::span<const int64_t> y_off, ChamferResult& out,
-                     const ChamferOptions& opt, ChamferWorkspace* ws_in) {
+void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Points& Y, std::span<const int64_t> y_off,
+                     ChamferResult& out, const ChamferOptions& opt, ChamferWorkspace* ws_in) {
   check_offsets(x_off, X.rows(), "X");
   check_offsets(y_off, Y.rows(), "Y");
   UKMD_CHECK_EQ(x_off.size(), y_off.size(), "[chamfer] X and Y offsets disagree on #pairs");
@@ -436,47 +452,52 @@ void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Poin
   ws.soa.resize(static_cast<size_t>(soa_size));
 
   // Phase 1, per pair: centred SoA (mean of X_p and Y_p in double) and KD-trees.
-  parallel_for(0, npairs, [&](int64_t p) {
-    const size_t sp = static_cast<size_t>(p);
-    const float* xp = X.data() + 3 * x_off[sp];
-    const float* yp = Y.data() + 3 * y_off[sp];
-    const int64_t nx = x_off[sp + 1] - x_off[sp], ny = y_off[sp + 1] - y_off[sp];
-    if (ws.x_soa[sp] >= 0) {
-      double mu[3] = {0, 0, 0};
-      for (const auto& [src, n] : {std::pair{xp, nx}, std::pair{yp, ny}})
-        for (int64_t i = 0; i < n; ++i)
-          for (int d = 0; d < 3; ++d) mu[d] += src[3 * i + d];
-      const float m[3] = {static_cast<float>(mu[0] / double(nx + ny)),
-                          static_cast<float>(mu[1] / double(nx + ny)),
-                          static_cast<float>(mu[2] / double(nx + ny))};
-      auto fill = [&](const float* src, int64_t n, int64_t at) {
-        const int64_t np = soa_pad(n);
-        float* s = ws.soa.data() + at;
-        for (int64_t i = 0; i < np; ++i) {
-          if (i < n) {
-            const float cx = src[3 * i] - m[0], cy = src[3 * i + 1] - m[1], cz = src[3 * i + 2] - m[2];
-            s[i] = cx, s[np + i] = cy, s[2 * np + i] = cz;
-            s[3 * np + i] = cx * cx + cy * cy + cz * cz;
-          } else {
-            s[i] = s[np + i] = s[2 * np + i] = 0.0f;
-            s[3 * np + i] = kInf;
-          }
+  parallel_for(
+      0, npairs,
+      [&](int64_t p) {
+        const size_t sp = static_cast<size_t>(p);
+        const float* xp = X.data() + 3 * x_off[sp];
+        const float* yp = Y.data() + 3 * y_off[sp];
+        const int64_t nx = x_off[sp + 1] - x_off[sp], ny = y_off[sp + 1] - y_off[sp];
+        if (ws.x_soa[sp] >= 0) {
+          double mu[3] = {0, 0, 0};
+          for (const auto& [src, n] : {std::pair{xp, nx}, std::pair{yp, ny}})
+            for (int64_t i = 0; i < n; ++i)
+              for (int d = 0; d < 3; ++d) mu[d] += src[3 * i + d];
+          const float m[3] = {static_cast<float>(mu[0] / double(nx + ny)), static_cast<float>(mu[1] / double(nx + ny)),
+                              static_cast<float>(mu[2] / double(nx + ny))};
+          auto fill = [&](const float* src, int64_t n, int64_t at) {
+            const int64_t np = soa_pad(n);
+            float* s = ws.soa.data() + at;
+            for (int64_t i = 0; i < np; ++i) {
+              if (i < n) {
+                const float cx = src[3 * i] - m[0], cy = src[3 * i + 1] - m[1], cz = src[3 * i + 2] - m[2];
+                s[i] = cx, s[np + i] = cy, s[2 * np + i] = cz;
+                s[3 * np + i] = cx * cx + cy * cy + cz * cz;
+              } else {
+                s[i] = s[np + i] = s[2 * np + i] = 0.0f;
+                s[3 * np + i] = kInf;
+              }
+            }
+          };
+          fill(xp, nx, ws.x_soa[sp]);
+          fill(yp, ny, ws.y_soa[sp]);
         }
-      };
-      fill(xp, nx, ws.x_soa[sp]);
-      fill(yp, ny, ws.y_soa[sp]);
-    }
-  }, 2);
+      },
+      2);
   // KD-trees are built one per parallel item (a build is single-threaded).
-  parallel_for(0, 2 * npairs, [&](int64_t i) {
-    const size_t sp = static_cast<size_t>(i / 2);
-    const bool is_x = (i % 2) == 0;
-    const int64_t nx = x_off[sp + 1] - x_off[sp], ny = y_off[sp + 1] - y_off[sp];
-    if (is_x && use_kd(ny, nx))
-      ws.x_kd[sp] = std::make_unique<KdEntry>(X.data() + 3 * x_off[sp], static_cast<size_t>(nx));
-    if (!is_x && use_kd(nx, ny))
-      ws.y_kd[sp] = std::make_unique<KdEntry>(Y.data() + 3 * y_off[sp], static_cast<size_t>(ny));
-  }, 2);
+  parallel_for(
+      0, 2 * npairs,
+      [&](int64_t i) {
+        const size_t sp = static_cast<size_t>(i / 2);
+        const bool is_x = (i % 2) == 0;
+        const int64_t nx = x_off[sp + 1] - x_off[sp], ny = y_off[sp + 1] - y_off[sp];
+        if (is_x && use_kd(ny, nx))
+          ws.x_kd[sp] = std::make_unique<KdEntry>(X.data() + 3 * x_off[sp], static_cast<size_t>(nx));
+        if (!is_x && use_kd(nx, ny))
+          ws.y_kd[sp] = std::make_unique<KdEntry>(Y.data() + 3 * y_off[sp], static_cast<size_t>(ny));
+      },
+      2);
 
   // Tasks: thread t gets the cost interval [C t / nt, C (t+1) / nt), cut at unit borders.
   // Which thread runs what changes nothing: every output slot is written from one task.
@@ -507,8 +528,7 @@ void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Poin
 
   // Phase 2: the nearest-neighbour work.
   parallel_for(0, nt, [&](int64_t t) {
-    for (int64_t ti = ws.thread_task[static_cast<size_t>(t)];
-         ti < ws.thread_task[static_cast<size_t>(t) + 1]; ++ti) {
+    for (int64_t ti = ws.thread_task[static_cast<size_t>(t)]; ti < ws.thread_task[static_cast<size_t>(t) + 1]; ++ti) {
       const Task& task = ws.tasks[static_cast<size_t>(ti)];
       const Segment& seg = ws.segs[static_cast<size_t>(task.seg)];
       const size_t sp = static_cast<size_t>(seg.pair);
@@ -563,19 +583,21 @@ void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Poin
   });
 
   // Phase 3, per pair: the value, summed in double in index order.
-  parallel_for(0, npairs, [&](int64_t p) {
-    const size_t sp = static_cast<size_t>(p);
-    const int64_t nx = x_off[sp + 1] - x_off[sp], ny = y_off[sp + 1] - y_off[sp];
-    double sx = 0, sy = 0;
-    for (int64_t i = 0; i < nx; ++i) sx += out.x_sq_dist[static_cast<size_t>(x_off[sp] + i)];
-    for (int64_t j = 0; j < ny; ++j) sy += out.y_sq_dist[static_cast<size_t>(y_off[sp] + j)];
-    out.value[sp] = static_cast<float>(sx / double(nx) + sy / double(ny));
-  }, 2);
+  parallel_for(
+      0, npairs,
+      [&](int64_t p) {
+        const size_t sp = static_cast<size_t>(p);
+        const int64_t nx = x_off[sp + 1] - x_off[sp], ny = y_off[sp + 1] - y_off[sp];
+        double sx = 0, sy = 0;
+        for (int64_t i = 0; i < nx; ++i) sx += out.x_sq_dist[static_cast<size_t>(x_off[sp] + i)];
+        for (int64_t j = 0; j < ny; ++j) sy += out.y_sq_dist[static_cast<size_t>(y_off[sp] + j)];
+        out.value[sp] = static_cast<float>(sx / double(nx) + sy / double(ny));
+      },
+      2);
 }
 
-void chamfer_backward(const Points& X, std::span<const int64_t> x_off, const Points& Y,
-                      std::span<const int64_t> y_off, const ChamferResult& fwd,
-                      std::span<const float> g, Points* dX, Points* dY) {
+void chamfer_backward(const Points& X, std::span<const int64_t> x_off, const Points& Y, std::span<const int64_t> y_off,
+                      const ChamferResult& fwd, std::span<const float> g, Points* dX, Points* dY) {
   const auto npairs = static_cast<int64_t>(x_off.size()) - 1;
   UKMD_CHECK_EQ(static_cast<int64_t>(g.size()), npairs, "[chamfer] backward: one g per pair");
   UKMD_CHECK_EQ(static_cast<int64_t>(fwd.x_nn.size()), X.rows(), "[chamfer] backward: stale forward");
@@ -583,13 +605,16 @@ void chamfer_backward(const Points& X, std::span<const int64_t> x_off, const Poi
   if (dX) UKMD_CHECK_EQ(dX->rows(), X.rows(), "[chamfer] backward: dX rows");
   if (dY) UKMD_CHECK_EQ(dY->rows(), Y.rows(), "[chamfer] backward: dY rows");
   // Parallel over pairs: a pair's scatter stays inside its own rows, one writer each.
-  parallel_for(0, npairs, [&](int64_t p) {
-    const size_t sp = static_cast<size_t>(p);
-    const int64_t xo = x_off[sp], yo = y_off[sp];
-    chamfer_scatter<float>(X.data() + 3 * xo, x_off[sp + 1] - xo, Y.data() + 3 * yo, y_off[sp + 1] - yo,
-                           fwd.x_nn.data() + xo, fwd.y_nn.data() + yo, g[sp], dX ? dX->data() + 3 * xo : nullptr,
-                           dY ? dY->data() + 3 * yo : nullptr);
-  }, 2);
+  parallel_for(
+      0, npairs,
+      [&](int64_t p) {
+        const size_t sp = static_cast<size_t>(p);
+        const int64_t xo = x_off[sp], yo = y_off[sp];
+        chamfer_scatter<float>(X.data() + 3 * xo, x_off[sp + 1] - xo, Y.data() + 3 * yo, y_off[sp + 1] - yo,
+                               fwd.x_nn.data() + xo, fwd.y_nn.data() + yo, g[sp], dX ? dX->data() + 3 * xo : nullptr,
+                               dY ? dY->data() + 3 * yo : nullptr);
+      },
+      2);
 }
 
 ChamferResult chamfer(const Points& X, const Points& Y, const ChamferOptions& opt) {

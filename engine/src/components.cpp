@@ -19,13 +19,16 @@ Components point_components(const Points& X, float threshold) {
   const KdTree tree(X);
   // Radius queries in parallel into per-point lists (one writer each), unions serially.
   std::vector<std::vector<int32_t>> nbrs(static_cast<size_t>(n));
-  parallel_for(0, n, [&](int64_t i) {
-    std::vector<Neighbor> hits;
-    tree.radius(X.row(i).transpose(), threshold, hits, /*sorted=*/false);
-    auto& mine = nbrs[static_cast<size_t>(i)];
-    for (const Neighbor& h : hits)
-      if (h.index > i) mine.push_back(h.index);  // each edge once
-  }, 256);
+  parallel_for(
+      0, n,
+      [&](int64_t i) {
+        std::vector<Neighbor> hits;
+        tree.radius(X.row(i).transpose(), threshold, hits, /*sorted=*/false);
+        auto& mine = nbrs[static_cast<size_t>(i)];
+        for (const Neighbor& h : hits)
+          if (h.index > i) mine.push_back(h.index);  // each edge once
+      },
+      256);
   detail::UnionFind uf(n);
   for (int32_t i = 0; i < n; ++i)
     for (int32_t j : nbrs[static_cast<size_t>(i)]) uf.unite(i, j);

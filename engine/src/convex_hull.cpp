@@ -12,10 +12,10 @@ namespace ukmd {
 namespace {
 
 struct Face {
-  std::array<int32_t, 3> v;   // counter-clockwise from outside
-  std::array<int32_t, 3> nb;  // nb[i]: face across edge (v[i], v[i+1])
-  Vec3d n;                    // unit outward normal
-  double d;                   // plane: n.x = d
+  std::array<int32_t, 3> v;      // counter-clockwise from outside
+  std::array<int32_t, 3> nb;     // nb[i]: face across edge (v[i], v[i+1])
+  Vec3d n;                       // unit outward normal
+  double d;                      // plane: n.x = d
   std::vector<int32_t> outside;  // points more than eps outside this face
   int32_t far = -1;              // the farthest of them
   double far_dist = 0;
@@ -32,8 +32,7 @@ class QuickHull {
     std::vector<int32_t> todo;
     for (;;) {
       // Deterministic choice: the lowest-index live face with outside points.
-      while (next_ < static_cast<int32_t>(faces_.size()) &&
-             (!faces_[next_].alive || faces_[next_].outside.empty()))
+      while (next_ < static_cast<int32_t>(faces_.size()) && (!faces_[next_].alive || faces_[next_].outside.empty()))
         ++next_;
       if (next_ == static_cast<int32_t>(faces_.size())) break;
       add_point(next_);

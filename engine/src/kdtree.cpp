@@ -10,8 +10,8 @@
 
 namespace ukmd {
 
-using NanoIndex = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, PointsAdaptor>,
-                                                      PointsAdaptor, 3, uint32_t>;
+using NanoIndex =
+    nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, PointsAdaptor>, PointsAdaptor, 3, uint32_t>;
 
 struct KdTree::Impl {
   PointsAdaptor adaptor;
@@ -93,11 +93,14 @@ std::vector<Neighbor> KdTree::radius(const Vec3f& q, float r, bool sorted) const
 void KdTree::nearest(const Points& Q, Eigen::VectorXi& index, Eigen::VectorXf& sq_dist) const {
   index.resize(Q.rows());
   sq_dist.resize(Q.rows());
-  parallel_for(0, Q.rows(), [&](int64_t i) {
-    const Neighbor nb = nearest(Q.row(i).transpose());
-    index[i] = nb.index;
-    sq_dist[i] = nb.sq_dist;
-  }, 256);
+  parallel_for(
+      0, Q.rows(),
+      [&](int64_t i) {
+        const Neighbor nb = nearest(Q.row(i).transpose());
+        index[i] = nb.index;
+        sq_dist[i] = nb.sq_dist;
+      },
+      256);
 }
 
 }  // namespace ukmd

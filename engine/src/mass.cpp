@@ -43,7 +43,8 @@ MassProperties solid_mass(const Mesh& solid, double density) {
     in[8] += d.y() * (p0.z() * y.g0 + p1.z() * y.g1 + p2.z() * y.g2);
     in[9] += d.z() * (p0.x() * z.g0 + p1.x() * z.g1 + p2.x() * z.g2);
   }
-  constexpr double kMult[10] = {1. / 6, 1. / 24, 1. / 24, 1. / 24, 1. / 60, 1. / 60, 1. / 60, 1. / 120, 1. / 120, 1. / 120};
+  constexpr double kMult[10] = {1. / 6,  1. / 24, 1. / 24,  1. / 24,  1. / 60,
+                                1. / 60, 1. / 60, 1. / 120, 1. / 120, 1. / 120};
   for (int i = 0; i < 10; ++i) in[i] *= kMult[i] * density;
   out.mass = in[0];
   if (out.mass == 0.0) return out;

@@ -71,7 +71,7 @@ bool parse_int(std::string_view tok, int64_t& out) {
 Mesh parse_obj(std::string_view text, std::string_view name) {
   std::vector<float> verts;
   std::vector<int32_t> tris;
-  std::vector<int64_t> corners;  // resolved zero-based indices of the current face
+  std::vector<int64_t> corners;                // resolved zero-based indices of the current face
   int64_t max_index = -1, max_index_line = 0;  // positive indices may point forward: check at end
 
   const char* p = text.data();
@@ -85,7 +85,8 @@ Mesh parse_obj(std::string_view text, std::string_view name) {
     p = nl ? nl + 1 : text_end;
 
     // Cut a trailing comment.
-    if (const void* hash = memchr(cur.p, '#', static_cast<size_t>(cur.end - cur.p))) cur.end = static_cast<const char*>(hash);
+    if (const void* hash = memchr(cur.p, '#', static_cast<size_t>(cur.end - cur.p)))
+      cur.end = static_cast<const char*>(hash);
     if (cur.at_end()) continue;
     const std::string_view key = cur.token();
 
@@ -119,7 +120,8 @@ Mesh parse_obj(std::string_view text, std::string_view name) {
           const size_t slash2 = rest.find('/');
           const std::string_view vt = rest.substr(0, slash2);
           int64_t dummy;
-          if (!vt.empty() && !parse_int(vt, dummy)) obj_error(name, line_no, "malformed face index '" + std::string(tok) + "'");
+          if (!vt.empty() && !parse_int(vt, dummy))
+            obj_error(name, line_no, "malformed face index '" + std::string(tok) + "'");
           if (slash2 != std::string_view::npos) {
             const std::string_view vn = rest.substr(slash2 + 1);
             if (!parse_int(vn, dummy)) obj_error(name, line_no, "malformed face index '" + std::string(tok) + "'");
@@ -132,7 +134,9 @@ Mesh parse_obj(std::string_view text, std::string_view name) {
         if (idx < 0) {
           zero_based = nv + idx;  // -1 is the last vertex defined so far
           if (zero_based < 0)
-            obj_error(name, line_no, "relative face index " + std::to_string(idx) + " out of range (" + std::to_string(nv) + " vertices so far)");
+            obj_error(name, line_no,
+                      "relative face index " + std::to_string(idx) + " out of range (" + std::to_string(nv) +
+                          " vertices so far)");
         } else {
           zero_based = idx - 1;
           if (zero_based > max_index) {
@@ -155,7 +159,8 @@ Mesh parse_obj(std::string_view text, std::string_view name) {
 
   const int64_t nv = static_cast<int64_t>(verts.size() / 3);
   if (max_index >= nv)
-    obj_error(name, max_index_line, "face index " + std::to_string(max_index + 1) + " out of range (" + std::to_string(nv) + " vertices)");
+    obj_error(name, max_index_line,
+              "face index " + std::to_string(max_index + 1) + " out of range (" + std::to_string(nv) + " vertices)");
 
   Mesh m;
   m.V = Eigen::Map<const Points>(verts.data(), nv, 3);
@@ -248,8 +253,8 @@ Mesh merge_meshes(std::span<const Mesh> meshes) {
 void check_mesh(const Mesh& mesh, std::string_view who) {
   if (mesh.F.size() == 0) return;
   const int32_t lo = mesh.F.minCoeff(), hi = mesh.F.maxCoeff();
-  UKMD_CHECK(lo >= 0 && hi < mesh.V.rows(), who << " face index out of range [" << lo << ", " << hi
-                                                << "] for " << mesh.V.rows() << " vertices");
+  UKMD_CHECK(lo >= 0 && hi < mesh.V.rows(),
+             who << " face index out of range [" << lo << ", " << hi << "] for " << mesh.V.rows() << " vertices");
 }
 
 Eigen::VectorXd face_areas(const Mesh& mesh) {

@@ -17,7 +17,9 @@ namespace {
 
 using Tri = std::array<int32_t, 3>;
 
-uint64_t edge_key(int32_t a, int32_t b) { return (static_cast<uint64_t>(static_cast<uint32_t>(a)) << 32) | static_cast<uint32_t>(b); }
+uint64_t edge_key(int32_t a, int32_t b) {
+  return (static_cast<uint64_t>(static_cast<uint32_t>(a)) << 32) | static_cast<uint32_t>(b);
+}
 
 struct CellHash {
   size_t operator()(const std::array<int64_t, 3>& c) const {

@@ -77,8 +77,8 @@ struct StepAcc {
 
 // Backward of u = A x + b given dA = sum G_u x^T and db = sum G_u.
 template <class T>
-void step_backward(const OrientedBox<T>& box, const BoxMotion<T>& m, const StepMap<T>& s,
-                   const Mat3T<T>& dA_in, const Vec3T<T>& db, StepAcc<T>& acc) {
+void step_backward(const OrientedBox<T>& box, const BoxMotion<T>& m, const StepMap<T>& s, const Mat3T<T>& dA_in,
+                   const Vec3T<T>& db, StepAcc<T>& acc) {
   const Vec3T<T> Rdb = box.R * db;
   if (m.type == MotionType::kRotation) {
     // b = -A p - R^T c + R^T p
@@ -128,10 +128,9 @@ struct Soa3 {
 // into dA, db, dz; with PointGrad also the per-point world gradients A^T G_u into gx, gy, gz.
 template <class T, bool Grad, bool PointGrad>
 T collision_step(const T* xs, const T* ys, const T* zs, int64_t n, const Mat3T<T>& A, const Vec3T<T>& b,
-                 const Vec3T<T>& zext, T thr, T scale, Mat3T<T>& dA, Vec3T<T>& db, Vec3T<T>& dz,
-                 T* gx, T* gy, T* gz) {
-  const T a00 = A(0, 0), a01 = A(0, 1), a02 = A(0, 2), a10 = A(1, 0), a11 = A(1, 1),
-          a12 = A(1, 2), a20 = A(2, 0), a21 = A(2, 1), a22 = A(2, 2);
+                 const Vec3T<T>& zext, T thr, T scale, Mat3T<T>& dA, Vec3T<T>& db, Vec3T<T>& dz, T* gx, T* gy, T* gz) {
+  const T a00 = A(0, 0), a01 = A(0, 1), a02 = A(0, 2), a10 = A(1, 0), a11 = A(1, 1), a12 = A(1, 2), a20 = A(2, 0),
+          a21 = A(2, 1), a22 = A(2, 2);
   const T b0 = b(0), b1 = b(1), b2 = b(2), z0 = zext(0), z1 = zext(1), z2 = zext(2);
   T val = 0, s0 = 0, s1 = 0, s2 = 0, q0 = 0, q1 = 0, q2 = 0;
   T m00 = 0, m01 = 0, m02 = 0, m10 = 0, m11 = 0, m12 = 0, m20 = 0, m21 = 0, m22 = 0;
@@ -201,8 +200,8 @@ T swept_collision_soa(const Soa3<T>& P, const OrientedBox<T>& box, const BoxMoti
     Mat3T<T> dA = Mat3T<T>::Zero();
     Vec3T<T> db = Vec3T<T>::Zero();
     if (want) {
-      total += collision_step<T, true, true>(P.x.data(), P.y.data(), P.z.data(), n, s.A, s.b, box.z,
-                                             opt.pen_threshold, scale, dA, db, acc.dz, gx, gy, gz);
+      total += collision_step<T, true, true>(P.x.data(), P.y.data(), P.z.data(), n, s.A, s.b, box.z, opt.pen_threshold,
+                                             scale, dA, db, acc.dz, gx, gy, gz);
       if (grad) step_backward(box, motion, s, dA, db, acc);
     } else {
       total += collision_step<T, false, false>(P.x.data(), P.y.data(), P.z.data(), n, s.A, s.b, box.z,
@@ -214,8 +213,7 @@ T swept_collision_soa(const Soa3<T>& P, const OrientedBox<T>& box, const BoxMoti
 }
 
 template <class T>
-void scatter_soa_grad(const std::vector<T>& gx, const std::vector<T>& gy, const std::vector<T>& gz,
-                      PointsT<T>& dX) {
+void scatter_soa_grad(const std::vector<T>& gx, const std::vector<T>& gy, const std::vector<T>& gz, PointsT<T>& dX) {
   for (Eigen::Index i = 0; i < dX.rows(); ++i) {
     dX(i, 0) += gx[size_t(i)], dX(i, 1) += gy[size_t(i)], dX(i, 2) += gz[size_t(i)];
   }
@@ -234,10 +232,8 @@ T box_penetration(const T* xs, const T* ys, const T* zs, int64_t n, const Mat3T<
   return collision_step<T, false, false>(xs, ys, zs, n, A, b, z, thr, scale, dA, db, dz, nullptr, nullptr, nullptr);
 }
 
-
 template <class T>
-void box_distances(const PointsT<T>& X, const OrientedBox<T>& box, std::span<T> inside,
-                   std::span<T> outside_sq) {
+void box_distances(const PointsT<T>& X, const OrientedBox<T>& box, std::span<T> inside, std::span<T> outside_sq) {
   UKMD_CHECK(inside.empty() || static_cast<Eigen::Index>(inside.size()) == X.rows(), "[penetration] inside size");
   UKMD_CHECK(outside_sq.empty() || static_cast<Eigen::Index>(outside_sq.size()) == X.rows(),
              "[penetration] outside size");
@@ -250,8 +246,7 @@ void box_distances(const PointsT<T>& X, const OrientedBox<T>& box, std::span<T> 
 }
 
 template <class T>
-T point_outside_sq_dist(const Vec3T<T>& p, const OrientedBox<T>& box, Vec3T<T>* dp, Vec3T<T>* dc,
-                        Vec3T<T>* dz, T g) {
+T point_outside_sq_dist(const Vec3T<T>& p, const OrientedBox<T>& box, Vec3T<T>* dp, Vec3T<T>* dc, Vec3T<T>* dz, T g) {
   const Vec3T<T> u = box.R.transpose() * (p - box.c);
   Vec3T<T> o, gu;
   for (int a = 0; a < 3; ++a) {
@@ -333,8 +328,7 @@ T swept_box_detach(const PointsT<T>& X, const OrientedBox<T>& box, const BoxMoti
 
 template <class T>
 T swept_contact_detach(const PointsT<T>& Cm, const PointsT<T>& Cb, const BoxMotion<T>& motion,
-                       const SweepOptions<T>& opt, MotionGrad<T>* grad, PointsT<T>* dCm,
-                       PointsT<T>* dCb, T g) {
+                       const SweepOptions<T>& opt, MotionGrad<T>* grad, PointsT<T>* dCm, PointsT<T>* dCb, T g) {
   check_motion(motion);
   UKMD_CHECK(motion.type == MotionType::kRotation, "[penetration] contact detachment is a hinge term");
   UKMD_CHECK(Cm.rows() > 0 && Cb.rows() > 0, "[penetration] empty contact set");
@@ -394,8 +388,7 @@ T swept_contact_detach(const PointsT<T>& Cm, const PointsT<T>& Cb, const BoxMoti
   return total * inv_steps;
 }
 
-void swept_collision_batch(const Points& X, std::span<const int64_t> off,
-                           std::span<const OrientedBox<float>> boxes,
+void swept_collision_batch(const Points& X, std::span<const int64_t> off, std::span<const OrientedBox<float>> boxes,
                            std::span<const BoxMotion<float>> motions, const SweepOptions<float>& opt,
                            std::span<float> values, std::span<MotionGrad<float>> grads, Points* dX,
                            std::span<const float> g) {
@@ -415,8 +408,8 @@ void swept_collision_batch(const Points& X, std::span<const int64_t> off,
     if (dX) gx.assign(size_t(n), 0.0f), gy = gx, gz = gx;
     MotionGrad<float>* gr = grads.empty() ? nullptr : &grads[sj];
     if (gr) *gr = MotionGrad<float>{};
-    values[sj] = swept_collision_soa(P, boxes[sj], motions[sj], opt, gr, dX ? gx.data() : nullptr, gy.data(),
-                                     gz.data(), g.empty() ? 1.0f : g[sj]);
+    values[sj] = swept_collision_soa(P, boxes[sj], motions[sj], opt, gr, dX ? gx.data() : nullptr, gy.data(), gz.data(),
+                                     g.empty() ? 1.0f : g[sj]);
     if (dX)
       for (int64_t i = 0; i < n; ++i) {
         (*dX)(off[sj] + i, 0) += gx[size_t(i)];
@@ -475,11 +468,14 @@ T mean_k_smallest(std::span<const T> values, int64_t k, std::vector<int32_t>* se
       for (int64_t i = 0; i < n; ++i)
         if (values[size_t(i)] <= *bound) cand.push_back(static_cast<int32_t>(i));
       if (int64_t(cand.size()) >= kk) {
-        kth = select_k(values, int64_t(cand.size()), [&](int64_t j) { return cand[size_t(j)]; }, kk, idx);
+        kth = select_k(
+            values, int64_t(cand.size()), [&](int64_t j) { return cand[size_t(j)]; }, kk, idx);
         done = true;
       }
     }
-    if (!done) kth = select_k(values, n, [](int64_t j) { return static_cast<int32_t>(j); }, kk, idx);
+    if (!done)
+      kth = select_k(
+          values, n, [](int64_t j) { return static_cast<int32_t>(j); }, kk, idx);
     if (int64_t(idx.size()) != kk) {  // a NaN among the values: select by the keys themselves
       idx.resize(size_t(n));
       std::iota(idx.begin(), idx.end(), 0);
@@ -501,21 +497,20 @@ void mean_k_smallest_backward(std::span<const int32_t> selected, T g, std::span<
   for (int32_t i : selected) dvalues[size_t(i)] += w;
 }
 
-#define UKMD_PENETRATION_INSTANTIATE(T)                                                                  \
-  template Mat3T<T> rodrigues<T>(const Vec3T<T>&, T);                                                    \
-  template void rodrigues_backward<T>(const Vec3T<T>&, T, const Mat3T<T>&, Vec3T<T>&, T&);               \
-  template void box_distances<T>(const PointsT<T>&, const OrientedBox<T>&, std::span<T>, std::span<T>);  \
-  template T box_penetration<T>(const T*, const T*, const T*, int64_t, const Mat3T<T>&, const Vec3T<T>&,     \
-                                const Vec3T<T>&, T, BoxPoseGrad<T>*, T);                                 \
-  template T point_outside_sq_dist<T>(const Vec3T<T>&, const OrientedBox<T>&, Vec3T<T>*, Vec3T<T>*,      \
-                                      Vec3T<T>*, T);                                                     \
-  template T swept_collision<T>(const PointsT<T>&, const OrientedBox<T>&, const BoxMotion<T>&,           \
-                                const SweepOptions<T>&, MotionGrad<T>*, PointsT<T>*, T);                 \
-  template T swept_box_detach<T>(const PointsT<T>&, const OrientedBox<T>&, const BoxMotion<T>&,          \
-                                 const SweepOptions<T>&, MotionGrad<T>*, PointsT<T>*, T);                \
-  template T swept_contact_detach<T>(const PointsT<T>&, const PointsT<T>&, const BoxMotion<T>&,          \
-                                     const SweepOptions<T>&, MotionGrad<T>*, PointsT<T>*, PointsT<T>*, T); \
-  template T mean_k_smallest<T>(std::span<const T>, int64_t, std::vector<int32_t>*, T*);                     \
+#define UKMD_PENETRATION_INSTANTIATE(T)                                                                                \
+  template Mat3T<T> rodrigues<T>(const Vec3T<T>&, T);                                                                  \
+  template void rodrigues_backward<T>(const Vec3T<T>&, T, const Mat3T<T>&, Vec3T<T>&, T&);                             \
+  template void box_distances<T>(const PointsT<T>&, const OrientedBox<T>&, std::span<T>, std::span<T>);                \
+  template T box_penetration<T>(const T*, const T*, const T*, int64_t, const Mat3T<T>&, const Vec3T<T>&,               \
+                                const Vec3T<T>&, T, BoxPoseGrad<T>*, T);                                               \
+  template T point_outside_sq_dist<T>(const Vec3T<T>&, const OrientedBox<T>&, Vec3T<T>*, Vec3T<T>*, Vec3T<T>*, T);     \
+  template T swept_collision<T>(const PointsT<T>&, const OrientedBox<T>&, const BoxMotion<T>&, const SweepOptions<T>&, \
+                                MotionGrad<T>*, PointsT<T>*, T);                                                       \
+  template T swept_box_detach<T>(const PointsT<T>&, const OrientedBox<T>&, const BoxMotion<T>&,                        \
+                                 const SweepOptions<T>&, MotionGrad<T>*, PointsT<T>*, T);                              \
+  template T swept_contact_detach<T>(const PointsT<T>&, const PointsT<T>&, const BoxMotion<T>&,                        \
+                                     const SweepOptions<T>&, MotionGrad<T>*, PointsT<T>*, PointsT<T>*, T);             \
+  template T mean_k_smallest<T>(std::span<const T>, int64_t, std::vector<int32_t>*, T*);                               \
   template void mean_k_smallest_backward<T>(std::span<const int32_t>, T, std::span<T>);
 
 UKMD_PENETRATION_INSTANTIATE(float)

@@ -333,8 +333,8 @@ Image render(const EmbreeDevice& device, std::span<const SceneMesh> meshes, cons
             const float len = nrm.norm();
             nrm = len > 0 ? Vec3f(nrm / len) : Vec3f(-dir);
             if (nrm.dot(dir) > 0) nrm = -nrm;  // two-sided: face the viewer
-            const float shade = o.ambient + o.key * std::max(0.0f, nrm.dot(key)) +
-                                o.headlight * std::max(0.0f, -nrm.dot(dir));
+            const float shade =
+                o.ambient + o.key * std::max(0.0f, nrm.dot(key)) + o.headlight * std::max(0.0f, -nrm.dot(dir));
             const Color base = sc.colour_of[rh.hit.geomID];
             c = {base.r * shade, base.g * shade, base.b * shade};
           }

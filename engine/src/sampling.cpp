@@ -18,12 +18,11 @@ Points sample_surface(const Mesh& mesh, int64_t n, Rng& rng, std::vector<int32_t
   Points out(n, 3);
   if (face) face->resize(static_cast<size_t>(n));
   if (n == 0) return out;
-  UKMD_CHECK(total > 0, "[sampling] mesh has zero total surface area (" << mesh.F.rows()
-                                                                        << " faces), cannot sample");
+  UKMD_CHECK(total > 0, "[sampling] mesh has zero total surface area (" << mesh.F.rows() << " faces), cannot sample");
   for (int64_t i = 0; i < n; ++i) {
     const double u = rng.uniform() * total;
     auto it = std::upper_bound(cdf.begin(), cdf.end(), u);
-    if (it == cdf.end()) --it;  // u rounded up to total
+    if (it == cdf.end()) --it;                                      // u rounded up to total
     while (it != cdf.begin() && area[it - cdf.begin()] == 0) --it;  // only after that rounding
     const auto f = static_cast<Eigen::Index>(it - cdf.begin());
     const double s = std::sqrt(rng.uniform()), r2 = rng.uniform();
@@ -41,7 +40,8 @@ Points resample_with_replacement(const Points& X, int64_t n, Rng& rng) {
   Points out(n, 3);
   if (n == 0) return out;
   UKMD_CHECK(X.rows() > 0, "[sampling] cannot resample from an empty point set");
-  for (int64_t i = 0; i < n; ++i) out.row(i) = X.row(static_cast<Eigen::Index>(rng.below(static_cast<uint64_t>(X.rows()))));
+  for (int64_t i = 0; i < n; ++i)
+    out.row(i) = X.row(static_cast<Eigen::Index>(rng.below(static_cast<uint64_t>(X.rows()))));
   return out;
 }
 

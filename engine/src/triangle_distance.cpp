@@ -8,7 +8,6 @@
 
 namespace ukmd {
 
-
 // Closest point on segment [a, b] to p (a == b allowed).
 Vec3d closest_on_segment(const Vec3d& p, const Vec3d& a, const Vec3d& b) {
   const Vec3d ab = b - a;
@@ -41,7 +40,7 @@ Vec3d closest_on_triangle(const Vec3d& p, const Vec3d& a, const Vec3d& b, const 
   if (!(denom > 1e-300) || va < 0 || vb < 0 || vc < 0) {
     // Degenerate (or rounding put us in no region): best of the three edges.
     const std::array<Vec3d, 3> cand{closest_on_segment(p, a, b), closest_on_segment(p, b, c),
-                                 closest_on_segment(p, c, a)};
+                                    closest_on_segment(p, c, a)};
     size_t k = 0;
     for (size_t j = 1; j < 3; ++j)
       if ((cand[j] - p).squaredNorm() < (cand[k] - p).squaredNorm()) k = j;

@@ -27,16 +27,19 @@ void batch_norm_backward(ad::Tape<T>& t, const ad::Node<T>& n) {
   const detail::RowBlocks blocks = detail::row_blocks(rows);
   // Per-block sums of g and g*xh in double, combined in block order.
   std::vector<double> part(static_cast<size_t>(2 * blocks.count * c), 0.0);
-  parallel_for(0, blocks.count, [&](int64_t i) {
-    double* s1 = part.data() + 2 * i * c;
-    double* s2 = s1 + c;
-    for (int64_t r = blocks.begin(i); r < blocks.end(i); ++r)
-      for (int64_t j = 0; j < c; ++j) {
-        const double xh = double(x[r * c + j] - mean[j]) * double(istd[j]);
-        s1[j] += g[r * c + j];
-        s2[j] += g[r * c + j] * xh;
-      }
-  }, detail::serial_below(rows * c));
+  parallel_for(
+      0, blocks.count,
+      [&](int64_t i) {
+        double* s1 = part.data() + 2 * i * c;
+        double* s2 = s1 + c;
+        for (int64_t r = blocks.begin(i); r < blocks.end(i); ++r)
+          for (int64_t j = 0; j < c; ++j) {
+            const double xh = double(x[r * c + j] - mean[j]) * double(istd[j]);
+            s1[j] += g[r * c + j];
+            s2[j] += g[r * c + j] * xh;
+          }
+      },
+      detail::serial_below(rows * c));
   std::vector<double> s1(c, 0.0), s2(c, 0.0);
   for (int64_t i = 0; i < blocks.count; ++i)
     for (int64_t j = 0; j < c; ++j) s1[j] += part[2 * i * c + j], s2[j] += part[(2 * i + 1) * c + j];
@@ -52,13 +55,16 @@ void batch_norm_backward(ad::Tape<T>& t, const ad::Node<T>& n) {
     m2[j] = train ? static_cast<T>(s2[j] / double(rows)) : T(0);
   }
   T* dx = nx.grad;
-  parallel_for(0, blocks.count, [&](int64_t i) {
-    for (int64_t r = blocks.begin(i); r < blocks.end(i); ++r)
-      for (int64_t j = 0; j < c; ++j) {
-        const T xh = (x[r * c + j] - mean[j]) * istd[j];
-        dx[r * c + j] += k[j] * (g[r * c + j] - m1[j] - xh * m2[j]);
-      }
-  }, detail::serial_below(rows * c));
+  parallel_for(
+      0, blocks.count,
+      [&](int64_t i) {
+        for (int64_t r = blocks.begin(i); r < blocks.end(i); ++r)
+          for (int64_t j = 0; j < c; ++j) {
+            const T xh = (x[r * c + j] - mean[j]) * istd[j];
+            dx[r * c + j] += k[j] * (g[r * c + j] - m1[j] - xh * m2[j]);
+          }
+      },
+      detail::serial_below(rows * c));
 }
 
 }  // namespace
@@ -85,11 +91,14 @@ ad::Var<T> batch_norm(ad::Var<T> x, ad::Var<T> gamma, ad::Var<T> beta, Mode mode
   if (mode == Mode::kTrain) {
     detail::BlockStats st(blocks.count, c);
     std::vector<T> scratch(static_cast<size_t>(3 * c * blocks.count));
-    parallel_for(0, blocks.count, [&](int64_t i) {
-      for (int64_t r = blocks.begin(i); r < blocks.end(i); r += detail::kSubRows)
-        detail::accumulate_stats(xv + r * c, std::min(detail::kSubRows, blocks.end(i) - r), c,
-                                 st.n[i], st.mean_of(i), st.m2_of(i), scratch.data() + 3 * c * i);
-    }, detail::serial_below(rows * c));
+    parallel_for(
+        0, blocks.count,
+        [&](int64_t i) {
+          for (int64_t r = blocks.begin(i); r < blocks.end(i); r += detail::kSubRows)
+            detail::accumulate_stats(xv + r * c, std::min(detail::kSubRows, blocks.end(i) - r), c, st.n[i],
+                                     st.mean_of(i), st.m2_of(i), scratch.data() + 3 * c * i);
+        },
+        detail::serial_below(rows * c));
     st.finish(opt.eps, opt.momentum, running, mean, istd);
   } else {
     for (int64_t j = 0; j < c; ++j) {
@@ -98,17 +107,19 @@ ad::Var<T> batch_norm(ad::Var<T> x, ad::Var<T> gamma, ad::Var<T> beta, Mode mode
     }
   }
   T* y = n.value;
-  parallel_for(0, blocks.count, [&](int64_t i) {
-    for (int64_t r = blocks.begin(i); r < blocks.end(i); ++r)
-      for (int64_t j = 0; j < c; ++j)
-        y[r * c + j] = gv[j] * ((xv[r * c + j] - mean[j]) * istd[j]) + bv[j];
-  }, detail::serial_below(rows * c));
+  parallel_for(
+      0, blocks.count,
+      [&](int64_t i) {
+        for (int64_t r = blocks.begin(i); r < blocks.end(i); ++r)
+          for (int64_t j = 0; j < c; ++j) y[r * c + j] = gv[j] * ((xv[r * c + j] - mean[j]) * istd[j]) + bv[j];
+      },
+      detail::serial_below(rows * c));
   return t.finish(id);
 }
 
-template ad::Var<float> batch_norm<float>(ad::Var<float>, ad::Var<float>, ad::Var<float>, Mode,
-                                   BatchNormStats<float>*, const BatchNormOptions&);
+template ad::Var<float> batch_norm<float>(ad::Var<float>, ad::Var<float>, ad::Var<float>, Mode, BatchNormStats<float>*,
+                                          const BatchNormOptions&);
 template ad::Var<double> batch_norm<double>(ad::Var<double>, ad::Var<double>, ad::Var<double>, Mode,
-                                    BatchNormStats<double>*, const BatchNormOptions&);
+                                            BatchNormStats<double>*, const BatchNormOptions&);
 
 }  // namespace ukmd::nn

@@ -22,8 +22,7 @@ struct BlockStats {
   // Writes the batch mean and 1/sqrt(var_biased + eps) (c values each) and applies the
   // PyTorch running-statistics update (unbiased variance) when running is non-null.
   template <class T>
-  void finish(double eps, double momentum, BatchNormStats<T>* running, T* mean_out,
-              T* istd_out) const {
+  void finish(double eps, double momentum, BatchNormStats<T>* running, T* mean_out, T* istd_out) const {
     for (int64_t j = 0; j < c; ++j) {
       double nn = 0, mm = 0, qq = 0;
       for (int64_t i = 0; i < blocks; ++i) chan_merge(nn, mm, qq, n[i], mean[i * c + j], m2[i * c + j]);
@@ -42,18 +41,17 @@ struct BlockStats {
 
 // Shared argument checks: gamma and beta [c]; running stats sized c when given.
 template <class T>
-void check_bn_args(const char* op, const ad::Shape& gamma, const ad::Shape& beta, int64_t c,
-                   Mode mode, const BatchNormStats<T>* running, int64_t rows) {
+void check_bn_args(const char* op, const ad::Shape& gamma, const ad::Shape& beta, int64_t c, Mode mode,
+                   const BatchNormStats<T>* running, int64_t rows) {
   UKMD_CHECK(gamma == ad::Shape({c}), "[nn] " << op << ": gamma must be [" << c << "], got " << gamma.str());
   UKMD_CHECK(beta == ad::Shape({c}), "[nn] " << op << ": beta must be [" << c << "], got " << beta.str());
   if (mode == Mode::kEval) UKMD_CHECK(running, "[nn] " << op << ": eval mode needs running statistics");
   if (running)
-    UKMD_CHECK(running->channels() == c && static_cast<int64_t>(running->var.size()) == c,
-               "[nn] " << op << ": running statistics have " << running->channels()
-                       << " channels, the layer has " << c);
+    UKMD_CHECK(
+        running->channels() == c && static_cast<int64_t>(running->var.size()) == c,
+        "[nn] " << op << ": running statistics have " << running->channels() << " channels, the layer has " << c);
   if (mode == Mode::kTrain)
-    UKMD_CHECK(rows > 1, "[nn] " << op << ": training needs more than 1 value per channel, got "
-                                 << rows << " rows");
+    UKMD_CHECK(rows > 1, "[nn] " << op << ": training needs more than 1 value per channel, got " << rows << " rows");
 }
 
 }  // namespace ukmd::nn::detail

@@ -63,9 +63,8 @@ Tiling make_tiling(int64_t rows, bool pool, int64_t pts) {
 
 // y = lrelu(gamma (z - mean) istd + beta): the expression batch_norm then leaky_relu uses.
 template <class T>
-void bn_lrelu_rows(const T* __restrict z, T* __restrict y, int64_t len, int64_t c,
-                   const T* __restrict gamma, const T* __restrict mean,
-                   const T* __restrict istd, const T* __restrict beta, T slope) {
+void bn_lrelu_rows(const T* __restrict z, T* __restrict y, int64_t len, int64_t c, const T* __restrict gamma,
+                   const T* __restrict mean, const T* __restrict istd, const T* __restrict beta, T slope) {
   for (int64_t r = 0; r < len; ++r) {
     const T* __restrict zr = z + r * c;
     T* __restrict yr = y + r * c;
@@ -79,9 +78,8 @@ void bn_lrelu_rows(const T* __restrict z, T* __restrict y, int64_t len, int64_t 
 
 // a1 += sum_r dh, a2 += sum_r dh xh with dh = g lrelu'(y), xh = (z - mean) istd.
 template <class T>
-void dh_sums_rows(const T* __restrict z, const T* __restrict y, const T* __restrict g,
-                  int64_t len, int64_t c, const T* __restrict mean, const T* __restrict istd,
-                  T slope, T* __restrict a1, T* __restrict a2) {
+void dh_sums_rows(const T* __restrict z, const T* __restrict y, const T* __restrict g, int64_t len, int64_t c,
+                  const T* __restrict mean, const T* __restrict istd, T slope, T* __restrict a1, T* __restrict a2) {
   for (int64_t r = 0; r < len; ++r) {
     const T* __restrict zr = z + r * c;
     const T* __restrict yr = y + r * c;
@@ -98,9 +96,9 @@ void dh_sums_rows(const T* __restrict z, const T* __restrict y, const T* __restr
 
 // dz = k (dh - m1 - xh m2), dh = g lrelu'(y).
 template <class T>
-void dz_rows(const T* __restrict z, const T* __restrict y, const T* __restrict g, T* __restrict dz,
-             int64_t len, int64_t c, const T* __restrict mean, const T* __restrict istd,
-             const T* __restrict k, const T* __restrict m1, const T* __restrict m2, T slope) {
+void dz_rows(const T* __restrict z, const T* __restrict y, const T* __restrict g, T* __restrict dz, int64_t len,
+             int64_t c, const T* __restrict mean, const T* __restrict istd, const T* __restrict k,
+             const T* __restrict m1, const T* __restrict m2, T slope) {
   for (int64_t r = 0; r < len; ++r) {
     const T* __restrict zr = z + r * c;
     const T* __restrict yr = y + r * c;
@@ -117,9 +115,8 @@ void dz_rows(const T* __restrict z, const T* __restrict y, const T* __restrict g
 
 // Pooled form, off the argmax rows (dh = 0): dz = -k (m1 + xh m2).
 template <class T>
-void dz_rows_pooled(const T* __restrict z, T* __restrict dz, int64_t len, int64_t c,
-                    const T* __restrict mean, const T* __restrict istd, const T* __restrict k,
-                    const T* __restrict m1, const T* __restrict m2) {
+void dz_rows_pooled(const T* __restrict z, T* __restrict dz, int64_t len, int64_t c, const T* __restrict mean,
+                    const T* __restrict istd, const T* __restrict k, const T* __restrict m1, const T* __restrict m2) {
   for (int64_t r = 0; r < len; ++r) {
     const T* __restrict zr = z + r * c;
     T* __restrict dr = dz + r * c;
@@ -130,8 +127,8 @@ void dz_rows_pooled(const T* __restrict z, T* __restrict dz, int64_t len, int64_
 
 // Running max and min over the rows of a tile, with the first index (m0 + r) on ties.
 template <class T>
-void extremes_rows(const T* __restrict z, int64_t len, int64_t c, int32_t m0, T* __restrict mx,
-                   int32_t* __restrict ix, T* __restrict mn, int32_t* __restrict in) {
+void extremes_rows(const T* __restrict z, int64_t len, int64_t c, int32_t m0, T* __restrict mx, int32_t* __restrict ix,
+                   T* __restrict mn, int32_t* __restrict in) {
   for (int64_t r = 0; r < len; ++r) {
     const T* __restrict zr = z + r * c;
     const int32_t m = m0 + static_cast<int32_t>(r);
@@ -197,8 +194,7 @@ void fused_backward(ad::Tape<T>& t, const ad::Node<T>& n) {
       });
     });
     for (int64_t i = 0; i < tiling.count; ++i)
-      for (int64_t j = 0; j < out; ++j)
-        s1[j] += part[2 * i * out + j], s2[j] += part[(2 * i + 1) * out + j];
+      for (int64_t j = 0; j < out; ++j) s1[j] += part[2 * i * out + j], s2[j] += part[(2 * i + 1) * out + j];
   }
   if (ng.grad)
     for (int64_t j = 0; j < out; ++j) ng.grad[j] += static_cast<T>(s2[j]);
@@ -234,8 +230,8 @@ void fused_backward(ad::Tape<T>& t, const ad::Node<T>& n) {
           if (m >= 0 && m < len) tile[m * out + j] += k[j] * dh_pool[item * out + j];
         }
       } else {
-        dz_rows(z + r0 * out, y + r0 * out, g + r0 * out, tile, len, out, mean, istd, k.data(),
-                m1.data(), m2.data(), slope);
+        dz_rows(z + r0 * out, y + r0 * out, g + r0 * out, tile, len, out, mean, istd, k.data(), m1.data(), m2.data(),
+                slope);
       }
       CMapMat<T> G(tile, len, out);
       if (nx.grad) {
@@ -245,10 +241,8 @@ void fused_backward(ad::Tape<T>& t, const ad::Node<T>& n) {
       if (dw_part) {
         MapMat<T> dW(dw_part + i * out * in, out, in);
         CMapMat<T> X(nx.value + r0 * in, len, in);
-        if (first)
-          dW.noalias() = G.transpose() * X;
-        else
-          dW.noalias() += G.transpose() * X;
+        if (first) dW.noalias() = G.transpose() * X;
+        else dW.noalias() += G.transpose() * X;
       }
       if (db_part) {
         T* db = db_part + i * out;
@@ -260,33 +254,33 @@ void fused_backward(ad::Tape<T>& t, const ad::Node<T>& n) {
   });
   // Combine the block partials in block order (each element has one writer).
   if (dw_part)
-    parallel_for(0, out, [&](int64_t o) {
-      T* dst = nw.grad + o * in;
-      for (int64_t i = 0; i < tiling.count; ++i) {
-        const T* src = dw_part + (i * out + o) * in;
-        for (int64_t q = 0; q < in; ++q) dst[q] += src[q];
-      }
-    }, detail::serial_below(tiling.count * out * in));
+    parallel_for(
+        0, out,
+        [&](int64_t o) {
+          T* dst = nw.grad + o * in;
+          for (int64_t i = 0; i < tiling.count; ++i) {
+            const T* src = dw_part + (i * out + o) * in;
+            for (int64_t q = 0; q < in; ++q) dst[q] += src[q];
+          }
+        },
+        detail::serial_below(tiling.count * out * in));
   if (db_part)
     for (int64_t i = 0; i < tiling.count; ++i)
       for (int64_t j = 0; j < out; ++j) nb.grad[j] += db_part[i * out + j];
 }
 
 template <class T>
-ad::Var<T> fused_impl(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma,
-                      ad::Var<T> beta, Mode mode, BatchNormStats<T>* running, double slope,
-                      const BatchNormOptions& opt, bool pool) {
+ad::Var<T> fused_impl(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma, ad::Var<T> beta, Mode mode,
+                      BatchNormStats<T>* running, double slope, const BatchNormOptions& opt, bool pool) {
   const char* op = pool ? "dense_bn_lrelu_max" : "dense_bn_lrelu";
   ad::Tape<T>& t = ad::tape_of<T>(op, {x, W, b, gamma, beta});
   const ad::Shape& xs = x.shape();
   const ad::Shape& ws = W.shape();
-  if (pool)
-    UKMD_CHECK(xs.rank == 3 && xs[1] >= 1, "[nn] " << op << ": x must be [b, n, in], got " << xs.str());
-  else
-    UKMD_CHECK(xs.rank >= 2, "[nn] " << op << ": x must be [..., in] with rank >= 2, got " << xs.str());
+  if (pool) UKMD_CHECK(xs.rank == 3 && xs[1] >= 1, "[nn] " << op << ": x must be [b, n, in], got " << xs.str());
+  else UKMD_CHECK(xs.rank >= 2, "[nn] " << op << ": x must be [..., in] with rank >= 2, got " << xs.str());
   UKMD_CHECK(ws.rank == 2, "[nn] " << op << ": W must be [out, in], got " << ws.str());
-  UKMD_CHECK_EQ(xs[-1], ws[1], "[nn] " << op << ": x " << xs.str() << " and W " << ws.str()
-                                       << " disagree on the input width");
+  UKMD_CHECK_EQ(xs[-1], ws[1],
+                "[nn] " << op << ": x " << xs.str() << " and W " << ws.str() << " disagree on the input width");
   const int64_t out = ws[0], in = ws[1];
   const int64_t rows = xs.numel() / in;
   UKMD_CHECK(b.shape() == ad::Shape({out}), "[nn] " << op << ": b must be [" << out << "], got " << b.shape().str());
@@ -294,10 +288,8 @@ ad::Var<T> fused_impl(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma
   UKMD_CHECK(slope >= 0, "[nn] " << op << ": slope must be >= 0, got " << slope);
 
   ad::Shape ys = xs;
-  if (pool)
-    ys = ad::Shape({xs[0], out});
-  else
-    ys.dims[ys.rank - 1] = out;
+  if (pool) ys = ad::Shape({xs[0], out});
+  else ys.dims[ys.rank - 1] = out;
   const uint32_t id = t.add_node(op, ys, {x, W, b, gamma, beta}, &fused_backward<T>);
   ad::Node<T>& n = t.node(id);
   const int64_t pts = pool ? xs[1] : 0;
@@ -344,9 +336,8 @@ ad::Var<T> fused_impl(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma
                                  scratch.data() + 3 * out * i);
       if (pool) {
         const int64_t item = r0 / pts;
-        extremes_rows(z + r0 * out, len, out, static_cast<int32_t>(r0 - item * pts),
-                      zmax.data() + item * out, imax.data() + item * out,
-                      zmin.data() + item * out, imin.data() + item * out);
+        extremes_rows(z + r0 * out, len, out, static_cast<int32_t>(r0 - item * pts), zmax.data() + item * out,
+                      imax.data() + item * out, zmin.data() + item * out, imin.data() + item * out);
       }
     });
   });
@@ -386,28 +377,23 @@ ad::Var<T> fused_impl(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma
 }  // namespace
 
 template <class T>
-ad::Var<T> dense_bn_lrelu(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma,
-                          ad::Var<T> beta, Mode mode,
-                          std::type_identity_t<BatchNormStats<T>>* running, double slope,
-                          const BatchNormOptions& opt) {
+ad::Var<T> dense_bn_lrelu(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma, ad::Var<T> beta, Mode mode,
+                          std::type_identity_t<BatchNormStats<T>>* running, double slope, const BatchNormOptions& opt) {
   return fused_impl(x, W, b, gamma, beta, mode, running, slope, opt, false);
 }
 
 template <class T>
-ad::Var<T> dense_bn_lrelu_max(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma,
-                              ad::Var<T> beta, Mode mode,
+ad::Var<T> dense_bn_lrelu_max(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma, ad::Var<T> beta, Mode mode,
                               std::type_identity_t<BatchNormStats<T>>* running, double slope,
                               const BatchNormOptions& opt) {
   return fused_impl(x, W, b, gamma, beta, mode, running, slope, opt, true);
 }
 
-#define UKMD_INSTANTIATE(T)                                                                     \
-  template ad::Var<T> dense_bn_lrelu<T>(ad::Var<T>, ad::Var<T>, ad::Var<T>, ad::Var<T>,         \
-                                        ad::Var<T>, Mode, BatchNormStats<T>*, double,           \
-                                        const BatchNormOptions&);                               \
-  template ad::Var<T> dense_bn_lrelu_max<T>(ad::Var<T>, ad::Var<T>, ad::Var<T>, ad::Var<T>,     \
-                                            ad::Var<T>, Mode, BatchNormStats<T>*, double,       \
-                                            const BatchNormOptions&);
+#define UKMD_INSTANTIATE(T)                                                                                   \
+  template ad::Var<T> dense_bn_lrelu<T>(ad::Var<T>, ad::Var<T>, ad::Var<T>, ad::Var<T>, ad::Var<T>, Mode,     \
+                                        BatchNormStats<T>*, double, const BatchNormOptions&);                 \
+  template ad::Var<T> dense_bn_lrelu_max<T>(ad::Var<T>, ad::Var<T>, ad::Var<T>, ad::Var<T>, ad::Var<T>, Mode, \
+                                            BatchNormStats<T>*, double, const BatchNormOptions&);
 UKMD_INSTANTIATE(float)
 UKMD_INSTANTIATE(double)
 #undef UKMD_INSTANTIATE

@@ -39,9 +39,7 @@ inline constexpr int64_t kSubRows = 256;
 // a parallel region costs microseconds, and a scheduler time slice when the machine is
 // oversubscribed. Passed as parallel_for's min_parallel.
 inline constexpr int64_t kParallelWork = 1 << 21;
-inline int64_t serial_below(int64_t work) {
-  return work >= kParallelWork ? 1 : std::numeric_limits<int64_t>::max();
-}
+inline int64_t serial_below(int64_t work) { return work >= kParallelWork ? 1 : std::numeric_limits<int64_t>::max(); }
 inline constexpr int64_t kMaxBlocks = 32;
 
 // f(i, worker) for every block i in [0, count), handed out one at a time from an atomic
@@ -87,8 +85,7 @@ inline RowBlocks row_blocks(int64_t rows) {
 
 // Chan et al.'s pairwise merge of (count, mean, M2) statistics: exact in exact arithmetic and
 // stable, unlike sum-of-squares minus squared mean.
-inline void chan_merge(double& n_a, double& mean_a, double& m2_a, double n_b, double mean_b,
-                       double m2_b) {
+inline void chan_merge(double& n_a, double& mean_a, double& m2_a, double n_b, double mean_b, double m2_b) {
   if (n_b == 0) return;
   const double n = n_a + n_b;
   const double delta = mean_b - mean_a;
@@ -106,8 +103,8 @@ namespace ukmd::nn::detail {
 // deviations from it are summed in T (short sums over at most kSubRows rows, vectorised over
 // channels), the merge is in double.
 template <class T>
-void accumulate_stats(const T* __restrict z, int64_t len, int64_t c, double& n,
-                      double* __restrict mean, double* __restrict m2, T* __restrict scratch) {
+void accumulate_stats(const T* __restrict z, int64_t len, int64_t c, double& n, double* __restrict mean,
+                      double* __restrict m2, T* __restrict scratch) {
   if (len <= 0) return;
   T* __restrict s = scratch;
   std::fill_n(s, c, T(0));

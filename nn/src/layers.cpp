@@ -56,8 +56,7 @@ BatchNorm1d<T>::BatchNorm1d(const std::string& layer_name, int64_t c, BatchNormO
 
 template <class T>
 ad::Var<T> BatchNorm1d<T>::operator()(ad::Tape<T>& t, ad::Var<T> x, Mode mode, bool track_grad) {
-  return batch_norm(x, use_param(t, weight, track_grad), use_param(t, bias, track_grad), mode,
-                    &running, opt);
+  return batch_norm(x, use_param(t, weight, track_grad), use_param(t, bias, track_grad), mode, &running, opt);
 }
 
 template <class T>

@@ -21,8 +21,7 @@ PointNetEncoder<T>::PointNetEncoder(const PointNetConfig& config, Rng& rng) : cf
     const std::string id = std::to_string(k + 1);
     point_.emplace_back("conv" + id, width, cfg_.point_widths[k], rng);
     width = cfg_.point_widths[k];
-    if (k + 1 < L || cfg_.variant == PointNetVariant::kCode)
-      point_bn_.emplace_back("bn" + id, width, cfg_.bn);
+    if (k + 1 < L || cfg_.variant == PointNetVariant::kCode) point_bn_.emplace_back("bn" + id, width, cfg_.bn);
   }
   for (size_t k = 0; k < cfg_.head_widths.size(); ++k) {
     const std::string id = std::to_string(k + 1);
@@ -34,8 +33,7 @@ PointNetEncoder<T>::PointNetEncoder(const PointNetConfig& config, Rng& rng) : cf
 }
 
 template <class T>
-ad::Var<T> PointNetEncoder<T>::operator()(ad::Tape<T>& t, ad::Var<T> points, Mode mode,
-                                          bool track_grad) {
+ad::Var<T> PointNetEncoder<T>::operator()(ad::Tape<T>& t, ad::Var<T> points, Mode mode, bool track_grad) {
   const ad::Shape& s = points.shape();
   UKMD_CHECK(s.rank == 3 && s[2] == cfg_.in_channels && s[1] >= 1,
              "[nn] PointNetEncoder: points must be [b, n, " << cfg_.in_channels << "], got " << s.str());
@@ -48,16 +46,13 @@ ad::Var<T> PointNetEncoder<T>::operator()(ad::Tape<T>& t, ad::Var<T> points, Mod
     if (cfg_.fused)
       return pool ? dense_bn_lrelu_max(h, W, b, gamma, beta, mode, &bn.running, cfg_.slope, bn.opt)
                   : dense_bn_lrelu(h, W, b, gamma, beta, mode, &bn.running, cfg_.slope, bn.opt);
-    ad::Var<T> y = ad::leaky_relu(
-        batch_norm(ad::linear(h, W, b), gamma, beta, mode, &bn.running, bn.opt), cfg_.slope);
+    ad::Var<T> y = ad::leaky_relu(batch_norm(ad::linear(h, W, b), gamma, beta, mode, &bn.running, bn.opt), cfg_.slope);
     return pool ? ad::max(y, 1).values : y;
   };
   for (size_t k = 0; k < L; ++k) {
     const bool last = k + 1 == L;
-    if (last && cfg_.variant == PointNetVariant::kPaper)
-      h = ad::max(point_[k](t, h, track_grad), 1).values;
-    else
-      h = layer(point_[k], point_bn_[k], last);
+    if (last && cfg_.variant == PointNetVariant::kPaper) h = ad::max(point_[k](t, h, track_grad), 1).values;
+    else h = layer(point_[k], point_bn_[k], last);
   }
   for (size_t k = 0; k < head_.size(); ++k) h = layer(head_[k], head_bn_[k], false);
   return out_(t, h, track_grad);

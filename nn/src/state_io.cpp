@@ -38,9 +38,8 @@ struct Reader {
   size_t pos = 0;
   void need(size_t n, const std::string& where) {
     if (buf.size() - pos < n)
-      fail(path, "truncated while reading " + where + " (needs " + std::to_string(n) +
-                     " bytes at offset " + std::to_string(pos) + ", file has " +
-                     std::to_string(buf.size()) + ")");
+      fail(path, "truncated while reading " + where + " (needs " + std::to_string(n) + " bytes at offset " +
+                     std::to_string(pos) + ", file has " + std::to_string(buf.size()) + ")");
   }
   template <class V>
   V get(const std::string& where) {
@@ -75,8 +74,7 @@ template <class T>
 void load_state(const std::filesystem::path& path, std::span<const StateEntry<T>> entries) {
   std::ifstream in(path, std::ios::binary);
   if (!in) fail(path, "cannot open for reading");
-  const std::vector<unsigned char> buf((std::istreambuf_iterator<char>(in)),
-                                       std::istreambuf_iterator<char>());
+  const std::vector<unsigned char> buf((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   parse_state(buf, path, entries);
 }
 
@@ -107,26 +105,24 @@ void parse_state(const std::vector<unsigned char>& buf, const std::filesystem::p
     shape.rank = static_cast<int>(rank);
     for (uint32_t d = 0; d < rank; ++d) shape.dims[d] = r.get<int64_t>(ew + " (dims)");
     if (k >= entries.size())
-      fail(path, "holds " + std::to_string(count) + " entries, the model has " +
-                     std::to_string(entries.size()) + " (first extra: '" + name + "')");
+      fail(path, "holds " + std::to_string(count) + " entries, the model has " + std::to_string(entries.size()) +
+                     " (first extra: '" + name + "')");
     const StateEntry<T>& e = entries[k];
     if (name != e.name)
       fail(path, "entry " + std::to_string(k) + " is '" + name + "', the model expects '" + e.name + "'");
     if (shape != e.shape)
-      fail(path, "entry '" + name + "' has shape " + shape.str() + " in the file, " +
-                     e.shape.str() + " in the model");
+      fail(path, "entry '" + name + "' has shape " + shape.str() + " in the file, " + e.shape.str() + " in the model");
     r.need(static_cast<size_t>(shape.numel()) * sizeof(float), ew + " (data)");
     data_at[k] = r.pos;
     r.pos += static_cast<size_t>(shape.numel()) * sizeof(float);
   }
   if (count < entries.size())
-    fail(path, "holds " + std::to_string(count) + " entries, the model has " +
-                   std::to_string(entries.size()) + " (first missing: '" + entries[count].name + "')");
+    fail(path, "holds " + std::to_string(count) + " entries, the model has " + std::to_string(entries.size()) +
+                   " (first missing: '" + entries[count].name + "')");
   const size_t hashed = r.pos;
   const uint64_t hash = r.get<uint64_t>("the checksum");
   if (hash != fnv1a(buf.data(), hashed)) fail(path, "checksum mismatch (corrupted file)");
-  if (r.pos != buf.size())
-    fail(path, std::to_string(buf.size() - r.pos) + " trailing bytes after the checksum");
+  if (r.pos != buf.size()) fail(path, std::to_string(buf.size() - r.pos) + " trailing bytes after the checksum");
   for (size_t k = 0; k < entries.size(); ++k)
     for (int64_t i = 0; i < entries[k].shape.numel(); ++i) {
       float v;

@@ -18,11 +18,11 @@ TEST_CASE("every autodiff op passes its gradient check in double") {
   REQUIRE(!test::grad_cases().empty());
   for (const test::GradCase& c : test::grad_cases()) {
     const ad::GradCheckResult r = ad::grad_check(c.f, c.inputs, c.opt);
-    CHECK_MESSAGE(r.ok, c.name << ": " << r.message << " (checked " << r.checked << ", skipped "
-                               << r.skipped << ")");
+    CHECK_MESSAGE(r.ok, c.name << ": " << r.message << " (checked " << r.checked << ", skipped " << r.skipped << ")");
     seen.insert(r.ops.begin(), r.ops.end());
   }
-  for (const char* op : ad::kOpNames) CHECK_MESSAGE(seen.count(op) == 1, "op without a gradient check: " << std::string(op));
+  for (const char* op : ad::kOpNames)
+    CHECK_MESSAGE(seen.count(op) == 1, "op without a gradient check: " << std::string(op));
 }
 
 TEST_CASE("OPS.md, the op reference, lists exactly the ops of kOpNames") {
@@ -53,9 +53,7 @@ TEST_CASE("the harness catches a wrong gradient") {
 }
 
 TEST_CASE("kinks are skipped, not failed") {
-  ad::GradFunction f = [](ad::Tape<double>&, std::span<const ad::Var<double>> x) {
-    return ad::abs(x[0]);
-  };
+  ad::GradFunction f = [](ad::Tape<double>&, std::span<const ad::Var<double>> x) { return ad::abs(x[0]); };
   ad::GradInput in{{3}, {0.0, 0.5, -0.5}, true};
   const ad::GradCheckResult r = ad::grad_check(f, {in});
   CHECK(r.ok);

@@ -29,10 +29,8 @@ void run_steps(ad::Parameter<T>& x, Opt& opt, int steps) {
 TEST_CASE("Adam follows PyTorch's trajectory (figures recorded from torch.optim.Adam, lr 0.1)") {
   // Recorded with torch 1.13 in float64: x after steps 1, 5 and 10.
   const double after1[4] = {0.900000000625, -1.90000000011905, 0.400000000208333, 2.9000000000625};
-  const double after5[4] = {0.511504284700446, -1.50277455404233, 0.0115042824699862,
-                            2.50295578032153};
-  const double after10[4] = {0.117298130541268, -1.02293452631324, -0.382701873168842,
-                             2.02458683583974};
+  const double after5[4] = {0.511504284700446, -1.50277455404233, 0.0115042824699862, 2.50295578032153};
+  const double after10[4] = {0.117298130541268, -1.02293452631324, -0.382701873168842, 2.02458683583974};
   auto check = [](const ad::Parameter<double>& p, const double* ref) {
     for (int i = 0; i < 4; ++i) CHECK(p.value[i] == doctest::Approx(ref[i]).epsilon(1e-12));
   };
@@ -74,8 +72,7 @@ TEST_CASE("parameter groups keep their own learning rates, large vectors split o
   b.grad = {1.0f, 1.0f, 1.0f};
   ad::Adam<float> opt({{{&a}, 0.1}, {{&b}, 0.01}});
   opt.step();
-  for (int64_t i = 0; i < n; i += 9973)
-    CHECK(a.value[i] == doctest::Approx((i % 2) ? 0.9f : 1.1f).epsilon(1e-6));
+  for (int64_t i = 0; i < n; i += 9973) CHECK(a.value[i] == doctest::Approx((i % 2) ? 0.9f : 1.1f).epsilon(1e-6));
   CHECK(b.value[0] == doctest::Approx(0.99f).epsilon(1e-6));
 }
 

@@ -32,8 +32,8 @@ int main() {
     tape.backward(ad::square(resid), ones.data());  // mean squared residual
     opt.step();
   }
-  std::printf("centre (%.3f, %.3f) radius %.3f; truth (%.3f, %.3f) %.3f\n", centre_x.value[0],
-              centre_y.value[0], radius.value[0], cx, cy, r);
+  std::printf("centre (%.3f, %.3f) radius %.3f; truth (%.3f, %.3f) %.3f\n", centre_x.value[0], centre_y.value[0],
+              radius.value[0], cx, cy, r);
   const bool ok = std::abs(centre_x.value[0] - cx) < 0.02 && std::abs(centre_y.value[0] - cy) < 0.02 &&
                   std::abs(radius.value[0] - r) < 0.02;
   return ok ? 0 : 1;

@@ -33,13 +33,13 @@ ukmd::Mesh box_mesh(float a, float b, float c) {
 int main() {
   using namespace ukmd;
   Rng rng(7);
-  Mesh mesh = box_mesh(0.5f, 0.3f, 0.2f);          // allocated here, read there
-  Points P = sample_surface(mesh, 500, rng);        // allocated there, resized and freed here
+  Mesh mesh = box_mesh(0.5f, 0.3f, 0.2f);     // allocated here, read there
+  Points P = sample_surface(mesh, 500, rng);  // allocated there, resized and freed here
   const Box box = min_volume_box(P);
   P.conservativeResize(P.rows() + 100, 3);
   P.bottomRows(100).setZero();
   P.conservativeResize(500, 3);
-  ChamferResult self = chamfer(P, P);               // vectors allocated there, freed here
+  ChamferResult self = chamfer(P, P);  // vectors allocated there, freed here
   std::printf("box half-extents (%.3f, %.3f, %.3f), self-chamfer %g\n", box.z.x(), box.z.y(), box.z.z(),
               double(self.value[0]));
   if (self.value[0] != 0.0f) return 1;
@@ -70,7 +70,7 @@ int main() {
   const Eigen::Quaternionf qf(q.value[0], q.value[1], q.value[2], q.value[3]);
   const Eigen::Matrix3f Rf = qf.normalized().toRotationMatrix();
   const double err = Eigen::AngleAxisf(Rf * R.transpose()).angle() * 180.0 / 3.141592653589793;
-  std::printf("rigid registration: rotation error %.5f degrees, translation (%.4f, %.4f, %.4f)\n", err,
-              tr.value[0], tr.value[1], tr.value[2]);
+  std::printf("rigid registration: rotation error %.5f degrees, translation (%.4f, %.4f, %.4f)\n", err, tr.value[0],
+              tr.value[1], tr.value[2]);
   return err < 0.01 ? 0 : 1;
 }

@@ -30,8 +30,7 @@ ukmd::Mesh sampling_mesh(const Box& box) {
   m.V = ukmd::box_corners(box);
   m.F.resize(12, 3);
   // Corner k has bit a set when it is on the + side of axis a.
-  m.F << 0, 2, 3, 0, 3, 1,  4, 5, 7, 4, 7, 6,  0, 1, 5, 0, 5, 4,
-         2, 6, 7, 2, 7, 3,  0, 4, 6, 0, 6, 2,  1, 3, 7, 1, 7, 5;
+  m.F << 0, 2, 3, 0, 3, 1, 4, 5, 7, 4, 7, 6, 0, 1, 5, 0, 5, 4, 2, 6, 7, 2, 7, 3, 0, 4, 6, 0, 6, 2, 1, 3, 7, 1, 7, 5;
   return m;
 }
 
@@ -220,7 +219,8 @@ TEST_CASE("degenerate clouds fall back to PCA without crashing") {
   ukmd::Rng rng(3);
   const ukmd::Mat3f Rot = random_rotation(rng);
   Points flat(200, 3), line(50, 3);
-  for (int i = 0; i < 200; ++i) flat.row(i) = (Rot * Vec3f{float(rng.uniform(-1, 1)), float(rng.uniform(-0.5, 0.5)), 0}).transpose();
+  for (int i = 0; i < 200; ++i)
+    flat.row(i) = (Rot * Vec3f{float(rng.uniform(-1, 1)), float(rng.uniform(-0.5, 0.5)), 0}).transpose();
   for (int i = 0; i < 50; ++i) line.row(i) = (Rot * Vec3f(float(rng.uniform(-1, 1)), 0, 0)).transpose();
   Points one(1, 3), two(2, 3), three(3, 3), dup(10, 3);
   one << 1, 2, 3;
@@ -232,9 +232,9 @@ TEST_CASE("degenerate clouds fall back to PCA without crashing") {
     for (const Box& b : {ukmd::min_volume_box(*X), ukmd::y_aligned_box(*X), ukmd::pca_box(*X)}) check_frame(b);
   }
   const Box bf = ukmd::min_volume_box(flat);
-  CHECK(bf.z[0] == ukmd::kMinHalfExtent);                    // the plane normal, clamped
+  CHECK(bf.z[0] == ukmd::kMinHalfExtent);  // the plane normal, clamped
   CHECK(std::abs(bf.R.col(0).dot(Rot.col(2))) > 0.999f);
-  CHECK(std::abs(bf.R.col(2).dot(Rot.col(0))) > 0.99f);     // longest along the long side
+  CHECK(std::abs(bf.R.col(2).dot(Rot.col(0))) > 0.99f);  // longest along the long side
   const Box pb = ukmd::pca_box(one);
   CHECK(pb.c == Vec3f(1, 2, 3));
   CHECK(pb.z == Vec3f::Constant(ukmd::kMinHalfExtent));
@@ -251,7 +251,8 @@ TEST_CASE("degenerate clouds fall back to PCA without crashing") {
 TEST_CASE("pca_box: mean centre, ascending extents") {
   ukmd::Rng rng(4);
   Points X(2000, 3);
-  for (int i = 0; i < X.rows(); ++i) X.row(i) << float(0.1 * rng.normal()), float(3 * rng.normal()), float(rng.normal());
+  for (int i = 0; i < X.rows(); ++i)
+    X.row(i) << float(0.1 * rng.normal()), float(3 * rng.normal()), float(rng.normal());
   const Box b = ukmd::pca_box(X);
   check_frame(b);
   CHECK((b.c - X.colwise().mean().transpose()).norm() < 1e-5f);

@@ -37,7 +37,7 @@ Mesh triangle_soup(ukmd::Rng& rng, int nf) {
       m.F(f, k) = 3 * f + k;
     }
     if (f % 50 == 0) m.V.row(3 * f + 2) = 0.5f * (m.V.row(3 * f) + m.V.row(3 * f + 1));  // collinear
-    if (f % 77 == 0) m.V.row(3 * f + 1) = m.V.row(3 * f + 2) = m.V.row(3 * f);        // a point
+    if (f % 77 == 0) m.V.row(3 * f + 1) = m.V.row(3 * f + 2) = m.V.row(3 * f);           // a point
   }
   return m;
 }
@@ -132,9 +132,11 @@ TEST_CASE("mesh_distance: gap, edge-edge, piercing, touching") {
   const ukmd::EmbreeDevice device;
   Mesh a = unit_cube(), b = unit_cube();
   b.V.col(0).array() += 1.5f;
-  CHECK(ukmd::mesh_distance(ukmd::TriangleBvh(device, a), ukmd::TriangleBvh(device, b)).sq_dist == doctest::Approx(0.25));
+  CHECK(ukmd::mesh_distance(ukmd::TriangleBvh(device, a), ukmd::TriangleBvh(device, b)).sq_dist ==
+        doctest::Approx(0.25));
   b.V.col(0).array() -= 0.5f;  // faces touch
-  CHECK(ukmd::mesh_distance(ukmd::TriangleBvh(device, a), ukmd::TriangleBvh(device, b)).sq_dist == doctest::Approx(0.0));
+  CHECK(ukmd::mesh_distance(ukmd::TriangleBvh(device, a), ukmd::TriangleBvh(device, b)).sq_dist ==
+        doctest::Approx(0.0));
   // Only the interiors of two edges attain the minimum (1, at (0,0,0)-(0,0,1)).
   const Mesh ea = ukmd::parse_obj("v -1 0 0\nv 1 0 0\nv 0 -1 -1\nf 1 2 3\n");
   const Mesh eb = ukmd::parse_obj("v 0 -1 1\nv 0 1 1\nv 1 0 2\nf 1 2 3\n");
@@ -159,8 +161,10 @@ TEST_CASE("mesh_distance is bracketed by dense surface samples on rotated cubes"
     const Eigen::Quaternionf q{float(rng.normal()), float(rng.normal()), float(rng.normal()), float(rng.normal())};
     const ukmd::Mat3f R = q.normalized().toRotationMatrix();
     const Vec3f t{float(rng.uniform(1.6, 2.2)), float(rng.uniform(-0.5, 0.5)), float(rng.uniform(-0.5, 0.5))};
-    for (int i = 0; i < b.V.rows(); ++i) b.V.row(i) = (R * (b.V.row(i).transpose() - Vec3f::Constant(0.5f)) + t).transpose();
-    const float exact = std::sqrt(ukmd::mesh_distance(ukmd::TriangleBvh(device, a), ukmd::TriangleBvh(device, b)).sq_dist);
+    for (int i = 0; i < b.V.rows(); ++i)
+      b.V.row(i) = (R * (b.V.row(i).transpose() - Vec3f::Constant(0.5f)) + t).transpose();
+    const float exact =
+        std::sqrt(ukmd::mesh_distance(ukmd::TriangleBvh(device, a), ukmd::TriangleBvh(device, b)).sq_dist);
     const Points sa = ukmd::sample_surface(a, 20000, rng), sb = ukmd::sample_surface(b, 20000, rng);
     const ukmd::KdTree tree(sb);
     Eigen::VectorXi idx;

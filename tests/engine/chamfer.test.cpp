@@ -40,8 +40,8 @@ std::vector<ChamferOptions> all_paths() {
 
 // Our nearest index must be the oracle's, or a neighbour at the same distance (a tie up to
 // float rounding of the candidate metric).
-void check_nn(const PointsD& Q, const PointsD& T, const std::vector<int32_t>& ours,
-              const std::vector<int32_t>& oracle, double tol_abs) {
+void check_nn(const PointsD& Q, const PointsD& T, const std::vector<int32_t>& ours, const std::vector<int32_t>& oracle,
+              double tol_abs) {
   for (size_t i = 0; i < ours.size(); ++i) {
     if (ours[i] == oracle[i]) continue;
     const auto qi = static_cast<Eigen::Index>(i);
@@ -52,8 +52,7 @@ void check_nn(const PointsD& Q, const PointsD& T, const std::vector<int32_t>& ou
   }
 }
 
-void check_against_oracle(const Points& X, const Points& Y, const ChamferOptions& opt,
-                          double rel = 1e-5) {
+void check_against_oracle(const Points& X, const Points& Y, const ChamferOptions& opt, double rel = 1e-5) {
   const PointsD Xd = X.cast<double>(), Yd = Y.cast<double>();
   std::vector<int32_t> xnn, ynn;
   const double ref = ukmd::chamfer_reference<double>(Xd, Yd, &xnn, &ynn);
@@ -69,16 +68,15 @@ void check_against_oracle(const Points& X, const Points& Y, const ChamferOptions
   check_nn(Yd, Xd, r.y_nn, ynn, tie);
   for (Eigen::Index i = 0; i < X.rows(); ++i)
     CHECK(r.x_sq_dist[static_cast<size_t>(i)] ==
-          doctest::Approx((Xd.row(i) - Yd.row(r.x_nn[static_cast<size_t>(i)])).squaredNorm())
-              .epsilon(1e-6));
+          doctest::Approx((Xd.row(i) - Yd.row(r.x_nn[static_cast<size_t>(i)])).squaredNorm()).epsilon(1e-6));
 }
 
 }  // namespace
 
 TEST_CASE("chamfer matches a double brute-force oracle on random clouds, every path") {
   ukmd::Rng rng(11);
-  const std::vector<std::pair<int64_t, int64_t>> sizes = {
-      {1, 1}, {1, 7}, {3, 17}, {16, 16}, {33, 5}, {100, 257}, {1000, 999}, {1, 3000}, {2049, 31}};
+  const std::vector<std::pair<int64_t, int64_t>> sizes = {{1, 1},     {1, 7},      {3, 17},   {16, 16},  {33, 5},
+                                                          {100, 257}, {1000, 999}, {1, 3000}, {2049, 31}};
   for (const auto& [nx, ny] : sizes) {
     const Points X = random_cloud(rng, nx), Y = random_cloud(rng, ny);
     for (const ChamferOptions& o : all_paths()) check_against_oracle(X, Y, o);
@@ -153,7 +151,8 @@ TEST_CASE("chamfer batch equals per-pair calls and is identical for 1 and 2 thre
       const Points Xp = X.middleRows(xo[p], nx[p]), Yp = Y.middleRows(yo[p], ny[p]);
       const auto s = ukmd::chamfer(Xp, Yp, o);
       CHECK(s.value[0] == r2.value[p]);
-      for (int64_t i = 0; i < nx[p]; ++i) CHECK(s.x_nn[static_cast<size_t>(i)] == r2.x_nn[static_cast<size_t>(xo[p] + i)]);
+      for (int64_t i = 0; i < nx[p]; ++i)
+        CHECK(s.x_nn[static_cast<size_t>(i)] == r2.x_nn[static_cast<size_t>(xo[p] + i)]);
     }
   }
   ukmd::set_num_threads(saved);
@@ -201,12 +200,14 @@ TEST_CASE("chamfer backward equals the double reference and central differences"
     const int d = static_cast<int>(rng.below(3));
     PointsD Xp = Xd, Xm = Xd;
     Xp(i, d) += h, Xm(i, d) -= h;
-    const double fd = 0.7 * (ukmd::chamfer_reference<double>(Xp, Yd) - ukmd::chamfer_reference<double>(Xm, Yd)) / (2 * h);
+    const double fd =
+        0.7 * (ukmd::chamfer_reference<double>(Xp, Yd) - ukmd::chamfer_reference<double>(Xm, Yd)) / (2 * h);
     CAPTURE(i);
     CHECK(gX(i, d) == doctest::Approx(fd).epsilon(1e-6));
     PointsD Yp = Yd, Ym = Yd;
     Yp(i, d) += h, Ym(i, d) -= h;
-    const double fy = 0.7 * (ukmd::chamfer_reference<double>(Xd, Yp) - ukmd::chamfer_reference<double>(Xd, Ym)) / (2 * h);
+    const double fy =
+        0.7 * (ukmd::chamfer_reference<double>(Xd, Yp) - ukmd::chamfer_reference<double>(Xd, Ym)) / (2 * h);
     CHECK(gY(i, d) == doctest::Approx(fy).epsilon(1e-6));
   }
 }
@@ -347,6 +348,6 @@ TEST_CASE("chamfer_scatter and chamfer_affine: the double reference gradient and
   ukmd::chamfer_affine<double>(P.data(), X.data(), X.rows(), Y.data(), Y.rows(), xnn.data(), ynn.data(), weight, dA1,
                                db1);
   CHECK(dA[4] == doctest::Approx(2 * dA1[4]));
-  CHECK(ukmd::chamfer_affine<double>(P.data(), X.data(), X.rows(), Y.data(), Y.rows(), xnn.data(), ynn.data(),
-                                     weight, nullptr, nullptr) == v);
+  CHECK(ukmd::chamfer_affine<double>(P.data(), X.data(), X.rows(), Y.data(), Y.rows(), xnn.data(), ynn.data(), weight,
+                                     nullptr, nullptr) == v);
 }

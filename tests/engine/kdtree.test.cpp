@@ -78,7 +78,8 @@ TEST_CASE("KdTree batch and concurrent queries equal serial ones") {
   Eigen::VectorXf sqd;
   tree.nearest(Q, idx, sqd);
   std::vector<int> counts(size_t(Q.rows()));
-  ukmd::parallel_for(0, Q.rows(), [&](int64_t i) { counts[size_t(i)] = int(tree.radius(Q.row(i).transpose(), 0.2f).size()); });
+  ukmd::parallel_for(0, Q.rows(),
+                     [&](int64_t i) { counts[size_t(i)] = int(tree.radius(Q.row(i).transpose(), 0.2f).size()); });
   for (int i = 0; i < Q.rows(); ++i) {
     const ukmd::Neighbor nb = tree.nearest(Q.row(i).transpose());
     CHECK(idx[i] == nb.index);

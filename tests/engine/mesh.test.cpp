@@ -40,15 +40,15 @@ TEST_CASE("parse_obj reads every face-corner form, polygons, relative indices, i
       "usemtl red\n"
       "s off\n"
       "v 0 0 0\r\n"
-      "v 1 0 0 1.0\n"           // optional w
-      "v 1 1 0 0.5 0.5 0.5\n"   // vertex colour
+      "v 1 0 0 1.0\n"          // optional w
+      "v 1 1 0 0.5 0.5 0.5\n"  // vertex colour
       "v +0 1e0 -0.0  # trailing comment\n"
       "vt 0 0\nvt 1 0\nvn 0 0 1\n"
       "f 1 2 3\n"
       "f 1/1 3/2 4/1\n"
       "f 1//1 2//1 3//1\n"
       "f 1/1/1 3/2/1 4/2/1\n"
-      "f -4 -3 -2 -1\n"         // a quad of relative indices: two triangles
+      "f -4 -3 -2 -1\n"  // a quad of relative indices: two triangles
       "l 1 2\n";
   const Mesh m = ukmd::parse_obj(text);
   REQUIRE(m.V.rows() == 4);
@@ -71,18 +71,18 @@ TEST_CASE("parse_obj accepts forward references and an empty file") {
 
 TEST_CASE("bad OBJ input throws InputError naming the file and line") {
   const std::string v3 = "v 0 0 0\nv 1 0 0\nv 0 1 0\n";
-  CHECK(obj_error(v3 + "f 1 2 4\n").find("t.obj:4:") == 0);             // out of range
-  CHECK(obj_error("f 1 2 9\n" + v3).find("t.obj:1:") == 0);             // forward, never defined
-  CHECK(obj_error(v3 + "f 0 1 2\n").find("t.obj:4:") == 0);             // index 0
-  CHECK(obj_error(v3 + "f -1 -2 -4\n").find("t.obj:4:") == 0);          // relative too far back
-  CHECK(obj_error(v3 + "f 1 2\n").find("t.obj:4:") == 0);               // < 3 corners
-  CHECK(obj_error(v3 + "f 1 2 x\n").find("t.obj:4:") == 0);             // malformed index
-  CHECK(obj_error(v3 + "f 1/a 2 3\n").find("t.obj:4:") == 0);           // malformed vt
-  CHECK(obj_error("v 0 0 0\nv 1 nan 0\n").find("t.obj:2:") == 0);      // NaN
+  CHECK(obj_error(v3 + "f 1 2 4\n").find("t.obj:4:") == 0);        // out of range
+  CHECK(obj_error("f 1 2 9\n" + v3).find("t.obj:1:") == 0);        // forward, never defined
+  CHECK(obj_error(v3 + "f 0 1 2\n").find("t.obj:4:") == 0);        // index 0
+  CHECK(obj_error(v3 + "f -1 -2 -4\n").find("t.obj:4:") == 0);     // relative too far back
+  CHECK(obj_error(v3 + "f 1 2\n").find("t.obj:4:") == 0);          // < 3 corners
+  CHECK(obj_error(v3 + "f 1 2 x\n").find("t.obj:4:") == 0);        // malformed index
+  CHECK(obj_error(v3 + "f 1/a 2 3\n").find("t.obj:4:") == 0);      // malformed vt
+  CHECK(obj_error("v 0 0 0\nv 1 nan 0\n").find("t.obj:2:") == 0);  // NaN
   CHECK(obj_error("v 0 0 0\nv 1 inf 0\n").find("non-finite") != std::string::npos);
-  CHECK(obj_error("v 0 0 1e999\n").find("t.obj:1:") == 0);             // overflows float
+  CHECK(obj_error("v 0 0 1e999\n").find("t.obj:1:") == 0);  // overflows float
   CHECK(obj_error("v 0 0 1.0abc\n").find("malformed number") != std::string::npos);
-  CHECK(obj_error("v 0 0\n").find("t.obj:1:") == 0);                   // too few coordinates
+  CHECK(obj_error("v 0 0\n").find("t.obj:1:") == 0);  // too few coordinates
   CHECK(obj_error(v3 + "f 1 2 3\n") == "");
   try {
     (void)ukmd::read_obj("/nonexistent/dir/missing.obj");

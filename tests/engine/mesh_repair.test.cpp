@@ -145,7 +145,8 @@ TEST_CASE("solid_mass: a box mesh against the closed form, moved and rotated, co
   // a rotated box: the inertia rotates as R I R^T
   const Eigen::Matrix3d R = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
   Mesh rm = m;
-  for (Eigen::Index i = 0; i < rm.V.rows(); ++i) rm.V.row(i) = (R * rm.V.row(i).cast<double>().transpose()).cast<float>().transpose();
+  for (Eigen::Index i = 0; i < rm.V.rows(); ++i)
+    rm.V.row(i) = (R * rm.V.row(i).cast<double>().transpose()).cast<float>().transpose();
   const ukmd::MassProperties pr = ukmd::solid_mass(rm, 3.0);
   CHECK(pr.mass == doctest::Approx(mass).epsilon(1e-5));
   CHECK((pr.inertia - R * p.inertia * R.transpose()).norm() < 1e-4);

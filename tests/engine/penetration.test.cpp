@@ -268,7 +268,9 @@ TEST_CASE("swept contact detachment (hinge) and gradients") {
     const int i = int(rng.below(25)), d = int(rng.below(3));
     PD Cp = Cb, Cm2 = Cb;
     Cp(i, d) += h, Cm2(i, d) -= h;
-    const double fd = (ukmd::swept_contact_detach(p.X, Cp, p.motion, o) - ukmd::swept_contact_detach(p.X, Cm2, p.motion, o)) / (2 * h);
+    const double fd =
+        (ukmd::swept_contact_detach(p.X, Cp, p.motion, o) - ukmd::swept_contact_detach(p.X, Cm2, p.motion, o)) /
+        (2 * h);
     CHECK(dCb(i, d) == doctest::Approx(fd).epsilon(1e-6).scale(1e-3));
   }
 }
@@ -297,7 +299,9 @@ TEST_CASE("mean of the k smallest equals a full sort by (value, index), with man
     for (int64_t k : {int64_t{1}, int64_t{10}, int64_t{50}, int64_t{n}}) {
       std::vector<int32_t> order(static_cast<size_t>(n));
       std::iota(order.begin(), order.end(), 0);
-      std::sort(order.begin(), order.end(), [&](int32_t a, int32_t b) { return v[size_t(a)] < v[size_t(b)] || (v[size_t(a)] == v[size_t(b)] && a < b); });
+      std::sort(order.begin(), order.end(), [&](int32_t a, int32_t b) {
+        return v[size_t(a)] < v[size_t(b)] || (v[size_t(a)] == v[size_t(b)] && a < b);
+      });
       order.resize(size_t(std::min<int64_t>(k, n)));
       float sum = 0;
       for (int32_t i : order) sum += v[size_t(i)];
@@ -335,7 +339,8 @@ TEST_CASE("swept collision batch equals per-joint calls, for 1 and 2 threads") {
     const Problem p = random_problem(rng, j % 2 ? MotionType::kTranslation : MotionType::kRotation, 50 + 10 * j);
     clouds.push_back(p.X.cast<float>());
     boxes.emplace_back(p.box.R.cast<float>(), p.box.c.cast<float>(), p.box.z.cast<float>());
-    motions.push_back({p.motion.type, p.motion.axis.cast<float>(), p.motion.pivot.cast<float>(), float(p.motion.amount)});
+    motions.push_back(
+        {p.motion.type, p.motion.axis.cast<float>(), p.motion.pivot.cast<float>(), float(p.motion.amount)});
     off.push_back(off.back() + p.X.rows());
   }
   ukmd::Points X(off.back(), 3);
@@ -347,7 +352,8 @@ TEST_CASE("swept collision batch equals per-joint calls, for 1 and 2 threads") {
   std::vector<ukmd::Points> dXs(2, ukmd::Points::Zero(X.rows(), 3));
   for (int t = 1; t <= 2; ++t) {
     ukmd::set_num_threads(t);
-    ukmd::swept_collision_batch(X, off, boxes, motions, o, vals[size_t(t - 1)], grads[size_t(t - 1)], &dXs[size_t(t - 1)]);
+    ukmd::swept_collision_batch(X, off, boxes, motions, o, vals[size_t(t - 1)], grads[size_t(t - 1)],
+                                &dXs[size_t(t - 1)]);
   }
   ukmd::set_num_threads(saved);
   CHECK(vals[0] == vals[1]);
@@ -355,7 +361,8 @@ TEST_CASE("swept collision batch equals per-joint calls, for 1 and 2 threads") {
   for (int j = 0; j < nj; ++j) {
     MotionGrad<float> g;
     ukmd::PointsT<float> dX = ukmd::PointsT<float>::Zero(clouds[size_t(j)].rows(), 3);
-    CHECK(ukmd::swept_collision(clouds[size_t(j)], boxes[size_t(j)], motions[size_t(j)], o, &g, &dX) == vals[1][size_t(j)]);
+    CHECK(ukmd::swept_collision(clouds[size_t(j)], boxes[size_t(j)], motions[size_t(j)], o, &g, &dX) ==
+          vals[1][size_t(j)]);
     CHECK(g.axis == grads[1][size_t(j)].axis);
     CHECK(g.amount == grads[1][size_t(j)].amount);
     CHECK(dX == dXs[1].middleRows(off[size_t(j)], dX.rows()));
@@ -366,7 +373,8 @@ TEST_CASE("box_penetration (one pose, u = A x + b): a plain twin, the threshold,
   ukmd::Rng rng(31);
   const int n = 200;
   std::vector<double> xs(n), ys(n), zs(n);
-  for (int i = 0; i < n; ++i) xs[size_t(i)] = rng.uniform(-1, 1), ys[size_t(i)] = rng.uniform(-1, 1), zs[size_t(i)] = rng.uniform(-1, 1);
+  for (int i = 0; i < n; ++i)
+    xs[size_t(i)] = rng.uniform(-1, 1), ys[size_t(i)] = rng.uniform(-1, 1), zs[size_t(i)] = rng.uniform(-1, 1);
   Mat3 A = random_rotation(rng);
   A(0, 1) += 0.2;  // any affine map, not only a rotation
   const Vec3 b(0.1, -0.05, 0.2), z(0.6, 0.45, 0.7);

@@ -29,8 +29,7 @@ Mesh box_mesh(const Vec3f& lo, const Vec3f& hi) { return ukmd::box_mesh(ukmd::aa
 struct Fixture {
   SceneMesh body{box_mesh({-0.5f, -0.5f, -0.3f}, {0.5f, 0.5f, 0.3f}), ukmd::kColorStatic};
   SceneMesh door{box_mesh({-0.5f, -0.5f, 0.32f}, {0.5f, 0.5f, 0.36f}), ukmd::kColorMoving};
-  ukmd::Articulation hinge{ukmd::Articulation::Kind::kRotation, Vec3f::UnitY(), Vec3f(-0.5f, 0.0f, 0.36f), -1.2f,
-                           0.0f};
+  ukmd::Articulation hinge{ukmd::Articulation::Kind::kRotation, Vec3f::UnitY(), Vec3f(-0.5f, 0.0f, 0.36f), -1.2f, 0.0f};
 };
 
 bool is_orange(const uint8_t* p) { return p[0] > 120 && p[0] > p[1] + 40 && p[1] > p[2] + 30; }
@@ -49,15 +48,15 @@ TEST_CASE("render: colours land where the geometry projects") {
   Fixture fx;
   const int W = 128, H = 128;
   const Vec3f axis_top(-0.5f, 0.62f, 0.36f);  // above the door: the axis arrow sticks out there
-  std::vector<SceneMesh> scene = {fx.body, fx.door,
-                                  {ukmd::cylinder_mesh(Vec3f(-0.5f, -0.7f, 0.36f), Vec3f(-0.5f, 0.7f, 0.36f), 0.03f),
-                                   ukmd::kColorRotationAxis}};
+  std::vector<SceneMesh> scene = {
+      fx.body,
+      fx.door,
+      {ukmd::cylinder_mesh(Vec3f(-0.5f, -0.7f, 0.36f), Vec3f(-0.5f, 0.7f, 0.36f), 0.03f), ukmd::kColorRotationAxis}};
   ukmd::RenderOptions opt;
   opt.width = W;
   opt.height = H;
-  const ukmd::Camera cam = ukmd::fit_camera(ukmd::bounding_box(ukmd::merge_meshes(std::vector<Mesh>{
-                                                scene[0].mesh, scene[1].mesh, scene[2].mesh})),
-                                            W, H);
+  const ukmd::Camera cam = ukmd::fit_camera(
+      ukmd::bounding_box(ukmd::merge_meshes(std::vector<Mesh>{scene[0].mesh, scene[1].mesh, scene[2].mesh})), W, H);
   const Image img = ukmd::render(device, scene, cam, opt);
   REQUIRE(img.width == W);
   REQUIRE(img.height == H);
@@ -92,8 +91,8 @@ TEST_CASE("render: the static body shows when the door is swung open") {
   // Door open by 100 degrees (a negative angle about +Y swings +X towards +Z): the front of the body at its centre is now visible, and blue.
   const std::vector<SceneMesh> scene = {
       fx.body, {ukmd::articulate(fx.door.mesh, fx.hinge, -100.0f * std::numbers::pi_v<float> / 180.0f), fx.door.color}};
-  const ukmd::Camera cam = ukmd::fit_camera({Vec3f(-1.5f, -0.6f, -0.4f), Vec3f(0.6f, 0.6f, 1.4f)}, 96, 96,
-                                            Vec3f(0.0f, 0.0f, 1.0f));
+  const ukmd::Camera cam =
+      ukmd::fit_camera({Vec3f(-1.5f, -0.6f, -0.4f), Vec3f(0.6f, 0.6f, 1.4f)}, 96, 96, Vec3f(0.0f, 0.0f, 1.0f));
   const Image img = ukmd::render(device, scene, cam, opt);
   const Eigen::Vector2f c = cam.project(Vec3f(0.2f, 0.0f, 0.3f), 96, 96);
   CAPTURE(rgb(img.at(int(c.x()), int(c.y()))));

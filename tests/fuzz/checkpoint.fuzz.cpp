@@ -36,8 +36,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     apply_run_config_json(nlohmann::json::parse(text), c);
     c.validate();
   } catch (const nlohmann::json::exception&) {
-  } catch (const std::invalid_argument&) {
-  }
+  } catch (const std::invalid_argument&) {}
   const int32_t n = claimed_joints(text);
   if (n < 0 || n > 4096) return 0;
   Grouping g;

@@ -13,7 +13,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string_view text = fuzz::text_of(data, size);
   for (bool unknown_as_static : {false, true}) {
     std::vector<MobilityEntry> entries;
-    if (!fuzz::reads("mobility_v2.json", [&] { entries = parse_mobility(text, "mobility_v2.json", unknown_as_static); }))
+    if (!fuzz::reads("mobility_v2.json",
+                     [&] { entries = parse_mobility(text, "mobility_v2.json", unknown_as_static); }))
       continue;
     for (const MobilityEntry& e : entries) {
       fuzz::fuzz_assert(e.gt.axis.allFinite() && e.gt.center.allFinite(), "finite axis and pivot");

@@ -89,8 +89,8 @@ TEST_CASE("batch_norm statistics are stable for large offsets") {
   float x[600];
   for (int i = 0; i < 600; ++i) x[i] = 10000.0f + float(i % 4);
   nn::BatchNormStats<float> rs(1);
-  nn::batch_norm(t.constant({600, 1}, x), t.constant({1}, 1.0f), t.constant({1}, 0.0f),
-                 nn::Mode::kTrain, &rs, {1e-5, 1.0});
+  nn::batch_norm(t.constant({600, 1}, x), t.constant({1}, 1.0f), t.constant({1}, 0.0f), nn::Mode::kTrain, &rs,
+                 {1e-5, 1.0});
   CHECK(double(rs.mean[0]) == doctest::Approx(10001.5).epsilon(1e-7));
   CHECK(double(rs.var[0]) == doctest::Approx(1.25 * 600.0 / 599.0).epsilon(1e-4));
 }

@@ -16,11 +16,9 @@ TEST_CASE("every nn op passes its gradient check in double") {
   for (const test::GradCase& c : test::grad_cases()) {
     CAPTURE(c.name);
     const ad::GradCheckResult r = ad::grad_check(c.f, c.inputs, c.opt);
-    CHECK_MESSAGE(r.ok, c.name << ": " << r.message << " (checked " << r.checked << ", skipped "
-                               << r.skipped << ")");
+    CHECK_MESSAGE(r.ok, c.name << ": " << r.message << " (checked " << r.checked << ", skipped " << r.skipped << ")");
     CHECK_MESSAGE(r.checked > r.skipped, c.name << ": too many kinks skipped (" << r.skipped << ")");
     seen.insert(r.ops.begin(), r.ops.end());
   }
-  for (const char* op : nn::kOpNames)
-    CHECK_MESSAGE(seen.count(op) == 1, "nn op without a gradient check: " << op);
+  for (const char* op : nn::kOpNames) CHECK_MESSAGE(seen.count(op) == 1, "nn op without a gradient check: " << op);
 }

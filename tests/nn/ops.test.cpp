@@ -31,14 +31,10 @@ const ad::GradCheckOptions kBiasNoise{.floor = 1e-2};
 ad::GradInput positive(const Shape& s, uint64_t seed) { return rand_input(s, seed, 0.5, 1.5); }
 
 UKMD_GRAD_CASE("batch_norm train [b,c]",
-               [](Tape<double>&, Args x) {
-                 return nn::batch_norm(x[0], x[1], x[2], nn::Mode::kTrain, nullptr);
-               },
+               [](Tape<double>&, Args x) { return nn::batch_norm(x[0], x[1], x[2], nn::Mode::kTrain, nullptr); },
                {rand_input({5, 3}, 20), positive({3}, 21), rand_input({3}, 22)});
 UKMD_GRAD_CASE("batch_norm train [b,n,c]",
-               [](Tape<double>&, Args x) {
-                 return nn::batch_norm(x[0], x[1], x[2], nn::Mode::kTrain, nullptr);
-               },
+               [](Tape<double>&, Args x) { return nn::batch_norm(x[0], x[1], x[2], nn::Mode::kTrain, nullptr); },
                {rand_input({2, 4, 3}, 23), positive({3}, 24), rand_input({3}, 25)});
 UKMD_GRAD_CASE("batch_norm eval [b,n,c]",
                [](Tape<double>&, Args x) {
@@ -47,49 +43,49 @@ UKMD_GRAD_CASE("batch_norm eval [b,n,c]",
                },
                {rand_input({2, 4, 3}, 26), positive({3}, 27), rand_input({3}, 28)});
 
-UKMD_GRAD_CASE("dense_bn_lrelu train [b,n,in]",
-               [](Tape<double>&, Args x) {
-                 return nn::dense_bn_lrelu(x[0], x[1], x[2], x[3], x[4], nn::Mode::kTrain, nullptr, 0.2);
-               },
-               {rand_input({2, 5, 3}, 40), rand_input({4, 3}, 41), rand_input({4}, 42),
-                positive({4}, 43), rand_input({4}, 44)},
-               kBiasNoise);
-UKMD_GRAD_CASE("dense_bn_lrelu train [b,in]",
-               [](Tape<double>&, Args x) {
-                 return nn::dense_bn_lrelu(x[0], x[1], x[2], x[3], x[4], nn::Mode::kTrain, nullptr, 0.2);
-               },
-               {rand_input({6, 5}, 45), rand_input({3, 5}, 46), rand_input({3}, 47),
-                rand_input({3}, 48), rand_input({3}, 49)},
-               kBiasNoise);
+UKMD_GRAD_CASE(
+    "dense_bn_lrelu train [b,n,in]",
+    [](Tape<double>&, Args x) {
+      return nn::dense_bn_lrelu(x[0], x[1], x[2], x[3], x[4], nn::Mode::kTrain, nullptr, 0.2);
+    },
+    {rand_input({2, 5, 3}, 40), rand_input({4, 3}, 41), rand_input({4}, 42), positive({4}, 43), rand_input({4}, 44)},
+    kBiasNoise);
+UKMD_GRAD_CASE(
+    "dense_bn_lrelu train [b,in]",
+    [](Tape<double>&, Args x) {
+      return nn::dense_bn_lrelu(x[0], x[1], x[2], x[3], x[4], nn::Mode::kTrain, nullptr, 0.2);
+    },
+    {rand_input({6, 5}, 45), rand_input({3, 5}, 46), rand_input({3}, 47), rand_input({3}, 48), rand_input({3}, 49)},
+    kBiasNoise);
 UKMD_GRAD_CASE("dense_bn_lrelu eval",
                [](Tape<double>&, Args x) {
                  nn::BatchNormStats<double> s = fixed_stats(4);
                  return nn::dense_bn_lrelu(x[0], x[1], x[2], x[3], x[4], nn::Mode::kEval, &s, 0.2);
                },
-               {rand_input({2, 5, 3}, 50), rand_input({4, 3}, 51), rand_input({4}, 52),
-                positive({4}, 53), rand_input({4}, 54)});
-UKMD_GRAD_CASE("dense_bn_lrelu_max train",
-               [](Tape<double>&, Args x) {
-                 return nn::dense_bn_lrelu_max(x[0], x[1], x[2], x[3], x[4], nn::Mode::kTrain, nullptr, 0.2);
-               },
-               {rand_input({3, 7, 3}, 60), rand_input({4, 3}, 61), rand_input({4}, 62),
-                rand_input({4}, 63), rand_input({4}, 64)},
-               kBiasNoise);
+               {rand_input({2, 5, 3}, 50), rand_input({4, 3}, 51), rand_input({4}, 52), positive({4}, 53),
+                rand_input({4}, 54)});
+UKMD_GRAD_CASE(
+    "dense_bn_lrelu_max train",
+    [](Tape<double>&, Args x) {
+      return nn::dense_bn_lrelu_max(x[0], x[1], x[2], x[3], x[4], nn::Mode::kTrain, nullptr, 0.2);
+    },
+    {rand_input({3, 7, 3}, 60), rand_input({4, 3}, 61), rand_input({4}, 62), rand_input({4}, 63), rand_input({4}, 64)},
+    kBiasNoise);
 // Several row blocks and items that straddle sub-block boundaries (130 rows per item).
-UKMD_GRAD_CASE("dense_bn_lrelu_max train, many rows",
-               [](Tape<double>&, Args x) {
-                 return nn::dense_bn_lrelu_max(x[0], x[1], x[2], x[3], x[4], nn::Mode::kTrain, nullptr, 0.2);
-               },
-               {rand_input({3, 130, 2}, 65), rand_input({3, 2}, 66), rand_input({3}, 67),
-                positive({3}, 68), rand_input({3}, 69)},
-               kBiasNoise);
+UKMD_GRAD_CASE(
+    "dense_bn_lrelu_max train, many rows",
+    [](Tape<double>&, Args x) {
+      return nn::dense_bn_lrelu_max(x[0], x[1], x[2], x[3], x[4], nn::Mode::kTrain, nullptr, 0.2);
+    },
+    {rand_input({3, 130, 2}, 65), rand_input({3, 2}, 66), rand_input({3}, 67), positive({3}, 68), rand_input({3}, 69)},
+    kBiasNoise);
 UKMD_GRAD_CASE("dense_bn_lrelu_max eval",
                [](Tape<double>&, Args x) {
                  nn::BatchNormStats<double> s = fixed_stats(4);
                  return nn::dense_bn_lrelu_max(x[0], x[1], x[2], x[3], x[4], nn::Mode::kEval, &s, 0.2);
                },
-               {rand_input({2, 6, 3}, 70), rand_input({4, 3}, 71), rand_input({4}, 72),
-                rand_input({4}, 73), rand_input({4}, 74)});
+               {rand_input({2, 6, 3}, 70), rand_input({4, 3}, 71), rand_input({4}, 72), rand_input({4}, 73),
+                rand_input({4}, 74)});
 
 // Whole encoders (small widths), gradient with respect to the input points. The encoder must
 // outlive the tape (its Parameters are used in place), so the function owns it.
@@ -104,8 +100,7 @@ ad::GradFunction small_encoder(bool fused, nn::PointNetVariant v) {
   auto enc = std::make_shared<nn::PointNetEncoder<double>>(c, rng);
   return [enc](Tape<double>& t, Args x) { return (*enc)(t, x[0], nn::Mode::kTrain); };
 }
-UKMD_GRAD_CASE("PointNet encoder, fused", small_encoder(true, nn::PointNetVariant::kCode),
-               {rand_input({3, 6, 4}, 80)});
+UKMD_GRAD_CASE("PointNet encoder, fused", small_encoder(true, nn::PointNetVariant::kCode), {rand_input({3, 6, 4}, 80)});
 UKMD_GRAD_CASE("PointNet encoder, composed", small_encoder(false, nn::PointNetVariant::kCode),
                {rand_input({3, 6, 4}, 81)});
 UKMD_GRAD_CASE("PointNet encoder, paper variant", small_encoder(true, nn::PointNetVariant::kPaper),
@@ -119,8 +114,8 @@ TEST_CASE("nn ops reject bad shapes with the op's name") {
   Var<float> W = t.constant({5, 3}, 1.0f);
   Var<float> b = t.constant({5}, 0.0f);
   Var<float> g = t.constant({4}, 1.0f);
-  CHECK_THROWS_WITH_AS(nn::batch_norm(x, g, b, nn::Mode::kTrain, nullptr),
-                       doctest::Contains("beta must be [4]"), std::invalid_argument);
+  CHECK_THROWS_WITH_AS(nn::batch_norm(x, g, b, nn::Mode::kTrain, nullptr), doctest::Contains("beta must be [4]"),
+                       std::invalid_argument);
   CHECK_THROWS_WITH_AS(nn::batch_norm(x, g, g, nn::Mode::kEval, nullptr),
                        doctest::Contains("eval mode needs running statistics"), std::invalid_argument);
   Var<float> one = t.constant({1, 4}, 1.0f);

@@ -48,7 +48,8 @@ TEST_CASE("the default encoder is §5.1's JointEncoder") {
   std::vector<float> x = rand_points(3, 50, 2);
   ad::Var<float> y = enc(t, t.constant({3, 50, 4}, x.data()), nn::Mode::kTrain);
   CHECK(y.shape() == ad::Shape({3, 48}));
-  CHECK(nn::PointNetEncoder<float>::forward_flops({}, 1024) == 2.0 * (1024 * (4 * 64 + 64 * 128 + 128 * 512) + 512 * 256 + 256 * 48));
+  CHECK(nn::PointNetEncoder<float>::forward_flops({}, 1024) ==
+        2.0 * (1024 * (4 * 64 + 64 * 128 + 128 * 512) + 512 * 256 + 256 * 48));
 
   nn::PointNetConfig paper;
   paper.variant = nn::PointNetVariant::kPaper;
@@ -187,8 +188,7 @@ TEST_CASE("permuting the points of each item leaves the output unchanged") {
     std::vector<int64_t> perm(n);
     std::iota(perm.begin(), perm.end(), 0);
     for (int64_t k = n - 1; k > 0; --k) std::swap(perm[k], perm[pr.below(k + 1)]);
-    for (int64_t p = 0; p < n; ++p)
-      std::copy_n(&x[(i * n + perm[p]) * 4], 4, &xp[(i * n + p) * 4]);
+    for (int64_t p = 0; p < n; ++p) std::copy_n(&x[(i * n + perm[p]) * 4], 4, &xp[(i * n + p) * 4]);
   }
   for (const nn::Mode mode : {nn::Mode::kEval, nn::Mode::kTrain}) {
     CAPTURE(int(mode));
@@ -198,7 +198,6 @@ TEST_CASE("permuting the points of each item leaves the output unchanged") {
     // Eval: every point is mapped on its own, so the pooled maxima are the same numbers.
     // Train: the batch statistics are sums in another order (rounding only).
     const double tol = mode == nn::Mode::kEval ? 1e-6 : 1e-4;
-    for (int64_t i = 0; i < y.numel(); ++i)
-      CHECK(yp.data()[i] == doctest::Approx(y.data()[i]).epsilon(tol).scale(1.0));
+    for (int64_t i = 0; i < y.numel(); ++i) CHECK(yp.data()[i] == doctest::Approx(y.data()[i]).epsilon(tol).scale(1.0));
   }
 }

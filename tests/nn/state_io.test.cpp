@@ -121,7 +121,6 @@ TEST_CASE("state load errors name the file and the mismatch") {
     bytes[8] = 7;  // version 7
     write_bytes(junk, bytes);
     CHECK_THROWS_WITH_AS(other.load(junk), doctest::Contains("format version 7"), InputError);
-    CHECK_THROWS_WITH_AS(other.load(scratch_dir() / "absent.ukmdstate"), doctest::Contains("cannot open"),
-                         InputError);
+    CHECK_THROWS_WITH_AS(other.load(scratch_dir() / "absent.ukmdstate"), doctest::Contains("cannot open"), InputError);
   }
 }

@@ -55,9 +55,7 @@ inline float max_abs_diff(const Points& A, const Points& B) {
   return m;
 }
 
-inline void write_text(const fs::path& p, const std::string& text) {
-  std::ofstream(p, std::ios::binary) << text;
-}
+inline void write_text(const fs::path& p, const std::string& text) { std::ofstream(p, std::ios::binary) << text; }
 
 // A "crane": a large floor slab (root, static), a post standing on it (hinge about +Y through the
 // post's axis) and an arm on top of the post (hinge about +X at the post top), far from the slab.

@@ -50,9 +50,7 @@ inline Points wheel_surface(const Vec3f& c, float r, float w, int n, Rng& rng) {
   return P;
 }
 
-inline Mat3f rod(const Vec3f& u, float q) {
-  return Eigen::AngleAxisf(q, u.normalized()).toRotationMatrix();
-}
+inline Mat3f rod(const Vec3f& u, float q) { return Eigen::AngleAxisf(q, u.normalized()).toRotationMatrix(); }
 
 struct Synthetic {
   std::vector<pipeline::MotionJoint> joints;  // [0] source, [1..k] targets
@@ -64,12 +62,12 @@ struct Synthetic {
 struct SynthOptions {
   bool hinge = true;
   int points = 256;
-  std::vector<float> values;   // default: hinge -(0.3..1.2) rad, slider 0.08..0.28
-  float jitter_rot = 0.06f;    // whole-target rotation about +Y (rad, alternating sign)
-  float jitter_t = 0.02f;      // whole-target translation magnitude
-  float scale = 0.03f;         // mild anisotropic scaling of each target (both parts)
+  std::vector<float> values;  // default: hinge -(0.3..1.2) rad, slider 0.08..0.28
+  float jitter_rot = 0.06f;   // whole-target rotation about +Y (rad, alternating sign)
+  float jitter_t = 0.02f;     // whole-target translation magnitude
+  float scale = 0.03f;        // mild anisotropic scaling of each target (both parts)
   float door_half_thickness = 0.015f;
-  bool solid_base = false;     // base points throughout the volume (internal geometry)
+  bool solid_base = false;  // base points throughout the volume (internal geometry)
   uint64_t seed = 7;
 };
 

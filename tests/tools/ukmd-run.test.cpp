@@ -50,7 +50,8 @@ TEST_CASE("ukmd-run --resume refuses a changed non-resolve flag with or without 
   REQUIRE(run("ukmd-gen", "--category laptop --count 3 --seed 1 -o " + (dir / "data").string()) == 0);
   const std::string in = (dir / "data" / "Laptop").string(), out = (dir / "out").string();
   // A run stopped after its grouping checkpoint (tiny sizes: a fraction of a second).
-  const std::string sizes = " --iterations 1 --grouping-epochs 5 --grouping-points 32 --cluster-size 2 --targets 1 --threads 1 -q";
+  const std::string sizes =
+      " --iterations 1 --grouping-epochs 5 --grouping-points 32 --cluster-size 2 --targets 1 --threads 1 -q";
   REQUIRE(run("ukmd-run", in + " -o " + out + " --stop-after 1" + sizes) == 3);
   for (const std::string flag : {"--seed 5", "--encoder-epochs 3", "--pose-level 3", "--profile paper"}) {
     CAPTURE(flag);
@@ -96,7 +97,7 @@ TEST_CASE("ukmd-run refuses out-of-range numbers before anything runs") {
   const fs::path out = fs::temp_directory_path() / "ukmd-tools-range";
   fs::remove_all(out);
   for (const std::string args : {"--threads 100000", "--threads -1", "--seed -1", "--seed 18446744073709551616",
-                           "--seed 12x", "--motion-epochs -3", "--iterations 0", "--pose-level 6"}) {
+                                 "--seed 12x", "--motion-epochs -3", "--iterations 0", "--pose-level 6"}) {
     CAPTURE(args);
     CHECK(run("ukmd-run", "/nonexistent -o " + out.string() + " " + args) == 2);
     CHECK_FALSE(fs::exists(out));
@@ -110,8 +111,9 @@ TEST_CASE("ukmd-run: a resumed run writes the same checkpoints as an uninterrupt
   fs::remove_all(dir);
   REQUIRE(run("ukmd-gen", "--category laptop --count 4 --seed 2 -o " + (dir / "data").string()) == 0);
   const std::string in = (dir / "data" / "Laptop").string();
-  const std::string sizes = " --iterations 2 --grouping-epochs 10 --grouping-points 32 --cluster-size 3 --targets 2"
-                            " --encoder-epochs 3 --motion-epochs 30 --threads 1 -q";
+  const std::string sizes =
+      " --iterations 2 --grouping-epochs 10 --grouping-points 32 --cluster-size 3 --targets 2"
+      " --encoder-epochs 3 --motion-epochs 30 --threads 1 -q";
   REQUIRE(run("ukmd-run", in + " -o " + (dir / "r").string() + sizes + " --stop-after 3") == 3);
   REQUIRE(run("ukmd-run", "--resume -o " + (dir / "r").string() + " --threads 1 -q") == 0);
   REQUIRE(run("ukmd-run", in + " -o " + (dir / "u").string() + sizes) == 0);
@@ -126,8 +128,9 @@ TEST_CASE("ukmd-run: 1 and 2 threads write the same checkpoints") {
   fs::remove_all(dir);
   REQUIRE(run("ukmd-gen", "--category laptop --count 4 --seed 1 -o " + (dir / "data").string()) == 0);
   const std::string in = (dir / "data" / "Laptop").string();
-  const std::string sizes = " --iterations 2 --grouping-epochs 5 --grouping-points 32 --cluster-size 3 --targets 2"
-                            " --encoder-epochs 2 --motion-epochs 40 -q";
+  const std::string sizes =
+      " --iterations 2 --grouping-epochs 5 --grouping-points 32 --cluster-size 3 --targets 2"
+      " --encoder-epochs 2 --motion-epochs 40 -q";
   REQUIRE(run("ukmd-run", in + " -o " + (dir / "t1").string() + sizes + " --threads 1") == 0);
   REQUIRE(run("ukmd-run", in + " -o " + (dir / "t2").string() + sizes + " --threads 2") == 0);
   CHECK(compare_run(dir / "t1", dir / "t2", {"checkpoints"}) >= 8);  // config, grouping, 4 stages, 2 encoders
@@ -151,24 +154,29 @@ int shell(const std::string& cmd) {
 
 }  // namespace
 
-TEST_CASE("ukmd-run under MPI: 2 and 3 ranks write what one process writes, a dead rank ends the run, which resumes under another count") {
+TEST_CASE(
+    "ukmd-run under MPI: 2 and 3 ranks write what one process writes, a dead rank ends the run, which resumes under "
+    "another count") {
   const fs::path dir = fs::temp_directory_path() / "ukmd-tools-mpi";
   fs::remove_all(dir);
   REQUIRE(run("ukmd-gen", "--category laptop --count 4 --seed 1 -o " + (dir / "data").string()) == 0);
   const std::string in = (dir / "data" / "Laptop").string();
-  const std::string sizes = " --iterations 2 --grouping-epochs 5 --grouping-points 32 --cluster-size 3 --targets 2"
-                            " --encoder-epochs 2 --motion-epochs 40 --threads 1 -q";
+  const std::string sizes =
+      " --iterations 2 --grouping-epochs 5 --grouping-points 32 --cluster-size 3 --targets 2"
+      " --encoder-epochs 2 --motion-epochs 40 --threads 1 -q";
   REQUIRE(run("ukmd-run", in + " -o " + (dir / "one").string() + sizes) == 0);
   for (int np : {2, 3}) {
     CAPTURE(np);
     const fs::path o = dir / ("np" + std::to_string(np));
     REQUIRE(shell(mpirun(np) + in + " -o " + o.string() + sizes) == 0);
-    CHECK(compare_run(dir / "one", o, {"shapes", "checkpoints"}) >= 4 + 8);  // 4 shapes; config, grouping, 4 stages, 2 encoders
+    CHECK(compare_run(dir / "one", o, {"shapes", "checkpoints"}) >=
+          4 + 8);  // 4 shapes; config, grouping, 4 stages, 2 encoders
   }
   // Rank 1 of 3 dies after the second checkpoint: the run ends (no rank waits on it) with a
   // failure status, and its checkpoints resume under 2 ranks to the same outputs.
   const fs::path c = dir / "crash";
-  const int st = shell("timeout 120 " + mpirun(3) + in + " -o " + c.string() + sizes + " --stop-after 2 --test-crash-rank 1");
+  const int st =
+      shell("timeout 120 " + mpirun(3) + in + " -o " + c.string() + sizes + " --stop-after 2 --test-crash-rank 1");
   CHECK(st != 0);
   CHECK(st != 124);  // not the timeout: nothing hung
   CHECK(fs::exists(c / "checkpoints" / "it0_rotation.json"));

@@ -71,7 +71,8 @@ TEST_CASE("ukmd-simcheck: a cabinet shell and its drawer load as URDF and MJCF a
 
   // A model that does not load makes the exit status 1 and names its error.
   fs::create_directories(dir / "broken");
-  ukmd::write_file_durable(dir / "broken" / "b.xml", "<mujoco><worldbody><body><geom type=\"mesh\" mesh=\"none\"/></body></worldbody></mujoco>");
+  ukmd::write_file_durable(dir / "broken" / "b.xml",
+                           "<mujoco><worldbody><body><geom type=\"mesh\" mesh=\"none\"/></body></worldbody></mujoco>");
   CHECK(simcheck((dir / "broken").string(), dir / "broken.json") == 1);
   const auto broken = nlohmann::json::parse(read_text_file(dir / "broken.json"));
   CHECK(!broken[0].at("loaded").get<bool>());

@@ -21,8 +21,7 @@ namespace ukmd::ad::detail {
 // axis in [-rank, rank) -> [0, rank); throws naming the op and the shape otherwise.
 inline int normalize_axis(const char* op, const Shape& s, int axis) {
   const int a = axis < 0 ? axis + s.rank : axis;
-  if (a < 0 || a >= s.rank)
-    shape_error(op, "axis " + std::to_string(axis) + " out of range for shape " + s.str());
+  if (a < 0 || a >= s.rank) shape_error(op, "axis " + std::to_string(axis) + " out of range for shape " + s.str());
   return a;
 }
 
@@ -94,8 +93,7 @@ struct RowBroadcast {
   }
 };
 
-inline RowBroadcast row_broadcast(const char* op, const Shape& la, const Shape& lb, const Shape& fa,
-                                  const Shape& fb) {
+inline RowBroadcast row_broadcast(const char* op, const Shape& la, const Shape& lb, const Shape& fa, const Shape& fb) {
   RowBroadcast m;
   m.out.rank = std::max(la.rank, lb.rank);
   int64_t stride_a = 1, stride_b = 1;
@@ -126,7 +124,8 @@ void for_rows(const RowBroadcast& m, bool exclusive, int64_t row_cost, F&& f) {
   constexpr int64_t kParallelWork = 1 << 15;
   const int64_t min_rows = std::max<int64_t>(1, kParallelWork / std::max<int64_t>(1, row_cost));
   if (exclusive)
-    parallel_for(0, m.rows, [&](int64_t r) { f(r, m.row_a(r), m.row_b(r)); }, min_rows);
+    parallel_for(
+        0, m.rows, [&](int64_t r) { f(r, m.row_a(r), m.row_b(r)); }, min_rows);
   else
     for (int64_t r = 0; r < m.rows; ++r) f(r, m.row_a(r), m.row_b(r));
 }

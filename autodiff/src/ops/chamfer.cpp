@@ -19,8 +19,8 @@ struct Layout {
 
 Layout layout(const Shape& x, const Shape& y) {
   const char* op = "chamfer";
-  const bool ok = x.rank == y.rank && (x.rank == 2 || x.rank == 3) && x[-1] == 3 && y[-1] == 3 &&
-                  (x.rank == 2 || x[0] == y[0]);
+  const bool ok =
+      x.rank == y.rank && (x.rank == 2 || x.rank == 3) && x[-1] == 3 && y[-1] == 3 && (x.rank == 2 || x[0] == y[0]);
   if (!ok) shape_error(op, "X " + x.str() + " and Y " + y.str() + " are not [n,3],[m,3] or [b,n,3],[b,m,3]");
   const bool batched = x.rank == 3;
   const Layout L{batched ? x[0] : 1, x[-2], y[-2], batched};
@@ -37,10 +37,13 @@ void chamfer_backward(Tape<T>& t, const Node<T>& nd) {
   T *gx = nx.grad, *gy = ny.grad;
   const int32_t* xnn = nd.idx;
   const int32_t* ynn = nd.idx + L.b * L.n;
-  parallel_for(0, L.b, [&](int64_t p) {  // a pair's scatter stays inside its own rows
-    chamfer_scatter<T>(nx.value + p * L.n * 3, L.n, ny.value + p * L.m * 3, L.m, xnn + p * L.n, ynn + p * L.m,
-                       nd.grad[p], gx ? gx + p * L.n * 3 : nullptr, gy ? gy + p * L.m * 3 : nullptr);
-  }, 2);
+  parallel_for(
+      0, L.b,
+      [&](int64_t p) {  // a pair's scatter stays inside its own rows
+        chamfer_scatter<T>(nx.value + p * L.n * 3, L.n, ny.value + p * L.m * 3, L.m, xnn + p * L.n, ynn + p * L.m,
+                           nd.grad[p], gx ? gx + p * L.n * 3 : nullptr, gy ? gy + p * L.m * 3 : nullptr);
+      },
+      2);
 }
 
 template <class T>
@@ -65,21 +68,27 @@ Var<T> chamfer_impl(Var<T> x, Var<T> y) {
     std::copy(r.x_nn.begin(), r.x_nn.end(), nd.idx);
     std::copy(r.y_nn.begin(), r.y_nn.end(), nd.idx + L.b * L.n);
   } else {
-    parallel_for(0, L.b, [&](int64_t p) {
-      const PointsT<T> X = Eigen::Map<const PointsT<T>>(xv + p * L.n * 3, L.n, 3);
-      const PointsT<T> Y = Eigen::Map<const PointsT<T>>(yv + p * L.m * 3, L.m, 3);
-      std::vector<int32_t> xnn, ynn;
-      nd.value[p] = chamfer_reference<T>(X, Y, &xnn, &ynn);
-      std::copy(xnn.begin(), xnn.end(), nd.idx + p * L.n);
-      std::copy(ynn.begin(), ynn.end(), nd.idx + L.b * L.n + p * L.m);
-    }, 2);
+    parallel_for(
+        0, L.b,
+        [&](int64_t p) {
+          const PointsT<T> X = Eigen::Map<const PointsT<T>>(xv + p * L.n * 3, L.n, 3);
+          const PointsT<T> Y = Eigen::Map<const PointsT<T>>(yv + p * L.m * 3, L.m, 3);
+          std::vector<int32_t> xnn, ynn;
+          nd.value[p] = chamfer_reference<T>(X, Y, &xnn, &ynn);
+          std::copy(xnn.begin(), xnn.end(), nd.idx + p * L.n);
+          std::copy(ynn.begin(), ynn.end(), nd.idx + L.b * L.n + p * L.m);
+        },
+        2);
   }
   return t.finish(id);
 }
 
 }  // namespace
 
-template <class T> Var<T> chamfer(Var<T> x, Var<T> y) { return chamfer_impl(x, y); }
+template <class T>
+Var<T> chamfer(Var<T> x, Var<T> y) {
+  return chamfer_impl(x, y);
+}
 
 template Var<float> chamfer(Var<float>, Var<float>);
 template Var<double> chamfer(Var<double>, Var<double>);

@@ -81,9 +81,12 @@ void unary_backward(Tape<T>& t, const Node<T>& n) {
   const T* y = n.value;
   const T* g = n.grad;
   T* gx = in.grad;
-  parallel_chunks(0, n.numel(), [&](int64_t b, int64_t e, int) {
-    for (int64_t i = b; i < e; ++i) gx[i] += g[i] * Fn::df(x[i], y[i], n.p);
-  }, kParallelMin);
+  parallel_chunks(
+      0, n.numel(),
+      [&](int64_t b, int64_t e, int) {
+        for (int64_t i = b; i < e; ++i) gx[i] += g[i] * Fn::df(x[i], y[i], n.p);
+      },
+      kParallelMin);
 }
 
 template <class T, class Fn>
@@ -95,9 +98,12 @@ Var<T> unary(Var<T> x, double p0 = 0, double p1 = 0) {
   n.p[1] = p1;
   const T* a = t.input(n, 0).value;
   T* y = n.value;
-  parallel_chunks(0, n.numel(), [&](int64_t b, int64_t e, int) {
-    for (int64_t i = b; i < e; ++i) y[i] = Fn::f(a[i], n.p);
-  }, kParallelMin);
+  parallel_chunks(
+      0, n.numel(),
+      [&](int64_t b, int64_t e, int) {
+        for (int64_t i = b; i < e; ++i) y[i] = Fn::f(a[i], n.p);
+      },
+      kParallelMin);
   return t.finish(id);
 }
 
@@ -176,12 +182,15 @@ void binary_backward(Tape<T>& t, const Node<T>& n) {
   const T *a = na.value, *b = nb.value, *y = n.value, *g = n.grad;
   T *ga = na.grad, *gb = nb.grad;
   if (na.shape == n.shape && nb.shape == n.shape) {
-    parallel_chunks(0, n.numel(), [&](int64_t lo, int64_t hi, int) {
-      for (int64_t i = lo; i < hi; ++i) {
-        if (ga) ga[i] += g[i] * Fn::da(a[i], b[i], y[i]);
-        if (gb) gb[i] += g[i] * Fn::db(a[i], b[i], y[i]);
-      }
-    }, kParallelMin);
+    parallel_chunks(
+        0, n.numel(),
+        [&](int64_t lo, int64_t hi, int) {
+          for (int64_t i = lo; i < hi; ++i) {
+            if (ga) ga[i] += g[i] * Fn::da(a[i], b[i], y[i]);
+            if (gb) gb[i] += g[i] * Fn::db(a[i], b[i], y[i]);
+          }
+        },
+        kParallelMin);
     return;
   }
   // Broadcast: serial, since stretched inputs receive sums from many outputs.
@@ -203,9 +212,12 @@ Var<T> binary(Var<T> a, Var<T> b) {
   const T *pa = na.value, *pb = nb.value;
   T* y = n.value;
   if (na.shape == out && nb.shape == out) {
-    parallel_chunks(0, n.numel(), [&](int64_t lo, int64_t hi, int) {
-      for (int64_t i = lo; i < hi; ++i) y[i] = Fn::f(pa[i], pb[i]);
-    }, kParallelMin);
+    parallel_chunks(
+        0, n.numel(),
+        [&](int64_t lo, int64_t hi, int) {
+          for (int64_t i = lo; i < hi; ++i) y[i] = Fn::f(pa[i], pb[i]);
+        },
+        kParallelMin);
   } else {
     const BroadcastMap m = broadcast_map(out, na.shape, nb.shape);
     for_each_broadcast(m, [&](int64_t i, int64_t ia, int64_t ib) { y[i] = Fn::f(pa[ia], pb[ib]); });
@@ -215,61 +227,142 @@ Var<T> binary(Var<T> a, Var<T> b) {
 
 }  // namespace
 
-template <class T> Var<T> neg(Var<T> x) { return unary<T, Neg>(x); }
-template <class T> Var<T> exp(Var<T> x) { return unary<T, Exp>(x); }
-template <class T> Var<T> log(Var<T> x) { return unary<T, Log>(x); }
-template <class T> Var<T> sqrt(Var<T> x) { return unary<T, Sqrt>(x); }
-template <class T> Var<T> abs(Var<T> x) { return unary<T, Abs>(x); }
-template <class T> Var<T> square(Var<T> x) { return unary<T, Square>(x); }
-template <class T> Var<T> reciprocal(Var<T> x) { return unary<T, Reciprocal>(x); }
-template <class T> Var<T> sin(Var<T> x) { return unary<T, Sin>(x); }
-template <class T> Var<T> cos(Var<T> x) { return unary<T, Cos>(x); }
-template <class T> Var<T> asin(Var<T> x) { return unary<T, Asin>(x); }
-template <class T> Var<T> acos(Var<T> x) { return unary<T, Acos>(x); }
-template <class T> Var<T> atan(Var<T> x) { return unary<T, Atan>(x); }
-template <class T> Var<T> tanh(Var<T> x) { return unary<T, Tanh>(x); }
-template <class T> Var<T> sigmoid(Var<T> x) { return unary<T, Sigmoid>(x); }
-template <class T> Var<T> relu(Var<T> x) { return unary<T, Relu>(x); }
-template <class T> Var<T> leaky_relu(Var<T> x, double slope) { return unary<T, LeakyRelu>(x, slope); }
-template <class T> Var<T> clamp(Var<T> x, double lo, double hi) { return unary<T, Clamp>(x, lo, hi); }
-template <class T> Var<T> add_scalar(Var<T> x, double s) { return unary<T, AddScalar>(x, s); }
-template <class T> Var<T> mul_scalar(Var<T> x, double s) { return unary<T, MulScalar>(x, s); }
-template <class T> Var<T> pow_scalar(Var<T> x, double e) { return unary<T, PowScalar>(x, e); }
-template <class T> Var<T> add(Var<T> a, Var<T> b) { return binary<T, Add>(a, b); }
-template <class T> Var<T> sub(Var<T> a, Var<T> b) { return binary<T, Sub>(a, b); }
-template <class T> Var<T> mul(Var<T> a, Var<T> b) { return binary<T, Mul>(a, b); }
-template <class T> Var<T> div(Var<T> a, Var<T> b) { return binary<T, Div>(a, b); }
-template <class T> Var<T> atan2(Var<T> a, Var<T> b) { return binary<T, Atan2>(a, b); }
-template <class T> Var<T> minimum(Var<T> a, Var<T> b) { return binary<T, Minimum>(a, b); }
-template <class T> Var<T> maximum(Var<T> a, Var<T> b) { return binary<T, Maximum>(a, b); }
+template <class T>
+Var<T> neg(Var<T> x) {
+  return unary<T, Neg>(x);
+}
+template <class T>
+Var<T> exp(Var<T> x) {
+  return unary<T, Exp>(x);
+}
+template <class T>
+Var<T> log(Var<T> x) {
+  return unary<T, Log>(x);
+}
+template <class T>
+Var<T> sqrt(Var<T> x) {
+  return unary<T, Sqrt>(x);
+}
+template <class T>
+Var<T> abs(Var<T> x) {
+  return unary<T, Abs>(x);
+}
+template <class T>
+Var<T> square(Var<T> x) {
+  return unary<T, Square>(x);
+}
+template <class T>
+Var<T> reciprocal(Var<T> x) {
+  return unary<T, Reciprocal>(x);
+}
+template <class T>
+Var<T> sin(Var<T> x) {
+  return unary<T, Sin>(x);
+}
+template <class T>
+Var<T> cos(Var<T> x) {
+  return unary<T, Cos>(x);
+}
+template <class T>
+Var<T> asin(Var<T> x) {
+  return unary<T, Asin>(x);
+}
+template <class T>
+Var<T> acos(Var<T> x) {
+  return unary<T, Acos>(x);
+}
+template <class T>
+Var<T> atan(Var<T> x) {
+  return unary<T, Atan>(x);
+}
+template <class T>
+Var<T> tanh(Var<T> x) {
+  return unary<T, Tanh>(x);
+}
+template <class T>
+Var<T> sigmoid(Var<T> x) {
+  return unary<T, Sigmoid>(x);
+}
+template <class T>
+Var<T> relu(Var<T> x) {
+  return unary<T, Relu>(x);
+}
+template <class T>
+Var<T> leaky_relu(Var<T> x, double slope) {
+  return unary<T, LeakyRelu>(x, slope);
+}
+template <class T>
+Var<T> clamp(Var<T> x, double lo, double hi) {
+  return unary<T, Clamp>(x, lo, hi);
+}
+template <class T>
+Var<T> add_scalar(Var<T> x, double s) {
+  return unary<T, AddScalar>(x, s);
+}
+template <class T>
+Var<T> mul_scalar(Var<T> x, double s) {
+  return unary<T, MulScalar>(x, s);
+}
+template <class T>
+Var<T> pow_scalar(Var<T> x, double e) {
+  return unary<T, PowScalar>(x, e);
+}
+template <class T>
+Var<T> add(Var<T> a, Var<T> b) {
+  return binary<T, Add>(a, b);
+}
+template <class T>
+Var<T> sub(Var<T> a, Var<T> b) {
+  return binary<T, Sub>(a, b);
+}
+template <class T>
+Var<T> mul(Var<T> a, Var<T> b) {
+  return binary<T, Mul>(a, b);
+}
+template <class T>
+Var<T> div(Var<T> a, Var<T> b) {
+  return binary<T, Div>(a, b);
+}
+template <class T>
+Var<T> atan2(Var<T> a, Var<T> b) {
+  return binary<T, Atan2>(a, b);
+}
+template <class T>
+Var<T> minimum(Var<T> a, Var<T> b) {
+  return binary<T, Minimum>(a, b);
+}
+template <class T>
+Var<T> maximum(Var<T> a, Var<T> b) {
+  return binary<T, Maximum>(a, b);
+}
 
-#define UKMD_INSTANTIATE(T)                                  \
-  template Var<T> neg(Var<T>);                               \
-  template Var<T> exp(Var<T>);                               \
-  template Var<T> log(Var<T>);                               \
-  template Var<T> sqrt(Var<T>);                              \
-  template Var<T> abs(Var<T>);                               \
-  template Var<T> square(Var<T>);                            \
-  template Var<T> reciprocal(Var<T>);                        \
-  template Var<T> sin(Var<T>);                               \
-  template Var<T> cos(Var<T>);                               \
-  template Var<T> asin(Var<T>);                              \
-  template Var<T> acos(Var<T>);                              \
-  template Var<T> atan(Var<T>);                              \
-  template Var<T> tanh(Var<T>);                              \
-  template Var<T> sigmoid(Var<T>);                           \
-  template Var<T> relu(Var<T>);                              \
-  template Var<T> leaky_relu(Var<T>, double);                \
-  template Var<T> clamp(Var<T>, double, double);             \
-  template Var<T> add_scalar(Var<T>, double);                \
-  template Var<T> mul_scalar(Var<T>, double);                \
-  template Var<T> pow_scalar(Var<T>, double);                \
-  template Var<T> add(Var<T>, Var<T>);                       \
-  template Var<T> sub(Var<T>, Var<T>);                       \
-  template Var<T> mul(Var<T>, Var<T>);                       \
-  template Var<T> div(Var<T>, Var<T>);                       \
-  template Var<T> atan2(Var<T>, Var<T>);                     \
-  template Var<T> minimum(Var<T>, Var<T>);                   \
+#define UKMD_INSTANTIATE(T)                      \
+  template Var<T> neg(Var<T>);                   \
+  template Var<T> exp(Var<T>);                   \
+  template Var<T> log(Var<T>);                   \
+  template Var<T> sqrt(Var<T>);                  \
+  template Var<T> abs(Var<T>);                   \
+  template Var<T> square(Var<T>);                \
+  template Var<T> reciprocal(Var<T>);            \
+  template Var<T> sin(Var<T>);                   \
+  template Var<T> cos(Var<T>);                   \
+  template Var<T> asin(Var<T>);                  \
+  template Var<T> acos(Var<T>);                  \
+  template Var<T> atan(Var<T>);                  \
+  template Var<T> tanh(Var<T>);                  \
+  template Var<T> sigmoid(Var<T>);               \
+  template Var<T> relu(Var<T>);                  \
+  template Var<T> leaky_relu(Var<T>, double);    \
+  template Var<T> clamp(Var<T>, double, double); \
+  template Var<T> add_scalar(Var<T>, double);    \
+  template Var<T> mul_scalar(Var<T>, double);    \
+  template Var<T> pow_scalar(Var<T>, double);    \
+  template Var<T> add(Var<T>, Var<T>);           \
+  template Var<T> sub(Var<T>, Var<T>);           \
+  template Var<T> mul(Var<T>, Var<T>);           \
+  template Var<T> div(Var<T>, Var<T>);           \
+  template Var<T> atan2(Var<T>, Var<T>);         \
+  template Var<T> minimum(Var<T>, Var<T>);       \
   template Var<T> maximum(Var<T>, Var<T>);
 UKMD_INSTANTIATE(float)
 UKMD_INSTANTIATE(double)

@@ -18,12 +18,12 @@
 namespace ukmd::ad {
 namespace {
 
+using detail::for_each_strided;
 using detail::for_rows;
 using detail::leading;
-using detail::RowBroadcast;
 using detail::row_broadcast;
+using detail::RowBroadcast;
 using detail::shape_error;
-using detail::for_each_strided;
 using detail::StridedView;
 
 constexpr int64_t kParallelMin = 1 << 15;  // elements (or flops) below which we stay serial
@@ -43,8 +43,7 @@ using MVec = Eigen::Map<Eigen::Matrix<T, 1, Eigen::Dynamic>>;
 // batch's GEMM then runs single-threaded), otherwise serially with Eigen free to thread.
 template <class F>
 void for_batches(int64_t batches, int64_t flops_per_batch, F&& f) {
-  if (batches > 1 && batches * flops_per_batch >= kParallelMin)
-    parallel_for(0, batches, f);
+  if (batches > 1 && batches * flops_per_batch >= kParallelMin) parallel_for(0, batches, f);
   else
     for (int64_t i = 0; i < batches; ++i) f(i);
 }
@@ -68,9 +67,7 @@ Var<T> matmul_impl(Var<T> a, Var<T> b) {
   const char* op = "matmul";
   Tape<T>& t = tape_of<T>(op, {a, b});
   const Shape sa = a.shape(), sb = b.shape();
-  auto fail = [&](const char* why) {
-    shape_error(op, "shapes " + sa.str() + " and " + sb.str() + " " + why);
-  };
+  auto fail = [&](const char* why) { shape_error(op, "shapes " + sa.str() + " and " + sb.str() + " " + why); };
   if (sa.rank < 2 || sa.rank > 3 || sb.rank < 2 || sb.rank > 3 || (sa.rank == 2 && sb.rank == 3))
     fail("are not [m,k]x[k,n], [b,m,k]x[b,k,n] or [b,m,k]x[k,n]");
   if (sa[-1] != sb[-2]) fail("have different inner dimensions");
@@ -277,11 +274,14 @@ void norm_backward(Tape<T>& t, const Node<T>& n) {
   const int64_t k = in.shape[-1], rows = n.numel();
   const T *x = in.value, *y = n.value, *g = n.grad;
   T* gx = in.grad;
-  parallel_for(0, rows, [&](int64_t r) {
-    if (y[r] == T(0)) return;
-    const T s = g[r] / y[r];
-    for (int64_t j = 0; j < k; ++j) gx[r * k + j] += s * x[r * k + j];
-  }, std::max<int64_t>(1, kParallelMin / std::max<int64_t>(1, k)));
+  parallel_for(
+      0, rows,
+      [&](int64_t r) {
+        if (y[r] == T(0)) return;
+        const T s = g[r] / y[r];
+        for (int64_t j = 0; j < k; ++j) gx[r * k + j] += s * x[r * k + j];
+      },
+      std::max<int64_t>(1, kParallelMin / std::max<int64_t>(1, k)));
 }
 
 template <class T>
@@ -293,11 +293,14 @@ Var<T> norm_impl(Var<T> x) {
   Node<T>& n = t.node(id);
   const T* xv = t.input(n, 0).value;
   T* y = n.value;
-  parallel_for(0, n.numel(), [&](int64_t r) {
-    T s = 0;
-    for (int64_t j = 0; j < k; ++j) s += xv[r * k + j] * xv[r * k + j];
-    y[r] = std::sqrt(s);
-  }, std::max<int64_t>(1, kParallelMin / std::max<int64_t>(1, k)));
+  parallel_for(
+      0, n.numel(),
+      [&](int64_t r) {
+        T s = 0;
+        for (int64_t j = 0; j < k; ++j) s += xv[r * k + j] * xv[r * k + j];
+        y[r] = std::sqrt(s);
+      },
+      std::max<int64_t>(1, kParallelMin / std::max<int64_t>(1, k)));
   return t.finish(id);
 }
 
@@ -311,17 +314,20 @@ void normalize_backward(Tape<T>& t, const Node<T>& n) {
   const T eps = T(n.p[0]);
   const T *y = n.value, *len = n.saved, *g = n.grad;
   T* gx = in.grad;
-  parallel_for(0, rows, [&](int64_t r) {
-    const T* yr = y + r * k;
-    const T* gr = g + r * k;
-    if (len[r] > eps) {
-      T yg = 0;
-      for (int64_t j = 0; j < k; ++j) yg += yr[j] * gr[j];
-      for (int64_t j = 0; j < k; ++j) gx[r * k + j] += (gr[j] - yr[j] * yg) / len[r];
-    } else {
-      for (int64_t j = 0; j < k; ++j) gx[r * k + j] += gr[j] / eps;
-    }
-  }, std::max<int64_t>(1, kParallelMin / std::max<int64_t>(1, k)));
+  parallel_for(
+      0, rows,
+      [&](int64_t r) {
+        const T* yr = y + r * k;
+        const T* gr = g + r * k;
+        if (len[r] > eps) {
+          T yg = 0;
+          for (int64_t j = 0; j < k; ++j) yg += yr[j] * gr[j];
+          for (int64_t j = 0; j < k; ++j) gx[r * k + j] += (gr[j] - yr[j] * yg) / len[r];
+        } else {
+          for (int64_t j = 0; j < k; ++j) gx[r * k + j] += gr[j] / eps;
+        }
+      },
+      std::max<int64_t>(1, kParallelMin / std::max<int64_t>(1, k)));
 }
 
 template <class T>
@@ -339,35 +345,62 @@ Var<T> normalize_impl(Var<T> x, double eps) {
   T* y = n.value;
   T* len = n.saved;
   const T e = T(eps);
-  parallel_for(0, rows, [&](int64_t r) {
-    T s = 0;
-    for (int64_t j = 0; j < k; ++j) s += xv[r * k + j] * xv[r * k + j];
-    len[r] = std::sqrt(s);
-    const T inv = T(1) / std::max(len[r], e);
-    for (int64_t j = 0; j < k; ++j) y[r * k + j] = xv[r * k + j] * inv;
-  }, std::max<int64_t>(1, kParallelMin / std::max<int64_t>(1, k)));
+  parallel_for(
+      0, rows,
+      [&](int64_t r) {
+        T s = 0;
+        for (int64_t j = 0; j < k; ++j) s += xv[r * k + j] * xv[r * k + j];
+        len[r] = std::sqrt(s);
+        const T inv = T(1) / std::max(len[r], e);
+        for (int64_t j = 0; j < k; ++j) y[r * k + j] = xv[r * k + j] * inv;
+      },
+      std::max<int64_t>(1, kParallelMin / std::max<int64_t>(1, k)));
   return t.finish(id);
 }
 
 }  // namespace
 
-template <class T> Var<T> matmul(Var<T> a, Var<T> b) { return matmul_impl(a, b); }
-template <class T> Var<T> linear(Var<T> x, Var<T> w, Var<T> bias) { return linear_impl(x, w, &bias); }
-template <class T> Var<T> linear(Var<T> x, Var<T> w) { return linear_impl<T>(x, w, nullptr); }
-template <class T> Var<T> transpose(Var<T> x, int d0, int d1) { return transpose_impl(x, d0, d1); }
-template <class T> Var<T> dot(Var<T> a, Var<T> b) { return dot_impl(a, b); }
-template <class T> Var<T> cross(Var<T> a, Var<T> b) { return cross_impl(a, b); }
-template <class T> Var<T> norm(Var<T> x) { return norm_impl(x); }
-template <class T> Var<T> normalize(Var<T> x, double eps) { return normalize_impl(x, eps); }
+template <class T>
+Var<T> matmul(Var<T> a, Var<T> b) {
+  return matmul_impl(a, b);
+}
+template <class T>
+Var<T> linear(Var<T> x, Var<T> w, Var<T> bias) {
+  return linear_impl(x, w, &bias);
+}
+template <class T>
+Var<T> linear(Var<T> x, Var<T> w) {
+  return linear_impl<T>(x, w, nullptr);
+}
+template <class T>
+Var<T> transpose(Var<T> x, int d0, int d1) {
+  return transpose_impl(x, d0, d1);
+}
+template <class T>
+Var<T> dot(Var<T> a, Var<T> b) {
+  return dot_impl(a, b);
+}
+template <class T>
+Var<T> cross(Var<T> a, Var<T> b) {
+  return cross_impl(a, b);
+}
+template <class T>
+Var<T> norm(Var<T> x) {
+  return norm_impl(x);
+}
+template <class T>
+Var<T> normalize(Var<T> x, double eps) {
+  return normalize_impl(x, eps);
+}
 
-#define UKMD_INSTANTIATE(T)                              \
-  template Var<T> matmul(Var<T>, Var<T>);                \
-  template Var<T> linear(Var<T>, Var<T>, Var<T>);        \
-  template Var<T> linear(Var<T>, Var<T>);                \
-  template Var<T> transpose(Var<T>, int, int);           \
-  template Var<T> dot(Var<T>, Var<T>);                   \
-  template Var<T> cross(Var<T>, Var<T>);                 \
-  template Var<T> norm(Var<T>);                          \
+#define UKMD_INSTANTIATE(T)                       \
+  template Var<T> matmul(Var<T>, Var<T>);         \
+  template Var<T> linear(Var<T>, Var<T>, Var<T>); \
+  template Var<T> linear(Var<T>, Var<T>);         \
+  template Var<T> transpose(Var<T>, int, int);    \
+  template Var<T> dot(Var<T>, Var<T>);            \
+  template Var<T> cross(Var<T>, Var<T>);          \
+  template Var<T> norm(Var<T>);                   \
   template Var<T> normalize(Var<T>, double);
 UKMD_INSTANTIATE(float)
 UKMD_INSTANTIATE(double)

@@ -15,14 +15,14 @@ void need(const char* op, const Shape& s, const Shape& want, const char* what) {
   if (s != want) shape_error(op, std::string(what) + " is " + s.str() + ", expected " + want.str());
 }
 void need_cloud(const char* op, const Shape& s, const char* what) {
-  if (s.rank != 2 || s[-1] != 3 || s[0] == 0) shape_error(op, std::string(what) + " " + s.str() + " is not [n,3], n > 0");
+  if (s.rank != 2 || s[-1] != 3 || s[0] == 0)
+    shape_error(op, std::string(what) + " " + s.str() + " is not [n,3], n > 0");
 }
 
 // Saved on the node: p = {divisor, threshold, contact_r}, ip = {kind, motion type,
 // #fractions, box_detach_k | contact_k}; saved = fractions, then R (row-major) for box kinds.
 template <class T>
-void save_options(Tape<T>& t, Node<T>& n, Kind kind, MotionType type, const SweepOptions<T>& opt,
-                  const Mat3T<T>* R) {
+void save_options(Tape<T>& t, Node<T>& n, Kind kind, MotionType type, const SweepOptions<T>& opt, const Mat3T<T>* R) {
   const auto nf = static_cast<int64_t>(opt.fractions.size());
   if (nf == 0) shape_error(n.op, "no sweep fractions");
   n.p[0] = double(opt.path_divisor), n.p[1] = double(opt.pen_threshold), n.p[2] = double(opt.contact_r);
@@ -87,7 +87,8 @@ T run(Tape<T>& t, const Node<T>& n, bool want_grad, T g) {
     Mat3T<T> R;
     R << r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8];
     const OrientedBox<T> box(R, vec3(nc.value), vec3(nz.value));
-    v = kind == kCollision ? swept_collision<T>(X, box, m, o, gp, dXp, g) : swept_box_detach<T>(X, box, m, o, gp, dXp, g);
+    v = kind == kCollision ? swept_collision<T>(X, box, m, o, gp, dXp, g)
+                           : swept_box_detach<T>(X, box, m, o, gp, dXp, g);
     if (gp) add3(nc.grad, mg.centre), add3(nz.grad, mg.extents);
   }
   if (gp) {
@@ -106,8 +107,8 @@ void sweep_backward(Tape<T>& t, const Node<T>& n) {
 }
 
 template <class T>
-Var<T> box_term(const char* op, Kind kind, Var<T> points, Var<T> axis, Var<T> pivot, Var<T> amount,
-                Var<T> centre, Var<T> extents, const Mat3T<T>& R, MotionType type, const SweepOptions<T>& opt) {
+Var<T> box_term(const char* op, Kind kind, Var<T> points, Var<T> axis, Var<T> pivot, Var<T> amount, Var<T> centre,
+                Var<T> extents, const Mat3T<T>& R, MotionType type, const SweepOptions<T>& opt) {
   Tape<T>& t = tape_of<T>(op, {points, axis, pivot, amount, centre, extents});
   need_cloud(op, points.shape(), "points");
   need(op, axis.shape(), Shape{3}, "axis");
@@ -125,20 +126,19 @@ Var<T> box_term(const char* op, Kind kind, Var<T> points, Var<T> axis, Var<T> pi
 }  // namespace
 
 template <class T>
-Var<T> swept_collision(Var<T> points, Var<T> axis, Var<T> pivot, Var<T> amount, Var<T> centre,
-                       Var<T> extents, const Mat3T<T>& R, MotionType type, const SweepOptions<T>& opt) {
+Var<T> swept_collision(Var<T> points, Var<T> axis, Var<T> pivot, Var<T> amount, Var<T> centre, Var<T> extents,
+                       const Mat3T<T>& R, MotionType type, const SweepOptions<T>& opt) {
   return box_term("swept_collision", kCollision, points, axis, pivot, amount, centre, extents, R, type, opt);
 }
 
 template <class T>
-Var<T> swept_box_detach(Var<T> points, Var<T> axis, Var<T> pivot, Var<T> amount, Var<T> centre,
-                        Var<T> extents, const Mat3T<T>& R, MotionType type, const SweepOptions<T>& opt) {
+Var<T> swept_box_detach(Var<T> points, Var<T> axis, Var<T> pivot, Var<T> amount, Var<T> centre, Var<T> extents,
+                        const Mat3T<T>& R, MotionType type, const SweepOptions<T>& opt) {
   return box_term("swept_box_detach", kBoxDetach, points, axis, pivot, amount, centre, extents, R, type, opt);
 }
 
 template <class T>
-Var<T> swept_contact_detach(Var<T> cm, Var<T> cb, Var<T> axis, Var<T> pivot, Var<T> angle,
-                            const SweepOptions<T>& opt) {
+Var<T> swept_contact_detach(Var<T> cm, Var<T> cb, Var<T> axis, Var<T> pivot, Var<T> angle, const SweepOptions<T>& opt) {
   const char* op = "swept_contact_detach";
   Tape<T>& t = tape_of<T>(op, {cm, cb, axis, pivot, angle});
   need_cloud(op, cm.shape(), "cm");
@@ -153,11 +153,11 @@ Var<T> swept_contact_detach(Var<T> cm, Var<T> cb, Var<T> axis, Var<T> pivot, Var
   return t.finish(id);
 }
 
-#define UKMD_INSTANTIATE(T)                                                                                  \
-  template Var<T> swept_collision(Var<T>, Var<T>, Var<T>, Var<T>, Var<T>, Var<T>, const Mat3T<T>&,            \
-                                  MotionType, const SweepOptions<T>&);                                        \
-  template Var<T> swept_box_detach(Var<T>, Var<T>, Var<T>, Var<T>, Var<T>, Var<T>, const Mat3T<T>&,           \
-                                   MotionType, const SweepOptions<T>&);                                       \
+#define UKMD_INSTANTIATE(T)                                                                                     \
+  template Var<T> swept_collision(Var<T>, Var<T>, Var<T>, Var<T>, Var<T>, Var<T>, const Mat3T<T>&, MotionType,  \
+                                  const SweepOptions<T>&);                                                      \
+  template Var<T> swept_box_detach(Var<T>, Var<T>, Var<T>, Var<T>, Var<T>, Var<T>, const Mat3T<T>&, MotionType, \
+                                   const SweepOptions<T>&);                                                     \
   template Var<T> swept_contact_detach(Var<T>, Var<T>, Var<T>, Var<T>, Var<T>, const SweepOptions<T>&);
 UKMD_INSTANTIATE(float)
 UKMD_INSTANTIATE(double)

@@ -26,9 +26,12 @@ void full_backward(Tape<T>& t, const Node<T>& n) {
   if (!in.grad) return;
   const T g = n.grad[0] * T(n.p[0]);
   T* gx = in.grad;
-  parallel_chunks(0, in.numel(), [&](int64_t b, int64_t e, int) {
-    for (int64_t i = b; i < e; ++i) gx[i] += g;
-  }, kParallelMin);
+  parallel_chunks(
+      0, in.numel(),
+      [&](int64_t b, int64_t e, int) {
+        for (int64_t i = b; i < e; ++i) gx[i] += g;
+      },
+      kParallelMin);
 }
 
 template <class T>
@@ -46,12 +49,15 @@ Var<T> full_reduce(const char* op, Var<T> x, bool is_mean) {
     for (int64_t i = 0; i < numel; ++i) acc += static_cast<double>(a[i]);
   } else {
     std::vector<double> partial(static_cast<size_t>(blocks));
-    parallel_for(0, blocks, [&](int64_t blk) {
-      const int64_t b = blk * kSumBlock, e = std::min(numel, b + kSumBlock);
-      double s = 0;
-      for (int64_t i = b; i < e; ++i) s += static_cast<double>(a[i]);
-      partial[blk] = s;
-    }, 2);
+    parallel_for(
+        0, blocks,
+        [&](int64_t blk) {
+          const int64_t b = blk * kSumBlock, e = std::min(numel, b + kSumBlock);
+          double s = 0;
+          for (int64_t i = b; i < e; ++i) s += static_cast<double>(a[i]);
+          partial[blk] = s;
+        },
+        2);
     for (int64_t blk = 0; blk < blocks; ++blk) acc += partial[blk];
   }
   n.value[0] = static_cast<T>(acc * n.p[0]);
@@ -68,13 +74,16 @@ void axis_sum_backward(Tape<T>& t, const Node<T>& n) {
   const T s = T(n.p[0]);
   const T* g = n.grad;
   T* gx = in.grad;
-  parallel_for(0, outer, [&](int64_t o) {
-    for (int64_t k = 0; k < len; ++k) {
-      T* row = gx + (o * len + k) * inner;
-      const T* gr = g + o * inner;
-      for (int64_t i = 0; i < inner; ++i) row[i] += s * gr[i];
-    }
-  }, std::max<int64_t>(1, kParallelMin / std::max<int64_t>(1, len * inner)));
+  parallel_for(
+      0, outer,
+      [&](int64_t o) {
+        for (int64_t k = 0; k < len; ++k) {
+          T* row = gx + (o * len + k) * inner;
+          const T* gr = g + o * inner;
+          for (int64_t i = 0; i < inner; ++i) row[i] += s * gr[i];
+        }
+      },
+      std::max<int64_t>(1, kParallelMin / std::max<int64_t>(1, len * inner)));
 }
 
 template <class T>
@@ -91,15 +100,18 @@ Var<T> axis_sum(const char* op, Var<T> x, int axis, bool keepdim, bool is_mean) 
   const T* xs = t.input(n, 0).value;
   T* y = n.value;
   const T s = T(n.p[0]);
-  parallel_for(0, v.outer, [&](int64_t o) {
-    T* yr = y + o * v.inner;
-    for (int64_t i = 0; i < v.inner; ++i) yr[i] = T(0);
-    for (int64_t k = 0; k < v.n; ++k) {
-      const T* row = xs + (o * v.n + k) * v.inner;
-      for (int64_t i = 0; i < v.inner; ++i) yr[i] += row[i];
-    }
-    for (int64_t i = 0; i < v.inner; ++i) yr[i] *= s;
-  }, std::max<int64_t>(1, kParallelMin / std::max<int64_t>(1, v.n * v.inner)));
+  parallel_for(
+      0, v.outer,
+      [&](int64_t o) {
+        T* yr = y + o * v.inner;
+        for (int64_t i = 0; i < v.inner; ++i) yr[i] = T(0);
+        for (int64_t k = 0; k < v.n; ++k) {
+          const T* row = xs + (o * v.n + k) * v.inner;
+          for (int64_t i = 0; i < v.inner; ++i) yr[i] += row[i];
+        }
+        for (int64_t i = 0; i < v.inner; ++i) yr[i] *= s;
+      },
+      std::max<int64_t>(1, kParallelMin / std::max<int64_t>(1, v.n * v.inner)));
   return t.finish(id);
 }
 
@@ -113,8 +125,7 @@ void arg_backward(Tape<T>& t, const Node<T>& n) {
   const int32_t* idx = n.idx;
   T* gx = in.grad;
   for (int64_t o = 0; o < outer; ++o)
-    for (int64_t i = 0; i < inner; ++i)
-      gx[(o * len + idx[o * inner + i]) * inner + i] += g[o * inner + i];
+    for (int64_t i = 0; i < inner; ++i) gx[(o * len + idx[o * inner + i]) * inner + i] += g[o * inner + i];
 }
 
 template <class T, bool kMax>
@@ -133,37 +144,58 @@ ArgReduce<T> arg_reduce(Var<T> x, int axis, bool keepdim) {
   const T* xs = t.input(n, 0).value;
   T* y = n.value;
   int32_t* idx = n.idx;
-  parallel_for(0, v.outer, [&](int64_t o) {
-    T* yr = y + o * v.inner;
-    int32_t* ir = idx + o * v.inner;
-    const T* base = xs + o * v.n * v.inner;
-    for (int64_t i = 0; i < v.inner; ++i) yr[i] = base[i], ir[i] = 0;
-    for (int64_t k = 1; k < v.n; ++k) {
-      const T* row = base + k * v.inner;
-      for (int64_t i = 0; i < v.inner; ++i) {
-        const bool better = kMax ? row[i] > yr[i] : row[i] < yr[i];  // strict: first index wins ties
-        if (better) yr[i] = row[i], ir[i] = static_cast<int32_t>(k);
-      }
-    }
-  }, std::max<int64_t>(1, kParallelMin / std::max<int64_t>(1, v.n * v.inner)));
+  parallel_for(
+      0, v.outer,
+      [&](int64_t o) {
+        T* yr = y + o * v.inner;
+        int32_t* ir = idx + o * v.inner;
+        const T* base = xs + o * v.n * v.inner;
+        for (int64_t i = 0; i < v.inner; ++i) yr[i] = base[i], ir[i] = 0;
+        for (int64_t k = 1; k < v.n; ++k) {
+          const T* row = base + k * v.inner;
+          for (int64_t i = 0; i < v.inner; ++i) {
+            const bool better = kMax ? row[i] > yr[i] : row[i] < yr[i];  // strict: first index wins ties
+            if (better) yr[i] = row[i], ir[i] = static_cast<int32_t>(k);
+          }
+        }
+      },
+      std::max<int64_t>(1, kParallelMin / std::max<int64_t>(1, v.n * v.inner)));
   return ArgReduce<T>{t.finish(id), idx};
 }
 
 }  // namespace
 
-template <class T> Var<T> sum(Var<T> x) { return full_reduce<T>("sum", x, false); }
-template <class T> Var<T> mean(Var<T> x) { return full_reduce<T>("mean", x, true); }
-template <class T> Var<T> sum(Var<T> x, int axis, bool keepdim) { return axis_sum<T>("sum_axis", x, axis, keepdim, false); }
-template <class T> Var<T> mean(Var<T> x, int axis, bool keepdim) { return axis_sum<T>("mean_axis", x, axis, keepdim, true); }
-template <class T> ArgReduce<T> max(Var<T> x, int axis, bool keepdim) { return arg_reduce<T, true>(x, axis, keepdim); }
-template <class T> ArgReduce<T> min(Var<T> x, int axis, bool keepdim) { return arg_reduce<T, false>(x, axis, keepdim); }
+template <class T>
+Var<T> sum(Var<T> x) {
+  return full_reduce<T>("sum", x, false);
+}
+template <class T>
+Var<T> mean(Var<T> x) {
+  return full_reduce<T>("mean", x, true);
+}
+template <class T>
+Var<T> sum(Var<T> x, int axis, bool keepdim) {
+  return axis_sum<T>("sum_axis", x, axis, keepdim, false);
+}
+template <class T>
+Var<T> mean(Var<T> x, int axis, bool keepdim) {
+  return axis_sum<T>("mean_axis", x, axis, keepdim, true);
+}
+template <class T>
+ArgReduce<T> max(Var<T> x, int axis, bool keepdim) {
+  return arg_reduce<T, true>(x, axis, keepdim);
+}
+template <class T>
+ArgReduce<T> min(Var<T> x, int axis, bool keepdim) {
+  return arg_reduce<T, false>(x, axis, keepdim);
+}
 
-#define UKMD_INSTANTIATE(T)                              \
-  template Var<T> sum(Var<T>);                           \
-  template Var<T> mean(Var<T>);                          \
-  template Var<T> sum(Var<T>, int, bool);                \
-  template Var<T> mean(Var<T>, int, bool);               \
-  template ArgReduce<T> max(Var<T>, int, bool);          \
+#define UKMD_INSTANTIATE(T)                     \
+  template Var<T> sum(Var<T>);                  \
+  template Var<T> mean(Var<T>);                 \
+  template Var<T> sum(Var<T>, int, bool);       \
+  template Var<T> mean(Var<T>, int, bool);      \
+  template ArgReduce<T> max(Var<T>, int, bool); \
   template ArgReduce<T> min(Var<T>, int, bool);
 UKMD_INSTANTIATE(float)
 UKMD_INSTANTIATE(double)

@@ -12,8 +12,8 @@ namespace {
 
 using detail::for_rows;
 using detail::leading;
-using detail::RowBroadcast;
 using detail::row_broadcast;
+using detail::RowBroadcast;
 using detail::shape_error;
 using detail::with_tail;
 
@@ -361,39 +361,58 @@ Var<T> rigid_impl(const char* op, Var<T> p, Var<T> r, const Var<T>* t, const Var
   const T* cv = t ? tp.input(n, 3).value : nullptr;
   T* y = n.value;
   const int64_t N = L.points;
-  parallel_for(0, L.batches * N, [&](int64_t row) {
-    const int64_t b = row / N, i = row % N;
-    const T* pr = P + (L.pb ? b * N * 3 : 0) + i * 3;
-    const T* Rb = R + (L.rb ? b * 9 : 0);
-    T q[3] = {pr[0], pr[1], pr[2]}, off[3] = {0, 0, 0};
-    if (cv) {
-      const T* cb = cv + (L.cb ? b * 3 : 0);
-      const T* tb = tv + (L.tb ? b * 3 : 0);
-      for (int j = 0; j < 3; ++j) q[j] -= cb[j], off[j] = cb[j] + tb[j];
-    }
-    T* yr = y + row * 3;
-    for (int a = 0; a < 3; ++a) yr[a] = Rb[a * 3] * q[0] + Rb[a * 3 + 1] * q[1] + Rb[a * 3 + 2] * q[2] + off[a];
-  }, kParallelMin / 16);
+  parallel_for(
+      0, L.batches * N,
+      [&](int64_t row) {
+        const int64_t b = row / N, i = row % N;
+        const T* pr = P + (L.pb ? b * N * 3 : 0) + i * 3;
+        const T* Rb = R + (L.rb ? b * 9 : 0);
+        T q[3] = {pr[0], pr[1], pr[2]}, off[3] = {0, 0, 0};
+        if (cv) {
+          const T* cb = cv + (L.cb ? b * 3 : 0);
+          const T* tb = tv + (L.tb ? b * 3 : 0);
+          for (int j = 0; j < 3; ++j) q[j] -= cb[j], off[j] = cb[j] + tb[j];
+        }
+        T* yr = y + row * 3;
+        for (int a = 0; a < 3; ++a) yr[a] = Rb[a * 3] * q[0] + Rb[a * 3 + 1] * q[1] + Rb[a * 3 + 2] * q[2] + off[a];
+      },
+      kParallelMin / 16);
   return tp.finish(id);
 }
 
 }  // namespace
 
-template <class T> Var<T> axis_angle_to_matrix(Var<T> axis, Var<T> angle) { return axis_angle_impl(axis, angle); }
-template <class T> Var<T> rot_y(Var<T> angle) { return rot_y_impl(angle); }
-template <class T> Var<T> quat_to_matrix(Var<T> q) { return quat_impl(q); }
-template <class T> Var<T> matrix_to_quat(Var<T> r) { return matrix_quat_impl(r); }
-template <class T> Var<T> rotate_points(Var<T> p, Var<T> r) { return rigid_impl<T>("rotate_points", p, r, nullptr, nullptr); }
-template <class T> Var<T> transform_points(Var<T> p, Var<T> r, Var<T> t, Var<T> pivot) {
+template <class T>
+Var<T> axis_angle_to_matrix(Var<T> axis, Var<T> angle) {
+  return axis_angle_impl(axis, angle);
+}
+template <class T>
+Var<T> rot_y(Var<T> angle) {
+  return rot_y_impl(angle);
+}
+template <class T>
+Var<T> quat_to_matrix(Var<T> q) {
+  return quat_impl(q);
+}
+template <class T>
+Var<T> matrix_to_quat(Var<T> r) {
+  return matrix_quat_impl(r);
+}
+template <class T>
+Var<T> rotate_points(Var<T> p, Var<T> r) {
+  return rigid_impl<T>("rotate_points", p, r, nullptr, nullptr);
+}
+template <class T>
+Var<T> transform_points(Var<T> p, Var<T> r, Var<T> t, Var<T> pivot) {
   return rigid_impl<T>("transform_points", p, r, &t, &pivot);
 }
 
-#define UKMD_INSTANTIATE(T)                                       \
-  template Var<T> axis_angle_to_matrix(Var<T>, Var<T>);           \
-  template Var<T> rot_y(Var<T>);                                  \
-  template Var<T> quat_to_matrix(Var<T>);                         \
-  template Var<T> matrix_to_quat(Var<T>);                         \
-  template Var<T> rotate_points(Var<T>, Var<T>);                  \
+#define UKMD_INSTANTIATE(T)                             \
+  template Var<T> axis_angle_to_matrix(Var<T>, Var<T>); \
+  template Var<T> rot_y(Var<T>);                        \
+  template Var<T> quat_to_matrix(Var<T>);               \
+  template Var<T> matrix_to_quat(Var<T>);               \
+  template Var<T> rotate_points(Var<T>, Var<T>);        \
   template Var<T> transform_points(Var<T>, Var<T>, Var<T>, Var<T>);
 UKMD_INSTANTIATE(float)
 UKMD_INSTANTIATE(double)

@@ -14,9 +14,9 @@ namespace {
 using detail::axis_view;
 using detail::AxisView;
 using detail::for_each_strided;
-using detail::StridedView;
 using detail::normalize_axis;
 using detail::shape_error;
+using detail::StridedView;
 
 constexpr int64_t kParallelMin = 1 << 15;
 
@@ -27,16 +27,18 @@ void copy_backward(Tape<T>& t, const Node<T>& n) {
   if (!in.grad) return;
   const T* g = n.grad;
   T* gx = in.grad;
-  parallel_chunks(0, n.numel(), [&](int64_t b, int64_t e, int) {
-    for (int64_t i = b; i < e; ++i) gx[i] += g[i];
-  }, kParallelMin);
+  parallel_chunks(
+      0, n.numel(),
+      [&](int64_t b, int64_t e, int) {
+        for (int64_t i = b; i < e; ++i) gx[i] += g[i];
+      },
+      kParallelMin);
 }
 
 template <class T>
 Var<T> reshape_impl(Var<T> x, const Shape& shape) {
   Tape<T>& t = tape_of<T>("reshape", {x});
-  if (shape.numel() != x.numel())
-    shape_error("reshape", "cannot reshape " + x.shape().str() + " to " + shape.str());
+  if (shape.numel() != x.numel()) shape_error("reshape", "cannot reshape " + x.shape().str() + " to " + shape.str());
   const uint32_t id = t.add_node("reshape", shape, {x}, &copy_backward<T>);
   Node<T>& n = t.node(id);
   if (n.numel() > 0) std::memcpy(n.value, t.input(n, 0).value, sizeof(T) * static_cast<size_t>(n.numel()));
@@ -75,8 +77,7 @@ Var<T> slice_impl(Var<T> x, int axis, int64_t begin, int64_t end) {
   n.ip[0] = v.outer, n.ip[1] = v.n, n.ip[2] = v.inner, n.ip[3] = b;
   const int64_t w = (e - b) * v.inner;
   const T* xv = t.input(n, 0).value;
-  for (int64_t o = 0; o < v.outer; ++o)
-    std::copy_n(xv + (o * v.n + b) * v.inner, w, n.value + o * w);
+  for (int64_t o = 0; o < v.outer; ++o) std::copy_n(xv + (o * v.n + b) * v.inner, w, n.value + o * w);
   return t.finish(id);
 }
 
@@ -115,8 +116,7 @@ Var<T> concat_impl(std::span<const Var<T>> xs, int axis) {
     const Shape& s = x.shape();
     bool ok = s.rank == s0.rank;
     for (int i = 0; ok && i < s.rank; ++i) ok = i == a || s.dims[i] == s0.dims[i];
-    if (!ok)
-      shape_error(op, "shapes " + s0.str() + " and " + s.str() + " differ outside axis " + std::to_string(axis));
+    if (!ok) shape_error(op, "shapes " + s0.str() + " and " + s.str() + " differ outside axis " + std::to_string(axis));
     out.dims[a] += s.dims[a];
   }
   Tape<T>& t = *tp;
@@ -174,10 +174,13 @@ Var<T> index_select_impl(Var<T> x, int axis, std::span<const int32_t> indices) {
   std::copy(indices.begin(), indices.end(), n.idx);
   const T* xv = t.input(n, 0).value;
   T* y = n.value;
-  parallel_for(0, v.outer * k, [&](int64_t r) {
-    const int64_t o = r / k, j = r % k;
-    std::copy_n(xv + (o * v.n + n.idx[j]) * v.inner, v.inner, y + r * v.inner);
-  }, std::max<int64_t>(1, kParallelMin / std::max<int64_t>(1, v.inner)));
+  parallel_for(
+      0, v.outer * k,
+      [&](int64_t r) {
+        const int64_t o = r / k, j = r % k;
+        std::copy_n(xv + (o * v.n + n.idx[j]) * v.inner, v.inner, y + r * v.inner);
+      },
+      std::max<int64_t>(1, kParallelMin / std::max<int64_t>(1, v.inner)));
   return t.finish(id);
 }
 
@@ -264,23 +267,37 @@ Var<T> expand_impl(Var<T> x, const Shape& shape) {
 
 }  // namespace
 
-template <class T> Var<T> reshape(Var<T> x, const Shape& shape) { return reshape_impl(x, shape); }
-template <class T> Var<T> slice(Var<T> x, int axis, int64_t begin, int64_t end) { return slice_impl(x, axis, begin, end); }
-template <class T> Var<T> concat(std::span<const Var<T>> xs, int axis) { return concat_impl(xs, axis); }
-template <class T> Var<T> index_select(Var<T> x, int axis, std::span<const int32_t> indices) {
+template <class T>
+Var<T> reshape(Var<T> x, const Shape& shape) {
+  return reshape_impl(x, shape);
+}
+template <class T>
+Var<T> slice(Var<T> x, int axis, int64_t begin, int64_t end) {
+  return slice_impl(x, axis, begin, end);
+}
+template <class T>
+Var<T> concat(std::span<const Var<T>> xs, int axis) {
+  return concat_impl(xs, axis);
+}
+template <class T>
+Var<T> index_select(Var<T> x, int axis, std::span<const int32_t> indices) {
   return index_select_impl(x, axis, indices);
 }
-template <class T> Var<T> gather(Var<T> x, int axis, std::span<const int32_t> index, const Shape& index_shape) {
+template <class T>
+Var<T> gather(Var<T> x, int axis, std::span<const int32_t> index, const Shape& index_shape) {
   return gather_impl(x, axis, index, index_shape);
 }
-template <class T> Var<T> expand(Var<T> x, const Shape& shape) { return expand_impl(x, shape); }
+template <class T>
+Var<T> expand(Var<T> x, const Shape& shape) {
+  return expand_impl(x, shape);
+}
 
-#define UKMD_INSTANTIATE(T)                                                          \
-  template Var<T> reshape(Var<T>, const Shape&);                                     \
-  template Var<T> slice(Var<T>, int, int64_t, int64_t);                              \
-  template Var<T> concat(std::span<const Var<T>>, int);                              \
-  template Var<T> index_select(Var<T>, int, std::span<const int32_t>);               \
-  template Var<T> gather(Var<T>, int, std::span<const int32_t>, const Shape&);       \
+#define UKMD_INSTANTIATE(T)                                                    \
+  template Var<T> reshape(Var<T>, const Shape&);                               \
+  template Var<T> slice(Var<T>, int, int64_t, int64_t);                        \
+  template Var<T> concat(std::span<const Var<T>>, int);                        \
+  template Var<T> index_select(Var<T>, int, std::span<const int32_t>);         \
+  template Var<T> gather(Var<T>, int, std::span<const int32_t>, const Shape&); \
   template Var<T> expand(Var<T>, const Shape&);
 UKMD_INSTANTIATE(float)
 UKMD_INSTANTIATE(double)

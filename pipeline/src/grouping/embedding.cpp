@@ -14,8 +14,8 @@ namespace ukmd::pipeline {
 
 struct JointEmbedding::Impl {
   EncoderTrainConfig cfg;
-  int64_t n = 0, pts = 0;            // joints, points per joint input (2 * cfg.points)
-  std::vector<float> inputs;         // n x pts x 4
+  int64_t n = 0, pts = 0;     // joints, points per joint input (2 * cfg.points)
+  std::vector<float> inputs;  // n x pts x 4
   std::unique_ptr<nn::PointNetEncoder<float>> enc;
   ad::Parameter<float> alpha{"alpha", ad::Shape{1}, 1.0f};
   ad::Tape<float> tape;
@@ -124,8 +124,8 @@ void JointEmbedding::set_alpha(double a) { impl_->alpha.value[0] = float(a); }
 void JointEmbedding::save(const std::filesystem::path& path) { impl_->enc->save(path); }
 void JointEmbedding::load(const std::filesystem::path& path) { impl_->enc->load(path); }
 
-std::vector<int32_t> sample_targets(const Codes& codes, int32_t source, std::span<const int32_t> cluster,
-                                    int k, bool greedy, SamplingWeights mode, double temperature, Rng& rng) {
+std::vector<int32_t> sample_targets(const Codes& codes, int32_t source, std::span<const int32_t> cluster, int k,
+                                    bool greedy, SamplingWeights mode, double temperature, Rng& rng) {
   const size_t n = cluster.size();
   std::vector<double> p(n);
   for (size_t i = 0; i < n; ++i) {

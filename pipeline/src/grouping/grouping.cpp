@@ -25,9 +25,8 @@ using V3 = Eigen::Matrix<T, 3, 1>;
 template <class T>
 M3<T> quat_matrix(T w, T x, T y, T z) {
   M3<T> R;
-  R << 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-      2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-      2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y);
+  R << 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y), 2 * (x * y + w * z), 1 - 2 * (x * x + z * z),
+      2 * (y * z - w * x), 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y);
   return R;
 }
 
@@ -47,8 +46,7 @@ T nearest(const PointsT<T>& X, const PointsT<T>& Y, std::vector<int32_t>& x_nn, 
 }  // namespace
 
 template <class T>
-T rigid_align_loss(const std::array<T, kRigidParams>& x, const RigidPair<T>& pair,
-                   std::array<T, kRigidParams>* grad) {
+T rigid_align_loss(const std::array<T, kRigidParams>& x, const RigidPair<T>& pair, std::array<T, kRigidParams>* grad) {
   const PointsT<T>& Ms = *pair.Ms;
   const PointsT<T>& Bs = *pair.Bs;
   const Eigen::Index nm = Ms.rows(), nb = Bs.rows();
@@ -108,9 +106,9 @@ T rigid_align_loss(const std::array<T, kRigidParams>& x, const RigidPair<T>& pai
   const M3<T> dR = Ry.transpose() * GMc;
   const T w = qw, X = qx, Y = qy, Z = qz;
   // dR_ab / d(w, x, y, z), row-major over (a, b)
-  const T J[9][4] = {{0, 0, -4 * Y, -4 * Z},     {-2 * Z, 2 * Y, 2 * X, -2 * w}, {2 * Y, 2 * Z, 2 * w, 2 * X},
-                     {2 * Z, 2 * Y, 2 * X, 2 * w}, {0, -4 * X, 0, -4 * Z},        {-2 * X, -2 * w, 2 * Z, 2 * Y},
-                     {-2 * Y, 2 * Z, -2 * w, 2 * X}, {2 * X, 2 * w, 2 * Z, 2 * Y}, {0, -4 * X, -4 * Y, 0}};
+  const T J[9][4] = {{0, 0, -4 * Y, -4 * Z},         {-2 * Z, 2 * Y, 2 * X, -2 * w}, {2 * Y, 2 * Z, 2 * w, 2 * X},
+                     {2 * Z, 2 * Y, 2 * X, 2 * w},   {0, -4 * X, 0, -4 * Z},         {-2 * X, -2 * w, 2 * Z, 2 * Y},
+                     {-2 * Y, 2 * Z, -2 * w, 2 * X}, {2 * X, 2 * w, 2 * Z, 2 * Y},   {0, -4 * X, -4 * Y, 0}};
   T dqh[4] = {0, 0, 0, 0};
   for (int a = 0; a < 3; ++a)
     for (int b = 0; b < 3; ++b)
@@ -183,9 +181,8 @@ std::vector<std::vector<int32_t>> clusters_from_distance(std::span<const double>
   return out;
 }
 
-std::vector<double> grouping_distances(std::span<const Joint> joints, const GroupingConfig& cfg, int64_t p0,
-                                       int64_t p1, int64_t* epochs,
-                                       const std::function<void(int64_t, int64_t)>& progress) {
+std::vector<double> grouping_distances(std::span<const Joint> joints, const GroupingConfig& cfg, int64_t p0, int64_t p1,
+                                       int64_t* epochs, const std::function<void(int64_t, int64_t)>& progress) {
   const int32_t n = static_cast<int32_t>(joints.size());
   if (n < 2) throw std::invalid_argument("[pipeline] grouping needs at least 2 joints");
   if (p0 < 0 || p1 < p0 || p1 > int64_t(n) * n) throw std::invalid_argument("[pipeline] grouping: bad pair range");

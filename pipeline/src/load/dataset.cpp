@@ -99,8 +99,9 @@ std::vector<int32_t> filter_parts(const std::string& id, const LoadedParts& lp, 
     if (verdict[k] < 0) {
       kept.push_back(k);
     } else {
-      drops.push_back({id, k, static_cast<DropReason>(verdict[k]),
-                       "entry " + std::to_string(k) + " ('" + lp.names[k] + "')" + (why[k].empty() ? "" : ": " + why[k])});
+      drops.push_back(
+          {id, k, static_cast<DropReason>(verdict[k]),
+           "entry " + std::to_string(k) + " ('" + lp.names[k] + "')" + (why[k].empty() ? "" : ": " + why[k])});
     }
   }
   if (kept.size() <= 1)
@@ -148,8 +149,8 @@ void graph_and_joints(const LoadConfig& cfg, const Rng& rng, Shape& shape, std::
   if (shape.graph.has_isolated()) {
     int32_t lone = 0;
     while (!shape.graph.adj[lone].empty()) ++lone;
-    throw ShapeSkipped(DropReason::kGraphIsolatedPart, "part " + std::to_string(lone) + " ('" +
-                                                           shape.parts[lone].name + "') has no neighbour");
+    throw ShapeSkipped(DropReason::kGraphIsolatedPart,
+                       "part " + std::to_string(lone) + " ('" + shape.parts[lone].name + "') has no neighbour");
   }
   shape.cut_parts = articulation_points(shape.graph);
   joints = build_joints(shape.parts, shape.graph, cfg, rng.split(kJoints));
@@ -161,8 +162,8 @@ void process_shape(const fs::path& dir, const LoadConfig& cfg, Shape& shape, std
   const Rng rng = Rng(cfg.seed).split(shape_stream(id));
   RawShape raw = read_raw_shape(dir, cfg.unknown_joint_as_static);
   if (!cfg.category.empty() && raw.category != cfg.category)
-    throw ShapeSkipped(DropReason::kCategoryMismatch, (dir / "meta.json").string() + ": model_cat '" +
-                                                          raw.category + "', expected '" + cfg.category + "'");
+    throw ShapeSkipped(DropReason::kCategoryMismatch, (dir / "meta.json").string() + ": model_cat '" + raw.category +
+                                                          "', expected '" + cfg.category + "'");
   LoadedParts lp = take_parts(dir, raw);
   // §1.4, §1.5 (and G3): on all parts.
   const std::vector<bool> roots0 = label_roots(lp.ptrs(), cfg.root_samples, cfg.root_band, rng.split(kRoots0));
@@ -233,9 +234,8 @@ Dataset load_dataset(const fs::path& root, const LoadConfig& cfg) {
     }
     if (ec) throw InputError("[pipeline] " + root.string() + ": cannot list (" + ec.message() + ")");
   }
-  std::sort(dirs.begin(), dirs.end(), [](const fs::path& a, const fs::path& b) {
-    return a.filename().string() < b.filename().string();
-  });
+  std::sort(dirs.begin(), dirs.end(),
+            [](const fs::path& a, const fs::path& b) { return a.filename().string() < b.filename().string(); });
 
   struct Slot {
     bool ok = false;

@@ -89,8 +89,8 @@ std::vector<Joint> build_joints(const std::vector<Part>& parts, const PartGraph&
       throw ShapeSkipped(DropReason::kBaseInMovingGroup, "part " + std::to_string(p) + ": base part " +
                                                              std::to_string(nbs[0]) + " is in its moving group");
     if (inside.empty())
-      throw ShapeSkipped(DropReason::kNoBasePoints,
-                         "part " + std::to_string(p) + ": no pool point inside base part " + std::to_string(nbs[0]) + "'s box");
+      throw ShapeSkipped(DropReason::kNoBasePoints, "part " + std::to_string(p) + ": no pool point inside base part " +
+                                                        std::to_string(nbs[0]) + "'s box");
     Points kept(static_cast<Eigen::Index>(inside.size()), 3);
     for (size_t k = 0; k < inside.size(); ++k) kept.row(static_cast<Eigen::Index>(k)) = pool.row(inside[k]);
     j.base_pc = resample_with_replacement(kept, P, r);

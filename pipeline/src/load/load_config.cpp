@@ -7,9 +7,9 @@ namespace ukmd::pipeline {
 void LoadConfig::validate() const {
   UKMD_CHECK(pose_level >= 0 && pose_level <= 5, "[pipeline] pose_level must be in 0..5, got " << pose_level);
   UKMD_CHECK(part_points > 0, "[pipeline] part_points must be > 0, got " << part_points);
-  UKMD_CHECK(root_samples > 0 && filter_samples > 0 && graph_samples > 0 && base_pool_samples > 0 &&
-                 pre_graph_samples > 0,
-             "[pipeline] sample counts must be > 0");
+  UKMD_CHECK(
+      root_samples > 0 && filter_samples > 0 && graph_samples > 0 && base_pool_samples > 0 && pre_graph_samples > 0,
+      "[pipeline] sample counts must be > 0");
   UKMD_CHECK(base_neighbours >= 1, "[pipeline] base_neighbours must be >= 1, got " << base_neighbours);
   UKMD_CHECK(contact_step > 0.0, "[pipeline] contact_step must be > 0, got " << contact_step);
   UKMD_CHECK(contact_fraction >= 0.0 && contact_fraction <= 1.0,

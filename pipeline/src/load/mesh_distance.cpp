@@ -57,9 +57,8 @@ struct TriTree {
       int axis;
       (node.box.max() - node.box.min()).maxCoeff(&axis);
       const int32_t mid = (begin + end) / 2;
-      std::nth_element(order.begin() + begin, order.begin() + mid, order.begin() + end, [&](int32_t x, int32_t y) {
-        return boxes[x].center()[axis] < boxes[y].center()[axis];
-      });
+      std::nth_element(order.begin() + begin, order.begin() + mid, order.begin() + end,
+                       [&](int32_t x, int32_t y) { return boxes[x].center()[axis] < boxes[y].center()[axis]; });
       const int32_t l = build(begin, mid), r = build(mid, end);
       nodes[id].left = l;
       nodes[id].right = r;

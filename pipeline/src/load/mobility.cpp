@@ -17,9 +17,12 @@ using nlohmann::json;
 
 std::string_view to_string(MotionType t) {
   switch (t) {
-    case MotionType::kStatic: return "static";
-    case MotionType::kRotation: return "rotation";
-    case MotionType::kTranslation: return "translation";
+    case MotionType::kStatic:
+      return "static";
+    case MotionType::kRotation:
+      return "rotation";
+    case MotionType::kTranslation:
+      return "translation";
   }
   return "?";
 }
@@ -59,8 +62,7 @@ double number(const json& j, const std::string& file, const std::string& where) 
       size_t used = 0;
       const double v = std::stod(s, &used);
       if (used == s.size()) return v;
-    } catch (const std::exception&) {
-    }
+    } catch (const std::exception&) {}
   }
   malformed(file, where + " is not a number");
 }
@@ -110,8 +112,7 @@ bool known_static_joint(const std::string& j) {
 
 }  // namespace
 
-std::vector<MobilityEntry> parse_mobility(std::string_view text, const std::string& file,
-                                          bool unknown_as_static) {
+std::vector<MobilityEntry> parse_mobility(std::string_view text, const std::string& file, bool unknown_as_static) {
   const json root = parse_json(text, file);
   if (!root.is_array()) malformed(file, "top level is not a list");
   std::vector<MobilityEntry> out;
@@ -146,8 +147,7 @@ std::vector<MobilityEntry> parse_mobility(std::string_view text, const std::stri
 
     if (m.gt.movable()) {
       const json* jd = member(e, "jointData");
-      if (!jd || !jd->is_object() || jd->empty())
-        malformed(file, where + " (" + m.joint + ") has no jointData");
+      if (!jd || !jd->is_object() || jd->empty()) malformed(file, where + " (" + m.joint + ") has no jointData");
       const json* axis = member(*jd, "axis");
       const json* limit = member(*jd, "limit");
       if (!axis || !axis->is_object() || !member(*axis, "origin") || !member(*axis, "direction"))
@@ -248,8 +248,7 @@ RawShape read_raw_shape(const fs::path& dir, bool unknown_joint_as_static) {
   shape.id = dir.filename().string();
   const fs::path meta = dir / "meta.json", mob = dir / "mobility_v2.json", res = dir / "result.json";
   shape.category = parse_meta_category(read_text_file(meta), meta.string());
-  std::vector<MobilityEntry> entries =
-      parse_mobility(read_text_file(mob), mob.string(), unknown_joint_as_static);
+  std::vector<MobilityEntry> entries = parse_mobility(read_text_file(mob), mob.string(), unknown_joint_as_static);
   const auto objs_of = parse_result_objs(read_text_file(res), res.string());
   if (entries.empty()) malformed(mob.string(), "no entries");
 
@@ -260,22 +259,22 @@ RawShape read_raw_shape(const fs::path& dir, bool unknown_joint_as_static) {
     for (int32_t id : entries[i].node_ids) {
       auto it = objs_of.find(id);
       if (it == objs_of.end())
-        malformed(res.string(), "no node with id " + std::to_string(id) + " (named by " +
-                                    mob.filename().string() + " entry " + std::to_string(i) + ")");
+        malformed(res.string(), "no node with id " + std::to_string(id) + " (named by " + mob.filename().string() +
+                                    " entry " + std::to_string(i) + ")");
       for (const std::string& o : it->second)
         if (seen.insert(o).second) part.objs.push_back(o);  // an id may be inside another's subtree
     }
     if (part.objs.empty())
-      throw ShapeSkipped(DropReason::kBadMesh, mob.string() + ": entry " + std::to_string(i) +
-                                                   " ('" + entries[i].name + "') has no meshes");
+      throw ShapeSkipped(DropReason::kBadMesh,
+                         mob.string() + ": entry " + std::to_string(i) + " ('" + entries[i].name + "') has no meshes");
     std::vector<Mesh> meshes;
     meshes.reserve(part.objs.size());
     for (const std::string& o : part.objs) {
       const fs::path obj = dir / "textured_objs" / (o + ".obj");
       std::error_code ec;
       if (!fs::is_regular_file(obj, ec))
-        throw ShapeSkipped(DropReason::kMissingFile, obj.string() + ": missing (named by " +
-                                                         res.filename().string() + ")");
+        throw ShapeSkipped(DropReason::kMissingFile,
+                           obj.string() + ": missing (named by " + res.filename().string() + ")");
       try {
         meshes.push_back(read_obj(obj));
       } catch (const InputError& e) {
@@ -289,9 +288,9 @@ RawShape read_raw_shape(const fs::path& dir, bool unknown_joint_as_static) {
     }
     part.mesh = merge_meshes(std::span<const Mesh>(meshes));
     if (part.mesh.F.rows() == 0 || !(surface_area(part.mesh) > 0.0))
-      throw ShapeSkipped(DropReason::kBadMesh, mob.string() + ": entry " + std::to_string(i) + " ('" +
-                                                   entries[i].name + "') has no surface (" +
-                                                   std::to_string(part.mesh.F.rows()) + " faces)");
+      throw ShapeSkipped(DropReason::kBadMesh, mob.string() + ": entry " + std::to_string(i) + " ('" + entries[i].name +
+                                                   "') has no surface (" + std::to_string(part.mesh.F.rows()) +
+                                                   " faces)");
     part.entry = std::move(entries[i]);
     shape.parts.push_back(std::move(part));
   }

@@ -56,9 +56,8 @@ double cloud_min_distance(const Points& a, const Points& b) {
 
 }  // namespace
 
-PartGraph geometric_part_graph(std::span<const Mesh* const> meshes, int samples, double threshold,
-                               bool fresh_samples, bool fallback_all, const Rng& rng,
-                               std::vector<double>* pair_dist) {
+PartGraph geometric_part_graph(std::span<const Mesh* const> meshes, int samples, double threshold, bool fresh_samples,
+                               bool fallback_all, const Rng& rng, std::vector<double>* pair_dist) {
   const int32_t n = static_cast<int32_t>(meshes.size());
   PartGraph g(n);
   std::vector<double> d(static_cast<size_t>(n) * n, 0.0);
@@ -112,8 +111,8 @@ PartGraph geometric_part_graph(std::span<const Mesh* const> meshes, int samples,
   return g;
 }
 
-PartGraph pre_part_graph(std::span<const Mesh* const> meshes, std::span<const std::string> names,
-                         const LoadConfig& cfg, const Rng& rng) {
+PartGraph pre_part_graph(std::span<const Mesh* const> meshes, std::span<const std::string> names, const LoadConfig& cfg,
+                         const Rng& rng) {
   if (cfg.pre_graph == PreGraphMethod::kSstkMesh) return sstk_part_graph(meshes, names, cfg.sstk);
   const int32_t n = static_cast<int32_t>(meshes.size());
   std::vector<Points> clouds(static_cast<size_t>(n));
@@ -126,8 +125,7 @@ PartGraph pre_part_graph(std::span<const Mesh* const> meshes, std::span<const st
     const int64_t i = k / n, j = k % n;
     if (j <= i) return;
     edge[static_cast<size_t>(k)] =
-        cloud_min_distance(clouds[static_cast<size_t>(i)], clouds[static_cast<size_t>(j)]) <
-        cfg.pre_graph_threshold;
+        cloud_min_distance(clouds[static_cast<size_t>(i)], clouds[static_cast<size_t>(j)]) < cfg.pre_graph_threshold;
   });
   PartGraph g(n);
   for (int32_t i = 0; i < n; ++i)
@@ -139,16 +137,16 @@ PartGraph pre_part_graph(std::span<const Mesh* const> meshes, std::span<const st
 PartGraph sstk_part_graph(std::span<const Mesh* const> meshes, std::span<const std::string> names,
                           const SstkParams& p) {
   const int32_t n = static_cast<int32_t>(meshes.size());
-  UKMD_CHECK(names.size() == meshes.size(), "[pipeline] sstk_part_graph: " << names.size()
-                                                << " names for " << meshes.size() << " meshes");
+  UKMD_CHECK(names.size() == meshes.size(),
+             "[pipeline] sstk_part_graph: " << names.size() << " names for " << meshes.size() << " meshes");
   const double inf = std::numeric_limits<double>::infinity();
   std::vector<double> d(static_cast<size_t>(n) * n, inf);
   parallel_for(0, static_cast<int64_t>(n) * n, [&](int64_t k) {
     const int64_t i = k / n, j = k % n;
     if (j <= i) return;
     if (names[static_cast<size_t>(i)] == "unknown" || names[static_cast<size_t>(j)] == "unknown") return;
-    double dij = mesh_min_distance(*meshes[static_cast<size_t>(i)], *meshes[static_cast<size_t>(j)],
-                                   p.min_dist, p.max_dist);
+    double dij =
+        mesh_min_distance(*meshes[static_cast<size_t>(i)], *meshes[static_cast<size_t>(j)], p.min_dist, p.max_dist);
     if (dij < p.min_dist) dij = 0.0;
     d[static_cast<size_t>(i) * n + j] = dij;
   });
@@ -213,7 +211,8 @@ std::vector<int32_t> articulation_points(const PartGraph& g) {
       ++children;
       self(self, v, u);
       low[static_cast<size_t>(u)] = std::min(low[static_cast<size_t>(u)], low[static_cast<size_t>(v)]);
-      if (parent >= 0 && low[static_cast<size_t>(v)] >= disc[static_cast<size_t>(u)]) cut[static_cast<size_t>(u)] = true;
+      if (parent >= 0 && low[static_cast<size_t>(v)] >= disc[static_cast<size_t>(u)])
+        cut[static_cast<size_t>(u)] = true;
     }
     if (parent < 0 && children > 1) cut[static_cast<size_t>(u)] = true;
   };

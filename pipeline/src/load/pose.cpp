@@ -32,8 +32,7 @@ void translate_points(Points& X, const Vec3d& offset) {
     X.row(i) = (X.row(i).transpose().cast<double>() + offset).cast<float>().transpose();
 }
 
-std::vector<bool> label_roots(const std::vector<const Mesh*>& meshes, int samples, double band,
-                              const Rng& rng) {
+std::vector<bool> label_roots(const std::vector<const Mesh*>& meshes, int samples, double band, const Rng& rng) {
   const size_t n = meshes.size();
   std::vector<double> lo(n), hi(n);
   parallel_for(0, static_cast<int64_t>(n), [&](int64_t k) {
@@ -51,19 +50,18 @@ std::vector<bool> label_roots(const std::vector<const Mesh*>& meshes, int sample
 }
 
 std::vector<std::vector<int32_t>> vary_pose(std::vector<Mesh>& meshes, std::vector<GroundTruth>& gt,
-                                            const std::vector<bool>& is_root, const PartGraph& pre,
-                                            int level, bool fix_child_centre, const Rng& rng) {
+                                            const std::vector<bool>& is_root, const PartGraph& pre, int level,
+                                            bool fix_child_centre, const Rng& rng) {
   const int32_t n = static_cast<int32_t>(meshes.size());
   UKMD_CHECK(gt.size() == meshes.size() && is_root.size() == meshes.size() && pre.size() == n,
-             "[pipeline] vary_pose: " << meshes.size() << " meshes, " << gt.size() << " GT, "
-                                      << is_root.size() << " labels, graph of " << pre.size());
+             "[pipeline] vary_pose: " << meshes.size() << " meshes, " << gt.size() << " GT, " << is_root.size()
+                                      << " labels, graph of " << pre.size());
   const std::vector<int32_t> cut = articulation_points(pre);  // of the unposed graph, once
   std::vector<std::vector<int32_t>> carried(static_cast<size_t>(n));
   for (int32_t p = 0; p < n; ++p) {
     if (!gt[p].movable()) continue;
     std::vector<int32_t>& A = carried[p];
-    if (!is_root[p] && std::binary_search(cut.begin(), cut.end(), p))
-      A = root_free_components(pre, p, is_root);
+    if (!is_root[p] && std::binary_search(cut.begin(), cut.end(), p)) A = root_free_components(pre, p, is_root);
     Rng r = rng.split(static_cast<uint64_t>(p));
     const double lo = gt[p].min * 0.2 * level, hi = gt[p].max * 0.2 * level;
     const double s = lo + r.uniform() * (hi - lo);

@@ -19,20 +19,28 @@ using nlohmann::json;
 
 std::string_view to_string(SynthCategory c) {
   switch (c) {
-    case SynthCategory::kCabinet: return "cabinet";
-    case SynthCategory::kLaptop: return "laptop";
-    case SynthCategory::kBox: return "box";
-    case SynthCategory::kBucket: return "bucket";
+    case SynthCategory::kCabinet:
+      return "cabinet";
+    case SynthCategory::kLaptop:
+      return "laptop";
+    case SynthCategory::kBox:
+      return "box";
+    case SynthCategory::kBucket:
+      return "bucket";
   }
   return "?";
 }
 
 std::string_view model_cat(SynthCategory c) {
   switch (c) {
-    case SynthCategory::kCabinet: return "StorageFurniture";
-    case SynthCategory::kLaptop: return "Laptop";
-    case SynthCategory::kBox: return "Box";
-    case SynthCategory::kBucket: return "Bucket";
+    case SynthCategory::kCabinet:
+      return "StorageFurniture";
+    case SynthCategory::kLaptop:
+      return "Laptop";
+    case SynthCategory::kBox:
+      return "Box";
+    case SynthCategory::kBucket:
+      return "Bucket";
   }
   return "?";
 }
@@ -134,8 +142,8 @@ Mesh tube_mesh(const Points& path, float r, int sides) {
     const Vec3f N = (ref - ref.dot(T) * T).normalized(), B = T.cross(N);
     for (int s = 0; s < sides; ++s) {
       const double th = 2.0 * std::numbers::pi * s / sides;
-      m.V.row(k * sides + s) = path.row(k) + r * (static_cast<float>(std::cos(th)) * N +
-                                                  static_cast<float>(std::sin(th)) * B).transpose();
+      m.V.row(k * sides + s) =
+          path.row(k) + r * (static_cast<float>(std::cos(th)) * N + static_cast<float>(std::sin(th)) * B).transpose();
     }
   }
   m.V.row(n * sides) = path.row(0);
@@ -169,8 +177,8 @@ void rotate_mesh(Mesh& m, const Vec3d& axis, const Vec3d& center, double angle) 
 
 namespace {
 
-constexpr float kT = 0.02f;    // panel thickness
-constexpr float kGap = 0.004f; // clearance between moving parts and the body
+constexpr float kT = 0.02f;     // panel thickness
+constexpr float kGap = 0.004f;  // clearance between moving parts and the body
 
 float U(Rng& rng, double lo, double hi) { return static_cast<float>(rng.uniform(lo, hi)); }
 bool coin(Rng& rng, double p = 0.5) { return rng.uniform() < p; }
@@ -333,8 +341,8 @@ SynthShape make_box(Rng& rng) {
       const bool left = side == 0;
       const double open = rng.uniform(90.0, 180.0);
       const float hx = left ? -W / 2 : W / 2;
-      SynthEntry flap = hinge(left ? "left_flap" : "right_flap", Vec3d(hx, H, 0.0), Vec3d::UnitZ(), 0.0,
-                              left ? open : -open, rng);
+      SynthEntry flap =
+          hinge(left ? "left_flap" : "right_flap", Vec3d(hx, H, 0.0), Vec3d::UnitZ(), 0.0, left ? open : -open, rng);
       flap.parent = 0;
       flap.ids_name_leaves = coin(rng);
       const float fx0 = left ? -W / 2 : kGap / 2, fx1 = left ? -kGap / 2 : W / 2;
@@ -385,10 +393,18 @@ void write_file(const fs::path& p, const std::string& text) {
 SynthShape make_synthetic_shape(SynthCategory c, const std::string& id, Rng& rng) {
   SynthShape s;
   switch (c) {
-    case SynthCategory::kCabinet: s = make_cabinet(rng); break;
-    case SynthCategory::kLaptop: s = make_laptop(rng); break;
-    case SynthCategory::kBox: s = make_box(rng); break;
-    case SynthCategory::kBucket: s = make_bucket(rng); break;
+    case SynthCategory::kCabinet:
+      s = make_cabinet(rng);
+      break;
+    case SynthCategory::kLaptop:
+      s = make_laptop(rng);
+      break;
+    case SynthCategory::kBox:
+      s = make_box(rng);
+      break;
+    case SynthCategory::kBucket:
+      s = make_bucket(rng);
+      break;
   }
   s.id = id;
   s.category = c;

@@ -22,11 +22,12 @@ double blocked_fraction(const TriangleBvh& obstacles, const Points& moving, cons
   return double(blocked) / double(moving.rows());
 }
 
-double motion_blocked_fraction(const TriangleBvh& obstacles, const Points& moving, MotionType type,
-                               const Vec3f& axis, const Vec3f& pivot, double amount, int steps) {
+double motion_blocked_fraction(const TriangleBvh& obstacles, const Points& moving, MotionType type, const Vec3f& axis,
+                               const Vec3f& pivot, double amount, int steps) {
   if (moving.rows() == 0 || amount == 0) return 0.0;
   const Vec3f a = axis.normalized();
-  if (type == MotionType::kTranslation) return blocked_fraction(obstacles, moving, amount > 0 ? a : Vec3f(-a), float(std::abs(amount)));
+  if (type == MotionType::kTranslation)
+    return blocked_fraction(obstacles, moving, amount > 0 ? a : Vec3f(-a), float(std::abs(amount)));
   const int n = std::max(1, steps);
   const Eigen::Matrix3f R = Eigen::AngleAxisf(float(amount / n), a).toRotationMatrix();
   int64_t blocked = 0;
@@ -46,9 +47,8 @@ double motion_blocked_fraction(const TriangleBvh& obstacles, const Points& movin
   return double(blocked) / double(moving.rows());
 }
 
-double range_blocked_fraction(const TriangleBvh& obstacles, const Joint& joint, MotionType type,
-                              const Vec3f& axis, const Vec3f& pivot, double lo, double hi,
-                              const ClearanceConfig& cfg) {
+double range_blocked_fraction(const TriangleBvh& obstacles, const Joint& joint, MotionType type, const Vec3f& axis,
+                              const Vec3f& pivot, double lo, double hi, const ClearanceConfig& cfg) {
   const float diag = 2.0f * joint.mov_box.z.norm();
   // The largest displacement of any sample at q: |q| for a slider, |q| times the largest
   // distance from the axis line for a hinge.

@@ -34,7 +34,7 @@ struct Run {
   std::vector<float> p, m, v, g;
   std::vector<char> frozen;
   int64_t step = 0;
-  double loss = 0;                  // last forward E_g
+  double loss = 0;  // last forward E_g
   std::vector<float> pair_loss;
   std::vector<LossTerms> terms;
   std::vector<double> hist;
@@ -56,8 +56,7 @@ struct WorkPool {
 // Forward + backward at the current parameters, then one Adam step, on the calling thread
 // (an epoch of one run is ~0.1 ms of work: splitting it over threads costs more in forks and
 // barriers than it saves, so parallelism is over runs only).
-void epoch(Run& r, const RunData& d, const MotionConfig& cfg, std::vector<WorkF>& work,
-           std::vector<float>& gsrc) {
+void epoch(Run& r, const RunData& d, const MotionConfig& cfg, std::vector<WorkF>& work, std::vector<float>& gsrc) {
   const int k = static_cast<int>(d.tgts.size());
   const float* sp = r.p.data();
   std::fill(r.g.begin(), r.g.end(), 0.0f);
@@ -67,9 +66,9 @@ void epoch(Run& r, const RunData& d, const MotionConfig& cfg, std::vector<WorkF>
   auto prep = [&](int64_t i) { detail::prepare(*d.src, *d.tgts[i], cfg, sp, pp(int(i)), work[i]); };
   auto nn = [&](int64_t e) { detail::nearest(*d.src, *d.tgts[e / 4], work[e / 4], int(e % 4)); };
   auto fin = [&](int64_t i) {
-    r.pair_loss[i] = detail::finish(*d.src, *d.tgts[i], cfg, sp, pp(int(i)), work[i], wgt,
-                                    gsrc.data() + i * kSourceParams,
-                                    r.g.data() + kSourceParams + i * kPairParams, &r.terms[i]);
+    r.pair_loss[i] =
+        detail::finish(*d.src, *d.tgts[i], cfg, sp, pp(int(i)), work[i], wgt, gsrc.data() + i * kSourceParams,
+                       r.g.data() + kSourceParams + i * kPairParams, &r.terms[i]);
   };
   for (int i = 0; i < k; ++i) prep(i);
   for (int e = 0; e < 4 * k; ++e) nn(e);
@@ -98,7 +97,7 @@ double group_loss(const Run& r, const RunData& d, const MotionConfig& cfg, std::
     detail::prepare(*d.src, *d.tgts[i], cfg, sp, pp, work[i]);
     for (int e = 0; e < 4; ++e) detail::nearest(*d.src, *d.tgts[i], work[i], e);
     sum += detail::finish<float>(*d.src, *d.tgts[i], cfg, sp, pp, work[i], 1.0f / float(k),
-                          static_cast<float*>(nullptr), static_cast<float*>(nullptr), nullptr);
+                                 static_cast<float*>(nullptr), static_cast<float*>(nullptr), nullptr);
   }
   return sum / k;
 }
@@ -158,8 +157,8 @@ bool converged(const Run& r, const MotionConfig& cfg) {
 }
 
 // Runs `epochs` epochs (or until convergence when `converge`) of every run not done.
-void optimise(std::vector<Run*>& runs, const std::vector<RunData>& data, const MotionConfig& cfg,
-              int epochs, bool converge, bool coarse) {
+void optimise(std::vector<Run*>& runs, const std::vector<RunData>& data, const MotionConfig& cfg, int epochs,
+              bool converge, bool coarse) {
   if (runs.empty() || epochs <= 0) return;
   size_t kmax = 0;
   for (const auto& d : data) kmax = std::max(kmax, d.tgts.size());
@@ -177,11 +176,12 @@ void optimise(std::vector<Run*>& runs, const std::vector<RunData>& data, const M
     }
   };
   // Whole runs per thread (static split in run order); a single run stays on this thread.
-  parallel_for(0, int64_t(runs.size()), [&](int64_t i) { run_one(*runs[i], data[i]); }, 2);
+  parallel_for(
+      0, int64_t(runs.size()), [&](int64_t i) { run_one(*runs[i], data[i]); }, 2);
 }
 
-Run make_run(int group, int init, int option, int k, const Vec3f& axis, const Vec3f& pivot,
-             const MotionConfig& cfg, bool freeze_source) {
+Run make_run(int group, int init, int option, int k, const Vec3f& axis, const Vec3f& pivot, const MotionConfig& cfg,
+             bool freeze_source) {
   Run r;
   r.group = group, r.init = init, r.option = option;
   const size_t n = kSourceParams + static_cast<size_t>(k) * kPairParams;
@@ -238,9 +238,8 @@ void fill_fit(MotionFit& f, const Run& r, const MotionConfig& cfg, const MotionJ
 
 }  // namespace
 
-MotionFit fit_motion_run(const MotionJoint& source, std::span<const MotionJoint* const> targets,
-                         const Vec3f& axis0, const Vec3f& pivot0, const MotionConfig& cfg,
-                         MotionStats* stats) {
+MotionFit fit_motion_run(const MotionJoint& source, std::span<const MotionJoint* const> targets, const Vec3f& axis0,
+                         const Vec3f& pivot0, const MotionConfig& cfg, MotionStats* stats) {
   UKMD_CHECK(!targets.empty(), "[pipeline] fit_motion_run: no targets");
   const int k = static_cast<int>(targets.size());
   SourceF src;
@@ -421,9 +420,8 @@ float local_norm(const Run& r, int i, MotionType type) {
 
 }  // namespace
 
-std::vector<MotionFit> fit_motion(std::span<const MotionJoint> joints,
-                                  std::span<const MotionGroup> groups, const MotionConfig& cfg,
-                                  MotionStats* stats) {
+std::vector<MotionFit> fit_motion(std::span<const MotionJoint> joints, std::span<const MotionGroup> groups,
+                                  const MotionConfig& cfg, MotionStats* stats) {
   check_groups(joints, groups);
   const int G = static_cast<int>(groups.size());
   GroupData d;
@@ -449,11 +447,8 @@ std::vector<MotionFit> fit_motion(std::span<const MotionJoint> joints,
   return out;
 }
 
-
-std::vector<MotionValidation> validate_motion(std::span<const MotionJoint> joints,
-                                              std::span<const MotionGroup> groups,
-                                              std::span<const Vec3f> axes,
-                                              std::span<const Vec3f> pivots,
+std::vector<MotionValidation> validate_motion(std::span<const MotionJoint> joints, std::span<const MotionGroup> groups,
+                                              std::span<const Vec3f> axes, std::span<const Vec3f> pivots,
                                               const MotionConfig& cfg, const RangeConfig& range_cfg) {
   const int G = static_cast<int>(groups.size());
   UKMD_CHECK_EQ(axes.size(), groups.size(), "[pipeline] validate_motion: one axis per group");

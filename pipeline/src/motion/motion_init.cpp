@@ -44,12 +44,12 @@ std::vector<MotionInit> motion_inits(const MotionJoint& joint, const MotionConfi
     const auto box_axes = axes_by_extent(joint.moving_box);
     const auto& b = joint.axis_blocked;
     const bool gate = cfg.slider_clearance && b.size() == box_axes.size();
-    const float bound = gate ? float(cfg.clearance_ratio * (*std::min_element(b.begin(), b.end()) + cfg.clearance_floor)) : 0;
+    const float bound =
+        gate ? float(cfg.clearance_ratio * (*std::min_element(b.begin(), b.end()) + cfg.clearance_floor)) : 0;
     for (size_t i = 0; i < box_axes.size(); ++i)
       if (!gate || b[i] <= bound) out.push_back({box_axes[i], joint.moving_box.c});
   } else {
-    for (int i = 0; i < std::min<int>(cfg.slider_axes, 3); ++i)
-      out.push_back({axes[i], joint.moving_box.c});
+    for (int i = 0; i < std::min<int>(cfg.slider_axes, 3); ++i) out.push_back({axes[i], joint.moving_box.c});
   }
   return out;
 }

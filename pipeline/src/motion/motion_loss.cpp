@@ -84,8 +84,9 @@ template <class T>
 V3<D<T>> box_scale(const D<T>* p, const MotionWeights& w) {
   V3<D<T>> s;
   for (int a = 0; a < 3; ++a)
-    s[a] = (clamp(p[2 * a], T(w.deform_lo), T(w.deform_hi)) +
-            clamp(p[2 * a + 1], T(w.deform_lo), T(w.deform_hi))) * T(0.5) + T(1);
+    s[a] = (clamp(p[2 * a], T(w.deform_lo), T(w.deform_hi)) + clamp(p[2 * a + 1], T(w.deform_lo), T(w.deform_hi))) *
+               T(0.5) +
+           T(1);
   return s;
 }
 
@@ -107,14 +108,15 @@ inline T sgn(T x) {
 // sum_x pen(Q x - o)^2 over the source's base points (the engine kernel, u = A x + b with
 // A = Q, b = -o); gQ += dS/dQ, go += dS/do.
 template <class T>
-T collision_sum(const SourceData<T>& s, const M3<T>& Q, const V3<T>& o, const V3<T>& z, T margin,
-                M3<T>* gQ, V3<T>* go) {
+T collision_sum(const SourceData<T>& s, const M3<T>& Q, const V3<T>& o, const V3<T>& z, T margin, M3<T>* gQ,
+                V3<T>* go) {
   Mat3T<T> A;
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) A(r, c) = Q(r, c);
   BoxPoseGrad<T> g;
-  const T sum = box_penetration<T>(s.bsx.data(), s.bsy.data(), s.bsz.data(), int64_t(s.bsx.size()),
-                                   A, Vec3T<T>(-o[0], -o[1], -o[2]), Vec3T<T>(z[0], z[1], z[2]), margin, gQ ? &g : nullptr);
+  const T sum =
+      box_penetration<T>(s.bsx.data(), s.bsy.data(), s.bsz.data(), int64_t(s.bsx.size()), A,
+                         Vec3T<T>(-o[0], -o[1], -o[2]), Vec3T<T>(z[0], z[1], z[2]), margin, gQ ? &g : nullptr);
   if (gQ)
     for (int r = 0; r < 3; ++r) {
       for (int c = 0; c < 3; ++c) (*gQ)(r, c) += g.dA(r, c);
@@ -165,8 +167,8 @@ static V3<T> mean_of(const Pts<T>& P) {
 }
 
 template <class T>
-void SourceData<T>::build(const MotionJoint& j, const MotionConfig& cfg,
-                          const std::vector<int32_t>* msub, const std::vector<int32_t>* bsub) {
+void SourceData<T>::build(const MotionJoint& j, const MotionConfig& cfg, const std::vector<int32_t>* msub,
+                          const std::vector<int32_t>* bsub) {
   UKMD_CHECK(j.moving.rows() > 0, "[pipeline] motion: source has an empty moving cloud");
   ms = gather<T>(j.moving, msub);
   bs = gather<T>(j.base, bsub);
@@ -187,20 +189,20 @@ void SourceData<T>::build(const MotionJoint& j, const MotionConfig& cfg,
       soa_cb.set(i, cb(i, 0) - cb_ref[0], cb(i, 1) - cb_ref[1], cb(i, 2) - cb_ref[2]);
   }
   bsx.resize(size_t(bs.rows())), bsy.resize(size_t(bs.rows())), bsz.resize(size_t(bs.rows()));
-  for (Eigen::Index i = 0; i < bs.rows(); ++i) bsx[size_t(i)] = bs(i, 0), bsy[size_t(i)] = bs(i, 1), bsz[size_t(i)] = bs(i, 2);
+  for (Eigen::Index i = 0; i < bs.rows(); ++i)
+    bsx[size_t(i)] = bs(i, 0), bsy[size_t(i)] = bs(i, 1), bsz[size_t(i)] = bs(i, 2);
   col_scale = has_base ? T(j.base.rows()) / T(bs.rows()) : T(1);
   col0 = 0;
   if (has_base) {  // q = 0: every path sample is the rest box
     const M3<T> Q = transpose(mbox.R);
     const V3<T> o = matvec(Q, mbox.c);
-    col0 = collision_sum<T>(*this, Q, o, mbox.z, T(cfg.w.collision_margin), nullptr, nullptr) *
-           col_scale / T(cfg.w.path_samples);
+    col0 = collision_sum<T>(*this, Q, o, mbox.z, T(cfg.w.collision_margin), nullptr, nullptr) * col_scale /
+           T(cfg.w.path_samples);
   }
 }
 
 template <class T>
-void TargetData<T>::build(const MotionJoint& j, const std::vector<int32_t>* msub,
-                          const std::vector<int32_t>* bsub) {
+void TargetData<T>::build(const MotionJoint& j, const std::vector<int32_t>* msub, const std::vector<int32_t>* bsub) {
   UKMD_CHECK(j.moving.rows() > 0, "[pipeline] motion: target has an empty moving cloud");
   mt = gather<T>(j.moving, msub);
   bt = gather<T>(j.base, bsub);
@@ -210,8 +212,7 @@ void TargetData<T>::build(const MotionJoint& j, const std::vector<int32_t>* msub
   if constexpr (std::is_same_v<T, float>) {
     auto fill = [&](const Pts<T>& P, NearestCloud& S) {
       S.resize(P.rows());
-      for (Eigen::Index i = 0; i < P.rows(); ++i)
-        S.set(i, P(i, 0) - ref[0], P(i, 1) - ref[1], P(i, 2) - ref[2]);
+      for (Eigen::Index i = 0; i < P.rows(); ++i) S.set(i, P(i, 0) - ref[0], P(i, 1) - ref[1], P(i, 2) - ref[2]);
     };
     fill(mt, soa_m);
     if (bt.rows() > 0) fill(bt, soa_b);
@@ -219,8 +220,8 @@ void TargetData<T>::build(const MotionJoint& j, const std::vector<int32_t>* msub
 }
 
 template <class T>
-void prepare(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg,
-             const T* sp, const T* pp, PairWork<T>& w) {
+void prepare(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg, const T* sp, const T* pp,
+             PairWork<T>& w) {
   using S = D<T>;
   const bool hinge = cfg.type == MotionType::kRotation;
   V3<S> a, c, l, g;
@@ -279,10 +280,8 @@ void prepare(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig&
     Y.resize(X.rows(), 3);
     if constexpr (std::is_same_v<T, float>) soa.resize(X.rows());
     for (Eigen::Index i = 0; i < X.rows(); ++i) {
-      for (int r = 0; r < 3; ++r)
-        Y(i, r) = Av(r, 0) * X(i, 0) + Av(r, 1) * X(i, 1) + Av(r, 2) * X(i, 2) + bv[r];
-      if constexpr (std::is_same_v<T, float>)
-        soa.set(i, Y(i, 0) - t.ref[0], Y(i, 1) - t.ref[1], Y(i, 2) - t.ref[2]);
+      for (int r = 0; r < 3; ++r) Y(i, r) = Av(r, 0) * X(i, 0) + Av(r, 1) * X(i, 1) + Av(r, 2) * X(i, 2) + bv[r];
+      if constexpr (std::is_same_v<T, float>) soa.set(i, Y(i, 0) - t.ref[0], Y(i, 1) - t.ref[1], Y(i, 2) - t.ref[2]);
     }
   };
   apply(s.ms, w.Am, w.bm, w.m4, w.soa_m4);
@@ -527,7 +526,8 @@ template <class T>
 void slider_detach_step(const SourceData<T>& s, const MotionWeights& W, PairWork<T>& w, const PathBox<T>& b, int i,
                         bool grad, PathSum<T>& p) {
   p.cand.clear();
-  for (Eigen::Index x = 0; x < s.bs.rows(); ++x) p.cand.push_back(outside_sq(sub(matvec(b.Qv, row(s.bs, x)), b.ov), s.mbox.z));
+  for (Eigen::Index x = 0; x < s.bs.rows(); ++x)
+    p.cand.push_back(outside_sq(sub(matvec(b.Qv, row(s.bs, x)), b.ov), s.mbox.z));
   const T mean = mean_k_smallest<T>(p.cand, W.box_detach_k, &p.sel, &w.det_bound[size_t(i - 1)]);
   const int k = static_cast<int>(p.sel.size());
   M3<T> gQ = zero_m3<T>();
@@ -594,8 +594,8 @@ void path_terms(const SourceData<T>& s, const MotionConfig& cfg, PairWork<T>& w,
 }  // namespace
 
 template <class T>
-T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg, const T* sp,
-         const T* pp, PairWork<T>& w, T weight, T* g_src, T* g_pair, LossTerms* terms) {
+T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg, const T* sp, const T* pp,
+         PairWork<T>& w, T weight, T* g_src, T* g_pair, LossTerms* terms) {
   const MotionWeights& W = cfg.w;
   LossSum<T> acc;
   acc.grad = g_src || g_pair;
@@ -615,15 +615,15 @@ T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg
   return acc.total;
 }
 
-#define UKMD_MOTION_INST(T)                                                                      \
-  template struct SourceData<T>;                                                                 \
-  template struct TargetData<T>;                                                                 \
-  template BoxT<T> to_box<T>(const Box&);                                                        \
-  template void prepare<T>(const SourceData<T>&, const TargetData<T>&, const MotionConfig&,       \
-                           const T*, const T*, PairWork<T>&);                                    \
-  template void nearest<T>(const SourceData<T>&, const TargetData<T>&, PairWork<T>&, int);        \
-  template T finish<T>(const SourceData<T>&, const TargetData<T>&, const MotionConfig&, const T*, \
-                       const T*, PairWork<T>&, T, T*, T*, LossTerms*);
+#define UKMD_MOTION_INST(T)                                                                                     \
+  template struct SourceData<T>;                                                                                \
+  template struct TargetData<T>;                                                                                \
+  template BoxT<T> to_box<T>(const Box&);                                                                       \
+  template void prepare<T>(const SourceData<T>&, const TargetData<T>&, const MotionConfig&, const T*, const T*, \
+                           PairWork<T>&);                                                                       \
+  template void nearest<T>(const SourceData<T>&, const TargetData<T>&, PairWork<T>&, int);                      \
+  template T finish<T>(const SourceData<T>&, const TargetData<T>&, const MotionConfig&, const T*, const T*,     \
+                       PairWork<T>&, T, T*, T*, LossTerms*);
 UKMD_MOTION_INST(float)
 UKMD_MOTION_INST(double)
 #undef UKMD_MOTION_INST
@@ -633,9 +633,8 @@ UKMD_MOTION_INST(double)
 namespace ukmd::pipeline {
 
 template <class T>
-T motion_pair_loss(const MotionJoint& source, const MotionJoint& target, const MotionConfig& cfg,
-                   const T* src_params, const T* pair_params, T* g_src, T* g_pair,
-                   LossTerms* terms) {
+T motion_pair_loss(const MotionJoint& source, const MotionJoint& target, const MotionConfig& cfg, const T* src_params,
+                   const T* pair_params, T* g_src, T* g_pair, LossTerms* terms) {
   detail::SourceData<T> s;
   detail::TargetData<T> t;
   detail::PairWork<T> w;
@@ -646,10 +645,9 @@ T motion_pair_loss(const MotionJoint& source, const MotionJoint& target, const M
   return detail::finish(s, t, cfg, src_params, pair_params, w, T(1), g_src, g_pair, terms);
 }
 
-template float motion_pair_loss<float>(const MotionJoint&, const MotionJoint&, const MotionConfig&,
-                                       const float*, const float*, float*, float*, LossTerms*);
-template double motion_pair_loss<double>(const MotionJoint&, const MotionJoint&,
-                                         const MotionConfig&, const double*, const double*,
-                                         double*, double*, LossTerms*);
+template float motion_pair_loss<float>(const MotionJoint&, const MotionJoint&, const MotionConfig&, const float*,
+                                       const float*, float*, float*, LossTerms*);
+template double motion_pair_loss<double>(const MotionJoint&, const MotionJoint&, const MotionConfig&, const double*,
+                                         const double*, double*, double*, LossTerms*);
 
 }  // namespace ukmd::pipeline

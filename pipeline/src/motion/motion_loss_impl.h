@@ -33,15 +33,15 @@ BoxT<T> to_box(const Box& b);
 // Everything of the source joint the loss reads, in T. Col_0 is computed at construction.
 template <class T>
 struct SourceData {
-  Pts<T> ms, bs;          // source clouds (may be point subsets: coarse phase)
+  Pts<T> ms, bs;  // source clouds (may be point subsets: coarse phase)
   V3<T> mean_ms{}, mean_bs{};
-  BoxT<T> mbox, bbox;     // OBB of M_s, Y-aligned box of B_s
+  BoxT<T> mbox, bbox;            // OBB of M_s, Y-aligned box of B_s
   std::vector<T> bsx, bsy, bsz;  // bs as structure of arrays, for the collision kernel
-  Pts<T> cm, cb;          // contact points (gathered multisets)
-  NearestCloud soa_cb;    // float only: cb centred on cb_ref, for the detachment queries
+  Pts<T> cm, cb;                 // contact points (gathered multisets)
+  NearestCloud soa_cb;           // float only: cb centred on cb_ref, for the detachment queries
   V3<T> cb_ref{};
-  T col0 = 0;             // rest-pose collision (hinge and slider: at q = 0)
-  T col_scale = 1;        // full / used base points (keeps the summed collision comparable)
+  T col0 = 0;       // rest-pose collision (hinge and slider: at q = 0)
+  T col_scale = 1;  // full / used base points (keeps the summed collision comparable)
   bool has_base = false;
   void build(const MotionJoint& j, const MotionConfig& cfg, const std::vector<int32_t>* msub,
              const std::vector<int32_t>* bsub);
@@ -53,8 +53,7 @@ struct TargetData {
   T inv_sigma_m = 0, inv_sigma_b = 0;  // 1/|z_t|^2 of the target's boxes
   V3<T> ref{};                         // centring point of the SIMD layout
   NearestCloud soa_m, soa_b;           // float only
-  void build(const MotionJoint& j, const std::vector<int32_t>* msub,
-             const std::vector<int32_t>* bsub);
+  void build(const MotionJoint& j, const std::vector<int32_t>* msub, const std::vector<int32_t>* bsub);
 };
 
 template <class T>
@@ -66,7 +65,7 @@ struct PairWork {
   NearestCloud soa_m4, soa_b4;
   // nearest neighbours: [0] moving fwd (M4 -> M_t), [1] moving bwd, [2] base fwd, [3] base bwd
   std::vector<int32_t> nn[4];
-  NearestCloud soa_cm;             // moved contacts (detachment), float only
+  NearestCloud soa_cm;  // moved contacts (detachment), float only
   std::vector<int32_t> cnn;
   // per path sample: mean_k_smallest's bound for the detachment term, kept from the last
   // evaluation (speed only: the selection does not depend on it)
@@ -75,8 +74,8 @@ struct PairWork {
 
 // src_params: kSourceParams, pair_params: kPairParams.
 template <class T>
-void prepare(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg,
-             const T* src_params, const T* pair_params, PairWork<T>& w);
+void prepare(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg, const T* src_params,
+             const T* pair_params, PairWork<T>& w);
 
 // direction 0..3 as in PairWork::nn; a no-op for base directions without a base.
 template <class T>
@@ -84,8 +83,7 @@ void nearest(const SourceData<T>& s, const TargetData<T>& t, PairWork<T>& w, int
 
 // Loss value (terms optional); accumulates weight * dL into g_src / g_pair when non-null.
 template <class T>
-T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg,
-         const T* src_params, const T* pair_params, PairWork<T>& w, T weight, T* g_src,
-         T* g_pair, LossTerms* terms);
+T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg, const T* src_params,
+         const T* pair_params, PairWork<T>& w, T weight, T* g_src, T* g_pair, LossTerms* terms);
 
 }  // namespace ukmd::pipeline::detail

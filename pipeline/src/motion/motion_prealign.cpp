@@ -34,8 +34,7 @@ struct RigidTerm {
     X = &x, Sp = &s, inv_sigma = 1.0f / sigma;
     ref = s.colwise().mean().transpose();
     S.resize(s.rows());
-    for (Eigen::Index i = 0; i < s.rows(); ++i)
-      S.set(i, s(i, 0) - ref[0], s(i, 1) - ref[1], s(i, 2) - ref[2]);
+    for (Eigen::Index i = 0; i < s.rows(); ++i) S.set(i, s(i, 0) - ref[0], s(i, 1) - ref[1], s(i, 2) - ref[2]);
   }
   // value; accumulates dphi, dv
   float eval(float phi, const Vec3f& v, float& dphi, Vec3f& dv) {
@@ -110,9 +109,8 @@ MotionJoint apply_prealign(const MotionJoint& t, const PreAlign& p) {
   return r;
 }
 
-std::vector<PreAlign> prealign_targets(const MotionJoint& source,
-                                       std::span<const MotionJoint* const> targets, int option,
-                                       const PreAlignConfig& cfg) {
+std::vector<PreAlign> prealign_targets(const MotionJoint& source, std::span<const MotionJoint* const> targets,
+                                       int option, const PreAlignConfig& cfg) {
   UKMD_CHECK(option == 1 || option == 2, "[pipeline] prealign: option must be 1 or 2");
   const int nt = static_cast<int>(targets.size());
   const int nr = cfg.restarts;

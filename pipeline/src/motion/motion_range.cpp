@@ -9,16 +9,15 @@
 
 namespace ukmd::pipeline {
 
-MotionRange motion_range(MotionType type, std::span<const float> values,
-                         std::span<const float> errors, const RangeConfig& cfg) {
+MotionRange motion_range(MotionType type, std::span<const float> values, std::span<const float> errors,
+                         const RangeConfig& cfg) {
   UKMD_CHECK_EQ(values.size(), errors.size(), "[pipeline] motion_range: one error per value");
   const bool hinge = type == MotionType::kRotation;
   // Defaults when nothing is valid: (2pi, -2pi) / (5, -5), so the range collapses to [0, 0].
   double qmin = hinge ? 2 * std::numbers::pi : 5.0, qmax = -qmin;
   // Markers: numpy arange(-2pi, 2pi, 0.1) -> 126, arange(-3, 3, 0.04) -> 150.
   const double start = hinge ? -2 * std::numbers::pi : -3.0, step = hinge ? 0.1 : 0.04;
-  const int markers =
-      static_cast<int>(std::ceil(((hinge ? 2 * std::numbers::pi : 3.0) - start) / step));
+  const int markers = static_cast<int>(std::ceil(((hinge ? 2 * std::numbers::pi : 3.0) - start) / step));
   MotionRange r;
   std::set<int> bins;
   for (size_t i = 0; i < values.size(); ++i) {

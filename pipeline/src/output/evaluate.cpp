@@ -174,26 +174,41 @@ nlohmann::json metrics_row(const std::string& category, const std::string& varia
                            bool rebased, int shapes, double seconds) {
   const Metrics a = evaluate_parts(parts, true, rebased);
   const Metrics b = evaluate_parts(parts, false, rebased);
-  nlohmann::json r = {{"category", category}, {"variant", variant}, {"shapes", shapes},
-                      {"parts", a.parts}, {"moving_parts", b.parts},
-                      {"type_acc", a.type_acc}, {"type_acc_no_static", b.type_acc},
-                      {"axis_deg", a.axis_deg}, {"pivot_pct", a.pivot_pct}, {"range_iou", a.range_iou},
-                      {"axis_within_5", a.axis_within_5}, {"axis_within_10", a.axis_within_10},
-                      {"pivot_within_10", a.pivot_within_10}, {"pivot_within_25", a.pivot_within_25},
-                      {"moving_correct", a.moving_correct}, {"hinge_correct", a.hinge_correct},
-                      {"gt_hinges", a.gt_hinges}, {"zero_unions", a.zero_unions}, {"seconds", seconds},
+  nlohmann::json r = {{"category", category},
+                      {"variant", variant},
+                      {"shapes", shapes},
+                      {"parts", a.parts},
+                      {"moving_parts", b.parts},
+                      {"type_acc", a.type_acc},
+                      {"type_acc_no_static", b.type_acc},
+                      {"axis_deg", a.axis_deg},
+                      {"pivot_pct", a.pivot_pct},
+                      {"range_iou", a.range_iou},
+                      {"axis_within_5", a.axis_within_5},
+                      {"axis_within_10", a.axis_within_10},
+                      {"pivot_within_10", a.pivot_within_10},
+                      {"pivot_within_25", a.pivot_within_25},
+                      {"moving_correct", a.moving_correct},
+                      {"hinge_correct", a.hinge_correct},
+                      {"gt_hinges", a.gt_hinges},
+                      {"zero_unions", a.zero_unions},
+                      {"seconds", seconds},
                       {"predicted_moving", a.predicted_moving},
                       {"trusted_share", a.predicted_moving ? double(a.trusted) / a.predicted_moving : 0.0},
-                      {"trusted_acc", a.trusted_acc}, {"untrusted_acc", a.untrusted_acc}};
+                      {"trusted_acc", a.trusted_acc},
+                      {"untrusted_acc", a.untrusted_acc}};
   if (auto p = paper_figures(category))
-    r["paper"] = {{"type_acc", p->type_acc}, {"type_acc_no_static", p->type_acc_no_static},
-                  {"axis_deg", p->axis_deg}, {"pivot_pct", p->pivot_pct}, {"range_iou", p->range_iou}};
+    r["paper"] = {{"type_acc", p->type_acc},
+                  {"type_acc_no_static", p->type_acc_no_static},
+                  {"axis_deg", p->axis_deg},
+                  {"pivot_pct", p->pivot_pct},
+                  {"range_iou", p->range_iou}};
   return r;
 }
 
 constexpr const char* kVariants[] = {"code", "corrected", "test_code", "test_corrected"};
 constexpr const char* kPaperFields[] = {"type_acc", "type_acc_no_static", "axis_deg", "pivot_pct", "range_iou"};
-constexpr const char* kFields[] = {"type_acc",        "type_acc_no_static", "axis_deg",      "pivot_pct",
+constexpr const char* kFields[] = {"type_acc",        "type_acc_no_static", "axis_deg",       "pivot_pct",
                                    "range_iou",       "axis_within_5",      "axis_within_10", "pivot_within_10",
                                    "pivot_within_25", "trusted_share",      "trusted_acc",    "untrusted_acc"};
 
@@ -267,8 +282,10 @@ nlohmann::json evaluate_runs(std::span<const std::filesystem::path> outs_given) 
     if (n == 0) continue;
     for (const char* f : kFields) m[f] = m[f].get<double>() / n;
     m["runs"] = n;
-    m["paper"] = {{"type_acc", paper_mean->type_acc}, {"type_acc_no_static", paper_mean->type_acc_no_static},
-                  {"axis_deg", paper_mean->axis_deg}, {"pivot_pct", paper_mean->pivot_pct},
+    m["paper"] = {{"type_acc", paper_mean->type_acc},
+                  {"type_acc_no_static", paper_mean->type_acc_no_static},
+                  {"axis_deg", paper_mean->axis_deg},
+                  {"pivot_pct", paper_mean->pivot_pct},
                   {"range_iou", paper_mean->range_iou}};
     rows.push_back(m);
   }
@@ -283,7 +300,8 @@ std::string evaluation_markdown(const nlohmann::json& report) {
   s << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   char buf[512];
   for (const auto& r : report.at("rows")) {
-    std::snprintf(buf, sizeof buf, "| %s | %s | %d | %.1f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f |",
+    std::snprintf(buf, sizeof buf,
+                  "| %s | %s | %d | %.1f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f |",
                   r["category"].get<std::string>().c_str(), r["variant"].get<std::string>().c_str(),
                   r.value("shapes", r.value("runs", 0)), r.value("seconds", 0.0) / 60.0, r["type_acc"].get<double>(),
                   r["type_acc_no_static"].get<double>(), r["axis_deg"].get<double>(), r["pivot_pct"].get<double>(),
@@ -296,8 +314,8 @@ std::string evaluation_markdown(const nlohmann::json& report) {
     if (r.contains("paper")) {
       const auto& p = r["paper"];
       std::snprintf(buf, sizeof buf, " %.2f / %.2f / %.2f / %.2f / %.2f |\n", p["type_acc"].get<double>(),
-                    p["type_acc_no_static"].get<double>(), p["axis_deg"].get<double>(),
-                    p["pivot_pct"].get<double>(), p["range_iou"].get<double>());
+                    p["type_acc_no_static"].get<double>(), p["axis_deg"].get<double>(), p["pivot_pct"].get<double>(),
+                    p["range_iou"].get<double>());
       s << buf;
     } else {
       s << " - |\n";

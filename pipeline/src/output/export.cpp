@@ -50,11 +50,20 @@ std::string html_escape(std::string_view s) {
   std::string o;
   for (char c : s) {
     switch (c) {
-      case '&': o += "&amp;"; break;
-      case '<': o += "&lt;"; break;
-      case '>': o += "&gt;"; break;
-      case '"': o += "&quot;"; break;
-      default: o += c;
+      case '&':
+        o += "&amp;";
+        break;
+      case '<':
+        o += "&lt;";
+        break;
+      case '>':
+        o += "&gt;";
+        break;
+      case '"':
+        o += "&quot;";
+        break;
+      default:
+        o += c;
     }
   }
   return o;
@@ -74,8 +83,7 @@ Articulation articulation_of(const GroundTruth& m) {
 Aabb merge_box(const Aabb& a, const Aabb& b) { return {a.lo.cwiseMin(b.lo), a.hi.cwiseMax(b.hi)}; }
 
 // The shape coloured by `motions` (pred or gt of each view), with every moving part's axis.
-Image shape_picture(const EmbreeDevice& dev, const std::vector<PartView>& views, bool use_gt,
-                    const RenderOptions& ro) {
+Image shape_picture(const EmbreeDevice& dev, const std::vector<PartView>& views, bool use_gt, const RenderOptions& ro) {
   std::vector<SceneMesh> scene;
   Aabb all{Vec3f::Constant(INFINITY), Vec3f::Constant(-INFINITY)};
   for (const PartView& v : views) all = merge_box(all, bounding_box(v.part->mesh));
@@ -141,7 +149,8 @@ std::string img_tag(const std::string& png, const std::string& alt) {
 }
 
 std::string range_str(MotionType t, double lo, double hi) {
-  if (t == MotionType::kRotation) return "[" + fmt("%.1f", lo * 180 / kPi) + "&deg;, " + fmt("%.1f", hi * 180 / kPi) + "&deg;]";
+  if (t == MotionType::kRotation)
+    return "[" + fmt("%.1f", lo * 180 / kPi) + "&deg;, " + fmt("%.1f", hi * 180 / kPi) + "&deg;]";
   if (t == MotionType::kTranslation) return "[" + fmt("%.3f", lo) + ", " + fmt("%.3f", hi) + "]";
   return "&ndash;";
 }
@@ -154,9 +163,11 @@ std::string eval_table_html(const json& rep) {
        "<th>paper w/o static</th><th>paper Axis&deg;</th><th>paper Centre %</th><th>paper IoU</th></tr>\n";
   for (const auto& r : rep.at("rows")) {
     s << "<tr><td>" << html_escape(r["category"].get<std::string>()) << "</td><td>"
-      << html_escape(r["variant"].get<std::string>()) << "</td><td>" << r.value("shapes", r.value("runs", 0)) << "</td>";
+      << html_escape(r["variant"].get<std::string>()) << "</td><td>" << r.value("shapes", r.value("runs", 0))
+      << "</td>";
     for (const char* f : kF) s << "<td>" << fmt("%.2f", r[f].get<double>()) << "</td>";
-    for (const char* f : kF) s << "<td>" << (r.contains("paper") ? fmt("%.2f", r["paper"][f].get<double>()) : "-") << "</td>";
+    for (const char* f : kF)
+      s << "<td>" << (r.contains("paper") ? fmt("%.2f", r["paper"][f].get<double>()) : "-") << "</td>";
     s << "</tr>\n";
   }
   s << "</table>\n";
@@ -171,7 +182,8 @@ struct ShapeViews {
 };
 
 // One shape's result against the reloaded shapes: its parts' predictions and ground truth.
-ShapeViews shape_views(const ShapeResult& res, const std::map<std::string, const Shape*>& by_id, const fs::path& input) {
+ShapeViews shape_views(const ShapeResult& res, const std::map<std::string, const Shape*>& by_id,
+                       const fs::path& input) {
   const std::string& id = res.shape_id;
   const auto it = by_id.find(id);
   if (it == by_id.end()) throw InputError("[export] shape " + id + " did not reload from " + input.string());
@@ -182,7 +194,8 @@ ShapeViews shape_views(const ShapeResult& res, const std::map<std::string, const
     v.mobility_index = p.mobility_index;
     const int32_t fi = p.filtered_index;
     if (fi < 0 || size_t(fi) >= sh.parts.size() || sh.parts[size_t(fi)].mobility_index != v.mobility_index)
-      throw InputError("[export] shape " + id + ": reloaded parts differ from the run's (part " + std::to_string(fi) + ")");
+      throw InputError("[export] shape " + id + ": reloaded parts differ from the run's (part " + std::to_string(fi) +
+                       ")");
     v.part = &sh.parts[size_t(fi)];
     if (v.part->mesh.F.rows() == 0) throw InputError("[export] shape " + id + ": reloaded without meshes");
     v.pred.type = p.type;
@@ -315,8 +328,7 @@ std::string shape_section_html(const ShapeViews& one, const std::string& overvie
       s << "</td><td>" << motion_name(v.gt.type) << "</td><td>" << (v.gt.movable() ? vec_str(v.gt.axis) : "&ndash;")
         << "</td><td>" << (v.gt.type == MotionType::kRotation ? vec_str(v.gt.center) : "&ndash;") << "</td><td>"
         << range_str(v.gt.type, v.gt.min, v.gt.max) << "</td></tr>\n";
-    else
-      s << "</td><td colspan=\"4\">-</td></tr>\n";
+    else s << "</td><td colspan=\"4\">-</td></tr>\n";
   }
   s << "</table>\n";
   for (const auto& [k, png] : strips) {

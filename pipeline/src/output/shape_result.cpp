@@ -27,7 +27,8 @@ namespace {
 
 json vec(const Vec3d& v) { return json::array({v.x(), v.y(), v.z()}); }
 Vec3d vec3(const json& j) {
-  if (!j.is_array() || j.size() != 3) throw std::invalid_argument("a 3-vector is not an array of 3 numbers: " + j.dump());
+  if (!j.is_array() || j.size() != 3)
+    throw std::invalid_argument("a 3-vector is not an array of 3 numbers: " + j.dump());
   return {j[0].get<double>(), j[1].get<double>(), j[2].get<double>()};
 }
 std::array<double, 2> pair_of(const json& j) {
@@ -37,8 +38,11 @@ std::array<double, 2> pair_of(const json& j) {
 MotionType type_at(const json& j, const char* key) { return motion_from_name(j.at(key).get<std::string>()); }
 
 json gt_json(const PartResult::GroundTruthResult& g) {
-  return {{"type", motion_name(g.type)}, {"axis", vec(g.axis)}, {"origin", vec(g.origin)},
-          {"range", {g.lo, g.hi}},      {"range_rebased", {g.rebased_lo, g.rebased_hi}}};
+  return {{"type", motion_name(g.type)},
+          {"axis", vec(g.axis)},
+          {"origin", vec(g.origin)},
+          {"range", {g.lo, g.hi}},
+          {"range_rebased", {g.rebased_lo, g.rebased_hi}}};
 }
 
 PartResult::GroundTruthResult gt_from(const json& j) {
@@ -135,7 +139,9 @@ PartResult part_from(const json& j) {
 std::string shape_result_json(const ShapeResult& s) {
   json parts = json::array();
   for (const PartResult& p : s.parts) parts.push_back(part_json(p));
-  const json doc = {{"shape_id", s.shape_id}, {"category", s.category}, {"up_rotation", s.up_rotation},
+  const json doc = {{"shape_id", s.shape_id},
+                    {"category", s.category},
+                    {"up_rotation", s.up_rotation},
                     {"frame", "shape frame after pose variation (+Y up); range 0 = this pose"},
                     {"parts", std::move(parts)}};
   return doc.dump(1);

@@ -27,8 +27,8 @@ struct Piece {
   PointsD V;
   PointsD N;
   Vec3d lo = Vec3d::Zero(), hi = Vec3d::Zero();
-  double volume = 0.0;   // of the solid
-  bool convex = false;   // its faces already enclose its hull: cutting cannot help
+  double volume = 0.0;  // of the solid
+  bool convex = false;  // its faces already enclose its hull: cutting cannot help
   int depth = 0;
 };
 
@@ -161,7 +161,8 @@ void finish_piece(Piece& p, const Mesh& visual, double thick, double skin) {
   own.F.resize(static_cast<Eigen::Index>(p.faces.size()), 3);
   for (size_t i = 0; i < p.faces.size(); ++i) own.F.row(static_cast<Eigen::Index>(i)) = visual.F.row(p.faces[i]);
   const double own_volume = closed(own) ? solid_mass(own, 1.0).mass : 0.0;
-  const double hull_volume = own_volume > 0 ? solid_mass(hull_mesh(p.V.rows() > 0 ? own_points(own) : PointsD()), 1.0).mass : 0.0;
+  const double hull_volume =
+      own_volume > 0 ? solid_mass(hull_mesh(p.V.rows() > 0 ? own_points(own) : PointsD()), 1.0).mass : 0.0;
   p.convex = own_volume > 0 && std::abs(own_volume - hull_volume) <= 1e-3 * hull_volume;
 }
 
@@ -262,8 +263,8 @@ using Pieces = std::vector<std::vector<Piece>>;  // per link
 // For every pair of pieces of two links that overlap deeper than `tol` in some configuration
 // (at rest every pair of links, elsewhere those that moved relative to each other), marks the
 // piece to split: the larger by volume, or the other when the larger cannot be split.
-std::vector<std::vector<char>> overlapping(const Kinematics& k, const Pieces& pieces, const SimOptions& opt,
-                                           double tol, const std::vector<int>& splits) {
+std::vector<std::vector<char>> overlapping(const Kinematics& k, const Pieces& pieces, const SimOptions& opt, double tol,
+                                           const std::vector<int>& splits) {
   const std::vector<std::vector<double>> configs = sweep_configs(k, opt.sweep_steps);
   const std::vector<Eigen::Isometry3d> rest = link_poses(k, configs[0]);
   auto splittable = [&](size_t l, const Piece& p) {
@@ -316,7 +317,8 @@ Pieces collision_pieces(const Kinematics& k, const std::vector<Mesh>& visual, co
     pieces[l].resize(static_cast<size_t>(comp.count));
     for (size_t f = 0; f < comp.label.size(); ++f)
       pieces[l][static_cast<size_t>(comp.label[f])].faces.push_back(static_cast<int32_t>(f));
-    parallel_for(0, comp.count, [&](int64_t i) { finish_piece(pieces[l][static_cast<size_t>(i)], visual[l], thick, skin); });
+    parallel_for(0, comp.count,
+                 [&](int64_t i) { finish_piece(pieces[l][static_cast<size_t>(i)], visual[l], thick, skin); });
   }
   std::vector<int> splits(k.links.size(), 0);
   for (int round = 0; round <= opt.max_split_depth; ++round) {
@@ -358,14 +360,18 @@ MassProperties link_mass(const std::vector<Mesh>& pieces, const Kinematics& k, d
 
 std::pair<double, double> joint_sweep(const KinJoint& j) {
   switch (j.type) {
-    case KinJointType::kFixed: return {0.0, 0.0};
-    case KinJointType::kContinuous: return {-std::numbers::pi, std::numbers::pi};
-    default: return {j.lower, j.upper};
+    case KinJointType::kFixed:
+      return {0.0, 0.0};
+    case KinJointType::kContinuous:
+      return {-std::numbers::pi, std::numbers::pi};
+    default:
+      return {j.lower, j.upper};
   }
 }
 
 std::vector<Eigen::Isometry3d> link_poses(const Kinematics& k, std::span<const double> q) {
-  if (q.size() != k.joints.size()) bad(std::to_string(q.size()) + " joint values for " + std::to_string(k.joints.size()) + " joints");
+  if (q.size() != k.joints.size())
+    bad(std::to_string(q.size()) + " joint values for " + std::to_string(k.joints.size()) + " joints");
   std::vector<int32_t> above(k.links.size(), -1);
   for (size_t j = 0; j < k.joints.size(); ++j) above[static_cast<size_t>(k.joints[j].child)] = static_cast<int32_t>(j);
   std::vector<Eigen::Isometry3d> T(k.links.size(), Eigen::Isometry3d::Identity());
@@ -391,8 +397,8 @@ std::vector<Eigen::Isometry3d> link_poses(const Kinematics& k, std::span<const d
 
 std::vector<SimLink> sim_links(const Kinematics& k, const SimOptions& opt) {
   check_kinematics(k);
-  if (!(opt.density > 0) || !(opt.min_thickness >= 0) || !(opt.cavity_tolerance >= 0) || !(opt.collision_skin >= 0) || opt.max_split_depth < 0 ||
-      opt.max_splits < 0 || opt.sweep_steps < 1)
+  if (!(opt.density > 0) || !(opt.min_thickness >= 0) || !(opt.cavity_tolerance >= 0) || !(opt.collision_skin >= 0) ||
+      opt.max_split_depth < 0 || opt.max_splits < 0 || opt.sweep_steps < 1)
     bad("options out of range (density > 0, thickness and tolerance >= 0, depth and splits >= 0, steps >= 1)");
   const double diag = shape_diagonal(k);
   std::vector<Mesh> visual(k.links.size());

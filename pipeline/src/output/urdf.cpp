@@ -49,7 +49,8 @@ std::string vec(const Vec3d& v) { return num(v.x()) + " " + num(v.y()) + " " + n
 // parent's frame on). Requires a checked tree.
 std::vector<Vec3d> link_frames(const Kinematics& k) {
   std::vector<int32_t> joint_above(k.links.size(), -1);
-  for (size_t j = 0; j < k.joints.size(); ++j) joint_above[static_cast<size_t>(k.joints[j].child)] = static_cast<int32_t>(j);
+  for (size_t j = 0; j < k.joints.size(); ++j)
+    joint_above[static_cast<size_t>(k.joints[j].child)] = static_cast<int32_t>(j);
   std::vector<Vec3d> frame(k.links.size(), Vec3d::Zero());
   std::vector<bool> done(k.links.size(), false);
   auto resolve = [&](auto&& self, size_t l) -> Vec3d {
@@ -68,10 +69,14 @@ std::vector<Vec3d> link_frames(const Kinematics& k) {
 
 const char* type_name(KinJointType t) {
   switch (t) {
-    case KinJointType::kFixed: return "fixed";
-    case KinJointType::kRevolute: return "revolute";
-    case KinJointType::kContinuous: return "continuous";
-    case KinJointType::kPrismatic: return "prismatic";
+    case KinJointType::kFixed:
+      return "fixed";
+    case KinJointType::kRevolute:
+      return "revolute";
+    case KinJointType::kContinuous:
+      return "continuous";
+    case KinJointType::kPrismatic:
+      return "prismatic";
   }
   return "?";
 }
@@ -90,15 +95,12 @@ KinJoint joint_for(const GroundTruth& m, std::string name, int32_t parent, int32
   j.origin = m.center;
   j.lower = m.min;
   j.upper = m.max;
-  if (m.type == MotionType::kRotation)
-    j.type = m.no_limit ? KinJointType::kContinuous : KinJointType::kRevolute;
-  else
-    j.type = KinJointType::kPrismatic;
+  if (m.type == MotionType::kRotation) j.type = m.no_limit ? KinJointType::kContinuous : KinJointType::kRevolute;
+  else j.type = KinJointType::kPrismatic;
   return j;
 }
 
 }  // namespace
-
 
 void check_kinematics(const Kinematics& k) {
   if (!valid_name(k.name)) bad("robot name '" + k.name + "' must be non-empty [A-Za-z0-9_.-]");
@@ -115,8 +117,7 @@ void check_kinematics(const Kinematics& k) {
   for (const KinJoint& j : k.joints) {
     if (!valid_name(j.name)) bad("joint name '" + j.name + "' must be non-empty [A-Za-z0-9_.-]");
     if (!names.insert(j.name).second) bad("duplicate joint name '" + j.name + "'");
-    if (j.parent < 0 || j.parent >= n || j.child < 0 || j.child >= n)
-      bad("joint '" + j.name + "' links out of range");
+    if (j.parent < 0 || j.parent >= n || j.child < 0 || j.child >= n) bad("joint '" + j.name + "' links out of range");
     if (j.parent == j.child) bad("joint '" + j.name + "' connects a link to itself");
     if (parent_of[static_cast<size_t>(j.child)] >= 0)
       bad("link '" + k.links[static_cast<size_t>(j.child)].name + "' is the child of two joints");
@@ -280,7 +281,8 @@ void mjcf_body(const Kinematics& k, std::span<const LinkFiles> files, const std:
   for (size_t c = 0; c < lf.collision.size(); ++c)
     x += ind + "  <geom class=\"collision\" mesh=\"" + name + "_c" + std::to_string(c) + "\"" + at + "/>\n";
   for (size_t j : joints_below[l])
-    mjcf_body(k, files, frame, joints_below, static_cast<size_t>(k.joints[j].child), static_cast<int32_t>(j), depth + 1, x);
+    mjcf_body(k, files, frame, joints_below, static_cast<size_t>(k.joints[j].child), static_cast<int32_t>(j), depth + 1,
+              x);
   x += ind + "</body>\n";
 }
 
@@ -299,7 +301,8 @@ std::string mjcf_xml(const Kinematics& k, std::span<const LinkFiles> files) {
   x += "  <!-- ukmd export: body frames at the joint origins (shape frame translated, no rotation);\n"
        "       meshes are in the shape frame and placed by the geom pos -F(body). -->\n";
   x += "  <compiler angle=\"radian\"/>\n  <option gravity=\"0 -9.81 0\"/>\n";
-  x += "  <default>\n    <default class=\"visual\"><geom type=\"mesh\" contype=\"0\" conaffinity=\"0\" group=\"1\"/></default>\n"
+  x += "  <default>\n    <default class=\"visual\"><geom type=\"mesh\" contype=\"0\" conaffinity=\"0\" "
+       "group=\"1\"/></default>\n"
        "    <default class=\"collision\"><geom type=\"mesh\" group=\"3\"/></default>\n  </default>\n";
   x += "  <asset>\n";
   for (size_t l = 0; l < k.links.size(); ++l) {

@@ -54,8 +54,7 @@ JointTrust joint_trust(std::span<const TypeAnnotation> rotation_iterations,
   return t;
 }
 
-const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_iteration, int first,
-                                       IterationChoice how) {
+const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_iteration, int first, IterationChoice how) {
   if (per_iteration.empty()) throw std::logic_error("[pipeline] choose_iteration: no annotation");
   if (first >= int(per_iteration.size())) first = 0;
   size_t best = size_t(first);
@@ -67,9 +66,8 @@ const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_itera
   return per_iteration[best];
 }
 
-JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& translation,
-                          const ResolveConfig& cfg, const SmallMotionPrior& rotation_prior,
-                          const SmallMotionPrior& translation_prior) {
+JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& translation, const ResolveConfig& cfg,
+                          const SmallMotionPrior& rotation_prior, const SmallMotionPrior& translation_prior) {
   JointDecision d;
   d.rotation = &rotation;
   d.translation = &translation;
@@ -79,17 +77,23 @@ JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& 
     return std::count_if(a.errors.begin(), a.errors.end(), [&](float e) { return e < cfg.type_valid_error; });
   };
   switch (cfg.type_choice) {
-    case TypeChoice::kConfidence: break;
+    case TypeChoice::kConfidence:
+      break;
     case TypeChoice::kStrictConfidence: {
       RangeConfig strict = cfg.range;
       strict.valid_error = cfg.type_valid_error;
       const double sr = motion_range(MotionType::kRotation, rotation.values, rotation.errors, strict).confidence;
-      const double st = motion_range(MotionType::kTranslation, translation.values, translation.errors, strict).confidence;
+      const double st =
+          motion_range(MotionType::kTranslation, translation.values, translation.errors, strict).confidence;
       if (sr > 0 || st > 0) rot = sr >= st;
       break;
     }
-    case TypeChoice::kStrictCount: rot = below(rotation) >= below(translation); break;
-    case TypeChoice::kBestQuarter: rot = best_quarter(rotation, {}) <= best_quarter(translation, {}); break;
+    case TypeChoice::kStrictCount:
+      rot = below(rotation) >= below(translation);
+      break;
+    case TypeChoice::kBestQuarter:
+      rot = best_quarter(rotation, {}) <= best_quarter(translation, {});
+      break;
     case TypeChoice::kBestQuarterAdjusted:
       rot = best_quarter(rotation, rotation_prior) <= best_quarter(translation, translation_prior);
       break;
@@ -102,7 +106,8 @@ JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& 
 bool prefer_unblocked(JointDecision& d, double blocked_rotation, double blocked_translation, double margin) {
   if (!(margin > 0)) return false;
   const bool rot = d.type == MotionType::kRotation;
-  const double mine = rot ? blocked_rotation : blocked_translation, other = rot ? blocked_translation : blocked_rotation;
+  const double mine = rot ? blocked_rotation : blocked_translation,
+               other = rot ? blocked_translation : blocked_rotation;
   if (mine - other < margin) return false;
   d.type = rot ? MotionType::kTranslation : MotionType::kRotation;
   return true;

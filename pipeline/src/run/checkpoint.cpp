@@ -51,14 +51,14 @@ std::vector<float> finite_floats(const json& j) {
 
 json vec(const Vec3f& v) { return json::array({v.x(), v.y(), v.z()}); }
 Vec3f vec3f(const json& j) {
-  if (!j.is_array() || j.size() != 3) throw json::type_error::create(302, "a 3-vector must be an array of 3 numbers", &j);
+  if (!j.is_array() || j.size() != 3)
+    throw json::type_error::create(302, "a 3-vector must be an array of 3 numbers", &j);
   return {finite_float(j.at(0)), finite_float(j.at(1)), finite_float(j.at(2))};
 }
 
 json annotation_json(const TypeAnnotation& a) {
-  json j = {{"iteration", a.iteration}, {"group_loss", a.group_loss}, {"axis", vec(a.axis)},
-            {"pivot", vec(a.pivot)},   {"group", a.group},            {"values", a.values},
-            {"errors", a.errors}};
+  json j = {{"iteration", a.iteration}, {"group_loss", a.group_loss}, {"axis", vec(a.axis)}, {"pivot", vec(a.pivot)},
+            {"group", a.group},         {"values", a.values},         {"errors", a.errors}};
   if (!a.local.empty()) j["local"] = a.local;
   return j;
 }
@@ -136,8 +136,8 @@ std::string stage_checkpoint_json(const StageCheckpoint& s) {
   return j.dump();
 }
 
-StageCheckpoint parse_stage_checkpoint(std::string_view text, MotionType type, const RangeConfig& range,
-                                       int32_t n, const std::string& file) {
+StageCheckpoint parse_stage_checkpoint(std::string_view text, MotionType type, const RangeConfig& range, int32_t n,
+                                       const std::string& file) {
   StageCheckpoint s = read_checkpoint(text, file, [&](const json& j) {
     StageCheckpoint x;
     for (const json& e : j.at("joints")) x.joints.push_back(annotation_from(e));

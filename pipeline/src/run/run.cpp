@@ -42,9 +42,9 @@ constexpr const char* kVersion = "0.1.0";
 constexpr int kFormat = 1;
 
 // Stream keys of Rng(seed).split(key), one per random stage.
-constexpr uint64_t kKeyEncoder = 0x656e63;   // + type
-constexpr uint64_t kKeySample = 0x73616d;    // + 2 it + type
-constexpr uint64_t kKeyMeasure = 0x6d6561;   // per shape: sigma and diagonal samples
+constexpr uint64_t kKeyEncoder = 0x656e63;  // + type
+constexpr uint64_t kKeySample = 0x73616d;   // + 2 it + type
+constexpr uint64_t kKeyMeasure = 0x6d6561;  // per shape: sigma and diagonal samples
 
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
@@ -141,8 +141,8 @@ json stages_json(std::span<const StageTime> stages) {
 
 std::string stage_table(std::span<const StageTime> stages) {
   const double total = total_seconds(stages);
-  std::string out = fmt::format("{:<18} {:>9} {:>6} {:>14} {:>14}\n", "stage", "seconds", "share", "pair-epochs",
-                                "pair-epochs/s");
+  std::string out =
+      fmt::format("{:<18} {:>9} {:>6} {:>14} {:>14}\n", "stage", "seconds", "share", "pair-epochs", "pair-epochs/s");
   for (const StageTime& t : stages)
     out += fmt::format("{:<18} {:>9.1f} {:>5.1f}% {:>14} {:>14.0f}\n", t.stage, t.seconds,
                        total > 0 ? 100.0 * t.seconds / total : 0.0, t.pair_epochs,
@@ -169,13 +169,18 @@ namespace {
 // bookkeeping of stage times, progress and checkpoints.
 struct RunContext {
   RunContext(const fs::path& out_, const RunConfig& cfg_, const RunOptions& opt_, RunSummary& sum_)
-      : out(out_), ck(out_ / "checkpoints"), cfg(cfg_), opt(opt_), sum(sum_), steps(1 + 2 * cfg_.iteration.iterations) {}
+      : out(out_),
+        ck(out_ / "checkpoints"),
+        cfg(cfg_),
+        opt(opt_),
+        sum(sum_),
+        steps(1 + 2 * cfg_.iteration.iterations) {}
   const fs::path out, ck;
   const RunConfig& cfg;
   const RunOptions& opt;
   RunSummary& sum;
-  const int steps;              // load and grouping, then one per iteration and type
-  std::vector<StepWork> work;   // per step (run_step_work), set once the joint count is known
+  const int steps;             // load and grouping, then one per iteration and type
+  std::vector<StepWork> work;  // per step (run_step_work), set once the joint count is known
   nlohmann::ordered_json timing = nlohmann::ordered_json::object();  // stage times, run order
 
   void log(const std::string& s) const {
@@ -283,7 +288,8 @@ Dataset load_stage(RunContext& rc, const fs::path& input, const RunCheckpoint& t
   const auto t0 = Clock::now();
   rc.report("load", -1, 0, 0, 1);
   Dataset data = load_run_dataset(input, rc.cfg);
-  if (data.joints.size() < 2) throw InputError("[pipeline] " + input.string() + ": the category has fewer than 2 joints");
+  if (data.joints.size() < 2)
+    throw InputError("[pipeline] " + input.string() + ": the category has fewer than 2 joints");
   if (rc.opt.share.root()) {
     fs::create_directories(rc.ck);
     if (!fs::exists(rc.ck / "config.json")) write_file_durable(rc.ck / "config.json", run_checkpoint_json(this_run));
@@ -360,7 +366,7 @@ struct MotionState {
 struct StageId {
   int it = 0, ti = 0, step = 0;
   MotionType type = MotionType::kRotation;
-  std::string name;  // it<it>_<type>
+  std::string name;   // it<it>_<type>
   int k = 0, kv = 0;  // targets per fit, validation targets
 };
 
@@ -381,8 +387,8 @@ std::vector<MotionGroup> stage_targets(const RunConfig& cfg, const Dataset& data
   Rng r = Rng(cfg.seed).split(kKeySample + 2 * uint64_t(s.it) + uint64_t(s.ti));
   for (int32_t j = 0; j < N; ++j) {
     Rng rs = r.split(uint64_t(j));
-    groups[size_t(j)] = {j, sample_targets(codes, j, grouping.clusters[size_t(j)], s.k, greedy,
-                                           cfg.iteration.sampling, cfg.iteration.sampling_temperature, rs)};
+    groups[size_t(j)] = {j, sample_targets(codes, j, grouping.clusters[size_t(j)], s.k, greedy, cfg.iteration.sampling,
+                                           cfg.iteration.sampling_temperature, rs)};
   }
   return groups;
 }
@@ -393,7 +399,7 @@ int64_t progress_block() { return std::max<int64_t>(int64_t(2 * num_threads()), 
 // What a motion stage keeps of one joint's fit and validation (what ranks exchange).
 struct JointOutcome {
   double group_loss = 0;
-  Vec3f axis = Vec3f::UnitY(), pivot = Vec3f::Zero();  // snapped axis, pivot
+  Vec3f axis = Vec3f::UnitY(), pivot = Vec3f::Zero();   // snapped axis, pivot
   std::vector<float> pair_loss, values, errors, local;  // per target; per validation member
 };
 
@@ -475,7 +481,8 @@ void stage_encoder(const RunContext& rc, const Dataset& data, MotionState& ms, s
   if (s.it < 1 && !rc.cfg.iteration.train_after_iteration0) return;
   const int32_t N = int32_t(groups.size());
   const StepWork& w = rc.work[size_t(s.step)];
-  rc.report(std::string(type_key(s.type)) + " encoder", s.it, s.step, 2 * int64_t(N), 2 * int64_t(N), w.fit + w.validation);
+  rc.report(std::string(type_key(s.type)) + " encoder", s.it, s.step, 2 * int64_t(N), 2 * int64_t(N),
+            w.fit + w.validation);
   JointEmbedding& enc = ms.encoder(s.ti, rc.cfg, data.joints);
   std::vector<int32_t> src(static_cast<size_t>(N));
   std::vector<std::vector<int32_t>> tg(static_cast<size_t>(N));
@@ -599,7 +606,8 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
   const Part& part = sh.parts[size_t(p)];
   const auto [sigma, dg] = part_measures(part.mesh, cfg.resolve.sigma_samples, mr.split(uint64_t(p)));
   c.static_input = {J.mov_part_indices, J.base_part_indices.empty() ? -1 : J.base_part_indices[0],
-                    c.dec.confidence, sigma, part.area, part.is_root};
+                    c.dec.confidence,   sigma,
+                    part.area,          part.is_root};
   c.diag = dg;
 }
 
@@ -679,8 +687,8 @@ json run_json(const RunContext& rc, const Dataset& data, const RunCheckpoint& th
   json drops = json::array();
   std::map<std::string, int> drop_counts;
   for (const Drop& d : data.drops) {
-    drops.push_back({{"shape", d.shape_id}, {"part", d.part}, {"reason", std::string(to_string(d.reason))},
-                     {"detail", d.detail}});
+    drops.push_back(
+        {{"shape", d.shape_id}, {"part", d.part}, {"reason", std::string(to_string(d.reason))}, {"detail", d.detail}});
     ++drop_counts[std::string(to_string(d.reason))];
   }
   std::map<std::string, int> gt_counts;
@@ -696,8 +704,12 @@ json run_json(const RunContext& rc, const Dataset& data, const RunCheckpoint& th
           {"threads", num_threads()},
           {"config", run_config_to_json(rc.cfg)},
           {"counts",
-           {{"folders", data.stats.folders}, {"shapes", sum.shapes}, {"parts", sum.parts}, {"joints", sum.joints},
-            {"gt", gt_counts}, {"predicted", predicted}}},
+           {{"folders", data.stats.folders},
+            {"shapes", sum.shapes},
+            {"parts", sum.parts},
+            {"joints", sum.joints},
+            {"gt", gt_counts},
+            {"predicted", predicted}}},
           {"drops", drops},
           {"drop_counts", drop_counts},
           {"grouping_pair_epochs", grouping.epochs},
@@ -729,8 +741,13 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
   MotionState ms;
   for (int it = 0; it < cfg.iteration.iterations; ++it)
     for (int ti = 0; ti < 2; ++ti) {
-      StageId s{it, ti, 1 + 2 * it + ti, ti == 0 ? MotionType::kRotation : MotionType::kTranslation, "",
-                std::min(cfg.iteration.targets, cluster), std::min(cfg.iteration.validation_targets, cluster)};
+      StageId s{it,
+                ti,
+                1 + 2 * it + ti,
+                ti == 0 ? MotionType::kRotation : MotionType::kTranslation,
+                "",
+                std::min(cfg.iteration.targets, cluster),
+                std::min(cfg.iteration.validation_targets, cluster)};
       s.name = "it" + std::to_string(it) + "_" + type_key(s.type);
       if (!motion_stage(rc, data, *grouping, mj, ms, s)) return sum;
     }

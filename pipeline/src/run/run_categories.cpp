@@ -19,8 +19,7 @@ json sweep_json(const fs::path& root, const std::vector<CategoryOutcome>& cats) 
   for (const CategoryOutcome& o : cats) {
     json e = {{"name", o.name}, {"out", o.name}, {"completed", o.completed}};
     if (!o.error.empty()) e["error"] = o.error;
-    if (o.completed)
-      e["shapes"] = o.summary.shapes, e["joints"] = o.summary.joints, e["seconds"] = o.summary.seconds;
+    if (o.completed) e["shapes"] = o.summary.shapes, e["joints"] = o.summary.joints, e["seconds"] = o.summary.seconds;
     c.push_back(std::move(e));
   }
   return {{"input", fs::absolute(root).lexically_normal().string()}, {"categories", c}};

@@ -24,14 +24,14 @@ template <class E>
 struct EnumNames;
 template <>
 struct EnumNames<SamplingWeights> {
-  static constexpr std::pair<SamplingWeights, const char*> v[] = {
-      {SamplingWeights::kSoftmaxExp, "softmax_exp"}, {SamplingWeights::kExp, "exp"}};
+  static constexpr std::pair<SamplingWeights, const char*> v[] = {{SamplingWeights::kSoftmaxExp, "softmax_exp"},
+                                                                  {SamplingWeights::kExp, "exp"}};
 };
 template <>
 struct EnumNames<ForcedStatic> {
-  static constexpr std::pair<ForcedStatic, const char*> v[] = {
-      {ForcedStatic::kPartZero, "part_zero"}, {ForcedStatic::kLargestArea, "largest_area"},
-      {ForcedStatic::kNone, "none"}};
+  static constexpr std::pair<ForcedStatic, const char*> v[] = {{ForcedStatic::kPartZero, "part_zero"},
+                                                               {ForcedStatic::kLargestArea, "largest_area"},
+                                                               {ForcedStatic::kNone, "none"}};
 };
 template <>
 struct EnumNames<IterationChoice> {
@@ -54,8 +54,8 @@ struct EnumNames<MotionProfile> {
 };
 template <>
 struct EnumNames<PreGraphMethod> {
-  static constexpr std::pair<PreGraphMethod, const char*> v[] = {
-      {PreGraphMethod::kSampled, "sampled"}, {PreGraphMethod::kSstkMesh, "sstk_mesh"}};
+  static constexpr std::pair<PreGraphMethod, const char*> v[] = {{PreGraphMethod::kSampled, "sampled"},
+                                                                 {PreGraphMethod::kSstkMesh, "sstk_mesh"}};
 };
 
 template <class E>
@@ -301,7 +301,8 @@ std::vector<StepWork> run_step_work(const RunConfig& c, int joints) {
   const double steps_per_epoch = std::ceil(n / std::max(1, c.encoder.batch));
   // Every Adam step encodes all joints forward and backward (about 3x the forward flops).
   const double encoder = c.encoder.epochs * steps_per_epoch * n * 3.0 *
-                         nn::PointNetEncoder<float>::forward_flops(pc, 2 * int64_t(c.encoder.points)) / kEncoderFlopsPerUnit;
+                         nn::PointNetEncoder<float>::forward_flops(pc, 2 * int64_t(c.encoder.points)) /
+                         kEncoderFlopsPerUnit;
   for (int it = 0; it < c.iteration.iterations; ++it)
     for (MotionType t : {MotionType::kRotation, MotionType::kTranslation}) {
       const MotionConfig m = c.motion(t);
@@ -336,7 +337,8 @@ void RunConfig::validate() const {
   need(resolve.type_valid_error >= 0, "resolve.type_valid_error must be >= 0");
   need(resolve.root_static_weight > 0, "resolve.root_static_weight must be > 0");
   need(resolve.trust_fit_scale > 0, "resolve.trust_fit_scale must be > 0");
-  need(resolve.type_blocked_margin >= 0 && resolve.type_blocked_margin <= 1, "resolve.type_blocked_margin must be in [0, 1]");
+  need(resolve.type_blocked_margin >= 0 && resolve.type_blocked_margin <= 1,
+       "resolve.type_blocked_margin must be in [0, 1]");
   need(resolve.type_choice != TypeChoice::kStrictCount || resolve.type_valid_error > 0,
        "resolve.type_choice strict_count needs resolve.type_valid_error > 0");
   need(!motion_slider_clearance || motion_slider_box_axes, "motion.slider_clearance needs motion.slider_box_axes");

@@ -13,9 +13,8 @@ using Args = std::span<const Var<double>>;
 
 namespace {
 using test::rand_input;
-#define UNARY_CASE(op_name, expr, lo, hi)                                         \
-  UKMD_GRAD_CASE(op_name, [](Tape<double>&, Args x) { return expr; }, \
-                 {rand_input({2, 3, 4}, __LINE__, lo, hi)})
+#define UNARY_CASE(op_name, expr, lo, hi) \
+  UKMD_GRAD_CASE(op_name, [](Tape<double>&, Args x) { return expr; }, {rand_input({2, 3, 4}, __LINE__, lo, hi)})
 
 UNARY_CASE("neg", ad::neg(x[0]), -1, 1);
 UNARY_CASE("exp", ad::exp(x[0]), -1, 1);
@@ -39,7 +38,7 @@ UNARY_CASE("mul_scalar", x[0] * -1.5, -1, 1);
 UNARY_CASE("pow_scalar", ad::pow_scalar(x[0], 2.5), 0.3, 2);
 UNARY_CASE("scalar minus and over", (1.0 - x[0]) * (2.0 / x[0]), 0.5, 2);
 
-#define BINARY_CASE(op_name, expr, sa, sb, lo, hi)                            \
+#define BINARY_CASE(op_name, expr, sa, sb, lo, hi)                    \
   UKMD_GRAD_CASE(op_name, [](Tape<double>&, Args x) { return expr; }, \
                  {rand_input(sa, __LINE__, lo, hi), rand_input(sb, __LINE__ + 1000, lo, hi)})
 

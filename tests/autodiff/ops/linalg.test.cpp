@@ -17,8 +17,9 @@ using Args = std::span<const Var<double>>;
 namespace {
 using test::rand_input;
 
-#define BIN_CASE(name, expr, sa, sb) \
-  UKMD_GRAD_CASE(name, [](Tape<double>&, Args x) { return expr; }, {rand_input(sa, __LINE__), rand_input(sb, __LINE__ + 500)})
+#define BIN_CASE(name, expr, sa, sb)                               \
+  UKMD_GRAD_CASE(name, [](Tape<double>&, Args x) { return expr; }, \
+                 {rand_input(sa, __LINE__), rand_input(sb, __LINE__ + 500)})
 
 BIN_CASE("matmul [m,k]x[k,n]", ad::matmul(x[0], x[1]), Shape({3, 4}), Shape({4, 2}));
 BIN_CASE("matmul batched", ad::matmul(x[0], x[1]), Shape({2, 3, 4}), Shape({2, 4, 5}));

@@ -18,27 +18,22 @@ using test::rand_input;
 
 UKMD_GRAD_CASE("sum", [](Tape<double>&, Args x) { return ad::sum(x[0]); }, {rand_input({2, 3, 4}, 101)});
 UKMD_GRAD_CASE("mean", [](Tape<double>&, Args x) { return ad::mean(x[0]); }, {rand_input({2, 3, 4}, 102)});
-UKMD_GRAD_CASE("sum_axis middle", [](Tape<double>&, Args x) { return ad::sum(x[0], 1); },
-               {rand_input({2, 3, 4}, 103)});
+UKMD_GRAD_CASE("sum_axis middle", [](Tape<double>&, Args x) { return ad::sum(x[0], 1); }, {rand_input({2, 3, 4}, 103)});
 UKMD_GRAD_CASE("sum_axis last keepdim", [](Tape<double>&, Args x) { return ad::sum(x[0], -1, true); },
                {rand_input({2, 3, 4}, 104)});
-UKMD_GRAD_CASE("mean_axis first", [](Tape<double>&, Args x) { return ad::mean(x[0], 0); },
-               {rand_input({3, 5}, 105)});
+UKMD_GRAD_CASE("mean_axis first", [](Tape<double>&, Args x) { return ad::mean(x[0], 0); }, {rand_input({3, 5}, 105)});
 // keepdim result broadcast back against the input, the input used twice: x - mean(x, 1).
 UKMD_GRAD_CASE("mean_axis keepdim centring (input used twice, broadcast)",
                [](Tape<double>&, Args x) { return ad::square(x[0] - ad::mean(x[0], 1, true)); },
                {rand_input({4, 6, 3}, 106)});
-UKMD_GRAD_CASE("max", [](Tape<double>&, Args x) { return ad::max(x[0], 1).values; },
-               {rand_input({3, 7, 2}, 107)});
-UKMD_GRAD_CASE("min", [](Tape<double>&, Args x) { return ad::min(x[0], -1, true).values; },
-               {rand_input({4, 5}, 108)});
+UKMD_GRAD_CASE("max", [](Tape<double>&, Args x) { return ad::max(x[0], 1).values; }, {rand_input({3, 7, 2}, 107)});
+UKMD_GRAD_CASE("min", [](Tape<double>&, Args x) { return ad::min(x[0], -1, true).values; }, {rand_input({4, 5}, 108)});
 UKMD_GRAD_CASE("max of the whole tensor", [](Tape<double>&, Args x) { return ad::max(x[0]); },
                {rand_input({3, 4, 2}, 110)});
 UKMD_GRAD_CASE("min of the whole tensor", [](Tape<double>&, Args x) { return ad::min(x[0]) * x[0]; },
                {rand_input({2, 5}, 111)});
 UKMD_GRAD_CASE("max pooled then broadcast (input used twice)",
-               [](Tape<double>&, Args x) { return x[0] * ad::max(x[0], 0, true).values; },
-               {rand_input({5, 3}, 109)});
+               [](Tape<double>&, Args x) { return x[0] * ad::max(x[0], 0, true).values; }, {rand_input({5, 3}, 109)});
 }  // namespace
 
 TEST_CASE("reductions match loops, shapes follow axis and keepdim") {

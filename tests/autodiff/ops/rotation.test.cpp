@@ -30,16 +30,16 @@ ad::GradInput rotations(std::initializer_list<std::pair<Eigen::Vector3d, double>
   return in;
 }
 
-UKMD_GRAD_CASE("matrix_to_axis_angle (composed)",
-               [](Tape<double>&, Args x) { return ad::matrix_to_axis_angle(x[0]); },
+UKMD_GRAD_CASE("matrix_to_axis_angle (composed)", [](Tape<double>&, Args x) { return ad::matrix_to_axis_angle(x[0]); },
                {rotations({{{0.3, 1.0, 0.2}, 0.4}, {{1.0, 0.2, 0.1}, 2.8}, {{0.2, 0.1, 1.0}, -1.3}})});
 UKMD_GRAD_CASE("rot6d_to_matrix (composed)", [](Tape<double>&, Args x) { return ad::rot6d_to_matrix(x[0]); },
                {rand_input({3, 6}, 430)});
 
 // Every branch of matrix_to_quat: near the identity (w largest), then half turns and more
 // about axes near x, y and z (that diagonal entry largest).
-UKMD_GRAD_CASE("matrix_to_quat, each branch", [](Tape<double>&, Args x) { return ad::matrix_to_quat(x[0]); },
-               {rotations({{{0.3, 1.0, 0.2}, 0.4}, {{1.0, 0.2, 0.1}, 2.8}, {{0.1, 1.0, 0.3}, -2.9}, {{0.2, 0.1, 1.0}, 3.0}})});
+UKMD_GRAD_CASE(
+    "matrix_to_quat, each branch", [](Tape<double>&, Args x) { return ad::matrix_to_quat(x[0]); },
+    {rotations({{{0.3, 1.0, 0.2}, 0.4}, {{1.0, 0.2, 0.1}, 2.8}, {{0.1, 1.0, 0.3}, -2.9}, {{0.2, 0.1, 1.0}, 3.0}})});
 
 UKMD_GRAD_CASE("axis_angle_to_matrix", [](Tape<double>&, Args x) { return ad::axis_angle_to_matrix(x[0], x[1]); },
                {rand_input({4, 3}, 401, 0.2, 1.5), rand_input({4}, 402, -3, 3)});
@@ -85,8 +85,8 @@ void check_rotation(const double* R) {
       for (int k = 0; k < 3; ++k) s += R[i * 3 + k] * R[j * 3 + k];
       CHECK(s == doctest::Approx(i == j ? 1.0 : 0.0).epsilon(1e-12));
     }
-  const double det = R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6]) +
-                     R[2] * (R[3] * R[7] - R[4] * R[6]);
+  const double det =
+      R[0] * (R[4] * R[8] - R[5] * R[7]) - R[1] * (R[3] * R[8] - R[5] * R[6]) + R[2] * (R[3] * R[7] - R[4] * R[6]);
   CHECK(det == doctest::Approx(1.0).epsilon(1e-12));
 }
 }  // namespace
@@ -154,8 +154,8 @@ TEST_CASE("rotate_points is P R^T and transform_points is the hinge motion") {
       CHECK(dist_to_axis(H.data() + (bi * n + i) * 3) == doctest::Approx(dist_to_axis(&pv[i * 3])).epsilon(1e-12));
     double on_axis[3];
     for (int j = 0; j < 3; ++j) on_axis[j] = cv[j] + 0.7 * a[j];
-    Var<double> q = ad::transform_points(t.constant({1, 3}, on_axis), ad::slice(R, 0, bi, bi + 1),
-                                         t.constant({3}, 0.0), c);
+    Var<double> q =
+        ad::transform_points(t.constant({1, 3}, on_axis), ad::slice(R, 0, bi, bi + 1), t.constant({3}, 0.0), c);
     for (int j = 0; j < 3; ++j) CHECK(q.data()[j] == doctest::Approx(on_axis[j]).epsilon(1e-12));
   }
 }
@@ -167,8 +167,8 @@ TEST_CASE("rotations work in float over a 1024-point cloud") {
   const float axis[3] = {0.f, 1.f, 0.f};
   Var<float> P = t.leaf({1024, 3}, pv.data());
   Var<float> ang = t.leaf({}, std::vector<float>{0.5f}.data());
-  Var<float> Y = ad::transform_points(P, ad::axis_angle_to_matrix(t.constant({3}, axis), ang),
-                                      t.constant({3}, 0.f), t.constant({3}, 0.f));
+  Var<float> Y = ad::transform_points(P, ad::axis_angle_to_matrix(t.constant({3}, axis), ang), t.constant({3}, 0.f),
+                                      t.constant({3}, 0.f));
   Var<float> Y2 = ad::rotate_points(P, ad::rot_y(ang));
   for (int i = 0; i < 1024 * 3; ++i) CHECK(Y.data()[i] == doctest::Approx(Y2.data()[i]).epsilon(1e-5));
   t.backward(ad::sum(ad::square(Y - P)));
@@ -193,7 +193,8 @@ TEST_CASE("rotation shape errors name the op and the shapes") {
   Var<float> R2 = t.constant({2, 3, 3}, 1.f), P3 = t.constant({3, 4, 3}, 1.f), v3 = t.constant({3}, 0.f);
   expect_error([&] { (void)ad::axis_angle_to_matrix(ax, an); }, "axis_angle_to_matrix", "[2,3]", "[3]");
   expect_error([&] { (void)ad::rotate_points(P3, R2); }, "rotate_points", "[2,3,3]", "[3,4,3]");
-  expect_error([&] { (void)ad::transform_points(P, R2, v3, t.constant({4}, 0.f)); }, "transform_points", "[4,3]", "[4]");
+  expect_error([&] { (void)ad::transform_points(P, R2, v3, t.constant({4}, 0.f)); }, "transform_points", "[4,3]",
+               "[4]");
   expect_error([&] { (void)ad::quat_to_matrix(P); }, "quat_to_matrix", "[4,3]", "[..,4]");
 }
 

@@ -18,23 +18,41 @@ using test::rand_input;
 constexpr int32_t kIdx[5] = {2, 0, 2, 3, 2};  // repeats: the gradient must accumulate
 constexpr int32_t kGatherIdx[2 * 2 * 3] = {0, 3, 1, 3, 3, 0, 2, 2, 0, 1, 0, 3};
 
-UKMD_GRAD_CASE("reshape", [](Tape<double>&, Args x) { return ad::reshape(x[0], {4, 6}); },
+UKMD_GRAD_CASE("reshape",
+               [](Tape<double>&, Args x) {
+                 return ad::reshape(x[0], {4, 6});
+               },
                {rand_input({2, 3, 4}, 301)});
 UKMD_GRAD_CASE("slice", [](Tape<double>&, Args x) { return ad::slice(x[0], 1, 1, 3); }, {rand_input({2, 4, 3}, 302)});
 UKMD_GRAD_CASE("slice negative range, last axis", [](Tape<double>&, Args x) { return ad::slice(x[0], -1, -2, 3); },
                {rand_input({4, 3}, 303)});
-UKMD_GRAD_CASE("concat", [](Tape<double>&, Args x) { return ad::concat({x[0], x[1], x[2]}, 1); },
+UKMD_GRAD_CASE("concat",
+               [](Tape<double>&, Args x) {
+                 return ad::concat({x[0], x[1], x[2]}, 1);
+               },
                {rand_input({2, 1, 3}, 304), rand_input({2, 3, 3}, 305), rand_input({2, 2, 3}, 306, -1, 1, false)});
-UKMD_GRAD_CASE("concat input used twice", [](Tape<double>&, Args x) { return ad::concat({x[0], x[1], x[0]}, -1); },
+UKMD_GRAD_CASE("concat input used twice",
+               [](Tape<double>&, Args x) {
+                 return ad::concat({x[0], x[1], x[0]}, -1);
+               },
                {rand_input({3, 2}, 307), rand_input({3, 1}, 308)});
 UKMD_GRAD_CASE("index_select with repeats", [](Tape<double>&, Args x) { return ad::index_select(x[0], 1, kIdx); },
                {rand_input({2, 4, 3}, 309)});
-UKMD_GRAD_CASE("gather", [](Tape<double>&, Args x) { return ad::gather(x[0], 1, kGatherIdx, {2, 2, 3}); },
+UKMD_GRAD_CASE("gather",
+               [](Tape<double>&, Args x) {
+                 return ad::gather(x[0], 1, kGatherIdx, {2, 2, 3});
+               },
                {rand_input({2, 4, 3}, 310)});
-UKMD_GRAD_CASE("expand [3] -> [2,4,3]", [](Tape<double>&, Args x) { return ad::expand(x[0], {2, 4, 3}); },
+UKMD_GRAD_CASE("expand [3] -> [2,4,3]",
+               [](Tape<double>&, Args x) {
+                 return ad::expand(x[0], {2, 4, 3});
+               },
                {rand_input({3}, 311)});
 UKMD_GRAD_CASE("expand middle [2,1,3] -> [2,4,3], used twice",
-               [](Tape<double>&, Args x) { return ad::expand(x[0], {2, 4, 3}) * x[0]; }, {rand_input({2, 1, 3}, 312)});
+               [](Tape<double>&, Args x) {
+                 return ad::expand(x[0], {2, 4, 3}) * x[0];
+               },
+               {rand_input({2, 1, 3}, 312)});
 
 std::vector<double> iota(int64_t n) {
   std::vector<double> v(n);

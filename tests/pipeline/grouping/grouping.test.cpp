@@ -14,7 +14,8 @@ using namespace ukmd::pipeline;
 namespace {
 PointsD random_cloud(int n, Rng& rng, double sx, double sy, double sz, double ox) {
   PointsD P(n, 3);
-  for (int i = 0; i < n; ++i) P.row(i) << ox + sx * rng.uniform(-1, 1), sy * rng.uniform(-1, 1), sz * rng.uniform(-1, 1);
+  for (int i = 0; i < n; ++i)
+    P.row(i) << ox + sx * rng.uniform(-1, 1), sy * rng.uniform(-1, 1), sz * rng.uniform(-1, 1);
   return P;
 }
 }  // namespace
@@ -33,7 +34,8 @@ TEST_CASE("rigid_align_loss: gradient matches central differences") {
     auto xp = x, xm = x;
     xp[size_t(k)] += eps;
     xm[size_t(k)] -= eps;
-    const double fd = (rigid_align_loss<double>(xp, pair, nullptr) - rigid_align_loss<double>(xm, pair, nullptr)) / (2 * eps);
+    const double fd =
+        (rigid_align_loss<double>(xp, pair, nullptr) - rigid_align_loss<double>(xm, pair, nullptr)) / (2 * eps);
     CHECK(std::abs(fd - g[size_t(k)]) <= 1e-6 * std::max(1.0, std::abs(fd)));
   }
 }

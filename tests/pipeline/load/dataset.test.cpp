@@ -193,33 +193,33 @@ TEST_CASE("bad input: each broken shape is skipped with the right reason, the re
     fs::copy(dir / good[0].id, dir / id, fs::copy_options::recursive);
     return dir / id;
   };
-  write_text(clone("800001") / "mobility_v2.json", "[{\"id\": 0, \"joint\": ");      // corrupt JSON
-  fs::remove(clone("800002") / "textured_objs" / "new-0.obj");                    // missing OBJ
+  write_text(clone("800001") / "mobility_v2.json", "[{\"id\": 0, \"joint\": ");  // corrupt JSON
+  fs::remove(clone("800002") / "textured_objs" / "new-0.obj");                   // missing OBJ
   write_text(clone("800003") / "textured_objs" / "new-0.obj", "v 0 0 0\nv 1 nan 0\nv 0 1 0\nf 1 2 3\n");
   {
     const fs::path p = clone("800004") / "mobility_v2.json";
     std::string t = read_text_file(p);
-    t.replace(t.find("\"hinge\""), 7, "\"spiral\"");                              // unknown joint
+    t.replace(t.find("\"hinge\""), 7, "\"spiral\"");  // unknown joint
     write_text(p, t);
   }
-  fs::remove(clone("800005") / "meta.json");                                       // missing meta
+  fs::remove(clone("800005") / "meta.json");  // missing meta
   {
     SynthShape flat = crane_shape("800006");  // a part whose only mesh has zero area
     flat.entries[2].pieces[0].second = parse_obj_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n");
     write_synthetic_shape(flat, dir / "800006");
   }
-  fs::create_directories(dir / "800008");                                         // empty folder
-  write_text(clone("800009") / "textured_objs" / "new-0.obj", "");                 // empty OBJ
+  fs::create_directories(dir / "800008");                           // empty folder
+  write_text(clone("800009") / "textured_objs" / "new-0.obj", "");  // empty OBJ
   write_text(clone("800010") / "textured_objs" / "new-0.obj", std::string("\x7f\x01\xfe binary \x02\n\x03", 13));
   const auto before = snapshot(tmp.path);
   const Dataset ds = load_dataset(dir, LoadConfig{});
   CHECK(snapshot(tmp.path) == before);
   CHECK(ds.shapes.size() == 2);
   const std::map<std::string, DropReason> want = {
-      {"800001", DropReason::kMalformedFile},     {"800002", DropReason::kMissingFile},
-      {"800003", DropReason::kBadMesh},           {"800004", DropReason::kUnknownJointType},
-      {"800005", DropReason::kMissingFile},       {"800006", DropReason::kBadMesh},
-      {"800008", DropReason::kMissingFile},       {"800009", DropReason::kBadMesh},
+      {"800001", DropReason::kMalformedFile}, {"800002", DropReason::kMissingFile},
+      {"800003", DropReason::kBadMesh},       {"800004", DropReason::kUnknownJointType},
+      {"800005", DropReason::kMissingFile},   {"800006", DropReason::kBadMesh},
+      {"800008", DropReason::kMissingFile},   {"800009", DropReason::kBadMesh},
       {"800010", DropReason::kBadMesh}};
   for (const auto& kv : want) {
     const std::string& id = kv.first;  // not a structured binding: clang 14 cannot capture one

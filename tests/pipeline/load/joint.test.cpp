@@ -83,7 +83,7 @@ TEST_CASE("build_joints on a crane: moving groups, bases and boxes are the known
   CHECK(arm.mov_box.R.determinant() == doctest::Approx(1.0).epsilon(1e-4));
   CHECK(arm.base_box.z[1] == doctest::Approx(0.40).epsilon(0.03));  // y half-height of the post
   CHECK(arm.base_box.c.y() == doctest::Approx(0.5).epsilon(0.02));
-  CHECK(std::abs(arm.base_box.R(1, 1)) == doctest::Approx(1.0));   // Y-aligned
+  CHECK(std::abs(arm.base_box.R(1, 1)) == doctest::Approx(1.0));  // Y-aligned
   // The post's base is the slab, clipped to the slab's box: all of B lies in the slab.
   for (int i = 0; i < joints[1].base_pc.rows(); ++i) CHECK(joints[1].base_pc(i, 1) <= 0.1f + 1e-3f);
 }

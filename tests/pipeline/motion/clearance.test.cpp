@@ -57,7 +57,7 @@ TEST_CASE("clearance: a drawer slides out of an open-front carcass, not sideways
 
 // At rest (pose level 0: drawers shut, doors closed). Posed, a drawer pulled far out or a
 // neighbour's open door leaves room in other directions too; the gate is relative for that
-// (measured on the real StorageFurniture drawers: README "Motion optimisation").
+// (measured on the real StorageFurniture drawers: bench/RESULTS.md "Held slider axes").
 TEST_CASE("clearance: the drawers of synthetic cabinets at rest are free only along their runners") {
   TempDir tmp;
   write_synthetic_collection(SynthCategory::kCabinet, 6, 2, tmp.path);
@@ -107,7 +107,8 @@ TEST_CASE("clearance: swept motions, a drawer turned through its carcass is bloc
   const double b_turn = motion_blocked_fraction(bvh, j.mov_pc, MotionType::kRotation, up, hinge_at_front, -1.2, 8);
   CHECK(b_turn > 0.3);
   // A scalar twin: the same arcs cut into 64 chords block about as many samples.
-  CHECK(std::abs(motion_blocked_fraction(bvh, j.mov_pc, MotionType::kRotation, up, hinge_at_front, -1.2, 64) - b_turn) < 0.1);
+  CHECK(std::abs(motion_blocked_fraction(bvh, j.mov_pc, MotionType::kRotation, up, hinge_at_front, -1.2, 64) - b_turn) <
+        0.1);
   // Over a range: the freer of the two ends; an end too short to move anything is ignored.
   CHECK(range_blocked_fraction(bvh, j, MotionType::kTranslation, front, {}, -0.5, 0.5) == 0.0);
   CHECK(range_blocked_fraction(bvh, j, MotionType::kTranslation, front, {}, -0.5, 0.001) > 0.3);

@@ -53,13 +53,14 @@ void report(const char* what, const MotionFit& f, const test::Synthetic& s) {
     const int o = f.run_loss.size() == 30 ? (i < 15 ? 1 : 2) : 1;
     if (!f.run_pruned[i]) best[o] = std::min(best[o], f.run_loss[i]);
   }
- std::string vals;
-  for (size_t i = 0; i < f.values.size(); ++i) vals += std::to_string(f.values[i]) + "/" + std::to_string(s.values[i]) + " ";
+  std::string vals;
+  for (size_t i = 0; i < f.values.size(); ++i)
+    vals += std::to_string(f.values[i]) + "/" + std::to_string(s.values[i]) + " ";
   MESSAGE(what << ": values " << vals << " E_g " << f.group_loss << " (best opt1 " << best[1] << ", opt2 " << best[2]
                << ") axis err " << test::axis_error_deg(f.axis, s.axis) << " deg, pivot off-line "
-               << test::line_distance(f.pivot, s.pivot, s.axis) / s.diag * 100
-               << " % diag, value err " << value_error(f, s) << ", init " << f.init << " option "
-               << f.prealign_option << ", epochs " << f.epochs);
+               << test::line_distance(f.pivot, s.pivot, s.axis) / s.diag * 100 << " % diag, value err "
+               << value_error(f, s) << ", init " << f.init << " option " << f.prealign_option << ", epochs "
+               << f.epochs);
 }
 
 }  // namespace
@@ -101,7 +102,8 @@ TEST_CASE("motion fit: without pivot re-centring the hinge pivot drifts (the ref
   const MotionFit on = fit_motion(c.syn.joints, c.groups, cfg)[0];
   const float e_off = test::line_distance(off.pivot, c.syn.pivot, c.syn.axis) / c.syn.diag;
   const float e_on = test::line_distance(on.pivot, c.syn.pivot, c.syn.axis) / c.syn.diag;
-  MESSAGE("pivot error: re-centring off " << 100 * e_off << "%, on " << 100 * e_on << "%; E_g " << off.group_loss << " vs " << on.group_loss);
+  MESSAGE("pivot error: re-centring off " << 100 * e_off << "%, on " << 100 * e_on << "%; E_g " << off.group_loss
+                                          << " vs " << on.group_loss);
   CHECK(e_on < 0.5f * e_off);
   CHECK(on.group_loss <= off.group_loss);  // the jump only ever lowers the loss
 }
@@ -155,13 +157,13 @@ TEST_CASE("motion inits: slider_clearance keeps only the axes the part can slide
   REQUIRE(all.size() == 3);
   cfg.slider_clearance = true;
   CHECK(motion_inits(j, cfg).size() == 3);  // not measured: every axis
-  j.axis_blocked = {0.5f, 0.0f, 0.4f};       // bound 2 (0 + 0.01) = 0.02
+  j.axis_blocked = {0.5f, 0.0f, 0.4f};      // bound 2 (0 + 0.01) = 0.02
   auto kept = motion_inits(j, cfg);
   REQUIRE(kept.size() == 1);
   CHECK((kept[0].axis - all[1].axis).norm() < 1e-6f);
   j.axis_blocked = {0.0f, 0.015f, 0.2f};
   CHECK(motion_inits(j, cfg).size() == 2);
-  j.axis_blocked = {0.3f, 0.25f, 0.6f};       // bound 0.52: a part that meets something every way
+  j.axis_blocked = {0.3f, 0.25f, 0.6f};  // bound 0.52: a part that meets something every way
   CHECK(motion_inits(j, cfg).size() == 2);
 }
 
@@ -186,8 +188,8 @@ TEST_CASE("motion fit: hinge, fast profile reaches the paper profile's answer") 
   const Case c = make_case(true, 512);
   MotionStats ps, fstats;
   const MotionFit p = fit_motion(c.syn.joints, c.groups, MotionConfig::make(MotionType::kRotation), &ps)[0];
-  const MotionFit f = fit_motion(c.syn.joints, c.groups,
-                                 MotionConfig::make(MotionType::kRotation, MotionProfile::Fast), &fstats)[0];
+  const MotionFit f =
+      fit_motion(c.syn.joints, c.groups, MotionConfig::make(MotionType::kRotation, MotionProfile::Fast), &fstats)[0];
   report("hinge paper", p, c.syn);
   report("hinge fast", f, c.syn);
   MESSAGE("pair-epochs: paper " << ps.pair_epochs << ", fast " << fstats.pair_epochs << " + "
@@ -213,8 +215,8 @@ TEST_CASE("motion fit: the wrong motion type fits measurably worse") {
   const double drawer_hinge = fit_motion(s.syn.joints, s.groups, hc)[0].group_loss;
   const double door_hinge = fit_motion(h.syn.joints, h.groups, hc)[0].group_loss;
   const double door_slider = fit_motion(h.syn.joints, h.groups, sc)[0].group_loss;
-  MESSAGE("drawer: slider " << drawer_slider << " hinge " << drawer_hinge << "; door: hinge "
-                            << door_hinge << " slider " << door_slider);
+  MESSAGE("drawer: slider " << drawer_slider << " hinge " << drawer_hinge << "; door: hinge " << door_hinge
+                            << " slider " << door_slider);
   // measured 1.11x (drawer) and 1.63x (door): the local translation l lets a hinge imitate a
   // short slide at a small cost, so the drawer margin is the thin one
   CHECK(drawer_hinge > 1.05 * drawer_slider);
@@ -235,7 +237,11 @@ TEST_CASE("motion validation: a door hinged on the wrong edge loses with collisi
   MotionConfig cfg = MotionConfig::make(MotionType::kRotation);
   cfg.validation_epochs = 500;
   const auto v = validate_motion(s.joints, groups, axes, pivots, cfg);
-  auto mean = [](const std::vector<float>& e) { double m = 0; for (float x : e) m += x / e.size(); return m; };
+  auto mean = [](const std::vector<float>& e) {
+    double m = 0;
+    for (float x : e) m += x / e.size();
+    return m;
+  };
   MESSAGE("mean err: right edge " << mean(v[0].errors) << " wrong edge " << mean(v[1].errors));
   MESSAGE("mean |l_t|: right edge " << mean(v[0].local) << " wrong edge " << mean(v[1].local));
   // measured 25.6 vs 29.6 (err = 1000 L_st)
@@ -258,7 +264,8 @@ TEST_CASE("motion fit: small-motion prior keeps a spinning roller from collapsin
   for (int k = 0; k < rings; ++k)
     for (int j = 0; j < per_ring; ++j) {
       const float t = 2 * float(std::numbers::pi) * (float(j) + 0.25f * float(k)) / float(per_ring);
-      W.row(k * per_ring + j) = Vec3f(r * std::cos(t), 0.5f + r * std::sin(t), -half + 2 * half * float(k) / float(rings - 1)).transpose();
+      W.row(k * per_ring + j) =
+          Vec3f(r * std::cos(t), 0.5f + r * std::sin(t), -half + 2 * half * float(k) / float(rings - 1)).transpose();
     }
   std::vector<MotionJoint> joints;
   for (int i = 0; i < 3; ++i) joints.push_back(make_motion_joint(W, Points(0, 3)));
@@ -297,7 +304,7 @@ TEST_CASE("motion fit: identical results for 1 and 2 threads") {
 
 TEST_CASE("motion validation: fixed axis and pivot give per-target values, errors and ranges") {
   test::SynthOptions o;
-  o.points = kPoints, o.jitter_rot = 0, o.jitter_t = 0.0f;  // validation has no pre-alignment
+  o.points = kPoints, o.jitter_rot = 0, o.jitter_t = 0.0f;              // validation has no pre-alignment
   o.values = {-0.2f, -0.4f, -0.6f, -0.8f, -1.0f, -1.2f, -0.3f, -0.5f};  // 0 would be pushed off by L_small
   const test::Synthetic s = test::make_synthetic(o);
   MotionGroup g;
@@ -308,9 +315,9 @@ TEST_CASE("motion validation: fixed axis and pivot give per-target values, error
   const auto v = validate_motion(s.joints, groups, axes, pivots, cfg)[0];
   float err = 0;
   for (size_t i = 0; i < o.values.size(); ++i) err = std::max(err, std::abs(v.values[i] - o.values[i]));
-  MESSAGE("validation: max value err " << err << ", range [" << v.range.lo << ", " << v.range.hi
-                                       << "], valid " << v.range.n_valid << ", bins " << v.range.n_bins
-                                       << ", confidence " << v.range.confidence);
+  MESSAGE("validation: max value err " << err << ", range [" << v.range.lo << ", " << v.range.hi << "], valid "
+                                       << v.range.n_valid << ", bins " << v.range.n_bins << ", confidence "
+                                       << v.range.confidence);
   CHECK(err < 0.03f);
   CHECK(v.range.n_valid == 8);
   CHECK(v.range.lo == doctest::Approx(v.values[5]));
@@ -335,7 +342,8 @@ TEST_CASE("motion validation: a hinge held on a drawer leaves the slide to the l
   MotionConfig sc = MotionConfig::make(MotionType::kTranslation), hc = MotionConfig::make(MotionType::kRotation);
   sc.validation_epochs = hc.validation_epochs = 500;
   const auto vs = validate_motion(s.joints, groups, std::vector<Vec3f>{s.axis}, std::vector<Vec3f>{s.pivot}, sc)[0];
-  const auto vh = validate_motion(s.joints, groups, std::vector<Vec3f>{Vec3f::UnitY()}, std::vector<Vec3f>{s.pivot}, hc)[0];
+  const auto vh =
+      validate_motion(s.joints, groups, std::vector<Vec3f>{Vec3f::UnitY()}, std::vector<Vec3f>{s.pivot}, hc)[0];
   REQUIRE(vs.local.size() == o.values.size());
   REQUIRE(vh.local.size() == o.values.size());
   for (size_t i = 0; i < o.values.size(); ++i) {

@@ -19,17 +19,17 @@ namespace {
 
 // L_st as one tape node over (source block, pair block), so that the harness can check the
 // fused hand-written backward. saved = the 26 partials from the forward pass.
-ad::Var<double> loss_node(ad::Tape<double>& t, const MotionJoint& s, const MotionJoint& tg,
-                          const MotionConfig& cfg, ad::Var<double> sp, ad::Var<double> pp) {
-  const uint32_t id = t.add_node("motion_pair_loss", ad::Shape{}, {sp, pp},
-                                 [](ad::Tape<double>& tape, const ad::Node<double>& n) {
-                                   for (uint32_t k = 0; k < 2; ++k) {
-                                     const ad::Node<double>& in = tape.input(n, k);
-                                     if (!in.grad) continue;
-                                     const double* g = n.saved + (k == 0 ? 0 : kSourceParams);
-                                     for (int64_t i = 0; i < in.numel(); ++i) in.grad[i] += n.grad[0] * g[i];
-                                   }
-                                 });
+ad::Var<double> loss_node(ad::Tape<double>& t, const MotionJoint& s, const MotionJoint& tg, const MotionConfig& cfg,
+                          ad::Var<double> sp, ad::Var<double> pp) {
+  const uint32_t id =
+      t.add_node("motion_pair_loss", ad::Shape{}, {sp, pp}, [](ad::Tape<double>& tape, const ad::Node<double>& n) {
+        for (uint32_t k = 0; k < 2; ++k) {
+          const ad::Node<double>& in = tape.input(n, k);
+          if (!in.grad) continue;
+          const double* g = n.saved + (k == 0 ? 0 : kSourceParams);
+          for (int64_t i = 0; i < in.numel(); ++i) in.grad[i] += n.grad[0] * g[i];
+        }
+      });
   ad::Node<double>& n = t.node(id);
   n.saved = t.alloc(kSourceParams + kPairParams);
   std::fill(n.saved, n.saved + kSourceParams + kPairParams, 0.0);
@@ -67,7 +67,7 @@ TEST_CASE("motion loss: gradient of the full loss matches central differences") 
     };
     ad::GradInput a{ad::Shape{kSourceParams}, sp, true};
     ad::GradInput b{ad::Shape{kPairParams}, pair_point(hinge, 3), true};
-    if (c == 1) b.value[pidx::kValue] = 0.6;    // swings into the body: collision active
+    if (c == 1) b.value[pidx::kValue] = 0.6;  // swings into the body: collision active
     ad::GradCheckOptions opt;
     opt.eps = 1e-6, opt.tol = 1e-4, opt.max_checked = 26;
     const ad::GradCheckResult r = ad::grad_check(f, {a, b}, opt);
@@ -84,9 +84,8 @@ TEST_CASE("motion loss: gradient of the full loss matches central differences") 
     if (hinge) CHECK(T.center_detach > 0);
     if (c != 0) CHECK(T.collision > 0);
     CHECK(T.detach > 0);
-    MESSAGE("terms rec " << T.rec << " small " << T.small << " local " << T.local << " col "
-                         << T.collision << " det " << T.detach << " cdet " << T.center_detach
-                         << " def " << T.deform);
+    MESSAGE("terms rec " << T.rec << " small " << T.small << " local " << T.local << " col " << T.collision << " det "
+                         << T.detach << " cdet " << T.center_detach << " def " << T.deform);
   }
 }
 
@@ -95,8 +94,8 @@ TEST_CASE("motion loss: each term on its own matches central differences") {
   // active: c 0 a hinge, c 1 a hinge swung into the body, c 2 a slider pushed into the wall.
   using Flag = bool MotionTerms::*;
   const std::pair<const char*, Flag> kTerms[] = {
-      {"small", &MotionTerms::small_motion}, {"local", &MotionTerms::local_align},
-      {"collision", &MotionTerms::collision}, {"detach", &MotionTerms::detach},
+      {"small", &MotionTerms::small_motion},          {"local", &MotionTerms::local_align},
+      {"collision", &MotionTerms::collision},         {"detach", &MotionTerms::detach},
       {"center_detach", &MotionTerms::center_detach}, {"deform", &MotionTerms::deform}};
   for (int c = 0; c < 3; ++c) {
     const bool hinge = c < 2;
@@ -144,8 +143,10 @@ TEST_CASE("motion loss: float and double agree, switched-off terms vanish") {
   std::vector<float> spf(spd.begin(), spd.end()), ppf(ppd.begin(), ppd.end());
   std::vector<double> gsd(kSourceParams), gpd(kPairParams);
   std::vector<float> gsf(kSourceParams), gpf(kPairParams);
-  const double ld = motion_pair_loss<double>(syn.joints[0], syn.joints[2], cfg, spd.data(), ppd.data(), gsd.data(), gpd.data());
-  const float lf = motion_pair_loss<float>(syn.joints[0], syn.joints[2], cfg, spf.data(), ppf.data(), gsf.data(), gpf.data());
+  const double ld =
+      motion_pair_loss<double>(syn.joints[0], syn.joints[2], cfg, spd.data(), ppd.data(), gsd.data(), gpd.data());
+  const float lf =
+      motion_pair_loss<float>(syn.joints[0], syn.joints[2], cfg, spf.data(), ppf.data(), gsf.data(), gpf.data());
   CHECK(lf == doctest::Approx(ld).epsilon(1e-4));
   for (int i = 0; i < kPairParams; ++i) CHECK(gpf[i] == doctest::Approx(gpd[i]).epsilon(2e-3).scale(1e-5));
   MotionConfig off = cfg;

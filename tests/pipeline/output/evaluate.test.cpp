@@ -78,9 +78,9 @@ TEST_CASE("evaluate_parts: threshold accuracies count each bound inclusively, ov
   std::vector<EvalPart> p(3);
   for (auto& x : p) x.gt = x.pred = MotionType::kRotation, x.gt_axis = {0, 1, 0}, x.diag = 1;
   const double d = std::numbers::pi / 180;
-  p[0].axis = {std::sin(4 * d), std::cos(4 * d), 0};    // 4 degrees
-  p[1].axis = {std::sin(8 * d), std::cos(8 * d), 0};    // 8 degrees
-  p[2].axis = {std::sin(30 * d), std::cos(30 * d), 0};  // 30 degrees
+  p[0].axis = {std::sin(4 * d), std::cos(4 * d), 0};                                 // 4 degrees
+  p[1].axis = {std::sin(8 * d), std::cos(8 * d), 0};                                 // 8 degrees
+  p[2].axis = {std::sin(30 * d), std::cos(30 * d), 0};                               // 30 degrees
   p[0].origin = {0.05, 0, 0}, p[1].origin = {0.2, 0, 0}, p[2].origin = {0.5, 0, 0};  // 5, 20, 50 %
   const Metrics m = evaluate_parts(p, true, false);
   CHECK(m.axis_within_5 == doctest::Approx(1.0 / 3));

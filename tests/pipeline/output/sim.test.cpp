@@ -74,7 +74,7 @@ TEST_CASE("sim_links: closed convex pieces, positive masses, and a shell split w
     CHECK(l.mass.inertia.allFinite());
     CHECK(l.mass.inertia.isApprox(l.mass.inertia.transpose()));
     for (const Mesh& piece : l.collision) {
-      CHECK(ukmd::solid_mass(piece, 1.0).mass > 0);  // closed and outward
+      CHECK(ukmd::solid_mass(piece, 1.0).mass > 0);      // closed and outward
       for (Eigen::Index i = 0; i < piece.V.rows(); ++i)  // convex: every vertex on the inner side
         CHECK(signed_distance(piece, piece.V.row(i).cast<double>().transpose()) < 1e-5);
     }
@@ -82,7 +82,8 @@ TEST_CASE("sim_links: closed convex pieces, positive masses, and a shell split w
   // the drawer is one closed box inset by the skin on every side: its mass is that box's volume
   // at the default density
   const double skin = 0.0025 * std::sqrt(3.0);  // of the shape diagonal (the shell's box)
-  CHECK(sim[1].mass.mass == doctest::Approx(1000.0 * (0.8 - 2 * skin) * (0.8 - 2 * skin) * (0.85 - 2 * skin)).epsilon(1e-5));
+  CHECK(sim[1].mass.mass ==
+        doctest::Approx(1000.0 * (0.8 - 2 * skin) * (0.8 - 2 * skin) * (0.85 - 2 * skin)).epsilon(1e-5));
   CHECK((sim[1].mass.centre - Vec3d(0, 0, 0.025)).norm() < 1e-5);
   const ukmd::Aabb db = ukmd::bounding_box(sim[1].collision[0]);
   CHECK((db.lo.cast<double>() - Vec3d(-0.4 + skin, -0.4 + skin, -0.4 + skin)).norm() < 1e-5);

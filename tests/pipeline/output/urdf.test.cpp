@@ -164,7 +164,8 @@ TEST_CASE("urdf: hinge and slider joints, frames at the pivots, meshes offset ba
 TEST_CASE("urdf: nested joints compose frames, continuous hinges, check_urdf") {
   Kinematics k;
   k.name = "nested";
-  k.links = {{"base", box_mesh({0, 0, 0}, {1, 1, 1})}, {"lid", box_mesh({0, 1, 0}, {1, 1.1, 1})},
+  k.links = {{"base", box_mesh({0, 0, 0}, {1, 1, 1})},
+             {"lid", box_mesh({0, 1, 0}, {1, 1.1, 1})},
              {"knob", box_mesh({0.4, 1.1, 0.9}, {0.6, 1.2, 1.0})}};
   KinJoint lid{"lid_hinge", KinJointType::kRevolute, 0, 1, Vec3d::UnitX(), Vec3d(0, 1, 0), 0.0, 1.5};
   KinJoint knob{"knob_spin", KinJointType::kContinuous, 1, 2, Vec3d(0, 2, 0), Vec3d(0.5, 1.1, 0.95), 0, 0};

@@ -157,7 +157,7 @@ TEST_CASE("joint_trust: agreement over iterations, type margin, fit") {
   }
   rot[0].axis = Vec3f::UnitY();
   rot[1].axis = Vec3f(0.1f, 1.0f, 0.0f).normalized();  // 5.7 degrees: agrees
-  rot[2].axis = Vec3f::UnitX();                         // 90 degrees: does not
+  rot[2].axis = Vec3f::UnitX();                        // 90 degrees: does not
   const SmallMotionPrior pr{0.001, 3.14159265358979}, pt{0.001, 1.0};
   const JointDecision d = choose_type(rot[0], tra[0]);
   REQUIRE(d.type == MotionType::kRotation);

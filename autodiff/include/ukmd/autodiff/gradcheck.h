@@ -19,11 +19,11 @@
 namespace ukmd::ad {
 
 struct GradCheckOptions {
-  double eps = 1e-6;        // central-difference step
-  double tol = 1e-6;        // largest accepted error
-  double floor = 1e-4;      // denominator floor for near-zero gradients
-  double kink_tol = 1e-3;   // one-sided difference disagreement that marks a kink
-  int max_checked = 48;     // coordinates per input; a seeded random subset beyond this
+  double eps = 1e-6;       // central-difference step
+  double tol = 1e-6;       // largest accepted error
+  double floor = 1e-4;     // denominator floor for near-zero gradients
+  double kink_tol = 1e-3;  // one-sided difference disagreement that marks a kink
+  int max_checked = 48;    // coordinates per input; a seeded random subset beyond this
   uint64_t seed = 1;
 };
 

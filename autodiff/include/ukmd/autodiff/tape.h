@@ -138,11 +138,11 @@ class Tape {
   Tape();
 
   // Leaves.
-  Var<T> constant(const Shape& s, const T* data);    // copied; no gradient
+  Var<T> constant(const Shape& s, const T* data);  // copied; no gradient
   Var<T> constant(const Shape& s, T fill);
   Var<T> scalar(T v) { return constant(Shape{}, v); }
-  Var<T> leaf(const Shape& s, const T* data);        // copied; gradient kept on the tape
-  Var<T> param(Parameter<T>& p);                     // in place; gradient accumulates in p.grad
+  Var<T> leaf(const Shape& s, const T* data);  // copied; gradient kept on the tape
+  Var<T> param(Parameter<T>& p);               // in place; gradient accumulates in p.grad
 
   // Backward from a one-element tensor (seed 1), or from any tensor with an explicit
   // seed of out.numel() values. Once per graph: a second pass would run again over the
@@ -183,10 +183,8 @@ class Tape {
   // ---- for op writers ----
   // A new node whose value (shape.numel(), uninitialised) the op fills; its gradient buffer
   // is allocated and zeroed when any input needs a gradient.
-  uint32_t add_node(const char* op, const Shape& shape, std::span<const Var<T>> inputs,
-                    BackwardFn bw);
-  uint32_t add_node(const char* op, const Shape& shape, std::initializer_list<Var<T>> inputs,
-                    BackwardFn bw) {
+  uint32_t add_node(const char* op, const Shape& shape, std::span<const Var<T>> inputs, BackwardFn bw);
+  uint32_t add_node(const char* op, const Shape& shape, std::initializer_list<Var<T>> inputs, BackwardFn bw) {
     return add_node(op, shape, std::span<const Var<T>>(inputs.begin(), inputs.size()), bw);
   }
   // Called by an op once its value is written: runs the anomaly check and returns the handle.

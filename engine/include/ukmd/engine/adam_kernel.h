@@ -15,10 +15,8 @@ struct AdamCoefficients {
 };
 
 // p, m, v: n values updated in place; g: n gradients.
-void adam_update(float* p, float* m, float* v, const float* g, int64_t n,
-                 const AdamCoefficients& c);
-void adam_update(double* p, double* m, double* v, const double* g, int64_t n,
-                 const AdamCoefficients& c);
+void adam_update(float* p, float* m, float* v, const float* g, int64_t n, const AdamCoefficients& c);
+void adam_update(double* p, double* m, double* v, const double* g, int64_t n, const AdamCoefficients& c);
 
 // p <- p - lr (g + momentum-buffer); buf may be null when momentum == 0.
 void sgd_update(float* p, float* buf, const float* g, int64_t n, double lr, double momentum);

@@ -66,16 +66,14 @@ class ChamferWorkspace {
 
 // X #X x 3 and Y #Y x 3 concatenated clouds; x_off, y_off #pairs+1 row offsets starting at 0
 // and ending at #X / #Y; every cloud non-empty. ws may be null (a temporary is used).
-void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Points& Y,
-                     std::span<const int64_t> y_off, ChamferResult& out,
-                     const ChamferOptions& opt = {}, ChamferWorkspace* ws = nullptr);
+void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Points& Y, std::span<const int64_t> y_off,
+                     ChamferResult& out, const ChamferOptions& opt = {}, ChamferWorkspace* ws = nullptr);
 
 // Accumulates (+=) the gradient of sum_p g[p] * CD(X_p, Y_p) into dX (#X x 3) and dY
 // (#Y x 3); either may be null when not needed. fwd is chamfer_forward's result for the
 // same inputs, g has #pairs entries. dX and dY must already have the right size.
-void chamfer_backward(const Points& X, std::span<const int64_t> x_off, const Points& Y,
-                      std::span<const int64_t> y_off, const ChamferResult& fwd,
-                      std::span<const float> g, Points* dX, Points* dY);
+void chamfer_backward(const Points& X, std::span<const int64_t> x_off, const Points& Y, std::span<const int64_t> y_off,
+                      const ChamferResult& fwd, std::span<const float> g, Points* dX, Points* dY);
 
 // One pair: X #X x 3, Y #Y x 3, both non-empty.
 ChamferResult chamfer(const Points& X, const Points& Y, const ChamferOptions& opt = {});
@@ -87,8 +85,8 @@ ChamferResult chamfer(const Points& X, const Points& Y, const ChamferOptions& op
 // One pair: accumulates (+=) g dCD/dX into dX (nx x 3) and g dCD/dY into dY (ny x 3); either
 // may be null. X nx x 3, Y ny x 3; x_nn (nx), y_nn (ny) local indices.
 template <class T>
-void chamfer_scatter(const T* X, int64_t nx, const T* Y, int64_t ny, const int32_t* x_nn,
-                     const int32_t* y_nn, T g, T* dX, T* dY) {
+void chamfer_scatter(const T* X, int64_t nx, const T* Y, int64_t ny, const int32_t* x_nn, const int32_t* y_nn, T g,
+                     T* dX, T* dY) {
   // one direction: each query q with its nearest r gets +w (q - r), r gets -w (q - r)
   const auto one_way = [](const T* Q, int64_t nq, const T* R, const int32_t* nn, T w, T* dQ, T* dR) {
     for (int64_t i = 0; i < nq; ++i) {
@@ -111,8 +109,8 @@ void chamfer_scatter(const T* X, int64_t nx, const T* Y, int64_t ny, const int32
 // P, X nx x 3 (X the moved P), Y ny x 3; x_nn (nx), y_nn (ny) local indices; dA 3 x 3
 // row-major and db 3, both null for the value alone.
 template <class T>
-T chamfer_affine(const T* P, const T* X, int64_t nx, const T* Y, int64_t ny, const int32_t* x_nn,
-                 const int32_t* y_nn, T weight, T* dA, T* db) {
+T chamfer_affine(const T* P, const T* X, int64_t nx, const T* Y, int64_t ny, const int32_t* x_nn, const int32_t* y_nn,
+                 T weight, T* dA, T* db) {
   T sum_x = 0, sum_y = 0;
   const T cx = T(2) / T(nx) * weight, cy = T(2) / T(ny) * weight;
   auto add = [&](int64_t i, const T* d, T coef) {
@@ -191,9 +189,8 @@ T chamfer_reference(const PointsT<T>& X, const PointsT<T>& Y, std::vector<int32_
 // Accumulates g * dCD/dX into dX (#X x 3) and g * dCD/dY into dY (#Y x 3) for fixed indices.
 // d/dx |x - y|^2 = 2 (x - y), d/dy = -2 (x - y).
 template <class T>
-void chamfer_reference_backward(const PointsT<T>& X, const PointsT<T>& Y,
-                                const std::vector<int32_t>& x_nn, const std::vector<int32_t>& y_nn,
-                                T g, PointsT<T>& dX, PointsT<T>& dY) {
+void chamfer_reference_backward(const PointsT<T>& X, const PointsT<T>& Y, const std::vector<int32_t>& x_nn,
+                                const std::vector<int32_t>& y_nn, T g, PointsT<T>& dX, PointsT<T>& dY) {
   const T wx = 2 * g / static_cast<T>(X.rows()), wy = 2 * g / static_cast<T>(Y.rows());
   for (Eigen::Index i = 0; i < X.rows(); ++i) {
     const auto diff = (X.row(i) - Y.row(x_nn[static_cast<size_t>(i)])).eval();

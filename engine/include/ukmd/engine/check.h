@@ -25,14 +25,13 @@ namespace detail {
 }  // namespace ukmd
 
 // UKMD_CHECK(cond, msg): msg is streamed, e.g. UKMD_CHECK(n > 0, "[chamfer] empty cloud " << i).
-#define UKMD_CHECK(cond, msg)                                          \
-  do {                                                                 \
-    if (!(cond)) {                                                     \
-      std::ostringstream ukmd_os_;                                     \
-      ukmd_os_ << msg;                                                 \
+#define UKMD_CHECK(cond, msg)                                           \
+  do {                                                                  \
+    if (!(cond)) {                                                      \
+      std::ostringstream ukmd_os_;                                      \
+      ukmd_os_ << msg;                                                  \
       ::ukmd::detail::check_failed(__FILE__, __LINE__, ukmd_os_.str()); \
-    }                                                                  \
+    }                                                                   \
   } while (0)
 
-#define UKMD_CHECK_EQ(a, b, msg) \
-  UKMD_CHECK((a) == (b), msg << ": " #a " = " << (a) << ", " #b " = " << (b))
+#define UKMD_CHECK_EQ(a, b, msg) UKMD_CHECK((a) == (b), msg << ": " #a " = " << (a) << ", " #b " = " << (b))

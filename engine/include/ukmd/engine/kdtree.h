@@ -23,14 +23,18 @@ namespace ukmd {
 struct PointsAdaptor {
   const Points& pts;
   size_t kdtree_get_point_count() const { return static_cast<size_t>(pts.rows()); }
-  float kdtree_get_pt(size_t i, size_t d) const { return pts(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(d)); }
+  float kdtree_get_pt(size_t i, size_t d) const {
+    return pts(static_cast<Eigen::Index>(i), static_cast<Eigen::Index>(d));
+  }
   template <class BBox>
-  bool kdtree_get_bbox(BBox&) const { return false; }  // let nanoflann compute it
+  bool kdtree_get_bbox(BBox&) const {
+    return false;
+  }  // let nanoflann compute it
 };
 
 struct Neighbor {
-  int32_t index = -1;                 // row of the indexed Points; -1 when none was found
-  float sq_dist = 0.0f;               // squared distance to the query
+  int32_t index = -1;    // row of the indexed Points; -1 when none was found
+  float sq_dist = 0.0f;  // squared distance to the query
 };
 
 class KdTree {

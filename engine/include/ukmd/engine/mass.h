@@ -21,7 +21,7 @@ namespace ukmd {
 
 struct MassProperties {
   double mass = 0.0;
-  Vec3d centre = Vec3d::Zero();                     // centre of mass, mesh frame
+  Vec3d centre = Vec3d::Zero();                       // centre of mass, mesh frame
   Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero();  // about `centre`, mesh-frame axes, symmetric
 };
 

@@ -16,11 +16,11 @@ namespace ukmd {
 // which the OpenMP runtime fails to create its team (100000 crashed inside GOMP_parallel).
 inline constexpr int kMaxThreads = 1024;
 
-int num_threads();             // threads a parallel_for will use
+int num_threads();  // threads a parallel_for will use
 // For tools and benchmarks only; 0 means the hardware count. Throws std::invalid_argument
 // outside [0, kMaxThreads].
 void set_num_threads(int n);
-int thread_index();            // index of the calling thread inside a parallel_for, else 0
+int thread_index();  // index of the calling thread inside a parallel_for, else 0
 
 // f(i) for i in [begin, end). Runs serially when the range is shorter than min_parallel,
 // so tiny loops do not pay the fork cost.

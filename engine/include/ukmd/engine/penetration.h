@@ -88,14 +88,13 @@ T outside_sq_dist(const Vec3T<T>& u, const Vec3T<T>& z) {
 // X #X x 3 world points; inside (#X, may be empty) gets inside_depth, outside_sq (#X, may
 // be empty) gets outside_sq_dist of each point against the box.
 template <class T>
-void box_distances(const PointsT<T>& X, const OrientedBox<T>& box, std::span<T> inside,
-                   std::span<T> outside_sq);
+void box_distances(const PointsT<T>& X, const OrientedBox<T>& box, std::span<T> inside, std::span<T> outside_sq);
 
 // out^2(p, box) for one point p (3), with gradients to p, the box centre and the extents
 // (each may be null; accumulated, times g). §4.6 L_cdet = 5 * this(pivot, rest box) / 10.
 template <class T>
-T point_outside_sq_dist(const Vec3T<T>& p, const OrientedBox<T>& box, Vec3T<T>* dp = nullptr,
-                        Vec3T<T>* dc = nullptr, Vec3T<T>* dz = nullptr, T g = T(1));
+T point_outside_sq_dist(const Vec3T<T>& p, const OrientedBox<T>& box, Vec3T<T>* dp = nullptr, Vec3T<T>* dc = nullptr,
+                        Vec3T<T>* dz = nullptr, T g = T(1));
 
 // ---- one box pose (the kernel of the swept collision) --------------------------------------
 // Points xs, ys, zs (n each, structure of arrays) against a box whose local coordinates are an
@@ -119,33 +118,30 @@ T box_penetration(const T* xs, const T* ys, const T* zs, int64_t n, const Mat3T<
 // (motion, box centre, extents) and/or dX (#X x 3) are given, g * dCol is accumulated.
 template <class T>
 T swept_collision(const PointsT<T>& X, const OrientedBox<T>& box, const BoxMotion<T>& motion,
-                  const SweepOptions<T>& opt, MotionGrad<T>* grad = nullptr, PointsT<T>* dX = nullptr,
-                  T g = T(1));
+                  const SweepOptions<T>& opt, MotionGrad<T>* grad = nullptr, PointsT<T>* dX = nullptr, T g = T(1));
 
 // (1 / divisor) * mean_t BoxDetach(X, box moved by t): mean of the box_detach_k smallest
 // out^2 of X to the moved box (§4.7 L_det without its weight; ties: lower index first).
 template <class T>
 T swept_box_detach(const PointsT<T>& X, const OrientedBox<T>& box, const BoxMotion<T>& motion,
-                   const SweepOptions<T>& opt, MotionGrad<T>* grad = nullptr, PointsT<T>* dX = nullptr,
-                   T g = T(1));
+                   const SweepOptions<T>& opt, MotionGrad<T>* grad = nullptr, PointsT<T>* dX = nullptr, T g = T(1));
 
 // Hinge only (§4.6 L_det without its weight): (1 / divisor) * mean_t relu(sum of the
 // contact_k smallest min_b |Rod_t(m - p) + p - b| over m in Cm, minus contact_r * contact_k).
 // Cm #Cm x 3 moving contact points, Cb #Cb x 3 base contact points; dCm, dCb optional.
 template <class T>
 T swept_contact_detach(const PointsT<T>& Cm, const PointsT<T>& Cb, const BoxMotion<T>& motion,
-                       const SweepOptions<T>& opt, MotionGrad<T>* grad = nullptr,
-                       PointsT<T>* dCm = nullptr, PointsT<T>* dCb = nullptr, T g = T(1));
+                       const SweepOptions<T>& opt, MotionGrad<T>* grad = nullptr, PointsT<T>* dCm = nullptr,
+                       PointsT<T>* dCb = nullptr, T g = T(1));
 
 // ---- batch over joints (float) ---------------------------------------------------------------
 // X concatenated base clouds with offsets off (#joints + 1); boxes, motions #joints.
 // values[j] = swept_collision of joint j. grads: empty (no backward) or #joints entries,
 // overwritten with dvalues[j] (times g[j], g empty meaning 1); dX (#X x 3) optional, +=.
-void swept_collision_batch(const Points& X, std::span<const int64_t> off,
-                           std::span<const OrientedBox<float>> boxes,
+void swept_collision_batch(const Points& X, std::span<const int64_t> off, std::span<const OrientedBox<float>> boxes,
                            std::span<const BoxMotion<float>> motions, const SweepOptions<float>& opt,
-                           std::span<float> values, std::span<MotionGrad<float>> grads = {},
-                           Points* dX = nullptr, std::span<const float> g = {});
+                           std::span<float> values, std::span<MotionGrad<float>> grads = {}, Points* dX = nullptr,
+                           std::span<const float> g = {});
 
 // ---- mean of the k smallest ----------------------------------------------------------------
 // values #n (n >= 1), k >= 1; uses k' = min(k, n). Returns the mean of the k' smallest values,
@@ -156,8 +152,7 @@ void swept_collision_batch(const Points& X, std::span<const int64_t> off,
 // k' values are at or below it, only those are selected among; the result is the same with or
 // without a bound, only found faster. On return it holds 1.5 x the k'-th smallest value.
 template <class T>
-T mean_k_smallest(std::span<const T> values, int64_t k, std::vector<int32_t>* selected = nullptr,
-                  T* bound = nullptr);
+T mean_k_smallest(std::span<const T> values, int64_t k, std::vector<int32_t>* selected = nullptr, T* bound = nullptr);
 // dvalues (#n) += g / k' at each selected index.
 template <class T>
 void mean_k_smallest_backward(std::span<const int32_t> selected, T g, std::span<T> dvalues);

@@ -76,11 +76,11 @@ Camera fit_camera(std::span<const SceneMesh> meshes, int w, int h, const Vec3f& 
 
 struct RenderOptions {
   int width = 512, height = 512;
-  int samples_per_side = 2;   // n x n regular sub-pixel samples (anti-aliasing); >= 1
+  int samples_per_side = 2;  // n x n regular sub-pixel samples (anti-aliasing); >= 1
   Color background = kColorWhite;
-  float ambient = 0.30f;      // added to every lit surface
-  float key = 0.55f;          // Lambert weight of the key light (upper left of the camera)
-  float headlight = 0.30f;    // Lambert weight of the light at the eye
+  float ambient = 0.30f;    // added to every lit surface
+  float key = 0.55f;        // Lambert weight of the key light (upper left of the camera)
+  float headlight = 0.30f;  // Lambert weight of the light at the eye
 };
 
 // Ray casts `meshes` (each its own Embree geometry; the geometry id picks the colour) seen by
@@ -120,9 +120,8 @@ SceneMesh axis_arrow(const Articulation& articulation, const Aabb& bounds);
 // `moving` meshes articulated at values evenly spaced over [min, max] (frame 0 at min; one frame
 // at the midpoint when frames == 1), drawn with the axis arrow (a hinge's fitted to the whole rest
 // scene, a slider's to the moving meshes). One camera fitted to all frames, so they compare.
-Image render_strip(const EmbreeDevice& device, std::span<const SceneMesh> fixed,
-                   std::span<const SceneMesh> moving, const Articulation& articulation, int frames,
-                   const RenderOptions& options = {});
+Image render_strip(const EmbreeDevice& device, std::span<const SceneMesh> fixed, std::span<const SceneMesh> moving,
+                   const Articulation& articulation, int frames, const RenderOptions& options = {});
 
 // Images laid out left to right on one row (heights may differ: top-aligned, `background` below).
 Image hstack(std::span<const Image> images, int gap = 0, Color background = kColorWhite);
@@ -131,8 +130,8 @@ Image hstack(std::span<const Image> images, int gap = 0, Color background = kCol
 // `gap` pixels between cells and around the sheet; when `labels` is not empty (one per image) a
 // label line is drawn under each image with the built-in 5x7 font scaled by `label_scale`
 // (ASCII letters, digits and .,:;-_/()%+#=<>; lower case shown as upper case, others as '?').
-Image contact_sheet(std::span<const Image> images, int columns, std::span<const std::string> labels = {},
-                    int gap = 8, int label_scale = 2, Color background = kColorWhite);
+Image contact_sheet(std::span<const Image> images, int columns, std::span<const std::string> labels = {}, int gap = 8,
+                    int label_scale = 2, Color background = kColorWhite);
 
 // Draws `text` with the built-in font, top-left corner at (x, y), clipped to the image.
 void draw_text(Image& image, int x, int y, std::string_view text, int scale = 2, Color color = {});

@@ -43,7 +43,6 @@ struct BatchNormStats {
 // kTrain: running may be null (no update). kEval: running is required and is not changed.
 template <class T>
 ad::Var<T> batch_norm(ad::Var<T> x, ad::Var<T> gamma, ad::Var<T> beta, Mode mode,
-                      std::type_identity_t<BatchNormStats<T>>* running,
-                      const BatchNormOptions& opt = {});
+                      std::type_identity_t<BatchNormStats<T>>* running, const BatchNormOptions& opt = {});
 
 }  // namespace ukmd::nn

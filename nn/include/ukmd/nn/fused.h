@@ -26,8 +26,7 @@ namespace ukmd::nn {
 // running: as in batch_norm (may be null in training; required in eval); a non-deduced
 // parameter so that nullptr can be passed.
 template <class T>
-ad::Var<T> dense_bn_lrelu(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma,
-                          ad::Var<T> beta, Mode mode,
+ad::Var<T> dense_bn_lrelu(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma, ad::Var<T> beta, Mode mode,
                           std::type_identity_t<BatchNormStats<T>>* running, double slope,
                           const BatchNormOptions& opt = {});
 
@@ -38,8 +37,7 @@ ad::Var<T> dense_bn_lrelu(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> g
 // to the first index, like ad::max; where rounding makes y tie between different z the
 // gradient goes to the extreme z (an equally valid subgradient).
 template <class T>
-ad::Var<T> dense_bn_lrelu_max(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma,
-                              ad::Var<T> beta, Mode mode,
+ad::Var<T> dense_bn_lrelu_max(ad::Var<T> x, ad::Var<T> W, ad::Var<T> b, ad::Var<T> gamma, ad::Var<T> beta, Mode mode,
                               std::type_identity_t<BatchNormStats<T>>* running, double slope,
                               const BatchNormOptions& opt = {});
 

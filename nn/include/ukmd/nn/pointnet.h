@@ -70,9 +70,9 @@ class PointNetEncoder {
 
  private:
   PointNetConfig cfg_;
-  std::vector<Linear<T>> point_;    // conv1 .. convL
+  std::vector<Linear<T>> point_;          // conv1 .. convL
   std::vector<BatchNorm1d<T>> point_bn_;  // bn1 .. (L or L-1 for kPaper)
-  std::vector<Linear<T>> head_;     // fc1 .. fcH
+  std::vector<Linear<T>> head_;           // fc1 .. fcH
   std::vector<BatchNorm1d<T>> head_bn_;
   Linear<T> out_;
 };

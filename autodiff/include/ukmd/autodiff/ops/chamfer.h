@@ -12,6 +12,7 @@
 namespace ukmd::ad {
 
 // X [n,3] and Y [m,3] -> [] ; or X [b,n,3] and Y [b,m,3] -> [b] (one distance per pair).
-template <class T> Var<T> chamfer(Var<T> x, Var<T> y);
+template <class T>
+Var<T> chamfer(Var<T> x, Var<T> y);
 
 }  // namespace ukmd::ad

@@ -18,11 +18,11 @@ namespace ukmd::ad {
 // points [n,3], axis [3], pivot [3], amount [], centre [3], extents [3] -> [].
 // R: the rest box frame (columns = axes). opt: fractions, divisor, threshold, k.
 template <class T>
-Var<T> swept_collision(Var<T> points, Var<T> axis, Var<T> pivot, Var<T> amount, Var<T> centre,
-                       Var<T> extents, const Mat3T<T>& R, MotionType type, const SweepOptions<T>& opt = {});
+Var<T> swept_collision(Var<T> points, Var<T> axis, Var<T> pivot, Var<T> amount, Var<T> centre, Var<T> extents,
+                       const Mat3T<T>& R, MotionType type, const SweepOptions<T>& opt = {});
 template <class T>
-Var<T> swept_box_detach(Var<T> points, Var<T> axis, Var<T> pivot, Var<T> amount, Var<T> centre,
-                        Var<T> extents, const Mat3T<T>& R, MotionType type, const SweepOptions<T>& opt = {});
+Var<T> swept_box_detach(Var<T> points, Var<T> axis, Var<T> pivot, Var<T> amount, Var<T> centre, Var<T> extents,
+                        const Mat3T<T>& R, MotionType type, const SweepOptions<T>& opt = {});
 // cm [n,3] moving contact points, cb [m,3] base contact points, hinge axis [3], pivot [3],
 // angle [] -> [].
 template <class T>

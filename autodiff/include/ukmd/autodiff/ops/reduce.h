@@ -17,12 +17,16 @@
 namespace ukmd::ad {
 
 // x any shape -> [].
-template <class T> Var<T> sum(Var<T> x);
-template <class T> Var<T> mean(Var<T> x);  // sum(x) / x.numel(); x must not be empty
+template <class T>
+Var<T> sum(Var<T> x);
+template <class T>
+Var<T> mean(Var<T> x);  // sum(x) / x.numel(); x must not be empty
 
 // x [d0,..,d(r-1)] -> the same shape without dimension `axis` (or with it 1 when keepdim).
-template <class T> Var<T> sum(Var<T> x, int axis, bool keepdim = false);
-template <class T> Var<T> mean(Var<T> x, int axis, bool keepdim = false);
+template <class T>
+Var<T> sum(Var<T> x, int axis, bool keepdim = false);
+template <class T>
+Var<T> mean(Var<T> x, int axis, bool keepdim = false);
 
 // The result of max/min along an axis: the values (shape as for sum(x, axis, keepdim)) and,
 // for each value, the position along `axis` of the element it came from. `index` points
@@ -33,12 +37,20 @@ struct ArgReduce {
   const int32_t* index = nullptr;
 };
 
-template <class T> ArgReduce<T> max(Var<T> x, int axis, bool keepdim = false);
-template <class T> ArgReduce<T> min(Var<T> x, int axis, bool keepdim = false);
+template <class T>
+ArgReduce<T> max(Var<T> x, int axis, bool keepdim = false);
+template <class T>
+ArgReduce<T> min(Var<T> x, int axis, bool keepdim = false);
 
 // x any non-empty shape -> []: the largest (smallest) element, its gradient to the first one
 // in memory order (max / min along the single axis of x reshaped flat).
-template <class T> Var<T> max(Var<T> x) { return max(reshape(x, Shape{x.numel()}), 0).values; }
-template <class T> Var<T> min(Var<T> x) { return min(reshape(x, Shape{x.numel()}), 0).values; }
+template <class T>
+Var<T> max(Var<T> x) {
+  return max(reshape(x, Shape{x.numel()}), 0).values;
+}
+template <class T>
+Var<T> min(Var<T> x) {
+  return min(reshape(x, Shape{x.numel()}), 0).values;
+}
 
 }  // namespace ukmd::ad

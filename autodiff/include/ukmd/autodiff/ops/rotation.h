@@ -31,24 +31,29 @@ namespace ukmd::ad {
 
 // axis [..,3] (any nonzero length; normalised inside, differentiably), angle [..] in radians
 // -> [..,3,3]. The leading shapes of axis and angle broadcast.
-template <class T> Var<T> axis_angle_to_matrix(Var<T> axis, Var<T> angle);
+template <class T>
+Var<T> axis_angle_to_matrix(Var<T> axis, Var<T> angle);
 
 // angle [..] -> [..,3,3]: rotation about +Y by `angle` radians (right-handed: +Z turns to +X).
-template <class T> Var<T> rot_y(Var<T> angle);
+template <class T>
+Var<T> rot_y(Var<T> angle);
 
 // q [..,4] in (w, x, y, z) order, any nonzero length (normalised inside) -> [..,3,3].
-template <class T> Var<T> quat_to_matrix(Var<T> q);
+template <class T>
+Var<T> quat_to_matrix(Var<T> q);
 
 // R [..,3,3] (a rotation) -> [..,4] (w, x, y, z) with w >= 0, quat_to_matrix's inverse. The
 // branch follows the largest of tr R, R00, R11, R22 (smooth within a branch; the gradient is
 // that of the branch taken), so it also runs, unnormalised, on matrices near a rotation.
-template <class T> Var<T> matrix_to_quat(Var<T> r);
+template <class T>
+Var<T> matrix_to_quat(Var<T> r);
 
 // x [..,6] -> [..,3,3]: the continuous 6D rotation parametrisation (two 3-vectors a1, a2,
 // Gram-Schmidt: b1 = a1/|a1|, b2 = the unit part of a2 orthogonal to b1, b3 = b1 x b2; R's
 // columns are b1, b2, b3). Composed of normalize, dot, cross and shape ops, whose gradients it
 // takes; a1 and a2 must not be parallel.
-template <class T> Var<T> rot6d_to_matrix(Var<T> x) {
+template <class T>
+Var<T> rot6d_to_matrix(Var<T> x) {
   if (x.shape().rank < 1 || x.shape().rank >= Shape::kMaxRank || x.shape()[-1] != 6)
     throw std::invalid_argument("rot6d_to_matrix: input " + x.shape().str() + " is not [..,6] of rank 1 to " +
                                 std::to_string(Shape::kMaxRank - 1));
@@ -71,7 +76,8 @@ template <class T> Var<T> rot6d_to_matrix(Var<T> x) {
 // R [..,3,3] (a rotation) -> [..,3]: the rotation vector, unit axis times the angle in
 // [0, pi], from matrix_to_quat (angle = 2 atan2(|v|, w), axis = v/|v|). Composed of
 // gradient-checked ops; at the identity the axis is undefined (its gradient there is not).
-template <class T> Var<T> matrix_to_axis_angle(Var<T> r) {
+template <class T>
+Var<T> matrix_to_axis_angle(Var<T> r) {
   Var<T> q = matrix_to_quat(r);
   Var<T> v = slice(q, -1, 1, 4);
   Shape lead1 = v.shape();
@@ -82,10 +88,12 @@ template <class T> Var<T> matrix_to_axis_angle(Var<T> r) {
 
 // P [n,3] or [b,n,3], R [3,3] or [b,3,3] -> [n,3] or [b,n,3]: each row p becomes R p.
 // An unbatched R or P is shared by every batch. Points first, as in transform_points.
-template <class T> Var<T> rotate_points(Var<T> p, Var<T> r);
+template <class T>
+Var<T> rotate_points(Var<T> p, Var<T> r);
 
 // P [n,3] or [b,n,3], R [3,3] or [b,3,3], t [3] or [b,3], pivot [3] or [b,3]
 // -> [n,3] or [b,n,3]: each row p becomes R (p - pivot) + pivot + t.
-template <class T> Var<T> transform_points(Var<T> p, Var<T> r, Var<T> t, Var<T> pivot);
+template <class T>
+Var<T> transform_points(Var<T> p, Var<T> r, Var<T> t, Var<T> pivot);
 
 }  // namespace ukmd::ad

@@ -24,19 +24,19 @@ namespace ukmd::pipeline {
 
 // G8 target sampling weights (§5.3).
 enum class SamplingWeights : uint8_t {
-  kSoftmaxExp,   // [C] p = softmax(exp(-d / temperature))
-  kExp,          // [P] p proportional to exp(-d)
+  kSoftmaxExp,  // [C] p = softmax(exp(-d / temperature))
+  kExp,         // [P] p proportional to exp(-d)
 };
 
 // §5.1, §5.4 encoder training (one encoder per motion type, G10).
 struct EncoderTrainConfig {
-  int epochs = 150;               // encoding_training_max_epoch [C]
-  double lr = 0.04;               // encoding_training_learning_rate [C], [S]
-  int batch = 16;                 // sources per Adam step [C]
-  int chunk = 64;                 // encode chunk (BN batch statistics), global index order [C]
-  int points = 1024;              // points per cloud fed to the encoder (M and B each) [C]
-  bool paper_variant = false;     // G37: [S] table without BN + LReLU after the last point layer
-  int enc_dim = 48;               // [C], [P]
+  int epochs = 150;            // encoding_training_max_epoch [C]
+  double lr = 0.04;            // encoding_training_learning_rate [C], [S]
+  int batch = 16;              // sources per Adam step [C]
+  int chunk = 64;              // encode chunk (BN batch statistics), global index order [C]
+  int points = 1024;           // points per cloud fed to the encoder (M and B each) [C]
+  bool paper_variant = false;  // G37: [S] table without BN + LReLU after the last point layer
+  int enc_dim = 48;            // [C], [P]
 };
 
 // Codes of N joints, N x enc_dim row-major.
@@ -73,7 +73,7 @@ class JointEmbedding {
 // (softmax(exp(-d / temperature)) [C] or exp(-d) [P]); greedy takes the k most probable
 // (smallest d, lower index on ties), otherwise k draws without replacement (sequential
 // renormalisation) from rng. Returns indices into `cluster`'s joints (global indices).
-std::vector<int32_t> sample_targets(const Codes& codes, int32_t source, std::span<const int32_t> cluster,
-                                    int k, bool greedy, SamplingWeights mode, double temperature, Rng& rng);
+std::vector<int32_t> sample_targets(const Codes& codes, int32_t source, std::span<const int32_t> cluster, int k,
+                                    bool greedy, SamplingWeights mode, double temperature, Rng& rng);
 
 }  // namespace ukmd::pipeline

@@ -32,17 +32,17 @@ namespace ukmd::pipeline {
 
 // §3 initial embedding (rigid pairwise alignment) and clustering.
 struct GroupingConfig {
-  int points = 1024;              // points of each cloud used by the fit (first rows of M, B) [C]
-  int restarts = 4;               // phi0 in {0, pi/2, pi, 3pi/2} [C]
-  int epochs = 700;               // pre_annotate_transformation_max_epoch [C], [S]
-  double lr = 0.005;              // pre_annotate_optim_learning_rate [C]
+  int points = 1024;                    // points of each cloud used by the fit (first rows of M, B) [C]
+  int restarts = 4;                     // phi0 in {0, pi/2, pi, 3pi/2} [C]
+  int epochs = 700;                     // pre_annotate_transformation_max_epoch [C], [S]
+  double lr = 0.005;                    // pre_annotate_optim_learning_rate [C]
   bool warm_start_translations = true;  // [C] quirk: u, v carry over between restarts
-  int converge_window = 0;        // fast: stop a restart when its loss improved by less than
-  double converge_tol = 0;        //   converge_tol (relative) over converge_window epochs
-  int min_epochs = 0;             // never stop a restart before this many epochs
-  double amplifier = 1000;        // recon_error_amplifier [C]
-  double mismatch_penalty = 10;   // +10 when point-component counts differ [C]; [P]: similarity 0
-  int cluster_size = 16;          // joint_cluster_size [C], [P]
+  int converge_window = 0;              // fast: stop a restart when its loss improved by less than
+  double converge_tol = 0;              //   converge_tol (relative) over converge_window epochs
+  int min_epochs = 0;                   // never stop a restart before this many epochs
+  double amplifier = 1000;              // recon_error_amplifier [C]
+  double mismatch_penalty = 10;         // +10 when point-component counts differ [C]; [P]: similarity 0
+  int cluster_size = 16;                // joint_cluster_size [C], [P]
 };
 
 // One pair's clouds (rows are points, source world frame) and target weights.
@@ -60,8 +60,7 @@ inline constexpr int kRigidParams = 11;  // u(3) q(4) v(3) phi(1)
 // The loss l_st at parameters x; when grad is non-null, also dl/dx (overwritten). float uses
 // the engine chamfer, double the O(nm) reference (gradient checks).
 template <class T>
-T rigid_align_loss(const std::array<T, kRigidParams>& x, const RigidPair<T>& pair,
-                   std::array<T, kRigidParams>* grad);
+T rigid_align_loss(const std::array<T, kRigidParams>& x, const RigidPair<T>& pair, std::array<T, kRigidParams>* grad);
 
 // Initial parameters: u = v = 0, q = (1, 0, 0, 0), phi = 0.
 std::array<double, kRigidParams> rigid_identity();
@@ -71,9 +70,9 @@ double align_pair(const RigidPair<float>& pair, const GroupingConfig& cfg, int64
 
 struct Grouping {
   int32_t n = 0;
-  std::vector<double> distance;               // n x n row-major: D[s][t]
-  std::vector<std::vector<int32_t>> clusters; // per s: cluster_size nearest t != s, ascending D
-  int64_t epochs = 0;                         // optimiser steps over all pairs and restarts
+  std::vector<double> distance;                // n x n row-major: D[s][t]
+  std::vector<std::vector<int32_t>> clusters;  // per s: cluster_size nearest t != s, ascending D
+  int64_t epochs = 0;                          // optimiser steps over all pairs and restarts
 };
 
 // progress(done_pairs, total_pairs) is called from the calling thread between blocks of rows.
@@ -83,8 +82,8 @@ Grouping compute_grouping(std::span<const Joint> joints, const GroupingConfig& c
 // D[s][t] of the ordered pairs p = s n + t in [p0, p1) (one process's share of
 // compute_grouping, the same values); `epochs` (if set) gets their optimiser steps.
 // progress(done, p1 - p0) as above.
-std::vector<double> grouping_distances(std::span<const Joint> joints, const GroupingConfig& cfg, int64_t p0,
-                                       int64_t p1, int64_t* epochs = nullptr,
+std::vector<double> grouping_distances(std::span<const Joint> joints, const GroupingConfig& cfg, int64_t p0, int64_t p1,
+                                       int64_t* epochs = nullptr,
                                        const std::function<void(int64_t, int64_t)>& progress = {});
 
 // The clusters of a distance matrix (n x n row-major): per s, the k smallest t != s.

@@ -37,16 +37,16 @@ struct Shape {
 };
 
 struct LoadStats {
-  int32_t folders = 0;             // object folders seen
-  double seconds = 0.0;            // wall time of load_dataset
+  int32_t folders = 0;   // object folders seen
+  double seconds = 0.0;  // wall time of load_dataset
 };
 
 struct Dataset {
-  std::filesystem::path root;      // the category folder
-  std::string category;            // cfg.category, else the first loaded shape's model_cat
-  std::vector<Shape> shapes;       // lexicographic id order
-  std::vector<Joint> joints;       // all joints; Joint::index is the position here
-  std::vector<Drop> drops;         // ordered by shape id, then part
+  std::filesystem::path root;  // the category folder
+  std::string category;        // cfg.category, else the first loaded shape's model_cat
+  std::vector<Shape> shapes;   // lexicographic id order
+  std::vector<Joint> joints;   // all joints; Joint::index is the position here
+  std::vector<Drop> drops;     // ordered by shape id, then part
   LoadStats stats;
 };
 
@@ -54,8 +54,8 @@ struct Dataset {
 // returns true and fills `shape` and `joints` (Joint::index and shape_index left -1); part drops
 // go to `drops`. On a shape-level skip returns false with the Drop appended; never throws for
 // bad input.
-bool load_shape(const std::filesystem::path& dir, const LoadConfig& cfg, Shape& shape,
-                std::vector<Joint>& joints, std::vector<Drop>& drops);
+bool load_shape(const std::filesystem::path& dir, const LoadConfig& cfg, Shape& shape, std::vector<Joint>& joints,
+                std::vector<Drop>& drops);
 
 // Loads every object folder (a subfolder holding mobility_v2.json) of `root`, or `root` itself
 // if it is an object folder. Throws InputError when `root` is not a readable folder or when no

@@ -26,7 +26,7 @@
 
 namespace ukmd::pipeline {
 
-using ukmd::MotionType;  // engine/types.h
+using ukmd::MotionType;                    // engine/types.h
 std::string_view to_string(MotionType t);  // "static", "rotation", "translation"
 
 // Ground truth of one part. Frame: the shape frame the geometry is in (the OBJ frame, moved by
@@ -38,24 +38,24 @@ struct GroundTruth {
   // Range as the released code keeps it (G4): relative to the ORIGINAL rest pose, even after
   // pose variation moved the part. Radians for rotation, length units for translation.
   double min = 0.0, max = 0.0;
-  double pose_offset = 0.0;      // s sampled by pose variation (§1.5), 0 when not moved
+  double pose_offset = 0.0;  // s sampled by pose variation (§1.5), 0 when not moved
   // Range rebased to the perturbed pose (corrected, G4): [min - s, max - s].
   double rebased_min() const { return min - pose_offset; }
   double rebased_max() const { return max - pose_offset; }
-  bool no_limit = false;         // hinge `noLimit` (range [-2pi, 2pi])
-  bool limit_wrapped = false;    // a hinge limit with |deg| >= 360 was wrapped (G30 quirk)
-  bool screw = false;            // slider with `rotates` true (treated as a pure slider)
+  bool no_limit = false;       // hinge `noLimit` (range [-2pi, 2pi])
+  bool limit_wrapped = false;  // a hinge limit with |deg| >= 360 was wrapped (G30 quirk)
+  bool screw = false;          // slider with `rotates` true (treated as a pure slider)
   bool movable() const { return type != MotionType::kStatic; }
 };
 
 // One mobility_v2.json entry.
 struct MobilityEntry {
-  int32_t id = -1;                 // entry `id`
-  int32_t parent = -1;             // entry `parent` (-1 for none)
-  std::string joint;               // `joint` as written
-  std::string name;                // `name`
-  std::vector<int32_t> node_ids;   // `parts[].id`, result.json nodes whose subtrees form the part
-  GroundTruth gt;                  // parsed, in the OBJ frame, pose_offset 0
+  int32_t id = -1;                // entry `id`
+  int32_t parent = -1;            // entry `parent` (-1 for none)
+  std::string joint;              // `joint` as written
+  std::string name;               // `name`
+  std::vector<int32_t> node_ids;  // `parts[].id`, result.json nodes whose subtrees form the part
+  GroundTruth gt;                 // parsed, in the OBJ frame, pose_offset 0
 };
 
 // Hinge limit in degrees -> radians by the reference's rule: v > 0: (v mod 360); else
@@ -73,8 +73,7 @@ std::vector<MobilityEntry> parse_mobility(std::string_view text, const std::stri
                                           bool unknown_as_static = false);
 
 // Parses result.json text: node id -> mesh names over the node's whole subtree, in pre-order.
-std::unordered_map<int32_t, std::vector<std::string>> parse_result_objs(std::string_view text,
-                                                                        const std::string& file);
+std::unordered_map<int32_t, std::vector<std::string>> parse_result_objs(std::string_view text, const std::string& file);
 
 // Parses meta.json text, returning `model_cat`.
 std::string parse_meta_category(std::string_view text, const std::string& file);
@@ -84,17 +83,17 @@ std::string read_text_file(const std::filesystem::path& path);
 
 // A part as read from disk, before any processing.
 struct RawPart {
-  int32_t mobility_index = -1;     // position in mobility_v2.json
+  int32_t mobility_index = -1;  // position in mobility_v2.json
   MobilityEntry entry;
-  std::vector<std::string> objs;   // mesh names (textured_objs/<name>.obj), in load order
-  Mesh mesh;                       // merged meshes of `objs`, OBJ frame
+  std::vector<std::string> objs;  // mesh names (textured_objs/<name>.obj), in load order
+  Mesh mesh;                      // merged meshes of `objs`, OBJ frame
 };
 
 struct RawShape {
-  std::string id;                  // folder name
+  std::string id;  // folder name
   std::filesystem::path dir;
-  std::string category;            // meta.json model_cat
-  std::vector<RawPart> parts;      // one per mobility_v2.json entry, file order
+  std::string category;        // meta.json model_cat
+  std::vector<RawPart> parts;  // one per mobility_v2.json entry, file order
 };
 
 // Reads the object folder `dir`. Throws ShapeSkipped naming the offending file for a missing or

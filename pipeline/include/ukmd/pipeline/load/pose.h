@@ -27,8 +27,7 @@ void translate_points(Points& X, const Vec3d& offset);
 
 // §1.4: per part, true when its lowest of `samples` surface samples is below
 // h_min + band (h_max - h_min) over all parts' samples. Part k samples from rng.split(k).
-std::vector<bool> label_roots(const std::vector<const Mesh*>& meshes, int samples, double band,
-                              const Rng& rng);
+std::vector<bool> label_roots(const std::vector<const Mesh*>& meshes, int samples, double band, const Rng& rng);
 
 // §1.5 on `meshes` and `gt` (n each, shape frame), in place. `is_root`, `pre` are the labels and
 // the pre graph of the unposed shape. Part p's offset is drawn from rng.split(p) and stored in
@@ -36,8 +35,8 @@ std::vector<bool> label_roots(const std::vector<const Mesh*>& meshes, int sample
 // part's own centre (the reference writes the pivot's translated centre there). Returns, per
 // part, the parts it carried (empty when none).
 std::vector<std::vector<int32_t>> vary_pose(std::vector<Mesh>& meshes, std::vector<GroundTruth>& gt,
-                                            const std::vector<bool>& is_root, const PartGraph& pre,
-                                            int level, bool fix_child_centre, const Rng& rng);
+                                            const std::vector<bool>& is_root, const PartGraph& pre, int level,
+                                            bool fix_child_centre, const Rng& rng);
 
 // G3: rotates every mesh and GT (axis and centre) by phi ~ U(0, 2pi) about the world Y axis
 // through the origin; returns phi.

@@ -29,29 +29,29 @@ namespace ukmd::pipeline {
 enum class SynthCategory : uint8_t { kCabinet, kLaptop, kBox, kBucket };
 inline constexpr SynthCategory kAllSynthCategories[] = {SynthCategory::kCabinet, SynthCategory::kLaptop,
                                                         SynthCategory::kBox, SynthCategory::kBucket};
-std::string_view to_string(SynthCategory c);   // "cabinet", "laptop", "box", "bucket"
-std::string_view model_cat(SynthCategory c);   // "StorageFurniture", "Laptop", "Box", "Bucket"
+std::string_view to_string(SynthCategory c);  // "cabinet", "laptop", "box", "bucket"
+std::string_view model_cat(SynthCategory c);  // "StorageFurniture", "Laptop", "Box", "Bucket"
 // From to_string's names (or model_cat's, case-insensitive); throws std::invalid_argument.
 SynthCategory synth_category_from_string(std::string_view s);
 
 // One mobility_v2.json entry with its geometry (rest pose, shape frame).
 struct SynthEntry {
-  std::string name;                       // entry name, e.g. "door"
-  std::string joint;                      // hinge | slider | heavy | free | static | ...
+  std::string name;                                  // entry name, e.g. "door"
+  std::string joint;                                 // hinge | slider | heavy | free | static | ...
   std::vector<std::pair<std::string, Mesh>> pieces;  // (leaf name, mesh): one result.json leaf + OBJ each
-  Vec3d origin = Vec3d::Zero();           // jointData.axis.origin (hinge/slider only)
-  Vec3d direction = Vec3d::Zero();        // jointData.axis.direction, unit
-  double limit_a = 0.0, limit_b = 0.0;    // jointData.limit a, b: degrees (hinge) / lengths (slider)
-  bool no_limit = false;                  // limit.noLimit
-  bool new_slider_form = false;           // also write rotates/noRotationLimit/rotationLimit
-  bool ids_name_leaves = true;            // parts[] name the leaves (else the entry's internal node)
-  int32_t parent = -1;                    // entry `parent`
+  Vec3d origin = Vec3d::Zero();                      // jointData.axis.origin (hinge/slider only)
+  Vec3d direction = Vec3d::Zero();                   // jointData.axis.direction, unit
+  double limit_a = 0.0, limit_b = 0.0;               // jointData.limit a, b: degrees (hinge) / lengths (slider)
+  bool no_limit = false;                             // limit.noLimit
+  bool new_slider_form = false;                      // also write rotates/noRotationLimit/rotationLimit
+  bool ids_name_leaves = true;                       // parts[] name the leaves (else the entry's internal node)
+  int32_t parent = -1;                               // entry `parent`
 };
 
 struct SynthShape {
-  std::string id;                         // object folder name (numeric, like the real ids)
+  std::string id;  // object folder name (numeric, like the real ids)
   SynthCategory category = SynthCategory::kCabinet;
-  std::vector<SynthEntry> entries;        // mobility_v2.json order
+  std::vector<SynthEntry> entries;  // mobility_v2.json order
 };
 
 // The ground truth the loader must produce for `e` before pose variation (OBJ frame).

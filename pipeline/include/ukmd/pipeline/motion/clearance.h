@@ -38,16 +38,15 @@ double blocked_fraction(const TriangleBvh& obstacles, const Points& moving, cons
 // Share of the rows of `moving` whose path under one motion from q = 0 to q = amount meets
 // `obstacles`: a slider moves x to x + amount axis/|axis|; a hinge turns x by amount radians
 // about the line through `pivot` along `axis`, each arc cut into `steps` chords.
-double motion_blocked_fraction(const TriangleBvh& obstacles, const Points& moving, MotionType type,
-                               const Vec3f& axis, const Vec3f& pivot, double amount, int steps);
+double motion_blocked_fraction(const TriangleBvh& obstacles, const Points& moving, MotionType type, const Vec3f& axis,
+                               const Vec3f& pivot, double amount, int steps);
 
 // A fitted motion's blocked share over its range [lo, hi] (lo <= 0 <= hi): of the two ends
 // that move some sample by at least min_sweep box diagonals, the less blocked (a part needs
 // one free way from its pose: a door at rest opens one way only); 0 when neither end moves
 // it that far.
-double range_blocked_fraction(const TriangleBvh& obstacles, const Joint& joint, MotionType type,
-                              const Vec3f& axis, const Vec3f& pivot, double lo, double hi,
-                              const ClearanceConfig& cfg = {});
+double range_blocked_fraction(const TriangleBvh& obstacles, const Joint& joint, MotionType type, const Vec3f& axis,
+                              const Vec3f& pivot, double lo, double hi, const ClearanceConfig& cfg = {});
 
 // The parts of `shape` outside `joint`'s moving group, merged (empty when there are none).
 Mesh joint_obstacles(const Shape& shape, const Joint& joint);

@@ -56,7 +56,7 @@ struct MotionFit {
   // coarse-phase loss and are flagged in run_pruned
   std::vector<double> run_loss;
   std::vector<char> run_pruned;
-  int64_t epochs = 0;                   // epochs run over all runs of this group
+  int64_t epochs = 0;  // epochs run over all runs of this group
 };
 
 // Per-group work counters (for benchmarks and the fast-profile report).
@@ -67,16 +67,14 @@ struct MotionStats {
 };
 
 // `joints` every joint referenced by `groups`; each group needs >= 1 target.
-std::vector<MotionFit> fit_motion(std::span<const MotionJoint> joints,
-                                  std::span<const MotionGroup> groups, const MotionConfig& cfg,
-                                  MotionStats* stats = nullptr);
+std::vector<MotionFit> fit_motion(std::span<const MotionJoint> joints, std::span<const MotionGroup> groups,
+                                  const MotionConfig& cfg, MotionStats* stats = nullptr);
 
 // One run from explicit initial values, no pre-alignment (targets used as given): the building
 // block of fit_motion, exposed for tests and benchmarks. Fills values, pair_loss, terms,
 // group_loss, axis, pivot (axis_snapped = axis; init = -1).
-MotionFit fit_motion_run(const MotionJoint& source, std::span<const MotionJoint* const> targets,
-                         const Vec3f& axis0, const Vec3f& pivot0, const MotionConfig& cfg,
-                         MotionStats* stats = nullptr);
+MotionFit fit_motion_run(const MotionJoint& source, std::span<const MotionJoint* const> targets, const Vec3f& axis0,
+                         const Vec3f& pivot0, const MotionConfig& cfg, MotionStats* stats = nullptr);
 
 struct MotionValidation {
   std::vector<float> values;  // q_st per target
@@ -89,11 +87,8 @@ struct MotionValidation {
 
 // `axes`, `pivots` one per group (world frame; the slider pivot is ignored: the OBB centre is
 // used). Uses cfg.validation_epochs.
-std::vector<MotionValidation> validate_motion(std::span<const MotionJoint> joints,
-                                              std::span<const MotionGroup> groups,
-                                              std::span<const Vec3f> axes,
-                                              std::span<const Vec3f> pivots,
-                                              const MotionConfig& cfg,
-                                              const RangeConfig& range_cfg = {});
+std::vector<MotionValidation> validate_motion(std::span<const MotionJoint> joints, std::span<const MotionGroup> groups,
+                                              std::span<const Vec3f> axes, std::span<const Vec3f> pivots,
+                                              const MotionConfig& cfg, const RangeConfig& range_cfg = {});
 
 }  // namespace ukmd::pipeline

@@ -25,37 +25,37 @@ MotionProfile profile_from_name(std::string_view name);
 
 // Loss terms that can be switched off (ablations). Reconstruction always stays on.
 struct MotionTerms {
-  bool small_motion = true;     // L_small  (§4.6/4.7)
-  bool local_align = true;      // L_local
-  bool collision = true;        // L_col, along the swept path, relative to the rest pose
-  bool detach = true;           // L_det: contact detachment (hinge) / box detachment (slider)
-  bool center_detach = true;    // L_cdet (hinge only)
-  bool deform = true;           // L_def
+  bool small_motion = true;   // L_small  (§4.6/4.7)
+  bool local_align = true;    // L_local
+  bool collision = true;      // L_col, along the swept path, relative to the rest pose
+  bool detach = true;         // L_det: contact detachment (hinge) / box detachment (slider)
+  bool center_detach = true;  // L_cdet (hinge only)
+  bool deform = true;         // L_def
 };
 
 // Parameter groups that may be frozen (ablations, and the peer-benchmark proxy problem,
 // which optimises the joint alone). Frozen parameters keep their initial value (0).
 struct MotionFreedoms {
-  bool local = true;    // l
-  bool global = true;   // phi, g
-  bool deform = true;   // p_m, p_b
+  bool local = true;   // l
+  bool global = true;  // phi, g
+  bool deform = true;  // p_m, p_b
 };
 
 struct MotionWeights {
   // §4.6 hinge [C compute_motion_rotation.py] / §4.7 slider [C compute_motion_translation.py]
-  double small = 0.001;          // both types (primary_range_encouragement_weight)
-  double small_tau = 0;          // tau_theta = pi (hinge), tau_d = 1.0 (slider)
-  double local = 0;              // 0.0025 (hinge), 0.005 (slider)
-  double collision = 0;          // 0.01 (hinge), 0.5 (slider)
-  double detach = 0;             // 0.01 (hinge), 0.5 (slider)
-  double center_detach = 0;      // 5.0 (hinge); unused for sliders
-  double deform = 0.001;         // both types, times the mean of the 6 parameters
+  double small = 0.001;      // both types (primary_range_encouragement_weight)
+  double small_tau = 0;      // tau_theta = pi (hinge), tau_d = 1.0 (slider)
+  double local = 0;          // 0.0025 (hinge), 0.005 (slider)
+  double collision = 0;      // 0.01 (hinge), 0.5 (slider)
+  double detach = 0;         // 0.01 (hinge), 0.5 (slider)
+  double center_detach = 0;  // 5.0 (hinge); unused for sliders
+  double deform = 0.001;     // both types, times the mean of the 6 parameters
   // Geometry constants of §4.5 [C compute_common.py].
-  double collision_margin = 0.001;  // inner margin of the penetration depth (keeps its jump)
-  int contact_k = 10;               // hinge detachment: k smallest contact distances
-  double contact_r = 0.01;          // subtract r*k = 0.1 [C] (the paper subtracts r)
-  int box_detach_k = 50;            // slider detachment: k smallest squared outside distances
-  int path_samples = 10;            // fractions i/n for i = 1..n-1, then the extra /n
+  double collision_margin = 0.001;           // inner margin of the penetration depth (keeps its jump)
+  int contact_k = 10;                        // hinge detachment: k smallest contact distances
+  double contact_r = 0.01;                   // subtract r*k = 0.1 [C] (the paper subtracts r)
+  int box_detach_k = 50;                     // slider detachment: k smallest squared outside distances
+  int path_samples = 10;                     // fractions i/n for i = 1..n-1, then the extra /n
   double deform_lo = -0.4, deform_hi = 2.0;  // per-face displacement clamp, times z_a
 };
 
@@ -79,11 +79,11 @@ struct MotionConfig {
   MotionFreedoms free;
   PreAlignConfig prealign;
 
-  double lr = 0.008;           // motion and validation lr [C], [S]; constant (the scheduler is
-                               // built but never stepped, §4.8)
-  int epochs = 800;            // 800 hinge (rotation_training_max_epoch), 1501 slider
-                               // (translation_training_max_epoch; [S] says 800, G36)
-  int validation_epochs = 800; // same as epochs (§6.1)
+  double lr = 0.008;            // motion and validation lr [C], [S]; constant (the scheduler is
+                                // built but never stepped, §4.8)
+  int epochs = 800;             // 800 hinge (rotation_training_max_epoch), 1501 slider
+                                // (translation_training_max_epoch; [S] says 800, G36)
+  int validation_epochs = 800;  // same as epochs (§6.1)
   // Hinge: pre-align options 1 and 2 (30 runs); slider: option 1 only (§4.8).
   bool prealign_option1 = true;
   bool prealign_option2 = true;
@@ -122,14 +122,14 @@ struct MotionConfig {
   double eps_scale = 1.0;
 
   // ---- fast profile only (ignored by paper) ----
-  int coarse_points = 0;       // > 0: the first coarse_epochs use this many points per cloud
+  int coarse_points = 0;  // > 0: the first coarse_epochs use this many points per cloud
   int coarse_epochs = 0;
-  int keep_inits = 0;          // > 0: after the coarse phase keep the best few runs per group
-  int converge_window = 0;     // > 0: stop when the loss improved < converge_tol (relative)
-  double converge_tol = 0;     //      over the last converge_window epochs
-  int min_epochs = 0;          // never stop before this many epochs
+  int keep_inits = 0;       // > 0: after the coarse phase keep the best few runs per group
+  int converge_window = 0;  // > 0: stop when the loss improved < converge_tol (relative)
+  double converge_tol = 0;  //      over the last converge_window epochs
+  int min_epochs = 0;       // never stop before this many epochs
 
-  uint64_t seed = 0;           // point subsets of the coarse phase (Rng split per run)
+  uint64_t seed = 0;  // point subsets of the coarse phase (Rng split per run)
 
   // Initial joint value q of every pair. 0 in the reference [C]; with abs'(0) = 0 (G16) the
   // small-motion prior has no gradient at exactly 0, and it is the first Adam step (size lr
@@ -150,14 +150,14 @@ struct MotionConfig {
       c.w.center_detach = 5.0;           // rotation_mov_center_detach_penalty_weight
       c.epochs = c.validation_epochs = 800;
     } else {
-      c.w.small_tau = 1.0;               // tau_d = 1.0 dataset units [C]
-      c.w.local = 0.005;                 // translation_secondary_range_penalty_weight
-      c.w.collision = 0.5;               // translation_collision_penalty_weight
-      c.w.detach = 0.5;                  // translation_mov_base_detach_penalty_weight
+      c.w.small_tau = 1.0;  // tau_d = 1.0 dataset units [C]
+      c.w.local = 0.005;    // translation_secondary_range_penalty_weight
+      c.w.collision = 0.5;  // translation_collision_penalty_weight
+      c.w.detach = 0.5;     // translation_mov_base_detach_penalty_weight
       c.w.center_detach = 0;
       c.terms.center_detach = false;
       c.epochs = c.validation_epochs = 1501;
-      c.prealign_option2 = false;        // sliders pre-align with option 1 only
+      c.prealign_option2 = false;  // sliders pre-align with option 1 only
     }
     if (profile == MotionProfile::Fast) {
       c.prealign.window = 50;

@@ -14,11 +14,11 @@
 namespace ukmd::pipeline {
 
 struct MotionJoint {
-  Points moving;        // #M x 3, the moving cloud M (1024 points in the reference)
-  Points base;          // #B x 3, the base cloud B; may be empty (no base terms then)
-  Box moving_box;       // OBB of M (§2.4 get_bbox): axes ascending in extent
-  Box base_box;         // Y-aligned box of B (§2.4 get_yaxis_aligned_bbox)
-  Box moving_ybox;      // Y-aligned box of M: its axes are the initial motion axes (§2.4)
+  Points moving;    // #M x 3, the moving cloud M (1024 points in the reference)
+  Points base;      // #B x 3, the base cloud B; may be empty (no base terms then)
+  Box moving_box;   // OBB of M (§2.4 get_bbox): axes ascending in extent
+  Box base_box;     // Y-aligned box of B (§2.4 get_yaxis_aligned_bbox)
+  Box moving_ybox;  // Y-aligned box of M: its axes are the initial motion axes (§2.4)
   // §2.6 contact multisets: indices into moving / base rows, same length (102), duplicates kept.
   std::vector<int32_t> contact_moving, contact_base;
   // For each axis of moving_box by descending extent: the share of M that a slide along it
@@ -30,8 +30,7 @@ struct MotionJoint {
 // y_aligned_box(moving), base_box = y_aligned_box(base) (zero box when base is empty) and the
 // contacts of §2.6: the smallest threshold n*step with >= contact_count pairs (m, b) at
 // Euclidean distance < threshold, the first contact_count of them in row-major (m-major) order.
-MotionJoint make_motion_joint(Points moving, Points base, int contact_count = 102,
-                              double contact_step = 0.002);
+MotionJoint make_motion_joint(Points moving, Points base, int contact_count = 102, double contact_step = 0.002);
 
 // From the dataset's joint (§2): clouds, boxes and contacts as built there; moving_ybox is
 // fitted here (y_aligned_box of the moving cloud).

@@ -26,8 +26,8 @@ namespace ukmd::pipeline {
 
 inline constexpr int kSourceParams = 6;
 inline constexpr int kPairParams = 20;
-namespace pidx {  // offsets inside the blocks
-inline constexpr int kAxis = 0, kPivot = 3;                                  // source block
+namespace pidx {                             // offsets inside the blocks
+inline constexpr int kAxis = 0, kPivot = 3;  // source block
 inline constexpr int kValue = 0, kLocal = 1, kPhi = 4, kGlobal = 5, kDeformM = 8, kDeformB = 14;  // pair
 }  // namespace pidx
 
@@ -43,15 +43,12 @@ struct LossTerms {
 // A convenience that rebuilds its data per call (tests, gradient checks); the optimiser keeps
 // the data across epochs.
 template <class T>
-T motion_pair_loss(const MotionJoint& source, const MotionJoint& target, const MotionConfig& cfg,
-                   const T* src_params, const T* pair_params, T* g_src, T* g_pair,
-                   LossTerms* terms = nullptr);
+T motion_pair_loss(const MotionJoint& source, const MotionJoint& target, const MotionConfig& cfg, const T* src_params,
+                   const T* pair_params, T* g_src, T* g_pair, LossTerms* terms = nullptr);
 
-extern template float motion_pair_loss<float>(const MotionJoint&, const MotionJoint&,
-                                              const MotionConfig&, const float*, const float*,
-                                              float*, float*, LossTerms*);
-extern template double motion_pair_loss<double>(const MotionJoint&, const MotionJoint&,
-                                                const MotionConfig&, const double*, const double*,
-                                                double*, double*, LossTerms*);
+extern template float motion_pair_loss<float>(const MotionJoint&, const MotionJoint&, const MotionConfig&, const float*,
+                                              const float*, float*, float*, LossTerms*);
+extern template double motion_pair_loss<double>(const MotionJoint&, const MotionJoint&, const MotionConfig&,
+                                                const double*, const double*, double*, double*, LossTerms*);
 
 }  // namespace ukmd::pipeline

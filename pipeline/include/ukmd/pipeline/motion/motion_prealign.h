@@ -20,10 +20,10 @@
 namespace ukmd::pipeline {
 
 struct PreAlign {
-  float phi = 0;               // radians about +Y (world origin)
-  Vec3f v = Vec3f::Zero();     // world translation
-  float loss = 0;              // last forward loss of the chosen restart / refinement
-  int steps = 0;               // optimiser steps taken in total
+  float phi = 0;            // radians about +Y (world origin)
+  Vec3f v = Vec3f::Zero();  // world translation
+  float loss = 0;           // last forward loss of the chosen restart / refinement
+  int steps = 0;            // optimiser steps taken in total
 };
 
 // The target moved by R_y(phi) x + v: clouds and boxes (R <- R_y R, c <- R_y c + v).
@@ -31,8 +31,7 @@ MotionJoint apply_prealign(const MotionJoint& target, const PreAlign& p);
 
 // One result per target, option 1 or 2. The source must have a base for option 1 (the
 // moving cloud is used when it has none).
-std::vector<PreAlign> prealign_targets(const MotionJoint& source,
-                                       std::span<const MotionJoint* const> targets, int option,
-                                       const PreAlignConfig& cfg);
+std::vector<PreAlign> prealign_targets(const MotionJoint& source, std::span<const MotionJoint* const> targets,
+                                       int option, const PreAlignConfig& cfg);
 
 }  // namespace ukmd::pipeline

@@ -13,10 +13,10 @@
 namespace ukmd::pipeline {
 
 struct RangeConfig {
-  double valid_error = 50;   // err_st = 1000 L_st threshold [C]
-  double lambda_valid = 2;   // k1 [C]
-  double lambda_bins = 1;    // k2 [C]
-  int min_bins = 3;          // confidence is 0 unless N_bin >= 3 (N_bin > 2) [C]
+  double valid_error = 50;  // err_st = 1000 L_st threshold [C]
+  double lambda_valid = 2;  // k1 [C]
+  double lambda_bins = 1;   // k2 [C]
+  int min_bins = 3;         // confidence is 0 unless N_bin >= 3 (N_bin > 2) [C]
 };
 
 struct MotionRange {
@@ -26,7 +26,7 @@ struct MotionRange {
 };
 
 // `values` and `errors` (err_st = 1000 L_st) have one entry per validation target.
-MotionRange motion_range(MotionType type, std::span<const float> values,
-                         std::span<const float> errors, const RangeConfig& cfg = {});
+MotionRange motion_range(MotionType type, std::span<const float> values, std::span<const float> errors,
+                         const RangeConfig& cfg = {});
 
 }  // namespace ukmd::pipeline

@@ -37,30 +37,30 @@ namespace ukmd::pipeline {
 
 struct EvalPart {
   std::string shape_id;
-  int32_t part = -1;                 // filtered index
+  int32_t part = -1;  // filtered index
   MotionType pred = MotionType::kStatic;
   Vec3d axis = Vec3d::UnitY(), origin = Vec3d::Zero();
-  double lo = 0, hi = 0;             // predicted range, relative to the current pose
+  double lo = 0, hi = 0;  // predicted range, relative to the current pose
   MotionType gt = MotionType::kStatic;
   Vec3d gt_axis = Vec3d::UnitY(), gt_origin = Vec3d::Zero();
-  double gt_min = 0, gt_max = 0;     // as the released code keeps it (unrebased)
-  double pose_offset = 0;            // s
-  double diag = 1;                   // AABB diagonal of the part's own mesh samples
-  double trust = -1;                 // the run's trust score (-1: not recorded)
+  double gt_min = 0, gt_max = 0;  // as the released code keeps it (unrebased)
+  double pose_offset = 0;         // s
+  double diag = 1;                // AABB diagonal of the part's own mesh samples
+  double trust = -1;              // the run's trust score (-1: not recorded)
 };
 
 inline constexpr double kTrustLine = 0.5;
 
 struct Metrics {
-  int parts = 0;               // evaluated for type accuracy
+  int parts = 0;  // evaluated for type accuracy
   int type_correct = 0;
-  int moving_correct = 0;      // correctly typed moving parts (axis, IoU averages)
-  int hinge_correct = 0;       // correctly typed hinges (pivot average)
+  int moving_correct = 0;  // correctly typed moving parts (axis, IoU averages)
+  int hinge_correct = 0;   // correctly typed hinges (pivot average)
   int zero_unions = 0;
   double type_acc = 0, axis_deg = 0, pivot_pct = 0, range_iou = 0;  // NaN-free: 0 when empty
-  int gt_moving = 0, gt_hinges = 0;  // threshold denominators (static parts never count)
+  int gt_moving = 0, gt_hinges = 0;                                 // threshold denominators (static parts never count)
   double axis_within_5 = 0, axis_within_10 = 0, pivot_within_10 = 0, pivot_within_25 = 0;
-  int predicted_moving = 0, trusted = 0;   // predicted moving; of those, trust >= kTrustLine
+  int predicted_moving = 0, trusted = 0;      // predicted moving; of those, trust >= kTrustLine
   double trusted_acc = 0, untrusted_acc = 0;  // right (type, axis <= 10 deg) above / below the line
 };
 

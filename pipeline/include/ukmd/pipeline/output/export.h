@@ -34,12 +34,12 @@ namespace ukmd::pipeline {
 
 struct ExportOptions {
   bool urdf = true, mjcf = true, mobility = true, png = true, report = true;
-  SimOptions sim;             // collision pieces and masses of the URDF / MJCF
-  bool gt_files = false;      // also URDF / mobility for the ground truth (export/gt/)
-  int image_size = 320;       // per-shape picture, square
-  int frame_size = 192;       // each frame of a strip, square
-  int frames = 5;             // frames per strip
-  int samples_per_side = 2;   // anti-aliasing (RenderOptions)
+  SimOptions sim;            // collision pieces and masses of the URDF / MJCF
+  bool gt_files = false;     // also URDF / mobility for the ground truth (export/gt/)
+  int image_size = 320;      // per-shape picture, square
+  int frame_size = 192;      // each frame of a strip, square
+  int frames = 5;            // frames per strip
+  int samples_per_side = 2;  // anti-aliasing (RenderOptions)
   int sheet_columns = 6;
   std::function<void(const std::string&)> log;  // one line, no newline
 };
@@ -48,7 +48,7 @@ struct ExportSummary {
   int shapes = 0;
   int urdf_files = 0, mjcf_files = 0, mobility_files = 0, pngs = 0;  // model files (not OBJs), JSONs, PNGs
   bool has_gt = false;
-  std::filesystem::path report;                     // empty when not written
+  std::filesystem::path report;  // empty when not written
 };
 
 // Exports `out` (a completed ukmd-run folder) as selected. Throws InputError when `out` holds no

@@ -22,22 +22,22 @@ std::string_view motion_name(MotionType t);
 MotionType motion_from_name(std::string_view s);
 
 struct PartResult {
-  int32_t mobility_index = -1;     // entry of mobility_v2.json
-  int32_t filtered_index = -1;     // part index among the shape's loaded parts
+  int32_t mobility_index = -1;  // entry of mobility_v2.json
+  int32_t filtered_index = -1;  // part index among the shape's loaded parts
   std::string name;
   MotionType type = MotionType::kStatic;    // the answer (static when §6.5 holds the part still)
   MotionType motion = MotionType::kStatic;  // the motion the joint chose before that decision
-  Vec3d axis = Vec3d::Zero();      // unit direction of the chosen motion
-  Vec3d origin = Vec3d::Zero();    // pivot (meaningful for a hinge: origin_used)
+  Vec3d axis = Vec3d::Zero();               // unit direction of the chosen motion
+  Vec3d origin = Vec3d::Zero();             // pivot (meaningful for a hinge: origin_used)
   bool origin_used = false, symmetry_axis = false;
-  double lo = 0, hi = 0;           // range of motion about/along `axis`
+  double lo = 0, hi = 0;                    // range of motion about/along `axis`
   std::vector<int32_t> moving_group, base;  // mobility indices of the moving parts and the base
   struct {
     double rotation = 0, translation = 0, joint = 0, moving = 0, base = 0;
   } confidence;
-  std::optional<std::array<double, 4>> trust;  // value, agreement, margin, fit (resolve.h JointTrust)
+  std::optional<std::array<double, 4>> trust;         // value, agreement, margin, fit (resolve.h JointTrust)
   int chosen_rotation = -1, chosen_translation = -1;  // iteration of each type's annotation
-  std::vector<int32_t> group;      // [source, targets...] joints of the chosen fit
+  std::vector<int32_t> group;                         // [source, targets...] joints of the chosen fit
   int n_valid = 0, n_bins = 0;
   bool root = false;
   double sigma = 0, part_diag = 0, pose_offset = 0;

@@ -48,8 +48,8 @@ struct SimOptions {
   double cavity_tolerance = 0.005;  // x shape diagonal
   double collision_skin = 0.0025;   // x shape diagonal
   int max_split_depth = 8;
-  int max_splits = 256;             // per link
-  int sweep_steps = 8;              // intervals per joint range in the overlap test
+  int max_splits = 256;  // per link
+  int sweep_steps = 8;   // intervals per joint range in the overlap test
 };
 
 struct SimLink {

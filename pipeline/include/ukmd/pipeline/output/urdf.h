@@ -35,16 +35,16 @@ struct KinLink {
 enum class KinJointType : uint8_t { kFixed, kRevolute, kContinuous, kPrismatic };
 
 struct KinJoint {
-  std::string name;               // unique in the robot
+  std::string name;  // unique in the robot
   KinJointType type = KinJointType::kFixed;
   int32_t parent = -1, child = -1;  // indices into Kinematics::links
-  Vec3d axis = Vec3d::UnitY();    // unit direction, shape frame (ignored for fixed)
-  Vec3d origin = Vec3d::Zero();   // hinge pivot / a point on the slider axis, shape frame
+  Vec3d axis = Vec3d::UnitY();      // unit direction, shape frame (ignored for fixed)
+  Vec3d origin = Vec3d::Zero();     // hinge pivot / a point on the slider axis, shape frame
   double lower = 0.0, upper = 0.0;  // radians (revolute) or lengths (prismatic)
 };
 
 struct Kinematics {
-  std::string name;               // robot name; also the stem of the exported files
+  std::string name;  // robot name; also the stem of the exported files
   std::vector<KinLink> links;
   std::vector<KinJoint> joints;
 };
@@ -57,8 +57,8 @@ void check_kinematics(const Kinematics& k);
 // A part and its motion, for building a Kinematics from per-part results.
 struct KinPart {
   std::string name;
-  Mesh mesh;          // shape frame
-  GroundTruth motion; // type, axis, center (pivot), min/max (radians / lengths), no_limit
+  Mesh mesh;           // shape frame
+  GroundTruth motion;  // type, axis, center (pivot), min/max (radians / lengths), no_limit
 };
 
 // The usual shape of a detection result: every static part merged into one root link "base";

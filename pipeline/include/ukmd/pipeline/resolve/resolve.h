@@ -25,18 +25,18 @@ namespace ukmd::pipeline {
 
 // §6.4: how a joint's type is chosen from its two validations (rotation wins every tie).
 enum class TypeChoice : uint8_t {
-  kConfidence,         // [C] C_rot >= C_trans at valid_error (50): both saturate there, so the
-                       // finer bins decide (Knife's sliding blades came out hinges)
-  kStrictConfidence,   // the confidences recounted at type_valid_error; [C]'s rule when both 0
-  kStrictCount,        // the counts of validation errors below type_valid_error (no bins)
-  kBestQuarter,        // the mean of the best quarter of each type's validation errors
+  kConfidence,           // [C] C_rot >= C_trans at valid_error (50): both saturate there, so the
+                         // finer bins decide (Knife's sliding blades came out hinges)
+  kStrictConfidence,     // the confidences recounted at type_valid_error; [C]'s rule when both 0
+  kStrictCount,          // the counts of validation errors below type_valid_error (no bins)
+  kBestQuarter,          // the mean of the best quarter of each type's validation errors
   kBestQuarterAdjusted,  // the same, less each type's small-motion prior (resolve.h)
 };
 
 // G7 forced-static override (§6.5).
 enum class ForcedStatic : uint8_t {
-  kPartZero,      // [C] largest_as_static labels filtered part index 0 (the index never updates)
-  kLargestArea,   // [P] corrected: the part with the largest mesh surface area
+  kPartZero,     // [C] largest_as_static labels filtered part index 0 (the index never updates)
+  kLargestArea,  // [P] corrected: the part with the largest mesh surface area
   kNone,
 };
 
@@ -48,17 +48,17 @@ enum class IterationChoice : uint8_t {
 
 // §6.2 - §6.5. These act only after the last checkpoint, so `--resume` may change them.
 struct ResolveConfig {
-  // §6.2 deviations, measured on the same fits of 10 categories (README "ukmd-run"): E_g is
+  // §6.2 deviations, measured on the same fits of 10 categories (bench/RESULTS.md "Resolve deviations"): E_g is
   // not comparable across iterations (each fit has its own 5 targets), while every
   // iteration's validation covers the same 16 cluster members; and the embedding-sampled
   // targets of it >= 1 were often worse than it = 0's nearest ones (fast profile).
   // Mean axis error 14.1 -> 11.0 degrees, pivot 10.9 -> 9.8 %. Parity: kGroupLoss, 1.
   IterationChoice iteration_choice = IterationChoice::kValidationHalf;
-  int first_iteration = 0;        // it* among it >= this; [C resolve.py] 1
-  RangeConfig range;              // valid error 50, lambda1 = 2, lambda2 = 1, N_bin > 2 [C]
+  int first_iteration = 0;                     // it* among it >= this; [C resolve.py] 1
+  RangeConfig range;                           // valid error 50, lambda1 = 2, lambda2 = 1, N_bin > 2 [C]
   double k3 = 1, k4_moving = 3, k5_base = 10;  // lambda3, lambda4 (moving / base) [C]
-  bool force_most_movable = true; // override 1 [C]
-  bool force_most_static = true;  // override 2 [C]
+  bool force_most_movable = true;              // override 1 [C]
+  bool force_most_static = true;               // override 2 [C]
   // Ground contact: a part that touches the bottom of the shape (§1.4 root) has its static
   // score, and a part that does not its movable score, multiplied by this before the static
   // test and the overrides. Why: an object stands on the part that does not move, and the
@@ -71,9 +71,9 @@ struct ResolveConfig {
   // 0.00 part_zero (every blade forced static), 0.38 largest_area, 0.38 none; synthetic
   // laptops 1.00 part_zero, 0.00 largest_area (the lid with its screen has more area), 1.00 none.
   ForcedStatic forced_static = ForcedStatic::kNone;
-  int sigma_samples = 1000;       // samples of part j for sigma_j and the eval diagonal (G32)
+  int sigma_samples = 1000;  // samples of part j for sigma_j and the eval diagonal (G32)
   // §6.4 type choice (TypeChoice); type_valid_error is the stricter valid error of the
-  // kStrict* rules. README "Resolve" has the measurements behind the default.
+  // kStrict* rules. bench/RESULTS.md "Resolve deviations" has the measurements behind the default.
   TypeChoice type_choice = TypeChoice::kBestQuarterAdjusted;
   double type_valid_error = 10;
   // A hinge part rotationally symmetric about one box axis (symmetry.h: a knob, a turntable)
@@ -95,15 +95,15 @@ struct ResolveConfig {
 // One joint's annotation and validation for one type in one iteration.
 struct TypeAnnotation {
   int iteration = -1;
-  double group_loss = 0;           // E_g of the annotation fit
-  Vec3f axis = Vec3f::UnitY();     // snapped axis
-  Vec3f pivot = Vec3f::Zero();     // hinge pivot; slider: the moving OBB centre (unused, G34)
-  std::vector<int32_t> group;      // [source, targets...] global joint indices of the fit
-  std::vector<float> values;       // validation q_st per cluster member
-  std::vector<float> errors;       // validation 1000 L_st
-  std::vector<float> local;        // validation |l_t| (MotionValidation::local); empty in
-                                   // checkpoints written before it was recorded
-  MotionRange range;               // §6.3 from the validation
+  double group_loss = 0;        // E_g of the annotation fit
+  Vec3f axis = Vec3f::UnitY();  // snapped axis
+  Vec3f pivot = Vec3f::Zero();  // hinge pivot; slider: the moving OBB centre (unused, G34)
+  std::vector<int32_t> group;   // [source, targets...] global joint indices of the fit
+  std::vector<float> values;    // validation q_st per cluster member
+  std::vector<float> errors;    // validation 1000 L_st
+  std::vector<float> local;     // validation |l_t| (MotionValidation::local); empty in
+                                // checkpoints written before it was recorded
+  MotionRange range;            // §6.3 from the validation
 };
 
 // §6.2: the annotation of `per_iteration` (index = iteration) with the best score among
@@ -122,7 +122,7 @@ struct SmallMotionPrior {
 
 struct JointDecision {
   MotionType type = MotionType::kRotation;  // kRotation or kTranslation (§6.4)
-  double confidence = 0;                     // C* = max(C_rot, C_trans)
+  double confidence = 0;                    // C* = max(C_rot, C_trans)
   const TypeAnnotation* rotation = nullptr;
   const TypeAnnotation* translation = nullptr;
   const TypeAnnotation& chosen() const { return type == MotionType::kRotation ? *rotation : *translation; }
@@ -155,8 +155,8 @@ double best_quarter(const TypeAnnotation& a, const SmallMotionPrior& prior);
 //              small-motion prior (the type-specific term every near-rest target pays)
 //   fit        exp(-q_chosen / fit_scale): how well the chosen type explains its best
 //              cluster members
-// value = agreement (0.5 + 0.5 margin) fit. Measured on the shared categories (README
-// "Trust"): parts above 0.5 are right far more often than those below.
+// value = agreement (0.5 + 0.5 margin) fit. Measured on the shared categories
+// (bench/RESULTS.md "Trust"): parts above 0.5 are right far more often than those below.
 struct JointTrust {
   double agreement = 0, margin = 0, fit = 0, value = 0;
 };

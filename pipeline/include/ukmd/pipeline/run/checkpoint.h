@@ -48,7 +48,7 @@ std::string stage_checkpoint_json(const StageCheckpoint& s);
 // Each annotation's range and confidence are derived again from its stored values and errors
 // with `range` (the current resolve settings), so a resumed run may change those without
 // fitting again.
-StageCheckpoint parse_stage_checkpoint(std::string_view text, MotionType type, const RangeConfig& range,
-                                       int32_t n, const std::string& file);
+StageCheckpoint parse_stage_checkpoint(std::string_view text, MotionType type, const RangeConfig& range, int32_t n,
+                                       const std::string& file);
 
 }  // namespace ukmd::pipeline

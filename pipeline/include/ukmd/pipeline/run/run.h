@@ -30,18 +30,18 @@
 namespace ukmd::pipeline {
 
 struct RunProgress {
-  std::string stage;      // "load", "grouping", "rotation", "translation", "<type> encoder"
-                          // (its training), "resolve"
-  int iteration = -1;     // for the motion stages
-  int step = 0, steps = 0;        // checkpointed steps: this one, all
-  int64_t done = 0, total = 0;    // within this step (pairs, groups)
-  double fraction = 0;    // of the whole run, estimated by work
-  std::string category;   // run_categories: "<name> <i>/<n>"; empty for a single category
+  std::string stage;            // "load", "grouping", "rotation", "translation", "<type> encoder"
+                                // (its training), "resolve"
+  int iteration = -1;           // for the motion stages
+  int step = 0, steps = 0;      // checkpointed steps: this one, all
+  int64_t done = 0, total = 0;  // within this step (pairs, groups)
+  double fraction = 0;          // of the whole run, estimated by work
+  std::string category;         // run_categories: "<name> <i>/<n>"; empty for a single category
 };
 
 struct RunOptions {
-  bool resume = false;    // continue from the checkpoints in `out`
-  bool force = false;     // replace an existing run in `out`
+  bool resume = false;  // continue from the checkpoints in `out`
+  bool force = false;   // replace an existing run in `out`
   // Test hook: stop (return completed = false) after this many checkpoints were written by
   // this call; < 0 never.
   int stop_after_checkpoints = -1;
@@ -81,8 +81,8 @@ struct OutputExists : InputError {
 
 // Runs (or resumes) the method on `input` into `out`. Throws InputError for unusable input,
 // OutputExists as above, std::invalid_argument for a bad cfg.
-RunSummary run_category(const std::filesystem::path& input, const std::filesystem::path& out,
-                        const RunConfig& cfg, const RunOptions& opt = {});
+RunSummary run_category(const std::filesystem::path& input, const std::filesystem::path& out, const RunConfig& cfg,
+                        const RunOptions& opt = {});
 
 // A folder of categories (category_folders, dataset.h) run one after another, each into
 // out/<category name> exactly as run_category would (each resumable on its own). `only`, when
@@ -91,10 +91,10 @@ RunSummary run_category(const std::filesystem::path& input, const std::filesyste
 // rest go on. out/sweep.json (written first, updated after each category) holds the input, the
 // categories and each one's outcome, so `resume` needs no input: sweep_input(out) reads it.
 struct CategoryOutcome {
-  std::string name;               // folder name
-  std::filesystem::path out;      // out/<name>
+  std::string name;           // folder name
+  std::filesystem::path out;  // out/<name>
   bool completed = false;
-  std::string error;              // why it failed (empty when completed)
+  std::string error;  // why it failed (empty when completed)
   RunSummary summary;
 };
 std::vector<CategoryOutcome> run_categories(const std::filesystem::path& root, const std::filesystem::path& out,

@@ -32,31 +32,31 @@ namespace ukmd::pipeline {
 
 // §5 outer loop.
 struct IterationConfig {
-  int iterations = 6;             // annotate_max_iteration [C]: it = 0..5
-  int targets = 5;                // k: annotate_group_size 6 = 1 + k [C], [P]; [S] says group size 4
-  int validation_targets = 16;    // min(17, special_annotate_group_size 24) - 1 [C]
-  int greedy_last = 2;            // `greedy` when it >= iterations - greedy_last [C]
+  int iterations = 6;           // annotate_max_iteration [C]: it = 0..5
+  int targets = 5;              // k: annotate_group_size 6 = 1 + k [C], [P]; [S] says group size 4
+  int validation_targets = 16;  // min(17, special_annotate_group_size 24) - 1 [C]
+  int greedy_last = 2;          // `greedy` when it >= iterations - greedy_last [C]
   SamplingWeights sampling = SamplingWeights::kSoftmaxExp;  // G8
-  double sampling_temperature = 10;  // d / 10 [C]
-  bool train_after_iteration0 = false;  // G11: [C] never trains on the it = 0 errors
+  double sampling_temperature = 10;                         // d / 10 [C]
+  bool train_after_iteration0 = false;                      // G11: [C] never trains on the it = 0 errors
 };
 
 // §7 evaluation set-up that the run records.
 struct SplitConfig {
-  double train_fraction = 0.6;    // §1.8 60/40 split of shapes [C]
-  uint64_t seed = 0;              // the split's own seed (G6: [C] is unseeded)
+  double train_fraction = 0.6;  // §1.8 60/40 split of shapes [C]
+  uint64_t seed = 0;            // the split's own seed (G6: [C] is unseeded)
 };
 
 struct RunConfig {
   MotionProfile profile = MotionProfile::Paper;  // which defaults this started from
-  uint64_t seed = 0;              // every random choice derives from this (G19)
+  uint64_t seed = 0;                             // every random choice derives from this (G19)
   LoadConfig load;
   GroupingConfig grouping;
   IterationConfig iteration;
   EncoderTrainConfig encoder;
   MotionProfile motion_profile = MotionProfile::Paper;  // MotionConfig::make(type, this)
-  int motion_epochs = 0;          // > 0 overrides both types' epochs and validation epochs
-  // Box-held axes and the slider clearance gate (MotionConfig; README "Motion optimisation"
+  int motion_epochs = 0;                                // > 0 overrides both types' epochs and validation epochs
+  // Box-held axes and the slider clearance gate (MotionConfig; bench/RESULTS.md "Box-held axes"
   // has the measurements). true is not parity: the released code optimises both axes freely.
   bool motion_slider_box_axes = true;   // MotionConfig::slider_box_axes
   bool motion_slider_clearance = true;  // MotionConfig::slider_clearance (needs slider_box_axes)
