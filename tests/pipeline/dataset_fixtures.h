@@ -15,6 +15,7 @@
 #include <string>
 
 #include "ukmd/pipeline/load/synthetic.h"
+#include "ukmd/pipeline/run/run_config.h"
 
 namespace ukmd::pipeline::testing {
 
@@ -89,6 +90,28 @@ inline SynthShape crane_shape(const std::string& id = "500001") {
   arm.pieces.emplace_back("arm", box_mesh({-0.05f, 0.9f, -0.04f}, {0.55f, 0.98f, 0.04f}));
   s.entries = {slab, post, arm};
   return s;
+}
+
+// The fast profile at the sizes of a few-second end-to-end run on a tiny synthetic collection.
+inline RunConfig tiny_run_config(uint64_t seed) {
+  RunConfig c = RunConfig::make("fast");
+  c.seed = seed;
+  c.load.part_points = 128;
+  c.load.graph_samples = 256;
+  c.load.pre_graph_samples = 256;
+  c.load.filter_samples = 256;
+  c.load.base_pool_samples = 512;
+  c.grouping.points = 32;
+  c.grouping.epochs = 30;
+  c.grouping.cluster_size = 4;
+  c.iteration.iterations = 2;
+  c.iteration.targets = 2;
+  c.iteration.validation_targets = 4;
+  c.encoder.epochs = 1;
+  c.encoder.points = 16;
+  c.encoder.chunk = 64;
+  c.motion_epochs = 40;
+  return c;
 }
 
 }  // namespace ukmd::pipeline::testing

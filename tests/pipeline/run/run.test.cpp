@@ -23,23 +23,7 @@ namespace fs = std::filesystem;
 namespace {
 
 RunConfig tiny_config() {
-  RunConfig c = RunConfig::make("fast");
-  c.seed = 11;
-  c.load.part_points = 128;
-  c.load.graph_samples = 256;
-  c.load.pre_graph_samples = 256;
-  c.load.filter_samples = 256;
-  c.load.base_pool_samples = 512;
-  c.grouping.points = 32;
-  c.grouping.epochs = 30;
-  c.grouping.cluster_size = 4;
-  c.iteration.iterations = 2;
-  c.iteration.targets = 2;
-  c.iteration.validation_targets = 4;
-  c.encoder.epochs = 1;
-  c.encoder.points = 16;
-  c.encoder.chunk = 64;
-  c.motion_epochs = 40;
+  RunConfig c = testing::tiny_run_config(11);
   c.resolve.forced_static = ForcedStatic::kPartZero;  // checked below
   return c;
 }
