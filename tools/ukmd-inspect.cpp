@@ -126,125 +126,137 @@ std::string join_counts(const std::map<std::string, int>& m) {
   return first ? "-" : os.str();
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"Load a PartNet-Mobility category folder and report shapes, joints and drops"};
+// The command line.
+struct InspectArgs {
   std::string folder, out_file, pre_graph = "sampled";
   bool as_json = false, list_drops = false, up_rotation = false, list_shapes = false;
   int threads = 0;
   LoadConfig cfg;
-  app.add_option("folder", folder, "category folder (<Category>/<id>/...) or a folder of them")->required();
-  app.add_flag("--json", as_json, "print the full report as JSON");
-  app.add_option("-o,--output", out_file, "write the report to this file (atomically) instead of stdout");
-  app.add_option("--pose-level", cfg.pose_level, "pose variation level 0..5 (pipeline/METHOD.md §1.5)")
+};
+
+void add_options(CLI::App& app, InspectArgs& a) {
+  app.add_option("folder", a.folder, "category folder (<Category>/<id>/...) or a folder of them")->required();
+  app.add_flag("--json", a.as_json, "print the full report as JSON");
+  app.add_option("-o,--output", a.out_file, "write the report to this file (atomically) instead of stdout");
+  app.add_option("--pose-level", a.cfg.pose_level, "pose variation level 0..5 (pipeline/METHOD.md §1.5)")
       ->check(CLI::Range(0, 5));
-  app.add_option("--seed", cfg.seed, "random seed");
-  app.add_option("--threads", threads, "worker threads (0: all cores)")->check(CLI::Range(0, ukmd::kMaxThreads));
-  app.add_option("--category", cfg.category, "expected meta.json model_cat (default: any)");
-  app.add_option("--pre-graph", pre_graph, "pose-variation graph: sampled | sstk")
+  app.add_option("--seed", a.cfg.seed, "random seed");
+  app.add_option("--threads", a.threads, "worker threads (0: all cores)")->check(CLI::Range(0, ukmd::kMaxThreads));
+  app.add_option("--category", a.cfg.category, "expected meta.json model_cat (default: any)");
+  app.add_option("--pre-graph", a.pre_graph, "pose-variation graph: sampled | sstk")
       ->check(CLI::IsMember({"sampled", "sstk"}));
-  app.add_flag("--up-rotation", up_rotation, "randomly rotate each shape about +Y (G3)");
-  app.add_flag("--drops", list_drops, "list every drop with its detail");
-  app.add_flag("--shapes", list_shapes, "list every loaded shape");
+  app.add_flag("--up-rotation", a.up_rotation, "randomly rotate each shape about +Y (G3)");
+  app.add_flag("--drops", a.list_drops, "list every drop with its detail");
+  app.add_flag("--shapes", a.list_shapes, "list every loaded shape");
+}
+
+std::string summary_row(const Summary& s, const std::string& shape_drops) {
+  char line[512];
+  std::snprintf(line, sizeof line, "%-18s %7d %6d %5d %6d %4d %4d %4d %8.2f  %s | %s\n", s.name.c_str(), s.folders,
+                s.shapes, s.parts, s.joints, s.rot, s.trans, s.stat, s.seconds, shape_drops.c_str(),
+                join_counts(s.part_drops).c_str());
+  return line;
+}
+
+void add_to(Summary& total, const Summary& s) {
+  total.folders += s.folders;
+  total.shapes += s.shapes;
+  total.parts += s.parts;
+  total.joints += s.joints;
+  total.rot += s.rot;
+  total.trans += s.trans;
+  total.stat += s.stat;
+  total.seconds += s.seconds;
+  for (const auto& [k, v] : s.shape_drops) total.shape_drops[k] += v;
+  for (const auto& [k, v] : s.part_drops) total.part_drops[k] += v;
+}
+
+// A folder of category folders: one row per category and a total (or the JSON of each); a
+// category that does not load gets its error and the others go on.
+std::string categories_report(const std::vector<fs::path>& cats, const InspectArgs& a, int nt) {
+  json all = json::array();
+  char line[512];
+  std::snprintf(line, sizeof line, "%-18s %7s %6s %5s %6s %4s %4s %4s %8s  %s | %s\n", "category", "folders", "shapes",
+                "parts", "joints", "rot", "tra", "sta", "seconds", "shape drops", "part drops");
+  std::ostringstream text;
+  text << line;
+  Summary total;
+  total.name = "total";
+  for (const fs::path& c : cats) {
+    Summary s;
+    try {
+      const Dataset ds = load_dataset(c, a.cfg);
+      s = summarise(c.filename().string(), ds);
+      if (a.as_json) all.push_back(dataset_json(ds, s, nt));
+    } catch (const ukmd::InputError& e) {
+      s.name = c.filename().string();
+      s.error = e.what();
+      if (a.as_json) all.push_back({{"folder", c.string()}, {"error", s.error}});
+    }
+    text << summary_row(s, s.error.empty() ? join_counts(s.shape_drops) : "nothing loadable");
+    add_to(total, s);
+  }
+  text << summary_row(total, join_counts(total.shape_drops)) << "threads " << nt << ", pose level " << a.cfg.pose_level
+       << ", seed " << a.cfg.seed << "\n";
+  return a.as_json ? all.dump(1) + "\n" : text.str();
+}
+
+// One category folder: its counts, drops and notes (or its JSON), with --shapes and --drops lists.
+std::string category_report(const InspectArgs& a, int nt) {
+  const Dataset ds = load_dataset(a.folder, a.cfg);
+  const Summary s = summarise(ds.category, ds);
+  if (a.as_json) return dataset_json(ds, s, nt).dump(1) + "\n";
+  std::ostringstream text;
+  text << "folder      " << a.folder << "\n"
+       << "category    " << ds.category << "\n"
+       << "folders     " << s.folders << "\n"
+       << "shapes      " << s.shapes << "\n"
+       << "parts       " << s.parts << "\n"
+       << "joints      " << s.joints << " (rotation " << s.rot << ", translation " << s.trans << ", static " << s.stat
+       << ")\n"
+       << "shape drops " << join_counts(s.shape_drops) << "\n"
+       << "part drops  " << join_counts(s.part_drops) << "\n"
+       << "notes       " << s.no_limit << " noLimit hinges, " << s.wrapped << " wrapped hinge limits (G30), " << s.screw
+       << " screw sliders (G29), " << s.carrying << " parts carrying others in pose variation\n"
+       << "load time   " << s.seconds << " s at " << nt << " thread(s), pose level " << a.cfg.pose_level << ", seed "
+       << a.cfg.seed << "\n";
+  if (a.list_shapes)
+    for (const Shape& sh : ds.shapes) {
+      text << "  " << sh.id << ": " << sh.parts.size() << "/" << sh.num_mobility_parts << " parts;";
+      for (const Part& p : sh.parts)
+        text << " " << p.id << ":" << p.name << "(" << to_string(p.gt.type) << (p.is_root ? ",root" : "") << ")";
+      text << "\n";
+    }
+  if (a.list_drops)
+    for (const Drop& d : ds.drops)
+      text << "  drop " << d.shape_id << (d.part >= 0 ? " part " + std::to_string(d.part) : std::string()) << " "
+           << to_string(d.reason) << ": " << d.detail << "\n";
+  return text.str();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Load a PartNet-Mobility category folder and report shapes, joints and drops"};
+  InspectArgs a;
+  add_options(app, a);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? 0 : 2;  // --help is success; any other parse error is bad usage
   }
-  cfg.random_up_rotation = up_rotation;
-  cfg.pre_graph = pre_graph == "sstk" ? PreGraphMethod::kSstkMesh : PreGraphMethod::kSampled;
-  cfg.keep_meshes = false;
-  ukmd::set_num_threads(threads);
+  a.cfg.random_up_rotation = a.up_rotation;
+  a.cfg.pre_graph = a.pre_graph == "sstk" ? PreGraphMethod::kSstkMesh : PreGraphMethod::kSampled;
+  a.cfg.keep_meshes = false;
+  ukmd::set_num_threads(a.threads);
   const int nt = ukmd::num_threads();
-
   try {
-    std::ostringstream text;
-    const auto cats = category_folders(folder);
-    if (!cats.empty()) {  // summary table over categories
-      json all = json::array();
-      char line[512];
-      std::snprintf(line, sizeof line, "%-18s %7s %6s %5s %6s %4s %4s %4s %8s  %s | %s\n", "category", "folders",
-                    "shapes", "parts", "joints", "rot", "tra", "sta", "seconds", "shape drops", "part drops");
-      text << line;
-      Summary total;
-      total.name = "total";
-      for (const fs::path& c : cats) {
-        Summary s;
-        try {
-          const Dataset ds = load_dataset(c, cfg);
-          s = summarise(c.filename().string(), ds);
-          if (as_json) all.push_back(dataset_json(ds, s, nt));
-        } catch (const ukmd::InputError& e) {
-          s.name = c.filename().string();
-          s.error = e.what();
-          if (as_json) all.push_back({{"folder", c.string()}, {"error", s.error}});
-        }
-        std::snprintf(line, sizeof line, "%-18s %7d %6d %5d %6d %4d %4d %4d %8.2f  %s | %s\n", s.name.c_str(),
-                      s.folders, s.shapes, s.parts, s.joints, s.rot, s.trans, s.stat, s.seconds,
-                      s.error.empty() ? join_counts(s.shape_drops).c_str() : "nothing loadable",
-                      join_counts(s.part_drops).c_str());
-        text << line;
-        total.folders += s.folders;
-        total.shapes += s.shapes;
-        total.parts += s.parts;
-        total.joints += s.joints;
-        total.rot += s.rot;
-        total.trans += s.trans;
-        total.stat += s.stat;
-        total.seconds += s.seconds;
-        for (const auto& [k, v] : s.shape_drops) total.shape_drops[k] += v;
-        for (const auto& [k, v] : s.part_drops) total.part_drops[k] += v;
-      }
-      std::snprintf(line, sizeof line, "%-18s %7d %6d %5d %6d %4d %4d %4d %8.2f  %s | %s\n", "total", total.folders,
-                    total.shapes, total.parts, total.joints, total.rot, total.trans, total.stat, total.seconds,
-                    join_counts(total.shape_drops).c_str(), join_counts(total.part_drops).c_str());
-      text << line << "threads " << nt << ", pose level " << cfg.pose_level << ", seed " << cfg.seed << "\n";
-      const std::string report = as_json ? all.dump(1) + "\n" : text.str();
-      if (out_file.empty()) std::cout << report;
-      else ukmd::write_file_durable(out_file, report);
-      return 0;
-    }
-
-    const Dataset ds = load_dataset(folder, cfg);
-    const Summary s = summarise(ds.category, ds);
-    std::string report;
-    if (as_json) {
-      report = dataset_json(ds, s, nt).dump(1) + "\n";
-    } else {
-      text << "folder      " << folder << "\n"
-           << "category    " << ds.category << "\n"
-           << "folders     " << s.folders << "\n"
-           << "shapes      " << s.shapes << "\n"
-           << "parts       " << s.parts << "\n"
-           << "joints      " << s.joints << " (rotation " << s.rot << ", translation " << s.trans << ", static "
-           << s.stat << ")\n"
-           << "shape drops " << join_counts(s.shape_drops) << "\n"
-           << "part drops  " << join_counts(s.part_drops) << "\n"
-           << "notes       " << s.no_limit << " noLimit hinges, " << s.wrapped << " wrapped hinge limits (G30), "
-           << s.screw << " screw sliders (G29), " << s.carrying << " parts carrying others in pose variation\n"
-           << "load time   " << s.seconds << " s at " << nt << " thread(s), pose level " << cfg.pose_level << ", seed "
-           << cfg.seed << "\n";
-      if (list_shapes)
-        for (const Shape& sh : ds.shapes) {
-          text << "  " << sh.id << ": " << sh.parts.size() << "/" << sh.num_mobility_parts << " parts;";
-          for (const Part& p : sh.parts)
-            text << " " << p.id << ":" << p.name << "(" << to_string(p.gt.type) << (p.is_root ? ",root" : "") << ")";
-          text << "\n";
-        }
-      if (list_drops)
-        for (const Drop& d : ds.drops)
-          text << "  drop " << d.shape_id << (d.part >= 0 ? " part " + std::to_string(d.part) : std::string()) << " "
-               << to_string(d.reason) << ": " << d.detail << "\n";
-      report = text.str();
-    }
-    if (out_file.empty()) std::cout << report;
-    else ukmd::write_file_durable(out_file, report);
+    const auto cats = category_folders(a.folder);
+    const std::string report = cats.empty() ? category_report(a, nt) : categories_report(cats, a, nt);
+    if (a.out_file.empty()) std::cout << report;
+    else ukmd::write_file_durable(a.out_file, report);
     return 0;
-  } catch (const ukmd::InputError& e) {
-    std::cerr << "ukmd-inspect: " << e.what() << "\n";
-    return 1;
-  } catch (const std::exception& e) {
+  } catch (const std::exception& e) {  // InputError included: both name the file or field
     std::cerr << "ukmd-inspect: " << e.what() << "\n";
     return 1;
   }

@@ -6,6 +6,7 @@
 #include <string_view>
 #include <vector>
 
+#include "ukmd/engine/bytes.h"
 #include "ukmd/engine/check.h"
 #include "ukmd/engine/file.h"
 
@@ -14,60 +15,34 @@ namespace {
 
 constexpr char kMagic[8] = {'U', 'K', 'M', 'D', 'S', 'T', 'A', 'T'};
 
-uint64_t fnv1a(const unsigned char* p, size_t n) {
+uint64_t fnv1a(const char* p, size_t n) {
   uint64_t h = 0xcbf29ce484222325ull;
-  for (size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 0x100000001b3ull;
+  for (size_t i = 0; i < n; ++i) h = (h ^ static_cast<unsigned char>(p[i])) * 0x100000001b3ull;
   return h;
-}
-
-template <class V>
-void put(std::vector<unsigned char>& buf, V v) {
-  const size_t at = buf.size();
-  buf.resize(at + sizeof(V));
-  std::memcpy(buf.data() + at, &v, sizeof(V));
 }
 
 [[noreturn]] void fail(const std::filesystem::path& path, const std::string& what) {
   throw InputError("[nn] state file '" + path.string() + "': " + what);
 }
 
-// Bounds-checked reader over the file's bytes; `where` names what is being read.
-struct Reader {
-  const std::filesystem::path& path;
-  const std::vector<unsigned char>& buf;
-  size_t pos = 0;
-  void need(size_t n, const std::string& where) {
-    if (buf.size() - pos < n)
-      fail(path, "truncated while reading " + where + " (needs " + std::to_string(n) + " bytes at offset " +
-                     std::to_string(pos) + ", file has " + std::to_string(buf.size()) + ")");
-  }
-  template <class V>
-  V get(const std::string& where) {
-    need(sizeof(V), where);
-    V v;
-    std::memcpy(&v, buf.data() + pos, sizeof(V));
-    pos += sizeof(V);
-    return v;
-  }
-};
-
 }  // namespace
 
 template <class T>
 void save_state(const std::filesystem::path& path, std::span<const StateEntry<T>> entries) {
-  std::vector<unsigned char> buf(kMagic, kMagic + 8);
-  put<uint32_t>(buf, kStateFormatVersion);
-  put<uint32_t>(buf, static_cast<uint32_t>(entries.size()));
+  ByteWriter w;
+  w.put_raw(std::string_view(kMagic, 8));
+  w.put<uint32_t>(kStateFormatVersion);
+  w.put<uint32_t>(static_cast<uint32_t>(entries.size()));
   for (const StateEntry<T>& e : entries) {
     UKMD_CHECK(e.data || e.shape.numel() == 0, "[nn] save_state: entry '" << e.name << "' has no data");
-    put<uint32_t>(buf, static_cast<uint32_t>(e.name.size()));
-    buf.insert(buf.end(), e.name.begin(), e.name.end());
-    put<uint32_t>(buf, static_cast<uint32_t>(e.shape.rank));
-    for (int d = 0; d < e.shape.rank; ++d) put<int64_t>(buf, e.shape.dims[d]);
-    for (int64_t i = 0; i < e.shape.numel(); ++i) put<float>(buf, static_cast<float>(e.data[i]));
+    w.put<uint32_t>(static_cast<uint32_t>(e.name.size()));
+    w.put_raw(e.name);
+    w.put<uint32_t>(static_cast<uint32_t>(e.shape.rank));
+    for (int d = 0; d < e.shape.rank; ++d) w.put<int64_t>(e.shape.dims[d]);
+    for (int64_t i = 0; i < e.shape.numel(); ++i) w.put<float>(static_cast<float>(e.data[i]));
   }
-  put<uint64_t>(buf, fnv1a(buf.data(), buf.size()));
-  write_file_durable(path, std::string_view(reinterpret_cast<const char*>(buf.data()), buf.size()));
+  w.put<uint64_t>(fnv1a(w.bytes.data(), w.bytes.size()));
+  write_file_durable(path, w.bytes);
 }
 
 template <class T>
@@ -81,10 +56,9 @@ void load_state(const std::filesystem::path& path, std::span<const StateEntry<T>
 template <class T>
 void parse_state(const std::vector<unsigned char>& buf, const std::filesystem::path& path,
                  std::span<const StateEntry<T>> entries) {
-  Reader r{path, buf};
-  r.need(8, "the magic");
-  if (std::memcmp(buf.data(), kMagic, 8) != 0) fail(path, "not a ukmd state file (bad magic)");
-  r.pos = 8;
+  ByteReader r{std::string_view(reinterpret_cast<const char*>(buf.data()), buf.size()),
+               "[nn] state file '" + path.string() + "'"};
+  if (r.take(8, "the magic") != std::string_view(kMagic, 8)) fail(path, "not a ukmd state file (bad magic)");
   const uint32_t version = r.get<uint32_t>("the version");
   if (version != kStateFormatVersion)
     fail(path, "format version " + std::to_string(version) + ", this build reads version " +
@@ -95,9 +69,7 @@ void parse_state(const std::vector<unsigned char>& buf, const std::filesystem::p
   for (size_t k = 0; k < count; ++k) {
     const std::string where = "entry " + std::to_string(k);
     const uint32_t len = r.get<uint32_t>(where + " (name length)");
-    r.need(len, where + " (name)");
-    const std::string name(reinterpret_cast<const char*>(buf.data() + r.pos), len);
-    r.pos += len;
+    const std::string name(r.take(len, where + " (name)"));
     const std::string ew = "entry " + std::to_string(k) + " '" + name + "'";
     const uint32_t rank = r.get<uint32_t>(ew + " (rank)");
     if (rank > ad::Shape::kMaxRank) fail(path, ew + " has rank " + std::to_string(rank));
@@ -121,7 +93,7 @@ void parse_state(const std::vector<unsigned char>& buf, const std::filesystem::p
                    " (first missing: '" + entries[count].name + "')");
   const size_t hashed = r.pos;
   const uint64_t hash = r.get<uint64_t>("the checksum");
-  if (hash != fnv1a(buf.data(), hashed)) fail(path, "checksum mismatch (corrupted file)");
+  if (hash != fnv1a(r.bytes.data(), hashed)) fail(path, "checksum mismatch (corrupted file)");
   if (r.pos != buf.size()) fail(path, std::to_string(buf.size() - r.pos) + " trailing bytes after the checksum");
   for (size_t k = 0; k < entries.size(); ++k)
     for (int64_t i = 0; i < entries[k].shape.numel(); ++i) {

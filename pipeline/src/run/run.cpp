@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "ukmd/engine/box.h"
+#include "ukmd/engine/bytes.h"
 #include "ukmd/engine/file.h"
 #include "ukmd/engine/mesh.h"
 #include "ukmd/engine/parallel.h"
@@ -57,43 +58,11 @@ std::string read_file(const fs::path& p) {
   return ss.str();
 }
 
-const char* type_key(MotionType t) { return t == MotionType::kRotation ? "rotation" : "translation"; }
+// Errors' prefix for the results that ranks exchange (one build on every rank: ByteWriter's
+// native layout).
+constexpr const char* kShareSource = "[pipeline] work share result";
 
-// Plain values as bytes, for the results that ranks exchange (the same machine type on every
-// rank: one build, one cluster).
-struct Bytes {
-  std::string s;
-  template <class T>
-  void put(const T& v) {
-    s.append(reinterpret_cast<const char*>(&v), sizeof(T));
-  }
-  template <class T>
-  void put_vec(const std::vector<T>& v) {
-    put<uint64_t>(v.size());
-    s.append(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(T));
-  }
-};
-struct BytesIn {
-  std::string_view s;
-  size_t at = 0;
-  template <class T>
-  T get() {
-    if (at + sizeof(T) > s.size()) throw std::runtime_error("[pipeline] work share: truncated result");
-    T v;
-    std::memcpy(&v, s.data() + at, sizeof(T));
-    at += sizeof(T);
-    return v;
-  }
-  template <class T>
-  std::vector<T> get_vec() {
-    const auto n = size_t(get<uint64_t>());
-    if (at + n * sizeof(T) > s.size()) throw std::runtime_error("[pipeline] work share: truncated result");
-    std::vector<T> v(n);
-    if (n) std::memcpy(v.data(), s.data() + at, n * sizeof(T));
-    at += n * sizeof(T);
-    return v;
-  }
-};
+const char* type_key(MotionType t) { return t == MotionType::kRotation ? "rotation" : "translation"; }
 
 // Sigma (mean OBB half-extent) and AABB diagonal of `samples` surface samples of a mesh.
 std::pair<double, double> part_measures(const Mesh& mesh, int samples, Rng rng) {
@@ -323,16 +292,16 @@ std::optional<Grouping> grouping_stage(RunContext& rc, const Dataset& data, int 
   const std::vector<double> mine = grouping_distances(data.joints, gc, p0, p1, &epochs, [&](int64_t d, int64_t t) {
     rc.report("grouping", -1, 0, t > 0 ? d * pairs / t : pairs, pairs);
   });
-  Bytes out;
+  ByteWriter out;
   out.put(epochs);
   out.put_vec(mine);
   double comm = 0;
   Grouping g;
   g.n = N;
-  for (const std::string& r : rc.gather(out.s, comm)) {
-    BytesIn in{r};
-    g.epochs += in.get<int64_t>();
-    const std::vector<double> d = in.get_vec<double>();
+  for (const std::string& r : rc.gather(out.bytes, comm)) {
+    ByteReader in{r, kShareSource};
+    g.epochs += in.get<int64_t>("the grouping's pair-epochs");
+    const std::vector<double> d = in.get_vec<double>("the grouping's distances");
     g.distance.insert(g.distance.end(), d.begin(), d.end());
   }
   g.clusters = clusters_from_distance(g.distance, N, gc.cluster_size);
@@ -445,7 +414,7 @@ std::vector<JointOutcome> fit_and_validate(const RunContext& rc, std::span<const
 // Every rank's outcomes, in joint order, and the pair-epochs of all ranks' fits.
 std::vector<JointOutcome> gather_outcomes(const RunContext& rc, const std::vector<JointOutcome>& mine,
                                           MotionStats& stats, double& comm) {
-  Bytes b;
+  ByteWriter b;
   b.put(stats.pair_epochs), b.put(stats.coarse_pair_epochs);
   b.put<uint64_t>(mine.size());
   for (const JointOutcome& o : mine) {
@@ -456,17 +425,18 @@ std::vector<JointOutcome> gather_outcomes(const RunContext& rc, const std::vecto
   }
   std::vector<JointOutcome> all;
   stats.pair_epochs = stats.coarse_pair_epochs = 0;
-  for (const std::string& r : rc.gather(b.s, comm)) {
-    BytesIn in{r};
-    stats.pair_epochs += in.get<int64_t>(), stats.coarse_pair_epochs += in.get<int64_t>();
-    const auto n = in.get<uint64_t>();
+  for (const std::string& r : rc.gather(b.bytes, comm)) {
+    ByteReader in{r, kShareSource};
+    stats.pair_epochs += in.get<int64_t>("the pair-epochs");
+    stats.coarse_pair_epochs += in.get<int64_t>("the coarse pair-epochs");
+    const auto n = in.get<uint64_t>("the outcome count");
     for (uint64_t i = 0; i < n; ++i) {
       JointOutcome o;
-      o.group_loss = in.get<double>();
-      for (int d = 0; d < 3; ++d) o.axis[d] = in.get<float>();
-      for (int d = 0; d < 3; ++d) o.pivot[d] = in.get<float>();
-      o.pair_loss = in.get_vec<float>(), o.values = in.get_vec<float>(), o.errors = in.get_vec<float>();
-      o.local = in.get_vec<float>();
+      o.group_loss = in.get<double>("an outcome");
+      for (int d = 0; d < 3; ++d) o.axis[d] = in.get<float>("an outcome");
+      for (int d = 0; d < 3; ++d) o.pivot[d] = in.get<float>("an outcome");
+      o.pair_loss = in.get_vec<float>("an outcome"), o.values = in.get_vec<float>("an outcome");
+      o.errors = in.get_vec<float>("an outcome"), o.local = in.get_vec<float>("an outcome");
       all.push_back(std::move(o));
     }
   }

@@ -209,12 +209,6 @@ void flatten(const json& j, const std::string& prefix, std::map<std::string, con
 
 }  // namespace
 
-MotionProfile profile_from_name(std::string_view name) {
-  if (name == "paper") return MotionProfile::Paper;
-  if (name == "fast") return MotionProfile::Fast;
-  throw std::invalid_argument("[pipeline] unknown profile '" + std::string(name) + "' (paper | fast)");
-}
-
 RunConfig RunConfig::make(MotionProfile profile) {
   RunConfig c;
   if (profile == MotionProfile::Paper) return c;

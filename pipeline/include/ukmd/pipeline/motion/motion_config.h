@@ -10,6 +10,8 @@
 
 #include <cstdint>
 #include <numbers>
+#include <stdexcept>
+#include <string>
 #include <string_view>
 
 #include "ukmd/pipeline/load/mobility.h"  // MotionType: kRotation = hinge, kTranslation = slider
@@ -21,7 +23,11 @@ namespace ukmd::pipeline {
 enum class MotionProfile { Paper, Fast };
 inline const char* profile_name(MotionProfile p) { return p == MotionProfile::Fast ? "fast" : "paper"; }
 // "paper" or "fast"; anything else throws std::invalid_argument naming it.
-MotionProfile profile_from_name(std::string_view name);
+inline MotionProfile profile_from_name(std::string_view name) {
+  if (name == "paper") return MotionProfile::Paper;
+  if (name == "fast") return MotionProfile::Fast;
+  throw std::invalid_argument("[pipeline] unknown profile '" + std::string(name) + "' (paper | fast)");
+}
 
 // Loss terms that can be switched off (ablations). Reconstruction always stays on.
 struct MotionTerms {
