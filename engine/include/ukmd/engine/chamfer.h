@@ -14,6 +14,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <algorithm>
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -113,11 +114,16 @@ T chamfer_affine(const T* P, const T* X, int64_t nx, const T* Y, int64_t ny, con
                  T weight, T* dA, T* db) {
   T sum_x = 0, sum_y = 0;
   const T cx = T(2) / T(nx) * weight, cy = T(2) / T(ny) * weight;
+  // The sums run in locals: through dA and db every point's 12 updates would be loads and
+  // stores (the compiler cannot rule out aliasing with P, X or Y). Same order of operations,
+  // same bits.
+  T a[9] = {}, c[3] = {};
+  if (dA) std::copy(dA, dA + 9, a), std::copy(db, db + 3, c);
   auto add = [&](int64_t i, const T* d, T coef) {
     for (int r = 0; r < 3; ++r) {
       const T gr = coef * d[r];
-      dA[3 * r] += gr * P[3 * i], dA[3 * r + 1] += gr * P[3 * i + 1], dA[3 * r + 2] += gr * P[3 * i + 2];
-      db[r] += gr;
+      a[3 * r] += gr * P[3 * i], a[3 * r + 1] += gr * P[3 * i + 1], a[3 * r + 2] += gr * P[3 * i + 2];
+      c[r] += gr;
     }
   };
   for (int64_t i = 0; i < nx; ++i) {
@@ -132,6 +138,7 @@ T chamfer_affine(const T* P, const T* X, int64_t nx, const T* Y, int64_t ny, con
     sum_y += d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
     if (dA) add(i, d, cy);
   }
+  if (dA) std::copy(a, a + 9, dA), std::copy(c, c + 3, db);
   return (sum_x / T(nx) + sum_y / T(ny)) * weight;
 }
 
