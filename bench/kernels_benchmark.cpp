@@ -1,4 +1,5 @@
 // Geometry kernel throughput: Chamfer (single pair and batched, forward and forward+backward),
+// nearest neighbours both ways on prepared clouds (the motion fits' kernel),
 // the swept box penetration term, and this machine's measured FP32 FMA peak, the yardstick
 // for "% of peak". Arguments are (size, batch, threads); the thread count is set through
 // ukmd::set_num_threads, so every benchmark measures wall time (UseRealTime).
@@ -97,6 +98,32 @@ void chamfer_args(benchmark::internal::Benchmark* b) {
   }
   b->UseRealTime()->Unit(benchmark::kMicrosecond);
 }
+
+// Nearest neighbours both ways on prepared clouds, one thread: the motion fits' kernel (each
+// fit runs its pairs on one thread), two nearest() passes as a pair-epoch runs them for each
+// of its moving and base clouds.
+void BM_NearestBothWays(benchmark::State& state) {
+  const int64_t n = state.range(0);
+  ukmd::set_num_threads(1);
+  const ChamferProblem pb(n, 1);
+  ukmd::NearestCloud Q, T;
+  Q.resize(n), T.resize(n);
+  for (int64_t i = 0; i < n; ++i) {  // centred on 0.5, as a pair's mean
+    Q.set(i, pb.X(i, 0) - 0.5f, pb.X(i, 1) - 0.5f, pb.X(i, 2) - 0.5f);
+    T.set(i, pb.Y(i, 0) - 0.5f, pb.Y(i, 1) - 0.5f, pb.Y(i, 2) - 0.5f);
+  }
+  std::vector<int32_t> qn(static_cast<size_t>(n)), tn(static_cast<size_t>(n));
+  for (auto _ : state) {
+    ukmd::nearest(Q, T, qn.data());
+    ukmd::nearest(T, Q, tn.data());
+    benchmark::DoNotOptimize(qn.data());
+    benchmark::DoNotOptimize(tn.data());
+  }
+  const double pairs = static_cast<double>(n) * static_cast<double>(n);
+  set_counters(state, pairs, 8.0 * pairs);
+  state.SetLabel(ukmd::chamfer_best_isa());
+}
+BENCHMARK(BM_NearestBothWays)->Arg(256)->Arg(1024)->UseRealTime()->Unit(benchmark::kMicrosecond);
 
 BENCHMARK(BM_Chamfer)->Apply(chamfer_args);
 BENCHMARK(BM_ChamferFwdBwd)->Apply(chamfer_args);
