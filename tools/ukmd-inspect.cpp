@@ -81,7 +81,7 @@ json dataset_json(const Dataset& ds, const Summary& s, int threads) {
                        {"mobility_index", p.mobility_index},
                        {"name", p.name},
                        {"joint", p.joint},
-                       {"type", std::string(to_string(p.gt.type))},
+                       {"type", std::string(motion_name(p.gt.type))},
                        {"root", p.is_root},
                        {"pose_offset", p.gt.pose_offset},
                        {"carried", p.carried}});
@@ -224,7 +224,7 @@ std::string category_report(const InspectArgs& a, int nt) {
     for (const Shape& sh : ds.shapes) {
       text << "  " << sh.id << ": " << sh.parts.size() << "/" << sh.num_mobility_parts << " parts;";
       for (const Part& p : sh.parts)
-        text << " " << p.id << ":" << p.name << "(" << to_string(p.gt.type) << (p.is_root ? ",root" : "") << ")";
+        text << " " << p.id << ":" << p.name << "(" << motion_name(p.gt.type) << (p.is_root ? ",root" : "") << ")";
       text << "\n";
     }
   if (a.list_drops)

@@ -15,18 +15,6 @@ namespace ukmd::pipeline {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-std::string_view to_string(MotionType t) {
-  switch (t) {
-    case MotionType::kStatic:
-      return "static";
-    case MotionType::kRotation:
-      return "rotation";
-    case MotionType::kTranslation:
-      return "translation";
-  }
-  return "?";
-}
-
 double hinge_limit_radians(double degrees, bool* wrapped) {
   if (wrapped) *wrapped = std::abs(degrees) >= 360.0;
   // Python: v % 360 for v > 0 (in [0, 360)); v % -360 otherwise, floor-mod, in (-360, 0].

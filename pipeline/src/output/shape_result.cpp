@@ -12,17 +12,6 @@ namespace ukmd::pipeline {
 
 using nlohmann::json;
 
-std::string_view motion_name(MotionType t) {
-  return t == MotionType::kRotation ? "hinge" : t == MotionType::kTranslation ? "slider" : "static";
-}
-
-MotionType motion_from_name(std::string_view s) {
-  if (s == "hinge" || s == "rotation") return MotionType::kRotation;
-  if (s == "slider" || s == "translation") return MotionType::kTranslation;
-  if (s == "static") return MotionType::kStatic;
-  throw std::invalid_argument("unknown part type '" + std::string(s) + "'");
-}
-
 namespace {
 
 json vec(const Vec3d& v) { return json::array({v.x(), v.y(), v.z()}); }

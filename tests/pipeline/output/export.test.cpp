@@ -71,7 +71,7 @@ TEST_CASE("export_run: URDF, mobility round trip, deterministic PNGs, offline re
       const std::string t = p["type"];
       CAPTURE(id);
       CAPTURE(i);
-      CHECK(std::string(to_string(g.type)) == (t == "hinge" ? "rotation" : t == "slider" ? "translation" : "static"));
+      CHECK(std::string(motion_name(g.type)) == t);
       if (!g.movable()) continue;
       ++moving;
       for (int k = 0; k < 3; ++k) CHECK(g.axis[k] == doctest::Approx(p["axis"][k].get<double>()).epsilon(1e-5));

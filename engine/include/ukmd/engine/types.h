@@ -7,6 +7,9 @@
 #pragma once
 
 #include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <string_view>
 
 #include <Eigen/Core>
 
@@ -27,5 +30,18 @@ struct Box {
 
 // The project's one motion type: the engine's kernels, the fits and the output all use it.
 enum class MotionType : uint8_t { kStatic, kRotation, kTranslation };
+
+// Its one name pair: "hinge", "slider", "static" (the output files' names); the reader also
+// takes the loader's "rotation" and "translation". An unknown name throws
+// std::invalid_argument naming it.
+inline std::string_view motion_name(MotionType t) {
+  return t == MotionType::kRotation ? "hinge" : t == MotionType::kTranslation ? "slider" : "static";
+}
+inline MotionType motion_from_name(std::string_view s) {
+  if (s == "hinge" || s == "rotation") return MotionType::kRotation;
+  if (s == "slider" || s == "translation") return MotionType::kTranslation;
+  if (s == "static") return MotionType::kStatic;
+  throw std::invalid_argument("unknown part type '" + std::string(s) + "'");
+}
 
 }  // namespace ukmd

@@ -26,8 +26,7 @@
 
 namespace ukmd::pipeline {
 
-using ukmd::MotionType;                    // engine/types.h
-std::string_view to_string(MotionType t);  // "static", "rotation", "translation"
+using ukmd::MotionType;  // engine/types.h
 
 // Ground truth of one part. Frame: the shape frame the geometry is in (the OBJ frame, moved by
 // pose variation and the optional up rotation, which move the GT with it).

@@ -16,11 +16,6 @@
 
 namespace ukmd::pipeline {
 
-// "hinge", "slider", "static" (also read: "rotation", "translation"). Unknown names throw
-// std::invalid_argument naming them.
-std::string_view motion_name(MotionType t);
-MotionType motion_from_name(std::string_view s);
-
 struct PartResult {
   int32_t mobility_index = -1;  // entry of mobility_v2.json
   int32_t filtered_index = -1;  // part index among the shape's loaded parts
