@@ -4,6 +4,7 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <initializer_list>
 #include <string>
 
@@ -172,6 +173,15 @@ TEST_CASE(
     CHECK(compare_run(dir / "one", o, {"shapes", "checkpoints"}) >=
           4 + 8);  // 4 shapes; config, grouping, 4 stages, 2 encoders
   }
+  // Pair pruning (8 joints, 3 candidates each) splits both grouping passes over the ranks: the
+  // same outputs as one process, and not those of every pair.
+  std::ofstream(dir / "prune.json") << R"({"grouping": {"candidates": 3}})";
+  const std::string pruned = sizes + " --config " + (dir / "prune.json").string();
+  REQUIRE(run("ukmd-run", in + " -o " + (dir / "one_pruned").string() + pruned) == 0);
+  REQUIRE(shell(mpirun(3) + in + " -o " + (dir / "np3_pruned").string() + pruned) == 0);
+  CHECK(compare_run(dir / "one_pruned", dir / "np3_pruned", {"shapes", "checkpoints"}) >= 4 + 8);
+  CHECK(ukmd::pipeline::read_text_file(dir / "one_pruned" / "checkpoints" / "grouping.json") !=
+        ukmd::pipeline::read_text_file(dir / "one" / "checkpoints" / "grouping.json"));
   // Rank 1 of 3 dies after the second checkpoint: the run ends (no rank waits on it) with a
   // failure status, and its checkpoints resume under 2 ranks to the same outputs.
   const fs::path c = dir / "crash";

@@ -181,11 +181,13 @@ std::vector<std::vector<int32_t>> clusters_from_distance(std::span<const double>
   return out;
 }
 
-std::vector<double> grouping_distances(std::span<const Joint> joints, const GroupingConfig& cfg, int64_t p0, int64_t p1,
-                                       int64_t* epochs, const std::function<void(int64_t, int64_t)>& progress) {
+std::vector<double> grouping_distances(std::span<const Joint> joints, const GroupingConfig& cfg,
+                                       std::span<const int64_t> pairs, int64_t* epochs,
+                                       const std::function<void(int64_t, int64_t)>& progress) {
   const int32_t n = static_cast<int32_t>(joints.size());
   if (n < 2) throw std::invalid_argument("[pipeline] grouping needs at least 2 joints");
-  if (p0 < 0 || p1 < p0 || p1 > int64_t(n) * n) throw std::invalid_argument("[pipeline] grouping: bad pair range");
+  for (const int64_t p : pairs)
+    if (p < 0 || p >= int64_t(n) * n) throw std::invalid_argument("[pipeline] grouping: pair out of range");
   std::vector<Points> M(static_cast<size_t>(n)), B(static_cast<size_t>(n));
   std::vector<float> wm(static_cast<size_t>(n)), wb(static_cast<size_t>(n));
   for (int32_t j = 0; j < n; ++j) {
@@ -196,14 +198,14 @@ std::vector<double> grouping_distances(std::span<const Joint> joints, const Grou
     wm[size_t(j)] = 1.0f / std::max(1e-12f, J.mov_box.z.squaredNorm());
     wb[size_t(j)] = 1.0f / std::max(1e-12f, J.base_box.z.squaredNorm());
   }
-  const int64_t total = p1 - p0;
+  const auto total = static_cast<int64_t>(pairs.size());
   std::vector<double> D(static_cast<size_t>(total), 0.0);
   const int64_t block = std::max<int64_t>(int64_t(n), 64);  // pairs per progress report
   std::vector<int64_t> steps(size_t(total), 0);
   for (int64_t b0 = 0; b0 < total; b0 += block) {
     const int64_t b1 = std::min(total, b0 + block);
     parallel_for(b0, b1, [&](int64_t i) {
-      const int64_t p = p0 + i;
+      const int64_t p = pairs[size_t(i)];
       const int32_t s = int32_t(p / n), t = int32_t(p % n);
       RigidPair<float> pair{&M[size_t(s)], &B[size_t(s)], &M[size_t(t)], &B[size_t(t)], wm[size_t(t)], wb[size_t(t)]};
       int64_t ep = 0;
@@ -216,7 +218,50 @@ std::vector<double> grouping_distances(std::span<const Joint> joints, const Grou
     });
     if (progress) progress(b1, total);
   }
-  if (epochs) *epochs = std::accumulate(steps.begin(), steps.end(), int64_t(0));
+  if (epochs) *epochs += std::accumulate(steps.begin(), steps.end(), int64_t(0));
+  return D;
+}
+
+bool grouping_prunes(const GroupingConfig& cfg, int32_t n) { return cfg.candidates > 0 && n - 1 > cfg.candidates; }
+
+std::vector<int64_t> grouping_pairs(const GroupingConfig& cfg, int32_t n) {
+  std::vector<int64_t> p;
+  const bool prunes = grouping_prunes(cfg, n);
+  for (int64_t i = 0; i < int64_t(n) * n; ++i)
+    if (!prunes || i / n != i % n) p.push_back(i);
+  return p;
+}
+
+GroupingConfig coarse_grouping_config(const GroupingConfig& cfg) {
+  GroupingConfig c = cfg;
+  c.points = std::min(cfg.points, cfg.candidate_points);
+  c.epochs = std::min(cfg.epochs, cfg.candidate_epochs);
+  c.min_epochs = std::min(c.min_epochs, c.epochs);
+  return c;
+}
+
+std::vector<int64_t> grouping_candidates(std::span<const int64_t> pairs, std::span<const double> coarse, int32_t n,
+                                         int m) {
+  if (coarse.size() != pairs.size()) throw std::invalid_argument("[pipeline] grouping: one coarse value per pair");
+  const std::vector<double> C = distance_matrix(n, pairs, coarse);
+  std::vector<int64_t> out;
+  for (int32_t s = 0; s < n; ++s) {
+    std::vector<int32_t> t;
+    for (int32_t j = 0; j < n; ++j)
+      if (j != s) t.push_back(j);
+    std::stable_sort(t.begin(), t.end(), [&](int32_t a, int32_t b) {
+      return C[size_t(s) * size_t(n) + size_t(a)] < C[size_t(s) * size_t(n) + size_t(b)];
+    });
+    t.resize(std::min(t.size(), size_t(std::max(m, 0))));
+    std::sort(t.begin(), t.end());
+    for (int32_t j : t) out.push_back(int64_t(s) * n + j);
+  }
+  return out;
+}
+
+std::vector<double> distance_matrix(int32_t n, std::span<const int64_t> pairs, std::span<const double> values) {
+  std::vector<double> D(size_t(n) * size_t(n), kNotAligned);
+  for (size_t i = 0; i < pairs.size(); ++i) D[size_t(pairs[i])] = values[i];
   return D;
 }
 
@@ -224,7 +269,12 @@ Grouping compute_grouping(std::span<const Joint> joints, const GroupingConfig& c
                           const std::function<void(int64_t, int64_t)>& progress) {
   Grouping g;
   g.n = static_cast<int32_t>(joints.size());
-  g.distance = grouping_distances(joints, cfg, 0, int64_t(g.n) * g.n, &g.epochs, progress);
+  std::vector<int64_t> pairs = grouping_pairs(cfg, g.n);
+  if (grouping_prunes(cfg, g.n)) {
+    const std::vector<double> coarse = grouping_distances(joints, coarse_grouping_config(cfg), pairs, &g.epochs);
+    pairs = grouping_candidates(pairs, coarse, g.n, cfg.candidates);
+  }
+  g.distance = distance_matrix(g.n, pairs, grouping_distances(joints, cfg, pairs, &g.epochs, progress));
   g.clusters = clusters_from_distance(g.distance, g.n, cfg.cluster_size);
   return g;
 }

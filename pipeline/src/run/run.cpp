@@ -285,25 +285,36 @@ std::optional<Grouping> grouping_stage(RunContext& rc, const Dataset& data, int 
   const auto t0 = Clock::now();
   GroupingConfig gc = rc.cfg.grouping;
   gc.cluster_size = cluster;
-  // This rank's share of the pairs; progress as the share of the whole that it stands for.
-  const int64_t pairs = int64_t(N) * N;
-  const auto [p0, p1] = rc.opt.share.range(pairs);
-  int64_t epochs = 0;
-  const std::vector<double> mine = grouping_distances(data.joints, gc, p0, p1, &epochs, [&](int64_t d, int64_t t) {
-    rc.report("grouping", -1, 0, t > 0 ? d * pairs / t : pairs, pairs);
-  });
-  ByteWriter out;
-  out.put(epochs);
-  out.put_vec(mine);
   double comm = 0;
   Grouping g;
   g.n = N;
-  for (const std::string& r : rc.gather(out.bytes, comm)) {
-    ByteReader in{r, kShareSource};
-    g.epochs += in.get<int64_t>("the grouping's pair-epochs");
-    const std::vector<double> d = in.get_vec<double>("the grouping's distances");
-    g.distance.insert(g.distance.end(), d.begin(), d.end());
+  // Each rank aligns its share of `pairs`; every rank gets all values, in pair order. Progress
+  // is the share of the whole that this rank stands for.
+  const auto align = [&](const GroupingConfig& c, const std::vector<int64_t>& pairs) {
+    const auto total = int64_t(pairs.size());
+    const auto [b, e] = rc.opt.share.range(total);
+    int64_t epochs = 0;
+    const std::vector<double> mine = grouping_distances(
+        data.joints, c, std::span(pairs).subspan(size_t(b), size_t(e - b)), &epochs,
+        [&](int64_t d, int64_t t) { rc.report("grouping", -1, 0, t > 0 ? d * total / t : total, total); });
+    ByteWriter out;
+    out.put(epochs);
+    out.put_vec(mine);
+    std::vector<double> all;
+    for (const std::string& r : rc.gather(out.bytes, comm)) {
+      ByteReader in{r, kShareSource};
+      g.epochs += in.get<int64_t>("the grouping's pair-epochs");
+      const std::vector<double> d = in.get_vec<double>("the grouping's distances");
+      all.insert(all.end(), d.begin(), d.end());
+    }
+    return all;
+  };
+  std::vector<int64_t> pairs = grouping_pairs(gc, N);
+  if (grouping_prunes(gc, N)) {
+    pairs = grouping_candidates(pairs, align(coarse_grouping_config(gc), pairs), N, gc.candidates);
+    rc.log("grouping: " + std::to_string(pairs.size()) + " candidate pairs after the coarse pass");
   }
+  g.distance = distance_matrix(N, pairs, align(gc, pairs));
   g.clusters = clusters_from_distance(g.distance, N, gc.cluster_size);
   if (rc.opt.share.root()) write_file_durable(gf, grouping_checkpoint_json(g));
   rc.record_time("grouping", since(t0), g.epochs, rc.opt.share.size > 1 ? comm : -1.0);

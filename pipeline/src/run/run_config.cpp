@@ -116,6 +116,9 @@ void visit_fields(RunConfig& c, V&& v) {
   v("grouping.amplifier", g.amplifier, Resume::kFixed);
   v("grouping.mismatch_penalty", g.mismatch_penalty, Resume::kFixed);
   v("grouping.cluster_size", g.cluster_size, Resume::kFixed);
+  v("grouping.candidates", g.candidates, Resume::kFixed);
+  v("grouping.candidate_points", g.candidate_points, Resume::kFixed);
+  v("grouping.candidate_epochs", g.candidate_epochs, Resume::kFixed);
   IterationConfig& it = c.iteration;
   v("iteration.iterations", it.iterations, Resume::kFixed);
   v("iteration.targets", it.targets, Resume::kFixed);
@@ -225,6 +228,10 @@ RunConfig RunConfig::make(MotionProfile profile) {
   c.grouping.converge_window = 25;
   c.grouping.converge_tol = 1e-3;
   c.grouping.min_epochs = 50;
+  // Pair pruning from 152 joints on (GroupingConfig::candidates): every shared category has
+  // fewer, so their groupings are those of every pair; at 1000 joints the full grouping would
+  // take most of a run (bench/RESULTS.md, time against joints).
+  c.grouping.candidates = 150;
   // §5: iteration 0 and two embedding iterations (sample, then greedy).
   c.iteration.iterations = 3;
   c.iteration.greedy_last = 1;
@@ -317,6 +324,10 @@ void RunConfig::validate() const {
   need(grouping.points <= load.part_points, "grouping.points must be <= load.part_points");
   need(grouping.restarts >= 1 && grouping.epochs >= 1, "grouping.restarts and epochs must be >= 1");
   need(grouping.cluster_size >= 1, "grouping.cluster_size must be >= 1");
+  need(grouping.candidates == 0 || grouping.candidates >= grouping.cluster_size,
+       "grouping.candidates must be 0 (every pair) or >= grouping.cluster_size");
+  need(grouping.candidate_points >= 8 && grouping.candidate_epochs >= 1,
+       "grouping.candidate_points must be >= 8 and grouping.candidate_epochs >= 1");
   need(iteration.iterations >= 1, "iteration.iterations must be >= 1");
   need(iteration.targets >= 1 && iteration.targets <= grouping.cluster_size,
        "iteration.targets must be in 1..grouping.cluster_size");

@@ -2,8 +2,11 @@
 // known rigid motion, and cluster ordering with ties.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <span>
+#include <vector>
 
 #include "ukmd/engine/rng.h"
 #include "ukmd/pipeline/grouping/grouping.h"
@@ -73,4 +76,93 @@ TEST_CASE("clusters_from_distance: ascending, self excluded, ties to the lower i
   CHECK(c[1] == std::vector<int32_t>{0, 2});
   CHECK(c[2] == std::vector<int32_t>{1, 3});
   CHECK(c[3] == std::vector<int32_t>{0, 1});
+}
+
+namespace {
+// n joints of boxes of varied proportions: a moving box beside a base box, 48 points each.
+std::vector<Joint> toy_joints(int n, Rng& rng) {
+  std::vector<Joint> js(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    Joint& j = js[size_t(i)];
+    const double sx = 0.1 + 0.3 * rng.uniform(), sy = 0.1 + 0.3 * rng.uniform(), sz = 0.02 + 0.1 * rng.uniform();
+    j.mov_pc = random_cloud(48, rng, sx, sy, sz, 0.5).cast<float>();
+    j.base_pc = random_cloud(48, rng, 0.4, 0.4, 0.3, -0.2).cast<float>();
+    j.mov_box.z = Vec3f(float(sz), float(sy), float(sx));
+    j.base_box.z = Vec3f(0.3f, 0.4f, 0.4f);
+    j.mov_comp_count = j.base_comp_count = 1;
+    j.index = i;
+  }
+  return js;
+}
+
+GroupingConfig toy_grouping_config() {
+  GroupingConfig c;
+  c.points = 48;
+  c.restarts = 2;
+  c.epochs = 40;
+  c.lr = 0.02;
+  c.cluster_size = 3;
+  c.candidate_points = 16;
+  return c;
+}
+}  // namespace
+
+TEST_CASE("grouping pruning: candidates by the coarse pass, their full alignments unchanged, the rest left out") {
+  Rng rng(11);
+  const int n = 10;
+  const std::vector<Joint> js = toy_joints(n, rng);
+  GroupingConfig full_cfg = toy_grouping_config();
+  const Grouping full = compute_grouping(js, full_cfg);
+  REQUIRE(full.distance.size() == size_t(n * n));
+
+  SUBCASE("a share of the pairs gives the values the whole does") {
+    const std::vector<int64_t> all = grouping_pairs(full_cfg, n);
+    REQUIRE(all.size() == size_t(n * n));  // without pruning: every ordered pair, s = t included
+    const auto half = std::span(all).subspan(0, all.size() / 2), rest = std::span(all).subspan(all.size() / 2);
+    std::vector<double> d = grouping_distances(js, full_cfg, half);
+    const std::vector<double> d2 = grouping_distances(js, full_cfg, rest);
+    d.insert(d.end(), d2.begin(), d2.end());
+    CHECK(d == full.distance);
+  }
+  SUBCASE("candidates >= n - 1: no pruning, the same grouping") {
+    GroupingConfig c = full_cfg;
+    c.candidates = n - 1;
+    CHECK_FALSE(grouping_prunes(c, n));
+    const Grouping g = compute_grouping(js, c);
+    CHECK(g.distance == full.distance);
+    CHECK(g.clusters == full.clusters);
+  }
+  SUBCASE("pruned: m candidates per source, the m best by the coarse pass") {
+    GroupingConfig c = full_cfg;
+    c.candidates = 4;
+    REQUIRE(grouping_prunes(c, n));
+    const Grouping g = compute_grouping(js, c);
+    const std::vector<int64_t> off = grouping_pairs(c, n);
+    CHECK(off.size() == size_t(n * (n - 1)));
+    const std::vector<double> coarse = grouping_distances(js, coarse_grouping_config(c), off);
+    const std::vector<double> C = distance_matrix(n, off, coarse);
+    for (int s = 0; s < n; ++s) {
+      CAPTURE(s);
+      std::vector<int> aligned;
+      double worst_in = -1, best_out = kNotAligned;
+      for (int t = 0; t < n; ++t) {
+        const double d = g.distance[size_t(s * n + t)];
+        if (d == kNotAligned) {
+          if (t != s) best_out = std::min(best_out, C[size_t(s * n + t)]);
+          continue;
+        }
+        aligned.push_back(t);
+        CHECK(d == full.distance[size_t(s * n + t)]);  // the same full alignment, bit for bit
+        worst_in = std::max(worst_in, C[size_t(s * n + t)]);
+      }
+      CHECK(aligned.size() == 4);
+      CHECK(std::find(aligned.begin(), aligned.end(), s) == aligned.end());
+      CHECK(worst_in <= best_out);
+      for (int32_t t : g.clusters[size_t(s)]) CHECK(std::find(aligned.begin(), aligned.end(), t) != aligned.end());
+      // where the full clusters lie among the candidates, pruning keeps them exactly
+      const auto& fc = full.clusters[size_t(s)];
+      if (std::all_of(fc.begin(), fc.end(), [&](int32_t t) { return g.distance[size_t(s * n + t)] != kNotAligned; }))
+        CHECK(g.clusters[size_t(s)] == fc);
+    }
+  }
 }

@@ -43,7 +43,19 @@ struct GroupingConfig {
   double amplifier = 1000;              // recon_error_amplifier [C]
   double mismatch_penalty = 10;         // +10 when point-component counts differ [C]; [P]: similarity 0
   int cluster_size = 16;                // joint_cluster_size [C], [P]
+  // Pair pruning (not in [C]): with candidates = m > 0 and more than m + 1 joints, every
+  // ordered pair s != t is first aligned on the first candidate_points points of each cloud
+  // (the same schedule otherwise), and only the m best targets of each source by that coarse
+  // loss are aligned in full; the pairs left out get kNotAligned. The clusters then come from
+  // the full alignments of the candidates alone. Why: the full alignment of every pair grows
+  // as n^2 and dominates a large collection (bench/RESULTS.md, time against joints).
+  int candidates = 0;         // 0: every ordered pair, s = t included (the reference)
+  int candidate_points = 32;  // points per cloud of the coarse pass
+  int candidate_epochs = 60;  // at most this many epochs per restart in the coarse pass
 };
+
+// D[s][t] of a pair that pruning left out: sorts after every aligned pair.
+inline constexpr double kNotAligned = 1e300;
 
 // One pair's clouds (rows are points, source world frame) and target weights.
 template <class T>
@@ -79,12 +91,27 @@ struct Grouping {
 Grouping compute_grouping(std::span<const Joint> joints, const GroupingConfig& cfg,
                           const std::function<void(int64_t, int64_t)>& progress = {});
 
-// D[s][t] of the ordered pairs p = s n + t in [p0, p1) (one process's share of
-// compute_grouping, the same values); `epochs` (if set) gets their optimiser steps.
-// progress(done, p1 - p0) as above.
-std::vector<double> grouping_distances(std::span<const Joint> joints, const GroupingConfig& cfg, int64_t p0, int64_t p1,
-                                       int64_t* epochs = nullptr,
+// D[s][t] of the given ordered pairs p = s n + t (one process's share of compute_grouping, the
+// same values; each pair is aligned on its own, so a share gives the values the whole would);
+// `epochs` (if set) gets their optimiser steps added. progress(done, #pairs) as above.
+std::vector<double> grouping_distances(std::span<const Joint> joints, const GroupingConfig& cfg,
+                                       std::span<const int64_t> pairs, int64_t* epochs = nullptr,
                                        const std::function<void(int64_t, int64_t)>& progress = {});
+
+// The pruning steps, for callers that split the pairs over processes (compute_grouping runs
+// them in one). Pruning applies when cfg.candidates > 0 and n - 1 > cfg.candidates.
+bool grouping_prunes(const GroupingConfig& cfg, int32_t n);
+// Every ordered pair (0 .. n^2 - 1) without pruning; the pairs s != t with it.
+std::vector<int64_t> grouping_pairs(const GroupingConfig& cfg, int32_t n);
+// The coarse pass's settings: cfg on candidate_points points, at most candidate_epochs epochs.
+GroupingConfig coarse_grouping_config(const GroupingConfig& cfg);
+// The pairs to align in full: per source s, the cfg.candidates targets t != s of smallest
+// coarse value (ties to the lower t), ascending p. `pairs` and `coarse` as from grouping_pairs
+// and grouping_distances(coarse_grouping_config(cfg), pairs).
+std::vector<int64_t> grouping_candidates(std::span<const int64_t> pairs, std::span<const double> coarse, int32_t n,
+                                         int m);
+// The n x n matrix: values[i] at pairs[i], kNotAligned elsewhere.
+std::vector<double> distance_matrix(int32_t n, std::span<const int64_t> pairs, std::span<const double> values);
 
 // The clusters of a distance matrix (n x n row-major): per s, the k smallest t != s.
 std::vector<std::vector<int32_t>> clusters_from_distance(std::span<const double> D, int32_t n, int k);
