@@ -14,6 +14,8 @@
 // u and v carried over [C]); the pair's loss is the minimum over restarts of the last forward
 // value. D[s][t] = 1000 (l*_st + 10 [component counts differ]); cluster_s = the 16 t != s with
 // the smallest D[s][t] (ties to the lower index).
+// Past candidates + 1 joints (GroupingConfig::candidates) only each source's best candidates
+// by a coarse pass are aligned in full (pair pruning, METHOD.md §3).
 // Threading: pairs are independent and spread over parallel_for; results do not depend on the
 // thread count.
 #pragma once

@@ -1,8 +1,9 @@
 // Rotational symmetry of a part about one of its box axes. A part that is symmetric about an
 // axis (a knob, a turntable) can turn about it without changing its geometry, so the motion
 // fits see no hinge for it and lock onto an arbitrary one; the symmetry axis is then the only
-// hinge the geometry allows. Not in the paper or the released code: resolve uses it only for
-// hinges whose confidence is 0 (ResolveConfig::symmetric_hinge_axis).
+// hinge the geometry allows. Not in the paper or the released code: resolve gives a part typed
+// hinge its symmetry axis, through the box centre, when exactly one axis is symmetric
+// (ResolveConfig::symmetric_hinge_axis).
 #pragma once
 
 #include "ukmd/engine/types.h"
