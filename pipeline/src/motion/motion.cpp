@@ -1,6 +1,7 @@
 #include "ukmd/pipeline/motion/motion.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <memory>
@@ -427,7 +428,9 @@ std::vector<MotionFit> fit_motion(std::span<const MotionJoint> joints, std::span
   GroupData d;
   d.options = prealign_options(cfg);
   d.fast = cfg.profile == MotionProfile::Fast && cfg.coarse_points > 0 && cfg.coarse_epochs > 0;
+  const auto t0 = std::chrono::steady_clock::now();
   prepare_group_data(joints, groups, cfg, stats, d);
+  if (stats) stats->prealign_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::vector<Run> runs;
   std::vector<std::vector<int>> group_runs(static_cast<size_t>(G));
   for (int g = 0; g < G; ++g) {

@@ -83,7 +83,12 @@ std::vector<StageTime> stages_of(const nlohmann::ordered_json& timing) {
     const auto& t = it.value();
     const auto& s = t.is_object() && t.contains("seconds") ? t["seconds"] : t;
     const auto e = t.is_object() && t.contains("pair_epochs") ? t["pair_epochs"] : nlohmann::ordered_json(0);
-    if (s.is_number() && e.is_number_integer()) out.push_back({it.key(), s.get<double>(), e.get<int64_t>()});
+    if (!s.is_number() || !e.is_number_integer()) continue;
+    StageTime st{it.key(), s.get<double>(), e.get<int64_t>(), {}};
+    if (t.is_object() && t.contains("parts") && t["parts"].is_object())
+      for (auto p = t["parts"].begin(); p != t["parts"].end(); ++p)
+        if (p.value().is_number()) st.parts.emplace_back(p.key(), p.value().get<double>());
+    out.push_back(std::move(st));
   }
   return out;
 }
@@ -94,15 +99,24 @@ double total_seconds(std::span<const StageTime> stages) {
   return total;
 }
 
+json parts_json(const StageTime& t) {
+  json p = json::object();
+  for (const auto& [name, s] : t.parts) p[name] = s;
+  return p;
+}
+
 json stages_json(std::span<const StageTime> stages) {
   const double total = total_seconds(stages);
   json out = json::array();
-  for (const StageTime& t : stages)
-    out.push_back({{"stage", t.stage},
-                   {"seconds", t.seconds},
-                   {"share", total > 0 ? t.seconds / total : 0.0},
-                   {"pair_epochs", t.pair_epochs},
-                   {"pair_epochs_per_second", t.seconds > 0 ? double(t.pair_epochs) / t.seconds : 0.0}});
+  for (const StageTime& t : stages) {
+    json row = {{"stage", t.stage},
+                {"seconds", t.seconds},
+                {"share", total > 0 ? t.seconds / total : 0.0},
+                {"pair_epochs", t.pair_epochs},
+                {"pair_epochs_per_second", t.seconds > 0 ? double(t.pair_epochs) / t.seconds : 0.0}};
+    if (!t.parts.empty()) row["parts"] = parts_json(t);
+    out.push_back(std::move(row));
+  }
   return out;
 }
 
@@ -112,10 +126,14 @@ std::string stage_table(std::span<const StageTime> stages) {
   const double total = total_seconds(stages);
   std::string out =
       fmt::format("{:<18} {:>9} {:>6} {:>14} {:>14}\n", "stage", "seconds", "share", "pair-epochs", "pair-epochs/s");
-  for (const StageTime& t : stages)
+  for (const StageTime& t : stages) {
     out += fmt::format("{:<18} {:>9.1f} {:>5.1f}% {:>14} {:>14.0f}\n", t.stage, t.seconds,
                        total > 0 ? 100.0 * t.seconds / total : 0.0, t.pair_epochs,
                        t.seconds > 0 ? double(t.pair_epochs) / t.seconds : 0.0);
+    std::string line;
+    for (const auto& [name, s] : t.parts) line += fmt::format("{}{} {:.1f} s", line.empty() ? "  " : ", ", name, s);
+    if (!line.empty()) out += line + "\n";
+  }
   return out + fmt::format("{:<18} {:>9.1f} {:>5.1f}%\n", "total", total, total > 0 ? 100.0 : 0.0);
 }
 
@@ -159,13 +177,15 @@ struct RunContext {
   void load_timing() {
     if (!fs::exists(ck / "timing.json")) return;
     for (const StageTime& t : stages_of(nlohmann::ordered_json::parse(read_file(ck / "timing.json"), nullptr, false)))
-      timing[t.stage] = {{"seconds", t.seconds}, {"pair_epochs", t.pair_epochs}};
+      record_time(t.stage, t.seconds, t.pair_epochs, -1, t.parts, false);
   }
   // comm: seconds spent in the ranks' gathers (waiting for the slowest included).
-  void record_time(const std::string& stage, double s, int64_t pair_epochs = 0, double comm = -1) {
+  void record_time(const std::string& stage, double s, int64_t pair_epochs = 0, double comm = -1,
+                   const std::vector<std::pair<std::string, double>>& parts = {}, bool write = true) {
     timing[stage] = {{"seconds", s}, {"pair_epochs", pair_epochs}};
     if (comm >= 0) timing[stage]["comm_seconds"] = comm;
-    if (opt.share.root()) write_file_durable(ck / "timing.json", timing.dump(1));
+    for (const auto& [name, p] : parts) timing[stage]["parts"][name] = p;
+    if (write && opt.share.root()) write_file_durable(ck / "timing.json", timing.dump(1));
   }
   // All ranks' bytes (WorkShare::gather), the time it took added to `comm`.
   std::vector<std::string> gather(std::string_view mine, double& comm) const {
@@ -388,7 +408,9 @@ struct JointOutcome {
 // as the fraction of the whole stage that it stands for.
 std::vector<JointOutcome> fit_and_validate(const RunContext& rc, std::span<const MotionJoint> mj,
                                            const Grouping& grouping, std::span<const MotionGroup> groups,
-                                           const MotionConfig& mc, const StageId& s, MotionStats& stats) {
+                                           const MotionConfig& mc, const StageId& s, MotionStats& stats, double& fit_s,
+                                           double& validation_s) {
+  const auto t0 = Clock::now();
   const int64_t n = int64_t(groups.size()), N = int64_t(grouping.clusters.size()), block = progress_block();
   const StepWork& w = rc.work[size_t(s.step)];
   std::vector<JointOutcome> out(static_cast<size_t>(n));
@@ -402,6 +424,8 @@ std::vector<JointOutcome> fit_and_validate(const RunContext& rc, std::span<const
     }
     rc.report(type_key(s.type), s.it, s.step, e * N / n, 2 * N, w.fit * double(e) / double(n));
   }
+  fit_s = since(t0);
+  const auto t1 = Clock::now();
   for (int64_t b = 0; b < n; b += block) {
     const int64_t e = std::min<int64_t>(n, b + block);
     std::vector<MotionGroup> vg;
@@ -419,6 +443,7 @@ std::vector<JointOutcome> fit_and_validate(const RunContext& rc, std::span<const
     }
     rc.report(type_key(s.type), s.it, s.step, N + e * N / n, 2 * N, w.fit + w.validation * double(e) / double(n));
   }
+  validation_s = since(t1);
   return out;
 }
 
@@ -505,12 +530,16 @@ bool motion_stage(RunContext& rc, const Dataset& data, const Grouping& grouping,
   const std::vector<MotionGroup> groups = stage_targets(rc.cfg, data, grouping, ms, s);
   const auto [b, e] = rc.opt.share.range(N);
   MotionStats stats;
-  double comm = 0;
-  const std::vector<JointOutcome> all = gather_outcomes(
-      rc, fit_and_validate(rc, mj, grouping, std::span(groups).subspan(size_t(b), size_t(e - b)), mc, s, stats), stats,
-      comm);
+  double comm = 0, fit_s = 0, validation_s = 0;
+  const std::vector<JointOutcome> all =
+      gather_outcomes(rc,
+                      fit_and_validate(rc, mj, grouping, std::span(groups).subspan(size_t(b), size_t(e - b)), mc, s,
+                                       stats, fit_s, validation_s),
+                      stats, comm);
   StageCheckpoint stage;
+  const auto te = Clock::now();
   stage_encoder(rc, data, ms, groups, all, s, stage);
+  const double encoder_s = since(te);
   stage.joints.resize(static_cast<size_t>(N));
   for (int32_t j = 0; j < N; ++j) {
     TypeAnnotation& x = stage.joints[size_t(j)];
@@ -525,7 +554,11 @@ bool motion_stage(RunContext& rc, const Dataset& data, const Grouping& grouping,
   if (rc.opt.share.root()) write_file_durable(jf, text);
   // Reload through the reader so a resumed and an uninterrupted run hold identical values.
   ms.ann[s.ti].push_back(parse_stage_checkpoint(text, s.type, rc.cfg.resolve.range, N, jf.string()).joints);
-  rc.record_time(s.name, since(t0), stats.pair_epochs + stats.coarse_pair_epochs, rc.opt.share.size > 1 ? comm : -1.0);
+  rc.record_time(s.name, since(t0), stats.pair_epochs + stats.coarse_pair_epochs, rc.opt.share.size > 1 ? comm : -1.0,
+                 {{"pre-align", stats.prealign_seconds},
+                  {"fit", fit_s - stats.prealign_seconds},
+                  {"validation", validation_s},
+                  {"encoder", encoder_s}});
   rc.log(s.name + " done");
   return !rc.checkpoint_hit();
 }

@@ -124,13 +124,28 @@ TEST_CASE("run_category: tiny collection end to end, refusal, resume equality") 
     share += st["share"].get<double>();
     const bool fits = order[i] != "load" && order[i] != "resolve";
     CHECK((st["pair_epochs"].get<int64_t>() > 0) == fits);
+    // a motion stage splits its seconds by phase; the phases fit inside the stage
+    const bool motion = fits && order[i] != "grouping";
+    CHECK(st.contains("parts") == motion);
+    if (!motion) continue;
+    double sum = 0;
+    for (const char* phase : {"pre-align", "fit", "validation", "encoder"}) {
+      CAPTURE(phase);
+      REQUIRE(st["parts"].contains(phase));
+      CHECK(st["parts"][phase].get<double>() >= 0);
+      sum += st["parts"][phase].get<double>();
+    }
+    CHECK(sum <= st["seconds"].get<double>() + 1e-6);
+    CHECK(sa.stages[i].parts.size() == 4);
   }
   CHECK(share == doctest::Approx(1.0));
   CHECK(run["stages"][1]["pair_epochs"] == run["grouping_pair_epochs"]);
   const std::string table = stage_table(sa.stages);
   CHECK(table.find("it0_rotation") != std::string::npos);
   CHECK(table.find("total") != std::string::npos);
-  CHECK(std::count(table.begin(), table.end(), '\n') == int(order.size()) + 2);
+  // a row per stage, one phase line per motion stage, the header and the total
+  CHECK(std::count(table.begin(), table.end(), '\n') == int(order.size()) + 2 + 2 * cfg.iteration.iterations);
+  CHECK(table.find("validation") != std::string::npos);
   int parts = 0;
   for (const auto& [name, text] : shape_files(a)) {
     const nlohmann::json s = nlohmann::json::parse(text);

@@ -64,6 +64,7 @@ struct MotionStats {
   int64_t pair_epochs = 0;         // full-resolution pair-epochs
   int64_t coarse_pair_epochs = 0;  // coarse-phase pair-epochs
   int64_t prealign_steps = 0;      // pre-alignment optimiser steps (all restarts)
+  double prealign_seconds = 0;     // wall time of the targets' pre-alignment (and data set-up)
 };
 
 // `joints` every joint referenced by `groups`; each group needs >= 1 target.

@@ -54,11 +54,14 @@ struct RunOptions {
 };
 
 // One stage of a run (load, grouping, it<i>_<type>, resolve): its wall seconds and the
-// pair-epochs its fits ran (0 for a stage without fits).
+// pair-epochs its fits ran (0 for a stage without fits). A motion stage also splits its seconds
+// by phase (rank 0's): "pre-align" (of the fits' targets), "fit" (the rest of the fits),
+// "validation", "encoder".
 struct StageTime {
   std::string stage;
   double seconds = 0;
   int64_t pair_epochs = 0;
+  std::vector<std::pair<std::string, double>> parts;
 };
 
 struct RunSummary {
