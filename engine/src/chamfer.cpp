@@ -356,6 +356,46 @@ void nearest(const NearestCloud& Q, const NearestCloud& T, int32_t* nn, ChamferI
   }
 }
 
+namespace {
+// chamfer_pair's SIMD path: the pair centred as chamfer_forward's phase 1 centres it, then the
+// kernel that chamfer_forward runs, per direction.
+void centred_nearest(const Points& X, const Points& Y, std::vector<int32_t>& x_nn, std::vector<int32_t>& y_nn,
+                     NearestCloud ws[2], ChamferIsa isa) {
+  const int64_t nx = X.rows(), ny = Y.rows();
+  double mu[3] = {0, 0, 0};
+  for (const Points* P : {&X, &Y})
+    for (int64_t i = 0; i < P->rows(); ++i)
+      for (int d = 0; d < 3; ++d) mu[d] += (*P)(i, d);
+  const float m[3] = {static_cast<float>(mu[0] / double(nx + ny)), static_cast<float>(mu[1] / double(nx + ny)),
+                      static_cast<float>(mu[2] / double(nx + ny))};
+  const Points* clouds[2] = {&X, &Y};
+  for (int c = 0; c < 2; ++c) {
+    const Points& P = *clouds[c];
+    ws[c].resize(P.rows());
+    for (int64_t i = 0; i < P.rows(); ++i) ws[c].set(i, P(i, 0) - m[0], P(i, 1) - m[1], P(i, 2) - m[2]);
+  }
+  nearest(ws[0], ws[1], x_nn.data(), isa);
+  nearest(ws[1], ws[0], y_nn.data(), isa);
+}
+}  // namespace
+
+float chamfer_pair(const Points& X, const Points& Y, std::vector<int32_t>& x_nn, std::vector<int32_t>& y_nn,
+                   NearestCloud ws[2], ChamferIsa isa) {
+  const int64_t nx = X.rows(), ny = Y.rows();
+  UKMD_CHECK(nx > 0 && ny > 0, "[chamfer] chamfer_pair: empty cloud");
+  x_nn.resize(size_t(nx)), y_nn.resize(size_t(ny));
+  if (resolve_isa(isa) == ChamferIsa::Scalar) {  // chamfer_forward's scalar path: raw coordinates
+    brute_scalar(X.data(), nx, Y.data(), ny, 0, pad_to(nx, kTile) / kTile, x_nn.data());
+    brute_scalar(Y.data(), ny, X.data(), nx, 0, pad_to(ny, kTile) / kTile, y_nn.data());
+  } else {
+    centred_nearest(X, Y, x_nn, y_nn, ws, isa);
+  }
+  double sx = 0, sy = 0;  // phase 3: exact distances, summed in double in index order
+  for (int64_t i = 0; i < nx; ++i) sx += exact_sq_dist(X.data() + 3 * i, Y.data() + 3 * x_nn[size_t(i)]);
+  for (int64_t j = 0; j < ny; ++j) sy += exact_sq_dist(Y.data() + 3 * j, X.data() + 3 * y_nn[size_t(j)]);
+  return static_cast<float>(sx / double(nx) + sy / double(ny));
+}
+
 const char* chamfer_best_isa() {
   switch (resolve_isa(ChamferIsa::Best)) {
     case ChamferIsa::Avx512:

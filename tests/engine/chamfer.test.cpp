@@ -297,6 +297,30 @@ TEST_CASE("nearest on prepared clouds: the double oracle on every ISA, and chamf
   }
 }
 
+TEST_CASE("chamfer_pair: chamfer's value and indices bit for bit, on every ISA") {
+  ukmd::Rng rng(31);
+  ukmd::NearestCloud ws[2];
+  for (int64_t nx : {1, 17, 64, 128, 300})
+    for (int64_t ny : {1, 33, 128, 257}) {
+      const Points X = random_cloud(rng, nx, 0.2f), Y = random_cloud(rng, ny, -0.1f, 0.8f);
+      CAPTURE(nx);
+      CAPTURE(ny);
+      for (ChamferIsa isa : {ChamferIsa::Best, ChamferIsa::Avx2, ChamferIsa::Scalar}) {
+        CAPTURE(static_cast<int>(isa));
+        ChamferOptions o;
+        o.path = ChamferPath::Brute, o.isa = isa;
+        const ukmd::ChamferResult ref = ukmd::chamfer(X, Y, o);
+        std::vector<int32_t> xn, yn;
+        const float v = ukmd::chamfer_pair(X, Y, xn, yn, ws, isa);
+        CHECK(v == ref.value[0]);
+        CHECK(xn == ref.x_nn);
+        CHECK(yn == ref.y_nn);
+      }
+    }
+  std::vector<int32_t> xn, yn;
+  CHECK_THROWS(ukmd::chamfer_pair(Points(0, 3), random_cloud(rng, 4), xn, yn, ws));
+}
+
 TEST_CASE("chamfer_scatter and chamfer_affine: the double reference gradient and central differences") {
   ukmd::Rng rng(29);
   const PointsD P = random_cloud(rng, 23).cast<double>(), Y = random_cloud(rng, 31).cast<double>();

@@ -34,10 +34,8 @@ M3<T> quat_matrix(T w, T x, T y, T z) {
 template <class T>
 T nearest(const PointsT<T>& X, const PointsT<T>& Y, std::vector<int32_t>& x_nn, std::vector<int32_t>& y_nn) {
   if constexpr (std::is_same_v<T, float>) {
-    ChamferResult r = chamfer(X, Y);
-    x_nn = std::move(r.x_nn);
-    y_nn = std::move(r.y_nn);
-    return r.value[0];
+    NearestCloud ws[2];  // the pairs run in parallel already: one pair on this thread
+    return chamfer_pair(X, Y, x_nn, y_nn, ws);
   } else {
     return chamfer_reference<T>(X, Y, &x_nn, &y_nn);
   }

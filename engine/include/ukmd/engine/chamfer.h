@@ -165,6 +165,15 @@ struct NearestCloud {
 // run pairs and directions in parallel.
 void nearest(const NearestCloud& Q, const NearestCloud& T, int32_t* nn, ChamferIsa isa = ChamferIsa::Best);
 
+// One pair on the calling thread, for callers that run many small pairs in parallel
+// themselves (the grouping's rigid alignments): chamfer_forward's brute-force path step for
+// step (the pair centred on the mean of both clouds in double, the same SIMD kernel, the exact
+// distance of each chosen neighbour, the sum in double in index order), so value and indices
+// are chamfer(X, Y, {Brute, isa})'s bit for bit, without its planning, workspace and thread
+// dispatch. x_nn (#X) and y_nn (#Y) are resized; ws holds the two prepared clouds between calls.
+float chamfer_pair(const Points& X, const Points& Y, std::vector<int32_t>& x_nn, std::vector<int32_t>& y_nn,
+                   NearestCloud ws[2], ChamferIsa isa = ChamferIsa::Best);
+
 // ---------------------------------------------------------------------------------------
 // Templated scalar reference (O(#X #Y), direct differences, ties to the smallest index),
 // usable with double for gradient checks and as the test oracle.
