@@ -7,6 +7,7 @@
 #include "ukmd/engine/chamfer.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <nanoflann.hpp>
 
@@ -29,6 +30,17 @@ constexpr int64_t kBlock = 32;           // targets per min-block of the AVX-512
 constexpr int64_t kPad = kBlock;         // SoA length multiple: whole vectors and whole re-scan blocks
 
 int64_t pad_to(int64_t n, int64_t m) { return (n + m - 1) / m * m; }
+
+// The centre of a pair's SIMD clouds: the mean of both clouds (X then Y, in index order,
+// summed in double), rounded to float.
+std::array<float, 3> pair_centre(const float* xp, int64_t nx, const float* yp, int64_t ny) {
+  double mu[3] = {0, 0, 0};
+  for (const auto& [src, n] : {std::pair{xp, nx}, std::pair{yp, ny}})
+    for (int64_t i = 0; i < n; ++i)
+      for (int d = 0; d < 3; ++d) mu[d] += src[3 * i + d];
+  return {static_cast<float>(mu[0] / double(nx + ny)), static_cast<float>(mu[1] / double(nx + ny)),
+          static_cast<float>(mu[2] / double(nx + ny))};
+}
 
 // Exact squared distance of the chosen neighbour, from the raw coordinates: the float
 // difference is exact for near points (Sterbenz), products and sum are exact-ish in double,
@@ -361,13 +373,7 @@ namespace {
 // kernel that chamfer_forward runs, per direction.
 void centred_nearest(const Points& X, const Points& Y, std::vector<int32_t>& x_nn, std::vector<int32_t>& y_nn,
                      NearestCloud ws[2], ChamferIsa isa) {
-  const int64_t nx = X.rows(), ny = Y.rows();
-  double mu[3] = {0, 0, 0};
-  for (const Points* P : {&X, &Y})
-    for (int64_t i = 0; i < P->rows(); ++i)
-      for (int d = 0; d < 3; ++d) mu[d] += (*P)(i, d);
-  const float m[3] = {static_cast<float>(mu[0] / double(nx + ny)), static_cast<float>(mu[1] / double(nx + ny)),
-                      static_cast<float>(mu[2] / double(nx + ny))};
+  const std::array<float, 3> m = pair_centre(X.data(), X.rows(), Y.data(), Y.rows());
   const Points* clouds[2] = {&X, &Y};
   for (int c = 0; c < 2; ++c) {
     const Points& P = *clouds[c];
@@ -500,12 +506,7 @@ void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Poin
         const float* yp = Y.data() + 3 * y_off[sp];
         const int64_t nx = x_off[sp + 1] - x_off[sp], ny = y_off[sp + 1] - y_off[sp];
         if (ws.x_soa[sp] >= 0) {
-          double mu[3] = {0, 0, 0};
-          for (const auto& [src, n] : {std::pair{xp, nx}, std::pair{yp, ny}})
-            for (int64_t i = 0; i < n; ++i)
-              for (int d = 0; d < 3; ++d) mu[d] += src[3 * i + d];
-          const float m[3] = {static_cast<float>(mu[0] / double(nx + ny)), static_cast<float>(mu[1] / double(nx + ny)),
-                              static_cast<float>(mu[2] / double(nx + ny))};
+          const std::array<float, 3> m = pair_centre(xp, nx, yp, ny);
           auto fill = [&](const float* src, int64_t n, int64_t at) {
             const int64_t np = soa_pad(n);
             float* s = ws.soa.data() + at;

@@ -241,18 +241,12 @@ GroupingConfig coarse_grouping_config(const GroupingConfig& cfg) {
 std::vector<int64_t> grouping_candidates(std::span<const int64_t> pairs, std::span<const double> coarse, int32_t n,
                                          int m) {
   if (coarse.size() != pairs.size()) throw std::invalid_argument("[pipeline] grouping: one coarse value per pair");
-  const std::vector<double> C = distance_matrix(n, pairs, coarse);
+  // the m best of each source are its coarse "cluster" of size m
+  std::vector<std::vector<int32_t>> best = clusters_from_distance(distance_matrix(n, pairs, coarse), n, std::max(m, 0));
   std::vector<int64_t> out;
   for (int32_t s = 0; s < n; ++s) {
-    std::vector<int32_t> t;
-    for (int32_t j = 0; j < n; ++j)
-      if (j != s) t.push_back(j);
-    std::stable_sort(t.begin(), t.end(), [&](int32_t a, int32_t b) {
-      return C[size_t(s) * size_t(n) + size_t(a)] < C[size_t(s) * size_t(n) + size_t(b)];
-    });
-    t.resize(std::min(t.size(), size_t(std::max(m, 0))));
-    std::sort(t.begin(), t.end());
-    for (int32_t j : t) out.push_back(int64_t(s) * n + j);
+    std::sort(best[size_t(s)].begin(), best[size_t(s)].end());
+    for (int32_t t : best[size_t(s)]) out.push_back(int64_t(s) * n + t);
   }
   return out;
 }
@@ -263,18 +257,23 @@ std::vector<double> distance_matrix(int32_t n, std::span<const int64_t> pairs, s
   return D;
 }
 
+Grouping group_joints(int32_t n, const GroupingConfig& cfg, const PairAligner& align) {
+  Grouping g;
+  g.n = n;
+  std::vector<int64_t> pairs = grouping_pairs(cfg, n);
+  if (grouping_prunes(cfg, n))
+    pairs = grouping_candidates(pairs, align(coarse_grouping_config(cfg), pairs, &g.epochs), n, cfg.candidates);
+  g.distance = distance_matrix(n, pairs, align(cfg, pairs, &g.epochs));
+  g.clusters = clusters_from_distance(g.distance, n, cfg.cluster_size);
+  return g;
+}
+
 Grouping compute_grouping(std::span<const Joint> joints, const GroupingConfig& cfg,
                           const std::function<void(int64_t, int64_t)>& progress) {
-  Grouping g;
-  g.n = static_cast<int32_t>(joints.size());
-  std::vector<int64_t> pairs = grouping_pairs(cfg, g.n);
-  if (grouping_prunes(cfg, g.n)) {
-    const std::vector<double> coarse = grouping_distances(joints, coarse_grouping_config(cfg), pairs, &g.epochs);
-    pairs = grouping_candidates(pairs, coarse, g.n, cfg.candidates);
-  }
-  g.distance = distance_matrix(g.n, pairs, grouping_distances(joints, cfg, pairs, &g.epochs, progress));
-  g.clusters = clusters_from_distance(g.distance, g.n, cfg.cluster_size);
-  return g;
+  return group_joints(static_cast<int32_t>(joints.size()), cfg,
+                      [&](const GroupingConfig& c, std::span<const int64_t> pairs, int64_t* epochs) {
+                        return grouping_distances(joints, c, pairs, epochs, progress);
+                      });
 }
 
 }  // namespace ukmd::pipeline

@@ -306,36 +306,30 @@ std::optional<Grouping> grouping_stage(RunContext& rc, const Dataset& data, int 
   GroupingConfig gc = rc.cfg.grouping;
   gc.cluster_size = cluster;
   double comm = 0;
-  Grouping g;
-  g.n = N;
   // Each rank aligns its share of `pairs`; every rank gets all values, in pair order. Progress
   // is the share of the whole that this rank stands for.
-  const auto align = [&](const GroupingConfig& c, const std::vector<int64_t>& pairs) {
+  const auto align = [&](const GroupingConfig& c, std::span<const int64_t> pairs, int64_t* epochs) {
     const auto total = int64_t(pairs.size());
     const auto [b, e] = rc.opt.share.range(total);
-    int64_t epochs = 0;
+    int64_t mine_epochs = 0;
     const std::vector<double> mine = grouping_distances(
-        data.joints, c, std::span(pairs).subspan(size_t(b), size_t(e - b)), &epochs,
+        data.joints, c, pairs.subspan(size_t(b), size_t(e - b)), &mine_epochs,
         [&](int64_t d, int64_t t) { rc.report("grouping", -1, 0, t > 0 ? d * total / t : total, total); });
     ByteWriter out;
-    out.put(epochs);
+    out.put(mine_epochs);
     out.put_vec(mine);
     std::vector<double> all;
     for (const std::string& r : rc.gather(out.bytes, comm)) {
       ByteReader in{r, kShareSource};
-      g.epochs += in.get<int64_t>("the grouping's pair-epochs");
+      *epochs += in.get<int64_t>("the grouping's pair-epochs");
       const std::vector<double> d = in.get_vec<double>("the grouping's distances");
       all.insert(all.end(), d.begin(), d.end());
     }
     return all;
   };
-  std::vector<int64_t> pairs = grouping_pairs(gc, N);
-  if (grouping_prunes(gc, N)) {
-    pairs = grouping_candidates(pairs, align(coarse_grouping_config(gc), pairs), N, gc.candidates);
-    rc.log("grouping: " + std::to_string(pairs.size()) + " candidate pairs after the coarse pass");
-  }
-  g.distance = distance_matrix(N, pairs, align(gc, pairs));
-  g.clusters = clusters_from_distance(g.distance, N, gc.cluster_size);
+  Grouping g = group_joints(N, gc, align);
+  if (grouping_prunes(gc, N))
+    rc.log("grouping: pair pruning, " + std::to_string(gc.candidates) + " candidates per joint after the coarse pass");
   if (rc.opt.share.root()) write_file_durable(gf, grouping_checkpoint_json(g));
   rc.record_time("grouping", since(t0), g.epochs, rc.opt.share.size > 1 ? comm : -1.0);
   rc.log("grouping done (" + std::to_string(g.epochs) + " pair-epochs)");

@@ -100,8 +100,19 @@ std::vector<double> grouping_distances(std::span<const Joint> joints, const Grou
                                        std::span<const int64_t> pairs, int64_t* epochs = nullptr,
                                        const std::function<void(int64_t, int64_t)>& progress = {});
 
-// The pruning steps, for callers that split the pairs over processes (compute_grouping runs
-// them in one). Pruning applies when cfg.candidates > 0 and n - 1 > cfg.candidates.
+// Aligns `pairs` with the given settings and returns their D in pair order, adding the
+// optimiser steps to *epochs: grouping_distances in one process, or a share of the pairs per
+// process gathered across them (ukmd-run under MPI).
+using PairAligner =
+    std::function<std::vector<double>(const GroupingConfig&, std::span<const int64_t> pairs, int64_t* epochs)>;
+
+// §3 over n joints with `align` running the alignments: every pair, or with pruning the coarse
+// pass, the candidates and their full alignment; then the clusters. compute_grouping is this
+// with grouping_distances.
+Grouping group_joints(int32_t n, const GroupingConfig& cfg, const PairAligner& align);
+
+// The pruning steps group_joints composes. Pruning applies when cfg.candidates > 0 and
+// n - 1 > cfg.candidates.
 bool grouping_prunes(const GroupingConfig& cfg, int32_t n);
 // Every ordered pair (0 .. n^2 - 1) without pruning; the pairs s != t with it.
 std::vector<int64_t> grouping_pairs(const GroupingConfig& cfg, int32_t n);
