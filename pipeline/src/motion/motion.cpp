@@ -41,6 +41,10 @@ struct Run {
   std::vector<double> hist;
   bool done = false;
   bool pruned = false;
+  // Validation with MotionConfig::validation_pair_stop: per pair, stopped, and its losses
+  // (empty otherwise: the run stops as a whole).
+  std::vector<char> pair_done;
+  std::vector<std::vector<double>> pair_hist;
   int64_t epochs_full = 0, epochs_coarse = 0;
 };
 
@@ -63,17 +67,16 @@ void epoch(Run& r, const RunData& d, const MotionConfig& cfg, std::vector<WorkF>
   std::fill(r.g.begin(), r.g.end(), 0.0f);
   std::fill(gsrc.begin(), gsrc.end(), 0.0f);
   const float wgt = 1.0f / float(k);
+  std::vector<int> live;  // pairs still optimised (all but the stopped ones)
+  for (int i = 0; i < k; ++i)
+    if (r.pair_done.empty() || !r.pair_done[i]) live.push_back(i);
   auto pp = [&](int i) { return r.p.data() + kSourceParams + i * kPairParams; };
-  auto prep = [&](int64_t i) { detail::prepare(*d.src, *d.tgts[i], cfg, sp, pp(int(i)), work[i]); };
-  auto nn = [&](int64_t e) { detail::nearest(*d.src, *d.tgts[e / 4], work[e / 4], int(e % 4)); };
-  auto fin = [&](int64_t i) {
-    r.pair_loss[i] =
-        detail::finish(*d.src, *d.tgts[i], cfg, sp, pp(int(i)), work[i], wgt, gsrc.data() + i * kSourceParams,
-                       r.g.data() + kSourceParams + i * kPairParams, &r.terms[i]);
-  };
-  for (int i = 0; i < k; ++i) prep(i);
-  for (int e = 0; e < 4 * k; ++e) nn(e);
-  for (int i = 0; i < k; ++i) fin(i);
+  for (int i : live) detail::prepare(*d.src, *d.tgts[i], cfg, sp, pp(i), work[i]);
+  for (int i : live)
+    for (int e = 0; e < 4; ++e) detail::nearest(*d.src, *d.tgts[i], work[i], e);
+  for (int i : live)
+    r.pair_loss[i] = detail::finish(*d.src, *d.tgts[i], cfg, sp, pp(i), work[i], wgt, gsrc.data() + i * kSourceParams,
+                                    r.g.data() + kSourceParams + i * kPairParams, &r.terms[i]);
   double sum = 0;
   for (int i = 0; i < k; ++i) {  // fixed order: identical for any thread count
     sum += r.pair_loss[i];
@@ -83,8 +86,17 @@ void epoch(Run& r, const RunData& d, const MotionConfig& cfg, std::vector<WorkF>
   for (size_t j = 0; j < r.g.size(); ++j)
     if (r.frozen[j]) r.g[j] = 0;
   ++r.step;
-  adam_update(r.p.data(), r.m.data(), r.v.data(), r.g.data(), int64_t(r.p.size()),
-              AdamCoefficients{cfg.lr, 0.9, 0.999, 1e-8 * cfg.eps_scale, r.step});
+  const AdamCoefficients ac{cfg.lr, 0.9, 0.999, 1e-8 * cfg.eps_scale, r.step};
+  if (r.pair_done.empty()) {
+    adam_update(r.p.data(), r.m.data(), r.v.data(), r.g.data(), int64_t(r.p.size()), ac);
+  } else {  // a stopped pair's moments would still move it: step only the live blocks
+    adam_update(r.p.data(), r.m.data(), r.v.data(), r.g.data(), kSourceParams, ac);
+    for (int i : live) {
+      const size_t o = kSourceParams + size_t(i) * kPairParams;
+      adam_update(r.p.data() + o, r.m.data() + o, r.v.data() + o, r.g.data() + o, kPairParams, ac);
+      r.pair_hist[i].push_back(r.pair_loss[i]);
+    }
+  }
   r.hist.push_back(r.loss);
 }
 
@@ -150,11 +162,24 @@ void recentre_pivot(Run& r, const RunData& d, const MotionConfig& cfg, std::vect
   if (!(group_loss(r, d, cfg, work) <= before)) r.p = std::move(saved);
 }
 
-bool converged(const Run& r, const MotionConfig& cfg) {
-  if (cfg.converge_window <= 0 || r.step < cfg.min_epochs) return false;
-  if (static_cast<int>(r.hist.size()) <= cfg.converge_window) return false;
-  const double now = r.hist.back(), old = r.hist[r.hist.size() - 1 - cfg.converge_window];
+// The loss of `hist` improved by at most converge_tol (relative) over the last window.
+bool flat(const std::vector<double>& hist, int64_t step, const MotionConfig& cfg) {
+  if (cfg.converge_window <= 0 || step < cfg.min_epochs) return false;
+  if (static_cast<int>(hist.size()) <= cfg.converge_window) return false;
+  const double now = hist.back(), old = hist[hist.size() - 1 - cfg.converge_window];
   return old - now <= cfg.converge_tol * std::abs(old);
+}
+
+// With per-pair stops each pair stops on its own losses and the run once all have; else the
+// run stops on its mean.
+bool converged(Run& r, const MotionConfig& cfg) {
+  if (r.pair_done.empty()) return flat(r.hist, r.step, cfg);
+  bool all = true;
+  for (size_t i = 0; i < r.pair_done.size(); ++i) {
+    if (!r.pair_done[i] && flat(r.pair_hist[i], r.step, cfg)) r.pair_done[i] = 1;
+    all = all && r.pair_done[i];
+  }
+  return all;
 }
 
 // Runs `epochs` epochs (or until convergence when `converge`) of every run not done.
@@ -457,11 +482,14 @@ std::vector<MotionValidation> validate_motion(std::span<const MotionJoint> joint
   const int G = static_cast<int>(groups.size());
   UKMD_CHECK_EQ(axes.size(), groups.size(), "[pipeline] validate_motion: one axis per group");
   UKMD_CHECK_EQ(pivots.size(), groups.size(), "[pipeline] validate_motion: one pivot per group");
-  std::vector<SourceF> src(static_cast<size_t>(G));
-  std::vector<std::vector<TargetF>> tgt(static_cast<size_t>(G));
+  const int coarse = cfg.coarse_points > 0 && cfg.validation_full_epochs > 0
+                         ? std::max(0, cfg.validation_epochs - cfg.validation_full_epochs)
+                         : 0;
+  std::vector<SourceF> src(static_cast<size_t>(G)), src_c(coarse > 0 ? size_t(G) : 0);
+  std::vector<std::vector<TargetF>> tgt(static_cast<size_t>(G)), tgt_c(src_c.size());
   std::vector<Run> runs;
-  std::vector<RunData> data;
   runs.reserve(static_cast<size_t>(G));
+  Rng base_rng(cfg.seed);
   for (int g = 0; g < G; ++g) {
     const MotionJoint& S = joints[groups[g].source];
     const int k = static_cast<int>(groups[g].targets.size());
@@ -469,18 +497,45 @@ std::vector<MotionValidation> validate_motion(std::span<const MotionJoint> joint
     src[g].build(S, cfg, nullptr, nullptr);
     tgt[g].resize(static_cast<size_t>(k));
     for (int i = 0; i < k; ++i) tgt[g][i].build(joints[groups[g].targets[i]], nullptr, nullptr);
+    if (coarse > 0) {  // the fits' seeded subsets of each joint
+      auto sub = [&](const MotionJoint& j, int32_t id, bool base) {
+        return subset((base ? j.base : j.moving).rows(), cfg.coarse_points, base_rng.split(uint64_t(id) * 2 + base));
+      };
+      const auto sm = sub(S, groups[g].source, false), sb = sub(S, groups[g].source, true);
+      src_c[g].build(S, cfg, &sm, &sb);
+      tgt_c[g].resize(static_cast<size_t>(k));
+      for (int i = 0; i < k; ++i) {
+        const MotionJoint& T = joints[groups[g].targets[i]];
+        const auto tm = sub(T, groups[g].targets[i], false), tb = sub(T, groups[g].targets[i], true);
+        tgt_c[g][i].build(T, &tm, &tb);
+      }
+    }
     const Vec3f pivot = cfg.type == MotionType::kRotation ? pivots[g] : S.moving_box.c;
     runs.push_back(make_run(g, -1, 0, k, axes[g], pivot, cfg, true));
+    if (cfg.validation_pair_stop && cfg.converge_window > 0) {  // source held: the pairs are independent
+      runs.back().pair_done.assign(size_t(k), 0);
+      runs.back().pair_hist.resize(size_t(k));
+    }
   }
-  std::vector<Run*> rp;
-  for (int g = 0; g < G; ++g) {
-    RunData d{&src[g], {}};
-    for (auto& t : tgt[g]) d.tgts.push_back(&t);
-    data.push_back(d);
-    rp.push_back(&runs[g]);
+  auto phase = [&](bool c, int epochs, bool converge) {
+    std::vector<Run*> rp;
+    std::vector<RunData> data;
+    for (int g = 0; g < G; ++g) {
+      RunData d{c ? &src_c[g] : &src[g], {}};
+      for (auto& t : c ? tgt_c[g] : tgt[g]) d.tgts.push_back(&t);
+      data.push_back(d);
+      rp.push_back(&runs[g]);
+    }
+    optimise(rp, data, cfg, epochs, converge, c);
+  };
+  if (coarse > 0) {
+    phase(true, coarse, false);
+    for (Run& r : runs) {  // convergence is judged at full resolution
+      r.hist.clear();
+      for (auto& h : r.pair_hist) h.clear();
+    }
   }
-  MotionConfig vc = cfg;
-  optimise(rp, data, vc, cfg.validation_epochs, cfg.converge_window > 0, false);
+  phase(false, cfg.validation_epochs - coarse, cfg.converge_window > 0);
   std::vector<MotionValidation> out(static_cast<size_t>(G));
   for (int g = 0; g < G; ++g) {
     const Run& r = runs[g];

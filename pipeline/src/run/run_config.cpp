@@ -140,6 +140,8 @@ void visit_fields(RunConfig& c, V&& v) {
   v("motion.slider_box_axes", c.motion_slider_box_axes, Resume::kFixed);
   v("motion.slider_clearance", c.motion_slider_clearance, Resume::kFixed);
   v("motion.hinge_box_axes", c.motion_hinge_box_axes, Resume::kFixed);
+  v("motion.validation_pair_stop", c.motion_validation_pair_stop, Resume::kFixed);
+  v("motion.validation_full_epochs", c.motion_validation_full_epochs, Resume::kFixed);
   ResolveConfig& r = c.resolve;
   v("resolve.iteration_choice", r.iteration_choice, Resume::kMayChange);
   v("resolve.first_iteration", r.first_iteration, Resume::kMayChange);
@@ -258,6 +260,8 @@ MotionConfig RunConfig::motion(MotionType type) const {
   m.slider_box_axes = motion_slider_box_axes;
   m.slider_clearance = motion_slider_clearance;
   m.hinge_box_axes = motion_hinge_box_axes;
+  m.validation_pair_stop = motion_validation_pair_stop;
+  if (motion_validation_full_epochs >= 0) m.validation_full_epochs = motion_validation_full_epochs;
   if (motion_epochs > 0) {
     m.epochs = m.validation_epochs = motion_epochs;
     m.min_epochs = std::min(m.min_epochs, motion_epochs);

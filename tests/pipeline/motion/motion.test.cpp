@@ -353,3 +353,34 @@ TEST_CASE("motion validation: a hinge held on a drawer leaves the slide to the l
     CHECK(vh.local[i] > 0.5f * o.values[i]);
   }
 }
+
+TEST_CASE("motion validation: with per-pair stops each target's pair runs as it would alone") {
+  // Axis and pivot are held in validation, so a pair's parameters reach no other pair: stopped
+  // on its own losses, each pair follows the path of a validation against that target alone
+  // (up to Adam's epsilon, which sees the 1/k gradient scale: eps_scale = k there).
+  test::SynthOptions o;
+  o.points = kPoints, o.jitter_rot = 0, o.jitter_t = 0.0f;
+  o.values = {-0.2f, -0.4f, -0.6f, -0.8f, -1.0f, -1.2f, -0.3f, -0.5f};
+  const test::Synthetic s = test::make_synthetic(o);
+  MotionGroup g;
+  for (int i = 1; i < int(s.joints.size()); ++i) g.targets.push_back(i);
+  const std::vector<Vec3f> axes{Vec3f::UnitY()}, pivots{s.pivot};
+  MotionConfig cfg = MotionConfig::make(MotionType::kRotation, MotionProfile::Fast);
+  REQUIRE(cfg.validation_pair_stop);
+  const auto both = validate_motion(s.joints, std::vector<MotionGroup>{g}, axes, pivots, cfg)[0];
+  MotionConfig whole = cfg;
+  whole.validation_pair_stop = false;
+  const auto together = validate_motion(s.joints, std::vector<MotionGroup>{g}, axes, pivots, whole)[0];
+  MotionConfig one = whole;
+  one.eps_scale = double(g.targets.size());
+  float off_alone = 0, off_together = 0;
+  for (size_t i = 0; i < g.targets.size(); ++i) {
+    const MotionGroup gi{g.source, {g.targets[i]}};
+    const auto alone = validate_motion(s.joints, std::vector<MotionGroup>{gi}, axes, pivots, one)[0];
+    off_alone = std::max(off_alone, std::abs(alone.values[0] - both.values[i]));
+    off_alone = std::max(off_alone, std::abs(alone.errors[0] - both.errors[i]) / 1000);
+    off_together = std::max(off_together, std::abs(alone.values[0] - together.values[i]));
+  }
+  MESSAGE("per-pair stops against each target alone: " << off_alone << ", one stop for all: " << off_together);
+  CHECK(off_alone < 1e-5f);
+}

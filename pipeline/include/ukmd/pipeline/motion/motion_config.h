@@ -134,6 +134,14 @@ struct MotionConfig {
   int converge_window = 0;  // > 0: stop when the loss improved < converge_tol (relative)
   double converge_tol = 0;  //      over the last converge_window epochs
   int min_epochs = 0;       // never stop before this many epochs
+  // Validation: each target's pair stops on its own losses (the same window, tolerance and
+  // minimum), not when the mean over all pairs does. Axis and pivot are held there, so a
+  // pair's parameters reach no other pair; a slow pair no longer keeps the converged ones
+  // running (fast profile; false: the run stops as a whole).
+  bool validation_pair_stop = false;
+  // > 0: validation runs its last this many epochs at full resolution, where the errors are
+  // measured, and the epochs before on the coarse subsets (coarse_points); 0: all at full.
+  int validation_full_epochs = 0;
 
   uint64_t seed = 0;  // point subsets of the coarse phase (Rng split per run)
 
@@ -174,6 +182,8 @@ struct MotionConfig {
       c.converge_window = 100;
       c.converge_tol = 2e-4;
       c.min_epochs = 300;
+      c.validation_pair_stop = true;
+      c.validation_full_epochs = 200;
     }
     return c;
   }

@@ -61,6 +61,9 @@ struct RunConfig {
   bool motion_slider_box_axes = true;   // MotionConfig::slider_box_axes
   bool motion_slider_clearance = true;  // MotionConfig::slider_clearance (needs slider_box_axes)
   bool motion_hinge_box_axes = true;    // MotionConfig::hinge_box_axes
+  // MotionConfig::validation_pair_stop; only where validation stops on convergence (fast).
+  bool motion_validation_pair_stop = true;
+  int motion_validation_full_epochs = -1;  // MotionConfig::validation_full_epochs (-1: the profile's)
   ResolveConfig resolve;
   SplitConfig split;
 
