@@ -247,6 +247,16 @@ std::vector<int32_t> subset(int64_t rows, int n, Rng rng) {
   return idx;
 }
 
+// The coarse phase's seeded subsets of joint `id`'s moving and base points: the same whether
+// the joint is a source or a target, in a fit or a validation.
+struct CoarseSubsets {
+  std::vector<int32_t> moving, base;
+};
+CoarseSubsets coarse_subsets(const MotionJoint& j, int32_t id, const MotionConfig& cfg, const Rng& base_rng) {
+  return {subset(j.moving.rows(), cfg.coarse_points, base_rng.split(uint64_t(id) * 2)),
+          subset(j.base.rows(), cfg.coarse_points, base_rng.split(uint64_t(id) * 2 + 1))};
+}
+
 void fill_fit(MotionFit& f, const Run& r, const MotionConfig& cfg, const MotionJoint& src) {
   f.type = cfg.type;
   Vec3f a(r.p[0], r.p[1], r.p[2]);
@@ -344,9 +354,8 @@ void prepare_group_data(std::span<const MotionJoint> joints, std::span<const Mot
     for (int32_t t : grp.targets) tptr.push_back(&joints[t]);
     d.src[g].build(S, cfg, nullptr, nullptr);
     if (fast) {
-      const auto sm = subset(S.moving.rows(), cfg.coarse_points, base_rng.split(uint64_t(grp.source) * 2));
-      const auto sb = subset(S.base.rows(), cfg.coarse_points, base_rng.split(uint64_t(grp.source) * 2 + 1));
-      d.src_c[g].build(S, cfg, &sm, &sb);
+      const CoarseSubsets c = coarse_subsets(S, grp.source, cfg, base_rng);
+      d.src_c[g].build(S, cfg, &c.moving, &c.base);
     }
     d.tgt[g].resize(size_t(no)), d.tgt_c[g].resize(size_t(no));
     for (int o = 0; o < no; ++o) {
@@ -364,10 +373,8 @@ void prepare_group_data(std::span<const MotionJoint> joints, std::span<const Mot
         const MotionJoint moved = apply_prealign(*tptr[i], pre[i]);
         d.tgt[g][o][i].build(moved, nullptr, nullptr);
         if (!fast) continue;
-        const uint64_t key = uint64_t(grp.targets[i]) * 2;
-        const auto tm = subset(moved.moving.rows(), cfg.coarse_points, base_rng.split(key));
-        const auto tb = subset(moved.base.rows(), cfg.coarse_points, base_rng.split(key + 1));
-        d.tgt_c[g][o][i].build(moved, &tm, &tb);
+        const CoarseSubsets c = coarse_subsets(moved, grp.targets[i], cfg, base_rng);
+        d.tgt_c[g][o][i].build(moved, &c.moving, &c.base);
       }
     }
   }
@@ -497,17 +504,14 @@ std::vector<MotionValidation> validate_motion(std::span<const MotionJoint> joint
     src[g].build(S, cfg, nullptr, nullptr);
     tgt[g].resize(static_cast<size_t>(k));
     for (int i = 0; i < k; ++i) tgt[g][i].build(joints[groups[g].targets[i]], nullptr, nullptr);
-    if (coarse > 0) {  // the fits' seeded subsets of each joint
-      auto sub = [&](const MotionJoint& j, int32_t id, bool base) {
-        return subset((base ? j.base : j.moving).rows(), cfg.coarse_points, base_rng.split(uint64_t(id) * 2 + base));
-      };
-      const auto sm = sub(S, groups[g].source, false), sb = sub(S, groups[g].source, true);
-      src_c[g].build(S, cfg, &sm, &sb);
+    if (coarse > 0) {
+      const CoarseSubsets c = coarse_subsets(S, groups[g].source, cfg, base_rng);
+      src_c[g].build(S, cfg, &c.moving, &c.base);
       tgt_c[g].resize(static_cast<size_t>(k));
       for (int i = 0; i < k; ++i) {
         const MotionJoint& T = joints[groups[g].targets[i]];
-        const auto tm = sub(T, groups[g].targets[i], false), tb = sub(T, groups[g].targets[i], true);
-        tgt_c[g][i].build(T, &tm, &tb);
+        const CoarseSubsets ct = coarse_subsets(T, groups[g].targets[i], cfg, base_rng);
+        tgt_c[g][i].build(T, &ct.moving, &ct.base);
       }
     }
     const Vec3f pivot = cfg.type == MotionType::kRotation ? pivots[g] : S.moving_box.c;
