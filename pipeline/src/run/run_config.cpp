@@ -292,6 +292,13 @@ double motion_fit_work(const MotionConfig& m, double points) {
   return inits * expected_epochs(m, m.epochs) * points * points;
 }
 
+// One validation pair: the coarse epochs, then the last validation_full_epochs at full size.
+double validation_work(const MotionConfig& m, double points) {
+  const bool coarse = m.coarse_points > 0 && m.validation_full_epochs > 0;
+  const int c = coarse ? std::max(0, m.validation_epochs - m.validation_full_epochs) : 0;
+  return double(c) * m.coarse_points * m.coarse_points + expected_epochs(m, m.validation_epochs - c) * points * points;
+}
+
 }  // namespace
 
 std::vector<StepWork> run_step_work(const RunConfig& c, int joints) {
@@ -313,8 +320,7 @@ std::vector<StepWork> run_step_work(const RunConfig& c, int joints) {
       const MotionConfig m = c.motion(t);
       const bool trains = it >= 1 || c.iteration.train_after_iteration0;
       const double pts = c.load.part_points;
-      w.push_back({n * k * motion_fit_work(m, pts), trains ? encoder : 0.0,
-                   n * kv * expected_epochs(m, m.validation_epochs) * pts * pts});
+      w.push_back({n * k * motion_fit_work(m, pts), trains ? encoder : 0.0, n * kv * validation_work(m, pts)});
     }
   return w;
 }
