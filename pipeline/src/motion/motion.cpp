@@ -493,7 +493,8 @@ std::vector<MotionValidation> validate_motion(std::span<const MotionJoint> joint
                          ? std::max(0, cfg.validation_epochs - cfg.validation_full_epochs)
                          : 0;
   std::vector<SourceF> src(static_cast<size_t>(G)), src_c(coarse > 0 ? size_t(G) : 0);
-  std::vector<std::vector<TargetF>> tgt(static_cast<size_t>(G)), tgt_c(src_c.size());
+  // Targets are not pre-aligned here: one packed cloud per joint serves every group it is in.
+  std::vector<std::unique_ptr<TargetF>> tgt(joints.size()), tgt_c(joints.size());
   std::vector<Run> runs;
   runs.reserve(static_cast<size_t>(G));
   Rng base_rng(cfg.seed);
@@ -502,17 +503,18 @@ std::vector<MotionValidation> validate_motion(std::span<const MotionJoint> joint
     const int k = static_cast<int>(groups[g].targets.size());
     UKMD_CHECK(k > 0, "[pipeline] validate_motion: a group without targets");
     src[g].build(S, cfg, nullptr, nullptr);
-    tgt[g].resize(static_cast<size_t>(k));
-    for (int i = 0; i < k; ++i) tgt[g][i].build(joints[groups[g].targets[i]], nullptr, nullptr);
+    for (int32_t t : groups[g].targets) {
+      if (tgt[t]) continue;
+      tgt[t] = std::make_unique<TargetF>();
+      tgt[t]->build(joints[t], nullptr, nullptr);
+      if (coarse <= 0) continue;
+      const CoarseSubsets ct = coarse_subsets(joints[t], t, cfg, base_rng);
+      tgt_c[t] = std::make_unique<TargetF>();
+      tgt_c[t]->build(joints[t], &ct.moving, &ct.base);
+    }
     if (coarse > 0) {
       const CoarseSubsets c = coarse_subsets(S, groups[g].source, cfg, base_rng);
       src_c[g].build(S, cfg, &c.moving, &c.base);
-      tgt_c[g].resize(static_cast<size_t>(k));
-      for (int i = 0; i < k; ++i) {
-        const MotionJoint& T = joints[groups[g].targets[i]];
-        const CoarseSubsets ct = coarse_subsets(T, groups[g].targets[i], cfg, base_rng);
-        tgt_c[g][i].build(T, &ct.moving, &ct.base);
-      }
     }
     const Vec3f pivot = cfg.type == MotionType::kRotation ? pivots[g] : S.moving_box.c;
     runs.push_back(make_run(g, -1, 0, k, axes[g], pivot, cfg, true));
@@ -526,7 +528,7 @@ std::vector<MotionValidation> validate_motion(std::span<const MotionJoint> joint
     std::vector<RunData> data;
     for (int g = 0; g < G; ++g) {
       RunData d{c ? &src_c[g] : &src[g], {}};
-      for (auto& t : c ? tgt_c[g] : tgt[g]) d.tgts.push_back(&t);
+      for (int32_t t : groups[g].targets) d.tgts.push_back(c ? tgt_c[t].get() : tgt[t].get());
       data.push_back(d);
       rp.push_back(&runs[g]);
     }
