@@ -41,10 +41,12 @@ struct Run {
   std::vector<double> hist;
   bool done = false;
   bool pruned = false;
-  // Validation with MotionConfig::validation_pair_stop: per pair, stopped, and its losses
-  // (empty otherwise: the run stops as a whole).
+  // Validation with MotionConfig::validation_pair_stop: per pair, stopped, its losses and its
+  // Adam steps (a pair stopped in the coarse phase resumes in the full one with its own step
+  // count, as it would alone), empty otherwise: the run stops as a whole.
   std::vector<char> pair_done;
   std::vector<std::vector<double>> pair_hist;
+  std::vector<int64_t> pair_step;
   int64_t epochs_full = 0, epochs_coarse = 0;
 };
 
@@ -93,7 +95,9 @@ void epoch(Run& r, const RunData& d, const MotionConfig& cfg, std::vector<WorkF>
     adam_update(r.p.data(), r.m.data(), r.v.data(), r.g.data(), kSourceParams, ac);
     for (int i : live) {
       const size_t o = kSourceParams + size_t(i) * kPairParams;
-      adam_update(r.p.data() + o, r.m.data() + o, r.v.data() + o, r.g.data() + o, kPairParams, ac);
+      AdamCoefficients aci = ac;
+      aci.step = ++r.pair_step[i];
+      adam_update(r.p.data() + o, r.m.data() + o, r.v.data() + o, r.g.data() + o, kPairParams, aci);
       r.pair_hist[i].push_back(r.pair_loss[i]);
     }
   }
@@ -176,10 +180,18 @@ bool converged(Run& r, const MotionConfig& cfg) {
   if (r.pair_done.empty()) return flat(r.hist, r.step, cfg);
   bool all = true;
   for (size_t i = 0; i < r.pair_done.size(); ++i) {
-    if (!r.pair_done[i] && flat(r.pair_hist[i], r.step, cfg)) r.pair_done[i] = 1;
+    if (!r.pair_done[i] && flat(r.pair_hist[i], r.pair_step[i], cfg)) r.pair_done[i] = 1;
     all = all && r.pair_done[i];
   }
   return all;
+}
+
+// A new phase judges convergence afresh: on its own losses, every run and pair live again.
+void restart_stops(Run& r) {
+  r.done = false;
+  r.hist.clear();
+  for (auto& h : r.pair_hist) h.clear();
+  std::fill(r.pair_done.begin(), r.pair_done.end(), 0);
 }
 
 // Runs `epochs` epochs (or until convergence when `converge`) of every run not done.
@@ -381,7 +393,8 @@ void prepare_group_data(std::span<const MotionJoint> joints, std::span<const Mot
 }
 
 // §4.8 schedule over all runs (group-major, then option, then init). Fast profile: a coarse
-// phase, then the best keep_inits runs of each group by coarse E_g go on at full resolution.
+// phase, then the best keep_inits runs of each group by coarse E_g go on, on the coarse
+// subsets until their last full_epochs (0: none), and at full resolution for those.
 void run_schedule(std::vector<Run>& runs, const std::vector<std::vector<int>>& group_runs, const GroupData& d,
                   const MotionConfig& cfg) {
   auto launch = [&](const std::vector<int>& which, bool coarse, int epochs, bool converge) {
@@ -407,8 +420,11 @@ void run_schedule(std::vector<Run>& runs, const std::vector<std::vector<int>>& g
       else runs[order[j]].pruned = true;
   }
   std::sort(kept.begin(), kept.end());
-  for (int i : kept) runs[i].hist.clear();  // convergence is judged at full resolution
-  launch(kept, false, cfg.epochs - std::min(cfg.coarse_epochs, cfg.epochs), true);
+  const int rest = cfg.epochs - std::min(cfg.coarse_epochs, cfg.epochs);
+  const int full = cfg.full_epochs > 0 ? std::min(cfg.full_epochs, rest) : rest;
+  launch(kept, true, rest - full, cfg.coarse_stop);  // the same coarse losses: the window goes on
+  for (int i : kept) restart_stops(runs[i]);         // convergence is judged at full resolution
+  launch(kept, false, full, true);
 }
 
 // One group's fit: its run with the smallest E_g, first over inits then options (strict <),
@@ -521,6 +537,7 @@ std::vector<MotionValidation> validate_motion(std::span<const MotionJoint> joint
     if (cfg.validation_pair_stop && cfg.converge_window > 0) {  // source held: the pairs are independent
       runs.back().pair_done.assign(size_t(k), 0);
       runs.back().pair_hist.resize(size_t(k));
+      runs.back().pair_step.assign(size_t(k), 0);
     }
   }
   auto phase = [&](bool c, int epochs, bool converge) {
@@ -535,11 +552,8 @@ std::vector<MotionValidation> validate_motion(std::span<const MotionJoint> joint
     optimise(rp, data, cfg, epochs, converge, c);
   };
   if (coarse > 0) {
-    phase(true, coarse, false);
-    for (Run& r : runs) {  // convergence is judged at full resolution
-      r.hist.clear();
-      for (auto& h : r.pair_hist) h.clear();
-    }
+    phase(true, coarse, cfg.coarse_stop && cfg.converge_window > 0);
+    for (Run& r : runs) restart_stops(r);  // convergence is judged at full resolution
   }
   phase(false, cfg.validation_epochs - coarse, cfg.converge_window > 0);
   std::vector<MotionValidation> out(static_cast<size_t>(G));

@@ -142,6 +142,8 @@ void visit_fields(RunConfig& c, V&& v) {
   v("motion.hinge_box_axes", c.motion_hinge_box_axes, Resume::kFixed);
   v("motion.validation_pair_stop", c.motion_validation_pair_stop, Resume::kFixed);
   v("motion.validation_full_epochs", c.motion_validation_full_epochs, Resume::kFixed);
+  v("motion.full_epochs", c.motion_full_epochs, Resume::kFixed);
+  v("motion.coarse_stop", c.motion_coarse_stop, Resume::kFixed);
   ResolveConfig& r = c.resolve;
   v("resolve.iteration_choice", r.iteration_choice, Resume::kMayChange);
   v("resolve.first_iteration", r.first_iteration, Resume::kMayChange);
@@ -262,6 +264,8 @@ MotionConfig RunConfig::motion(MotionType type) const {
   m.hinge_box_axes = motion_hinge_box_axes;
   m.validation_pair_stop = motion_validation_pair_stop;
   if (motion_validation_full_epochs >= 0) m.validation_full_epochs = motion_validation_full_epochs;
+  if (motion_full_epochs >= 0) m.full_epochs = motion_full_epochs;
+  m.coarse_stop = motion_coarse_stop;
   if (motion_epochs > 0) {
     m.epochs = m.validation_epochs = motion_epochs;
     m.min_epochs = std::min(m.min_epochs, motion_epochs);
@@ -273,30 +277,43 @@ MotionConfig RunConfig::motion(MotionType type) const {
 
 namespace {
 
-// A run of `epochs` epochs that may stop on convergence after min_epochs.
-double expected_epochs(const MotionConfig& m, int epochs) {
-  return m.converge_window > 0 ? 0.5 * (std::min(m.min_epochs, epochs) + epochs) : double(epochs);
+// A phase of at most `epochs` epochs that may stop once `least` have run.
+double expected_epochs(int least, int epochs, bool stops) {
+  return stops ? 0.5 * (std::clamp(least, 0, epochs) + epochs) : double(epochs);
 }
 
-// Brute-force nearest neighbours dominate an epoch: work ~ points of one cloud x the other's.
+// A coarse phase of `coarse` epochs after `before`, then `full` epochs at full resolution:
+// each stops after min_epochs in all (the coarse one only with coarse_stop), the full one
+// after at least a window of its own. Work ~ points of one cloud x the other's, since
+// brute-force nearest neighbours dominate an epoch.
+double phases_work(const MotionConfig& m, int before, int coarse, int full, double points) {
+  const bool stops = m.converge_window > 0;
+  const double cp = double(m.coarse_points) * m.coarse_points;
+  const int least_full =
+      coarse > 0 ? std::max(m.converge_window + 1, m.min_epochs - before - coarse) : m.min_epochs - before;
+  return expected_epochs(m.min_epochs - before, coarse, stops && m.coarse_stop) * cp +
+         expected_epochs(least_full, full, stops) * points * points;
+}
+
 double motion_fit_work(const MotionConfig& m, double points) {
   const bool hinge = m.type == MotionType::kRotation;
   const int options = hinge ? int(m.prealign_option1) + int(m.prealign_option2) : 1;
   const int inits = options * motion_init_count(m);
   if (m.profile == MotionProfile::Fast && m.coarse_points > 0 && m.coarse_epochs > 0) {
-    const int coarse = std::min(m.coarse_epochs, m.epochs);
+    const int coarse = std::min(m.coarse_epochs, m.epochs), rest = m.epochs - coarse;
     const int kept = m.keep_inits > 0 ? std::min(m.keep_inits, inits) : inits;
+    const int full = m.full_epochs > 0 ? std::min(m.full_epochs, rest) : rest;
     return inits * double(coarse) * m.coarse_points * m.coarse_points +
-           kept * expected_epochs(m, m.epochs - coarse) * points * points;
+           kept * phases_work(m, coarse, rest - full, full, points);
   }
-  return inits * expected_epochs(m, m.epochs) * points * points;
+  return inits * expected_epochs(m.min_epochs, m.epochs, m.converge_window > 0) * points * points;
 }
 
 // One validation pair: the coarse epochs, then the last validation_full_epochs at full size.
 double validation_work(const MotionConfig& m, double points) {
   const bool coarse = m.coarse_points > 0 && m.validation_full_epochs > 0;
   const int c = coarse ? std::max(0, m.validation_epochs - m.validation_full_epochs) : 0;
-  return double(c) * m.coarse_points * m.coarse_points + expected_epochs(m, m.validation_epochs - c) * points * points;
+  return phases_work(m, 0, c, m.validation_epochs - c, points);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 // Where a test is about one property it runs fewer inits or epochs than the paper schedule.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <string>
@@ -125,6 +126,34 @@ TEST_CASE("motion fit: slider recovered from a jittered drawer, fast reaches pap
   CHECK(value_error(ff, s.syn) < 0.01f);
   CHECK(ff.group_loss == doctest::Approx(fs.group_loss).epsilon(0.02));
   CHECK(fs_stats.pair_epochs < ps.pair_epochs);
+}
+
+// The fast profile's kept runs go on on the coarse subsets and run only their last
+// full_epochs at full resolution, each at least a convergence window there; the answer is
+// the one of a full phase to the epoch cap.
+TEST_CASE("motion fit: fast profile runs only its last full_epochs at full resolution") {
+  const Case s = make_case(false, 512);
+  MotionConfig cfg = MotionConfig::make(MotionType::kTranslation, MotionProfile::Fast);
+  REQUIRE(cfg.full_epochs > cfg.converge_window);
+  REQUIRE(cfg.coarse_stop);
+  MotionConfig capped = cfg;
+  capped.full_epochs = 0, capped.coarse_stop = false;
+  MotionStats st, cst;
+  const MotionFit f = fit_motion(s.syn.joints, s.groups, cfg, &st)[0];
+  const MotionFit c = fit_motion(s.syn.joints, s.groups, capped, &cst)[0];
+  report("slider, last full_epochs at full", f, s.syn);
+  report("slider, full to the cap", c, s.syn);
+  const int64_t k = int64_t(s.groups[0].targets.size());
+  const int64_t kept = std::count(f.run_pruned.begin(), f.run_pruned.end(), char(0));
+  REQUIRE(kept > 0);
+  MESSAGE("full pair-epochs " << st.pair_epochs << " against " << cst.pair_epochs << " to the cap");
+  CHECK(st.pair_epochs <= kept * cfg.full_epochs * k);
+  CHECK(st.pair_epochs >= kept * (cfg.converge_window + 1) * k);
+  CHECK(st.pair_epochs < cst.pair_epochs);
+  CHECK(f.axis_snapped == c.axis_snapped);
+  CHECK(test::axis_error_deg(f.axis, c.axis) < 0.5f);
+  CHECK(value_error(f, s.syn) < 0.01f);
+  CHECK(f.group_loss == doctest::Approx(c.group_loss).epsilon(0.02));
 }
 
 // slider_box_axes: the direction is held at each axis of the drawer's box in turn; the runner

@@ -142,6 +142,15 @@ struct MotionConfig {
   // > 0: validation runs its last this many epochs at full resolution, where the errors are
   // measured, and the epochs before on the coarse subsets (coarse_points); 0: all at full.
   int validation_full_epochs = 0;
+  // > 0: a fit's kept runs run only their last this many epochs at full resolution, and the
+  // epochs between the coarse_epochs and those on the coarse subsets; 0: all after the
+  // coarse_epochs at full. Why: most runs reach the epoch cap with the loss still falling,
+  // and a full-resolution epoch costs about 16x a coarse one (NN work ~ points^2).
+  int full_epochs = 0;
+  // The coarse phase after pruning (the fits' with full_epochs, validation's with
+  // validation_full_epochs) stops on convergence too, judged on the coarse losses; the full
+  // phase then starts its own window. false: the coarse phase runs all its epochs.
+  bool coarse_stop = false;
 
   uint64_t seed = 0;  // point subsets of the coarse phase (Rng split per run)
 
@@ -184,6 +193,8 @@ struct MotionConfig {
       c.min_epochs = 300;
       c.validation_pair_stop = true;
       c.validation_full_epochs = 200;
+      c.full_epochs = 200;
+      c.coarse_stop = true;
     }
     return c;
   }

@@ -64,6 +64,8 @@ struct RunConfig {
   // MotionConfig::validation_pair_stop; only where validation stops on convergence (fast).
   bool motion_validation_pair_stop = true;
   int motion_validation_full_epochs = -1;  // MotionConfig::validation_full_epochs (-1: the profile's)
+  int motion_full_epochs = -1;             // MotionConfig::full_epochs (-1: the profile's)
+  bool motion_coarse_stop = true;          // MotionConfig::coarse_stop; only where runs stop (fast)
   ResolveConfig resolve;
   SplitConfig split;
 
