@@ -351,7 +351,7 @@ struct GroupData {
 
 // §4.1, §4.2: pre-alignment of every group's targets and the packed clouds.
 void prepare_group_data(std::span<const MotionJoint> joints, std::span<const MotionGroup> groups,
-                        const MotionConfig& cfg, MotionStats* stats, GroupData& d) {
+                        const MotionConfig& cfg, MotionStats* stats, PreAlignCache* cache, GroupData& d) {
   const int G = static_cast<int>(groups.size()), no = static_cast<int>(d.options.size());
   const bool fast = d.fast;
   d.pre.assign(size_t(G), std::vector<std::vector<PreAlign>>(size_t(no)));
@@ -373,9 +373,8 @@ void prepare_group_data(std::span<const MotionJoint> joints, std::span<const Mot
     for (int o = 0; o < no; ++o) {
       auto& pre = d.pre[g][o];
       if (d.options[o] > 0) {
-        pre = prealign_targets(S, tptr, d.options[o], cfg.prealign);
-        if (stats)
-          for (const auto& p : pre) stats->prealign_steps += p.steps;
+        pre = prealign_targets_cached(S, grp.source, tptr, grp.targets, d.options[o], cfg.prealign, cache,
+                                      stats ? &stats->prealign_steps : nullptr);
       } else {
         pre.assign(size_t(k), PreAlign{});
       }
@@ -471,14 +470,14 @@ float local_norm(const Run& r, int i, MotionType type) {
 }  // namespace
 
 std::vector<MotionFit> fit_motion(std::span<const MotionJoint> joints, std::span<const MotionGroup> groups,
-                                  const MotionConfig& cfg, MotionStats* stats) {
+                                  const MotionConfig& cfg, MotionStats* stats, PreAlignCache* cache) {
   check_groups(joints, groups);
   const int G = static_cast<int>(groups.size());
   GroupData d;
   d.options = prealign_options(cfg);
   d.fast = cfg.profile == MotionProfile::Fast && cfg.coarse_points > 0 && cfg.coarse_epochs > 0;
   const auto t0 = std::chrono::steady_clock::now();
-  prepare_group_data(joints, groups, cfg, stats, d);
+  prepare_group_data(joints, groups, cfg, stats, cache, d);
   if (stats) stats->prealign_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::vector<Run> runs;
   std::vector<std::vector<int>> group_runs(static_cast<size_t>(G));

@@ -156,4 +156,34 @@ std::vector<PreAlign> prealign_targets(const MotionJoint& source, std::span<cons
   return out;
 }
 
+std::vector<PreAlign> prealign_targets_cached(const MotionJoint& source, int32_t source_id,
+                                              std::span<const MotionJoint* const> targets,
+                                              std::span<const int32_t> target_ids, int option,
+                                              const PreAlignConfig& cfg, PreAlignCache* cache, int64_t* steps) {
+  UKMD_CHECK_EQ(targets.size(), target_ids.size(), "[pipeline] prealign: one index per target");
+  if (cache && cache->entries.empty()) cache->cfg = cfg;
+  if (cache && !(cache->cfg == cfg)) cache = nullptr;
+  std::vector<PreAlign> out(targets.size());
+  std::vector<const MotionJoint*> todo;
+  std::vector<size_t> where;
+  for (size_t i = 0; i < targets.size(); ++i) {
+    if (cache) {
+      const auto it = cache->entries.find({option, source_id, target_ids[i]});
+      if (it != cache->entries.end()) {
+        out[i] = it->second;
+        continue;
+      }
+    }
+    todo.push_back(targets[i]), where.push_back(i);
+  }
+  if (todo.empty()) return out;
+  const std::vector<PreAlign> fresh = prealign_targets(source, todo, option, cfg);
+  for (size_t j = 0; j < fresh.size(); ++j) {
+    out[where[j]] = fresh[j];
+    if (steps) *steps += fresh[j].steps;
+    if (cache) cache->entries[{option, source_id, target_ids[where[j]]}] = fresh[j];
+  }
+  return out;
+}
+
 }  // namespace ukmd::pipeline

@@ -344,6 +344,7 @@ struct MotionState {
   std::unique_ptr<JointEmbedding> enc[2];
   std::optional<fs::path> enc_file[2];
   double enc_alpha[2] = {1.0, 1.0};
+  PreAlignCache prealign;  // every stage's target pre-alignments (recomputed on resume)
 
   JointEmbedding& encoder(int ti, const RunConfig& cfg, std::span<const Joint> joints) {
     if (!enc[ti]) {
@@ -402,15 +403,15 @@ struct JointOutcome {
 // as the fraction of the whole stage that it stands for.
 std::vector<JointOutcome> fit_and_validate(const RunContext& rc, std::span<const MotionJoint> mj,
                                            const Grouping& grouping, std::span<const MotionGroup> groups,
-                                           const MotionConfig& mc, const StageId& s, MotionStats& stats, double& fit_s,
-                                           double& validation_s) {
+                                           const MotionConfig& mc, const StageId& s, MotionStats& stats,
+                                           PreAlignCache& cache, double& fit_s, double& validation_s) {
   const auto t0 = Clock::now();
   const int64_t n = int64_t(groups.size()), N = int64_t(grouping.clusters.size()), block = progress_block();
   const StepWork& w = rc.work[size_t(s.step)];
   std::vector<JointOutcome> out(static_cast<size_t>(n));
   for (int64_t b = 0; b < n; b += block) {
     const int64_t e = std::min<int64_t>(n, b + block);
-    const std::vector<MotionFit> f = fit_motion(mj, groups.subspan(size_t(b), size_t(e - b)), mc, &stats);
+    const std::vector<MotionFit> f = fit_motion(mj, groups.subspan(size_t(b), size_t(e - b)), mc, &stats, &cache);
     for (int64_t i = b; i < e; ++i) {
       JointOutcome& o = out[size_t(i)];
       const MotionFit& x = f[size_t(i - b)];
@@ -528,7 +529,7 @@ bool motion_stage(RunContext& rc, const Dataset& data, const Grouping& grouping,
   const std::vector<JointOutcome> all =
       gather_outcomes(rc,
                       fit_and_validate(rc, mj, grouping, std::span(groups).subspan(size_t(b), size_t(e - b)), mc, s,
-                                       stats, fit_s, validation_s),
+                                       stats, ms.prealign, fit_s, validation_s),
                       stats, comm);
   StageCheckpoint stage;
   const auto te = Clock::now();

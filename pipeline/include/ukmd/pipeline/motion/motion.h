@@ -67,9 +67,11 @@ struct MotionStats {
   double prealign_seconds = 0;     // wall time of the targets' pre-alignment (and data set-up)
 };
 
-// `joints` every joint referenced by `groups`; each group needs >= 1 target.
+// `joints` every joint referenced by `groups`; each group needs >= 1 target. `cache`
+// (optional) holds pre-alignments of these joints from earlier calls and gains this call's.
 std::vector<MotionFit> fit_motion(std::span<const MotionJoint> joints, std::span<const MotionGroup> groups,
-                                  const MotionConfig& cfg, MotionStats* stats = nullptr);
+                                  const MotionConfig& cfg, MotionStats* stats = nullptr,
+                                  PreAlignCache* cache = nullptr);
 
 // One run from explicit initial values, no pre-alignment (targets used as given): the building
 // block of fit_motion, exposed for tests and benchmarks. Fills values, pair_loss, terms,

@@ -75,6 +75,7 @@ struct PreAlignConfig {
   // `window` steps; 0 disables (paper).
   int window = 0;
   double rel_tol = 0;
+  bool operator==(const PreAlignConfig&) const = default;
 };
 
 struct MotionConfig {

@@ -10,7 +10,10 @@
 // the thread count.
 #pragma once
 
+#include <cstdint>
+#include <map>
 #include <span>
+#include <tuple>
 #include <vector>
 
 #include "ukmd/engine/types.h"
@@ -33,5 +36,24 @@ MotionJoint apply_prealign(const MotionJoint& target, const PreAlign& p);
 // moving cloud is used when it has none).
 std::vector<PreAlign> prealign_targets(const MotionJoint& source, std::span<const MotionJoint* const> targets,
                                        int option, const PreAlignConfig& cfg);
+
+// Pre-alignments of one collection of joints by (option, source index, target index). A
+// result depends only on the two joints, the option and the config, so the stages of a run
+// that meet a pair again (both motion types at iteration 0, most pairs in later iterations)
+// take it from here with the same bits. An empty cache takes the config of its first call;
+// a call with another config bypasses it. Not thread-safe: one caller fills and reads it.
+struct PreAlignCache {
+  PreAlignConfig cfg;
+  std::map<std::tuple<int, int32_t, int32_t>, PreAlign> entries;
+};
+
+// prealign_targets for targets[i] = joint target_ids[i], through `cache` (none: all
+// computed). The pairs it lacks are computed in one call and added. `steps` (optional) adds
+// the optimiser steps of the computed ones.
+std::vector<PreAlign> prealign_targets_cached(const MotionJoint& source, int32_t source_id,
+                                              std::span<const MotionJoint* const> targets,
+                                              std::span<const int32_t> target_ids, int option,
+                                              const PreAlignConfig& cfg, PreAlignCache* cache,
+                                              int64_t* steps = nullptr);
 
 }  // namespace ukmd::pipeline
