@@ -57,11 +57,11 @@ void report(const char* what, const MotionFit& f, const test::Synthetic& s) {
   std::string vals;
   for (size_t i = 0; i < f.values.size(); ++i)
     vals += std::to_string(f.values[i]) + "/" + std::to_string(s.values[i]) + " ";
-  MESSAGE(std::string(what) << ": values " << vals << " E_g " << f.group_loss << " (best opt1 " << best[1] << ", opt2 " << best[2]
-               << ") axis err " << test::axis_error_deg(f.axis, s.axis) << " deg, pivot off-line "
-               << test::line_distance(f.pivot, s.pivot, s.axis) / s.diag * 100 << " % diag, value err "
-               << value_error(f, s) << ", init " << f.init << " option " << f.prealign_option << ", epochs "
-               << f.epochs);
+  MESSAGE(std::string(what) << ": values " << vals << " E_g " << f.group_loss << " (best opt1 " << best[1] << ", opt2 "
+                            << best[2] << ") axis err " << test::axis_error_deg(f.axis, s.axis)
+                            << " deg, pivot off-line " << test::line_distance(f.pivot, s.pivot, s.axis) / s.diag * 100
+                            << " % diag, value err " << value_error(f, s) << ", init " << f.init << " option "
+                            << f.prealign_option << ", epochs " << f.epochs);
 }
 
 }  // namespace
