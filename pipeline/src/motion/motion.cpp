@@ -551,10 +551,10 @@ std::vector<MotionValidation> validate_motion(std::span<const MotionJoint> joint
     optimise(rp, data, cfg, epochs, converge, c);
   };
   if (coarse > 0) {
-    phase(true, coarse, cfg.coarse_stop && cfg.converge_window > 0);
+    phase(true, coarse, cfg.coarse_stop);  // flat() never stops without a window
     for (Run& r : runs) restart_stops(r);  // convergence is judged at full resolution
   }
-  phase(false, cfg.validation_epochs - coarse, cfg.converge_window > 0);
+  phase(false, cfg.validation_epochs - coarse, true);
   std::vector<MotionValidation> out(static_cast<size_t>(G));
   for (int g = 0; g < G; ++g) {
     const Run& r = runs[g];
