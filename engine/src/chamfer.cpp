@@ -26,8 +26,11 @@ constexpr float kInf = std::numeric_limits<float>::infinity();
 constexpr int64_t kLanes = 16;           // AVX-512 float lanes
 constexpr int64_t kQv = 4;               // query vectors per register tile (AVX-512 kernel)
 constexpr int64_t kTile = kQv * kLanes;  // query points per work unit (one cost unit)
-constexpr int64_t kBlock = 32;           // targets per min-block of the AVX-512 kernel
-constexpr int64_t kPad = kBlock;         // SoA length multiple: whole vectors and whole re-scan blocks
+// targets per min-block of the AVX-512 kernel: one vector, so the re-scan per query (3 FMA and
+// a compare) is as short as it can be; at 256 targets the re-scans of 32-blocks took 1/5 of
+// the kernel (BM_NearestBothWays/256 5.28 -> 4.62 us), the extra block ends cost less
+constexpr int64_t kBlock = 16;
+constexpr int64_t kPad = kBlock;  // SoA length multiple: whole vectors and whole re-scan blocks
 
 int64_t pad_to(int64_t n, int64_t m) { return (n + m - 1) / m * m; }
 
@@ -142,7 +145,7 @@ ChamferIsa resolve_isa(ChamferIsa isa) {
 // minimum is already its query's minimum (no horizontal reduction).
 // The block trick: per lane a running minimum inside a block of kBlock targets (one op per
 // candidate) and, at block end, (value, block id) of the first best block; the exact index is
-// found afterwards by re-scanning only the winning block (two vectors, targets in lanes)
+// found afterwards by re-scanning only the winning block (one vector, targets in lanes)
 // with the same fma sequence, so the values compare bit for bit.
 template <int K>
 [[gnu::always_inline]] inline void tile_avx512(const Soa& Q, const Soa& T, int64_t q0, int32_t* nn) {
@@ -181,7 +184,7 @@ template <int K>
     const int64_t j0 = b * kBlock;
     cand(j0, true);
     // fully unrolled: a short loop's exit mispredicts once per block
-#pragma GCC unroll 32
+#pragma GCC unroll 16
     for (int64_t i = 1; i < kBlock; ++i) cand(j0 + i, false);
     block_end(b);
   }
@@ -205,7 +208,7 @@ template <int K>
     const __m512 sx = _mm512_set1_ps(-2.0f * Q.x[q]), sy = _mm512_set1_ps(-2.0f * Q.y[q]),
                  sz = _mm512_set1_ps(-2.0f * Q.z[q]), sm = _mm512_set1_ps(bv[l]);
     uint32_t hit = 0;
-    for (int h = 0; h < 2; ++h) {
+    for (int h = 0; h < kBlock / kLanes; ++h) {
       const int64_t o = at + h * kLanes;
       __m512 d = _mm512_fmadd_ps(sz, _mm512_loadu_ps(Tz + o), _mm512_loadu_ps(Tn + o));
       d = _mm512_fmadd_ps(sy, _mm512_loadu_ps(Ty + o), d);
@@ -216,7 +219,7 @@ template <int K>
     nn[q] = arg < nt ? static_cast<int32_t>(arg) : 0;  // 0 only for non-finite input
   }
 }
-static_assert(kBlock == 2 * kLanes, "the re-scan reads two vectors");
+static_assert(kBlock % kLanes == 0 && kBlock <= 2 * kLanes, "the re-scan reads whole vectors, 32 bits of hits");
 
 [[gnu::noinline]] void brute_avx512(const Soa& Q, const Soa& T, int64_t t0, int64_t t1, int32_t* nn) {
   for (int64_t tile = t0; tile < t1; ++tile) {

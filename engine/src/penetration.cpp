@@ -426,8 +426,8 @@ namespace {
 // selected over a plain copy (no indirection), then one pass takes every candidate below it
 // and, of those equal to it, the lowest indices.
 template <class T, class At>
-T select_k(std::span<const T> values, int64_t m, At at, int64_t kk, std::vector<int32_t>& idx) {
-  std::vector<T> v(static_cast<size_t>(m));
+T select_k(std::span<const T> values, int64_t m, At at, int64_t kk, std::vector<int32_t>& idx, std::vector<T>& v) {
+  v.resize(static_cast<size_t>(m));
   for (int64_t j = 0; j < m; ++j) v[size_t(j)] = values[size_t(at(j))];
   std::nth_element(v.begin(), v.begin() + (kk - 1), v.end());
   const T kth = v[size_t(kk - 1)];
@@ -445,7 +445,8 @@ T select_k(std::span<const T> values, int64_t m, At at, int64_t kk, std::vector<
 }  // namespace
 
 template <class T>
-T mean_k_smallest(std::span<const T> values, int64_t k, std::vector<int32_t>* selected, T* bound) {
+T mean_k_smallest(std::span<const T> values, int64_t k, std::vector<int32_t>* selected, T* bound,
+                  KSmallestWork<T>* work) {
   UKMD_CHECK(!values.empty(), "[mean_k_smallest] empty input");
   UKMD_CHECK(k >= 1, "[mean_k_smallest] k must be >= 1, got " << k);
   const int64_t n = static_cast<int64_t>(values.size());
@@ -453,9 +454,12 @@ T mean_k_smallest(std::span<const T> values, int64_t k, std::vector<int32_t>* se
   std::vector<int32_t> local;
   std::vector<int32_t>& idx = selected ? *selected : local;
   idx.clear();
+  KSmallestWork<T> local_work;
+  KSmallestWork<T>& wk = work ? *work : local_work;
   const auto key_less = [&](int32_t a, int32_t b) {
     return values[size_t(a)] < values[size_t(b)] || (values[size_t(a)] == values[size_t(b)] && a < b);
   };
+  bool nan = false;
   if (kk == n) {
     idx.resize(size_t(n));
     std::iota(idx.begin(), idx.end(), 0);
@@ -464,19 +468,25 @@ T mean_k_smallest(std::span<const T> values, int64_t k, std::vector<int32_t>* se
     bool done = false;
     if (bound && std::isfinite(*bound)) {
       // At least kk values at or below the bound: the kk smallest are all among them.
-      std::vector<int32_t> cand;
-      for (int64_t i = 0; i < n; ++i)
-        if (values[size_t(i)] <= *bound) cand.push_back(static_cast<int32_t>(i));
-      if (int64_t(cand.size()) >= kk) {
+      std::vector<int32_t>& cand = wk.cand;
+      cand.resize(size_t(n));
+      int64_t m = 0;
+      for (int64_t i = 0; i < n; ++i) {  // branch-free: most values are not below the bound
+        cand[size_t(m)] = static_cast<int32_t>(i);
+        m += values[size_t(i)] <= *bound;
+      }
+      cand.resize(size_t(m));
+      if (m >= kk) {
         kth = select_k(
-            values, int64_t(cand.size()), [&](int64_t j) { return cand[size_t(j)]; }, kk, idx);
+            values, m, [&](int64_t j) { return cand[size_t(j)]; }, kk, idx, wk.v);
         done = true;
       }
     }
     if (!done)
       kth = select_k(
-          values, n, [](int64_t j) { return static_cast<int32_t>(j); }, kk, idx);
+          values, n, [](int64_t j) { return static_cast<int32_t>(j); }, kk, idx, wk.v);
     if (int64_t(idx.size()) != kk) {  // a NaN among the values: select by the keys themselves
+      nan = true;
       idx.resize(size_t(n));
       std::iota(idx.begin(), idx.end(), 0);
       std::nth_element(idx.begin(), idx.begin() + (kk - 1), idx.end(), key_less);
@@ -484,7 +494,19 @@ T mean_k_smallest(std::span<const T> values, int64_t k, std::vector<int32_t>* se
     }
     if (bound) *bound = kth + kth / 2;  // the next call's guess: values move little between calls
   }
-  std::sort(idx.begin(), idx.end(), key_less);  // a fixed summation order
+  // A fixed summation order, (value, index). Without NaNs the order is unique, so sorting the
+  // keys themselves (no indirection) gives the same one.
+  if (nan) {
+    std::sort(idx.begin(), idx.end(), key_less);
+  } else {
+    auto& keyed = wk.keyed;
+    keyed.resize(idx.size());
+    for (size_t j = 0; j < idx.size(); ++j) keyed[j] = {values[size_t(idx[j])], idx[j]};
+    std::sort(keyed.begin(), keyed.end(), [](const auto& a, const auto& b) {
+      return a.first < b.first || (a.first == b.first && a.second < b.second);
+    });
+    for (size_t j = 0; j < idx.size(); ++j) idx[j] = keyed[j].second;
+  }
   T sum = 0;
   for (int32_t i : idx) sum += values[size_t(i)];
   return sum / static_cast<T>(kk);
@@ -510,7 +532,7 @@ void mean_k_smallest_backward(std::span<const int32_t> selected, T g, std::span<
                                  const SweepOptions<T>&, MotionGrad<T>*, PointsT<T>*, T);                              \
   template T swept_contact_detach<T>(const PointsT<T>&, const PointsT<T>&, const BoxMotion<T>&,                        \
                                      const SweepOptions<T>&, MotionGrad<T>*, PointsT<T>*, PointsT<T>*, T);             \
-  template T mean_k_smallest<T>(std::span<const T>, int64_t, std::vector<int32_t>*, T*);                               \
+  template T mean_k_smallest<T>(std::span<const T>, int64_t, std::vector<int32_t>*, T*, KSmallestWork<T>*);            \
   template void mean_k_smallest_backward<T>(std::span<const int32_t>, T, std::span<T>);
 
 UKMD_PENETRATION_INSTANTIATE(float)

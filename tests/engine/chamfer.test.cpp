@@ -214,7 +214,7 @@ TEST_CASE("chamfer backward equals the double reference and central differences"
 
 TEST_CASE("chamfer tile and block edges: counts around 16/32/64, ties across and inside blocks") {
   // The AVX-512 kernel takes queries 16 per vector, up to 4 vectors per tile, and targets in
-  // min-blocks of 32 with a partial last block; these sizes hit every K and block remainder.
+  // min-blocks of 16 with a partial last block; these sizes hit every K and block remainder.
   ukmd::Rng rng(17);
   const std::vector<int64_t> counts = {2, 15, 16, 17, 31, 32, 33, 47, 48, 49, 63, 64, 65, 96, 127, 129};
   for (int64_t nx : counts)
@@ -223,7 +223,7 @@ TEST_CASE("chamfer tile and block edges: counts around 16/32/64, ties across and
       for (const ChamferOptions& o : all_paths()) check_against_oracle(X, Y, o);
     }
   SUBCASE("exact duplicates in different blocks and in the partial last block: smallest index") {
-    const int64_t ny = 100;  // blocks [0, 32), [32, 64), [64, 96) and the partial [96, 100)
+    const int64_t ny = 100;  // blocks [0, 16), ..., [80, 96) and the partial [96, 100)
     Points Y = random_cloud(rng, ny, 0.0f, 1.0f);
     Points X = random_cloud(rng, 70, 5.0f, 0.01f);  // far away: only the planted copies matter
     const Eigen::RowVector3f near(5.0f, 5.0f, 5.0f);

@@ -293,6 +293,7 @@ TEST_CASE("mean of the k smallest: ties toward the lower index, k > n, backward"
 
 TEST_CASE("mean of the k smallest equals a full sort by (value, index), with many ties, and a NaN") {
   ukmd::Rng rng(37);
+  ukmd::KSmallestWork<float> work;  // one scratch across every size: reuse changes nothing
   for (int n : {1, 7, 50, 51, 400}) {
     std::vector<float> v(static_cast<size_t>(n));
     for (float& x : v) x = float(int(rng.uniform(0, 6)));  // few distinct values: ties everywhere
@@ -317,7 +318,7 @@ TEST_CASE("mean of the k smallest equals a full sort by (value, index), with man
         std::vector<int32_t> sb;
         CHECK(ukmd::mean_k_smallest<float>(v, k, &sb, &bound) == sum / float(order.size()));
         CHECK(sb == order);
-        CHECK(ukmd::mean_k_smallest<float>(v, k, &sb, &bound) == sum / float(order.size()));
+        CHECK(ukmd::mean_k_smallest<float>(v, k, &sb, &bound, &work) == sum / float(order.size()));
         CHECK(sb == order);
       }
     }
@@ -325,6 +326,8 @@ TEST_CASE("mean of the k smallest equals a full sort by (value, index), with man
   std::vector<float> w = {2, std::numeric_limits<float>::quiet_NaN(), 1, 3, 0};
   std::vector<int32_t> sel;
   ukmd::mean_k_smallest<float>(w, 2, &sel);
+  CHECK(sel.size() == 2);
+  ukmd::mean_k_smallest<float>(w, 2, &sel, nullptr, &work);
   CHECK(sel.size() == 2);
 }
 

@@ -25,26 +25,26 @@ template <class T>
 V3<T> row(const Pts<T>& P, Eigen::Index i) {
   return {{P(i, 0), P(i, 1), P(i, 2)}};
 }
-template <class T>
-M3<D<T>> lift(const M3<T>& a) {
-  M3<D<T>> r;
+template <class T, int N = kNP>
+M3<Dual<T, N>> lift(const M3<T>& a) {
+  M3<Dual<T, N>> r;
   for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) r(i, j) = D<T>(a(i, j));
+    for (int j = 0; j < 3; ++j) r(i, j) = Dual<T, N>(a(i, j));
   return r;
 }
-template <class T>
-V3<D<T>> lift(const V3<T>& a) {
-  return {{D<T>(a[0]), D<T>(a[1]), D<T>(a[2])}};
+template <class T, int N = kNP>
+V3<Dual<T, N>> lift(const V3<T>& a) {
+  return {{Dual<T, N>(a[0]), Dual<T, N>(a[1]), Dual<T, N>(a[2])}};
 }
-template <class T>
-M3<T> value(const M3<D<T>>& a) {
+template <class T, int N>
+M3<T> value(const M3<Dual<T, N>>& a) {
   M3<T> r;
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) r(i, j) = a(i, j).v;
   return r;
 }
-template <class T>
-V3<T> value(const V3<D<T>>& a) {
+template <class T, int N>
+V3<T> value(const V3<Dual<T, N>>& a) {
   return {{a[0].v, a[1].v, a[2].v}};
 }
 template <class T>
@@ -56,21 +56,23 @@ M3<T> zero_m3() {
 }
 
 // lanes += coef * sum_rs gQ_rs dQ_rs / dparams (+ the same for a vector)
-template <class T>
-void push(Lanes<T>& g, const M3<D<T>>& Q, const M3<T>& gQ, T coef) {
+template <class T, size_t L, int N>
+void push(std::array<T, L>& g, const M3<Dual<T, N>>& Q, const M3<T>& gQ, T coef) {
+  static_assert(L == size_t(N), "one lane per partial");
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) {
       const T s = coef * gQ(r, c);
       if (s == T(0)) continue;
-      for (int k = 0; k < kNP; ++k) g[k] += s * Q(r, c).d[k];
+      for (int k = 0; k < N; ++k) g[k] += s * Q(r, c).d[k];
     }
 }
-template <class T>
-void push(Lanes<T>& g, const V3<D<T>>& o, const V3<T>& go, T coef) {
+template <class T, size_t L, int N>
+void push(std::array<T, L>& g, const V3<Dual<T, N>>& o, const V3<T>& go, T coef) {
+  static_assert(L == size_t(N), "one lane per partial");
   for (int r = 0; r < 3; ++r) {
     const T s = coef * go[r];
     if (s == T(0)) continue;
-    for (int k = 0; k < kNP; ++k) g[k] += s * o[r].d[k];
+    for (int k = 0; k < N; ++k) g[k] += s * o[r].d[k];
   }
 }
 template <class T>
@@ -410,28 +412,53 @@ D<T> center_detach_term(const SourceData<T>& s, const PairDuals<T>& x, const Mot
   return o2 * (T(W.center_detach) * (T(1) / T(W.path_samples)));
 }
 
+// The path terms read only the axis a, the pivot c and the value q: lanes 0..6 of the 26, so
+// they carry 7 partials, not 26 (the others are exactly 0 there), and add them into lanes 0..6.
+inline constexpr int kPathParams = kSourceParams + 1;
+static_assert(pidx::kAxis == 0 && pidx::kPivot == 3 && pidx::kValue == 0, "path lanes: a, c, then q");
+template <class T>
+using PD = Dual<T, kPathParams>;
+
+template <class T>
+struct PathDuals {
+  V3<PD<T>> a, c;
+  PD<T> q;
+};
+
+template <class T>
+PathDuals<T> seed_path_duals(const T* sp, const T* pp) {
+  PathDuals<T> x;
+  for (int i = 0; i < 3; ++i) {
+    x.a[i] = PD<T>::seed(sp[pidx::kAxis + i], pidx::kAxis + i);
+    x.c[i] = PD<T>::seed(sp[pidx::kPivot + i], pidx::kPivot + i);
+  }
+  x.q = PD<T>::seed(pp[pidx::kValue], kSourceParams + pidx::kValue);
+  return x;
+}
+
 // The moving box at path sample f: local coordinates u_x = Q x - o, and (hinge) the rotation.
 template <class T>
 struct PathBox {
-  M3<D<T>> Q, Ri;
-  V3<D<T>> o;
+  M3<PD<T>> Q, Ri;
+  V3<PD<T>> o;
   M3<T> Qv;  // values of Q and o
   V3<T> ov;
 };
 
 // RmT: the moving box's R^T, the same at every sample.
 template <class T>
-PathBox<T> path_box(const SourceData<T>& s, const M3<T>& RmT, bool hinge, const V3<D<T>>& u, const PairDuals<T>& x,
+PathBox<T> path_box(const SourceData<T>& s, const M3<T>& RmT, bool hinge, const V3<PD<T>>& u, const PathDuals<T>& x,
                     T f) {
+  constexpr int N = kPathParams;
   PathBox<T> b;
   if (hinge) {
     b.Ri = rodrigues(u, x.q * f);
-    b.Q = matmul(lift(RmT), transpose(b.Ri));
-    const V3<D<T>> ci = add(matvec(b.Ri, sub(lift(s.mbox.c), x.c)), x.c);
+    b.Q = matmul(lift<T, N>(RmT), transpose(b.Ri));
+    const V3<PD<T>> ci = add(matvec(b.Ri, sub(lift<T, N>(s.mbox.c), x.c)), x.c);
     b.o = matvec(b.Q, ci);
   } else {
-    b.Q = lift(RmT);
-    b.o = matvec(b.Q, add(lift(s.mbox.c), scale(u, x.q * f)));
+    b.Q = lift<T, N>(RmT);
+    b.o = matvec(b.Q, add(lift<T, N>(s.mbox.c), scale(u, x.q * f)));
   }
   b.Qv = value(b.Q);
   b.ov = value(b.o);
@@ -441,10 +468,9 @@ PathBox<T> path_box(const SourceData<T>& s, const M3<T>& RmT, bool hinge, const 
 // Sums over the path samples of the collision and detachment terms, with their lanes.
 template <class T>
 struct PathSum {
+  using PL = std::array<T, kPathParams>;
   T col = 0, det = 0;
-  Lanes<T> col_l{}, det_l{};
-  std::vector<T> cand;       // per moving contact / base point: its distance term
-  std::vector<int32_t> sel;  // the k smallest of cand (engine mean_k_smallest)
+  PL col_l{}, det_l{};
 };
 
 // Collision at one sample: the squared penetrations of the base points into the moving box.
@@ -456,30 +482,31 @@ void collision_step(const SourceData<T>& s, const MotionWeights& W, const PathBo
   if (grad) push(p.col_l, b.Q, gQ, T(1)), push(p.col_l, b.o, go, T(1));
 }
 
-// The distance of each moved contact m' to its nearest base contact (index into arg).
+// The distance of each moved contact w.mp[m] to its nearest base contact (index into w.carg).
 template <class T>
-void contact_distances(const SourceData<T>& s, PairWork<T>& w, const std::vector<V3<T>>& mp, std::vector<int>& arg,
-                       std::vector<T>& cand) {
+void contact_distances(const SourceData<T>& s, PairWork<T>& w) {
+  const std::vector<V3<T>>& mp = w.mp;
+  w.cand.resize(mp.size());
+  w.carg.resize(mp.size());
   if constexpr (std::is_same_v<T, float>) {  // SIMD nearest contact
     w.soa_cm.resize(s.cm.rows());
     for (Eigen::Index m = 0; m < s.cm.rows(); ++m)
       w.soa_cm.set(m, mp[m][0] - s.cb_ref[0], mp[m][1] - s.cb_ref[1], mp[m][2] - s.cb_ref[2]);
-    w.cnn.resize(mp.size());
-    ukmd::nearest(w.soa_cm, s.soa_cb, w.cnn.data());
+    ukmd::nearest(w.soa_cm, s.soa_cb, w.carg.data());
     for (Eigen::Index m = 0; m < s.cm.rows(); ++m) {
-      arg[m] = w.cnn[m];
-      const V3<T> d = sub(mp[m], row(s.cb, arg[m]));
-      cand.push_back(std::sqrt(dot(d, d)));
+      const V3<T> d = sub(mp[m], row(s.cb, w.carg[m]));
+      w.cand[m] = std::sqrt(dot(d, d));
     }
   } else {
     for (Eigen::Index m = 0; m < s.cm.rows(); ++m) {
       T best = std::numeric_limits<T>::infinity();
+      w.carg[m] = 0;
       for (Eigen::Index b = 0; b < s.cb.rows(); ++b) {
         const T dx = mp[m][0] - s.cb(b, 0), dy = mp[m][1] - s.cb(b, 1), dz = mp[m][2] - s.cb(b, 2);
         const T d = dx * dx + dy * dy + dz * dz;
-        if (d < best) best = d, arg[m] = static_cast<int>(b);
+        if (d < best) best = d, w.carg[m] = static_cast<int32_t>(b);
       }
-      cand.push_back(std::sqrt(best));
+      w.cand[m] = std::sqrt(best);
     }
   }
 }
@@ -488,15 +515,13 @@ void contact_distances(const SourceData<T>& s, PairWork<T>& w, const std::vector
 // m' = Ri (m - c) + c over the moving contacts.
 template <class T>
 void hinge_detach_step(const SourceData<T>& s, const MotionWeights& W, PairWork<T>& w, const PathBox<T>& b,
-                       const V3<D<T>>& c, int i, bool grad, PathSum<T>& p) {
+                       const V3<PD<T>>& c, int i, bool grad, PathSum<T>& p) {
   const M3<T> Rv = value(b.Ri);
   const V3<T> cv = value(c);
-  p.cand.clear();
-  std::vector<V3<T>> mp(static_cast<size_t>(s.cm.rows()));
-  std::vector<int> arg(mp.size());
-  for (Eigen::Index m = 0; m < s.cm.rows(); ++m) mp[m] = add(matvec(Rv, sub(row(s.cm, m), cv)), cv);
-  contact_distances(s, w, mp, arg, p.cand);
-  const T sum = mean_k_smallest<T>(p.cand, W.contact_k, &p.sel, &w.det_bound[size_t(i - 1)]) * T(p.sel.size());
+  w.mp.resize(static_cast<size_t>(s.cm.rows()));
+  for (Eigen::Index m = 0; m < s.cm.rows(); ++m) w.mp[m] = add(matvec(Rv, sub(row(s.cm, m), cv)), cv);
+  contact_distances(s, w);
+  const T sum = mean_k_smallest<T>(w.cand, W.contact_k, &w.sel, &w.det_bound[size_t(i - 1)], &w.ksel) * T(w.sel.size());
   const T val = sum - T(W.contact_r * W.contact_k);
   if (!(val > 0)) return;
   p.det += val;
@@ -504,10 +529,10 @@ void hinge_detach_step(const SourceData<T>& s, const MotionWeights& W, PairWork<
   // d|m' - b|/dm' = (m' - b)/|m' - b|; m' = Ri m + (c - Ri c)
   M3<T> gR = zero_m3<T>();
   V3<T> gt{{0, 0, 0}};
-  for (const int32_t m : p.sel) {
-    const T dist = p.cand[size_t(m)];
+  for (const int32_t m : w.sel) {
+    const T dist = w.cand[size_t(m)];
     if (!(dist > 0)) continue;
-    const V3<T> gm = scale(sub(mp[m], row(s.cb, arg[m])), T(1) / dist);
+    const V3<T> gm = scale(sub(w.mp[m], row(s.cb, w.carg[m])), T(1) / dist);
     const V3<T> rel = row(s.cm, m);
     for (int r = 0; r < 3; ++r)
       for (int cc = 0; cc < 3; ++cc) gR(r, cc) += gm[r] * rel[cc];
@@ -516,7 +541,7 @@ void hinge_detach_step(const SourceData<T>& s, const MotionWeights& W, PairWork<
   // m' = Ri (m - c) + c: dm'/dRi via gR, dm'/dc = I - Ri
   push(p.det_l, b.Ri, gR, T(1));
   push(p.det_l, c, gt, T(1));
-  V3<D<T>> Rc = matvec(b.Ri, c);
+  V3<PD<T>> Rc = matvec(b.Ri, c);
   push(p.det_l, Rc, gt, T(-1));
 }
 
@@ -525,15 +550,15 @@ void hinge_detach_step(const SourceData<T>& s, const MotionWeights& W, PairWork<
 template <class T>
 void slider_detach_step(const SourceData<T>& s, const MotionWeights& W, PairWork<T>& w, const PathBox<T>& b, int i,
                         bool grad, PathSum<T>& p) {
-  p.cand.clear();
+  w.cand.resize(size_t(s.bs.rows()));
   for (Eigen::Index x = 0; x < s.bs.rows(); ++x)
-    p.cand.push_back(outside_sq(sub(matvec(b.Qv, row(s.bs, x)), b.ov), s.mbox.z));
-  const T mean = mean_k_smallest<T>(p.cand, W.box_detach_k, &p.sel, &w.det_bound[size_t(i - 1)]);
-  const int k = static_cast<int>(p.sel.size());
+    w.cand[size_t(x)] = outside_sq(sub(matvec(b.Qv, row(s.bs, x)), b.ov), s.mbox.z);
+  const T mean = mean_k_smallest<T>(w.cand, W.box_detach_k, &w.sel, &w.det_bound[size_t(i - 1)], &w.ksel);
+  const int k = static_cast<int>(w.sel.size());
   M3<T> gQ = zero_m3<T>();
   V3<T> go{{0, 0, 0}};
-  for (const int32_t x : p.sel) {
-    if (!grad || p.cand[size_t(x)] == T(0)) continue;
+  for (const int32_t x : w.sel) {
+    if (!grad || w.cand[size_t(x)] == T(0)) continue;
     const V3<T> xv = row(s.bs, x);
     const V3<T> ux = sub(matvec(b.Qv, xv), b.ov);
     for (int ax = 0; ax < 3; ++ax) {
@@ -552,15 +577,16 @@ void slider_detach_step(const SourceData<T>& s, const MotionWeights& W, PairWork
 // box and contacts; world frame, no alignment or deformation. Collision relative to the rest
 // pose, detachment as is.
 template <class T>
-void path_terms(const SourceData<T>& s, const MotionConfig& cfg, PairWork<T>& w, const PairDuals<T>& x,
+void path_terms(const SourceData<T>& s, const MotionConfig& cfg, PairWork<T>& w, const T* sp, const T* pp,
                 LossSum<T>& acc) {
   const bool hinge = cfg.type == MotionType::kRotation;
   const bool want_col = cfg.terms.collision && s.has_base;
   const bool want_det = cfg.terms.detach && s.has_base && (!hinge || s.cm.rows() > 0);
   if (!want_col && !want_det) return;
   const MotionWeights& W = cfg.w;
+  const PathDuals<T> x = seed_path_duals(sp, pp);
   const T inv_n = T(1) / T(W.path_samples);
-  const V3<D<T>> u = scale(x.a, D<T>(T(1)) / sqrt(dot(x.a, x.a)));
+  const V3<PD<T>> u = scale(x.a, PD<T>(T(1)) / sqrt(dot(x.a, x.a)));
   const int nsteps = W.path_samples - 1;
   const M3<T> RmT = transpose(s.mbox.R);
   PathSum<T> p;
@@ -579,7 +605,7 @@ void path_terms(const SourceData<T>& s, const MotionConfig& cfg, PairWork<T>& w,
       acc.terms.collision = double(T(W.collision) * (cval - s.col0));
       acc.total += T(W.collision) * (cval - s.col0);
       if (acc.grad)
-        for (int k = 0; k < kNP; ++k) acc.lanes[k] += T(W.collision) * cs * p.col_l[k];
+        for (int k = 0; k < kPathParams; ++k) acc.lanes[k] += T(W.collision) * cs * p.col_l[k];
     }
   }
   if (want_det) {
@@ -587,7 +613,7 @@ void path_terms(const SourceData<T>& s, const MotionConfig& cfg, PairWork<T>& w,
     acc.terms.detach = double(p.det * ds);
     acc.total += p.det * ds;
     if (acc.grad)
-      for (int k = 0; k < kNP; ++k) acc.lanes[k] += ds * p.det_l[k];
+      for (int k = 0; k < kPathParams; ++k) acc.lanes[k] += ds * p.det_l[k];
   }
 }
 
@@ -606,7 +632,7 @@ T finish(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig& cfg
   if (cfg.terms.deform) acc.take(deform_term(pp, W), acc.terms.deform);
   if (cfg.type == MotionType::kRotation && cfg.terms.center_detach)
     acc.take(center_detach_term(s, x, W), acc.terms.center_detach);
-  path_terms(s, cfg, w, x, acc);
+  path_terms(s, cfg, w, sp, pp, acc);
   if (g_src)
     for (int k = 0; k < kSourceParams; ++k) g_src[k] += weight * acc.lanes[k];
   if (g_pair)

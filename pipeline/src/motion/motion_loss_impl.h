@@ -65,8 +65,13 @@ struct PairWork {
   NearestCloud soa_m4, soa_b4;
   // nearest neighbours: [0] moving fwd (M4 -> M_t), [1] moving bwd, [2] base fwd, [3] base bwd
   std::vector<int32_t> nn[4];
-  NearestCloud soa_cm;  // moved contacts (detachment), float only
-  std::vector<int32_t> cnn;
+  // detachment scratch, reused at every path sample: moved contacts (hinge), their nearest
+  // base contacts, the per-point distance terms and the k smallest of them
+  std::vector<V3<T>> mp;
+  NearestCloud soa_cm;  // float only
+  std::vector<int32_t> carg, sel;
+  std::vector<T> cand;
+  KSmallestWork<T> ksel;
   // per path sample: mean_k_smallest's bound for the detachment term, kept from the last
   // evaluation (speed only: the selection does not depend on it)
   std::vector<T> det_bound;

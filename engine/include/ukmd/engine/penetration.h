@@ -18,6 +18,7 @@
 #include <cmath>
 #include <cstdint>
 #include <span>
+#include <utility>
 #include <vector>
 
 #include "ukmd/engine/chamfer.h"  // PointsT
@@ -151,8 +152,16 @@ void swept_collision_batch(const Points& X, std::span<const int64_t> off, std::s
 // last call on values that change little between calls (an optimiser's steps). When at least
 // k' values are at or below it, only those are selected among; the result is the same with or
 // without a bound, only found faster. On return it holds 1.5 x the k'-th smallest value.
+// work (optional): scratch kept by a caller that calls often (no allocation per call).
 template <class T>
-T mean_k_smallest(std::span<const T> values, int64_t k, std::vector<int32_t>* selected = nullptr, T* bound = nullptr);
+struct KSmallestWork {
+  std::vector<int32_t> cand;
+  std::vector<T> v;
+  std::vector<std::pair<T, int32_t>> keyed;
+};
+template <class T>
+T mean_k_smallest(std::span<const T> values, int64_t k, std::vector<int32_t>* selected = nullptr, T* bound = nullptr,
+                  KSmallestWork<T>* work = nullptr);
 // dvalues (#n) += g / k' at each selected index.
 template <class T>
 void mean_k_smallest_backward(std::span<const int32_t> selected, T g, std::span<T> dvalues);
