@@ -336,11 +336,11 @@ struct LossSum {
   }
 };
 
-// The parameters the penalties and path terms differentiate, as duals: source axis a and
-// pivot c, the pair's local translation l and motion value q.
+// The parameters the penalties differentiate, as duals: the source's pivot c, the pair's
+// local translation l and motion value q (the path terms seed their own, PathDuals).
 template <class T>
 struct PairDuals {
-  V3<D<T>> a, c, l;
+  V3<D<T>> c, l;
   D<T> q;
 };
 
@@ -349,7 +349,6 @@ PairDuals<T> seed_duals(const T* sp, const T* pp) {
   using S = D<T>;
   PairDuals<T> x;
   for (int i = 0; i < 3; ++i) {
-    x.a[i] = S::seed(sp[pidx::kAxis + i], pidx::kAxis + i);
     x.c[i] = S::seed(sp[pidx::kPivot + i], pidx::kPivot + i);
     x.l[i] = S::seed(pp[pidx::kLocal + i], kSourceParams + pidx::kLocal + i);
   }
