@@ -391,9 +391,34 @@ void prepare_group_data(std::span<const MotionJoint> joints, std::span<const Mot
   }
 }
 
+// The best `keep` runs (0: all) of each group by their last loss (stable: ties keep the
+// earlier run); the others are marked pruned. Returns the kept runs per group, in run order.
+std::vector<std::vector<int>> keep_best(std::vector<Run>& runs, const std::vector<std::vector<int>>& group_runs,
+                                        int keep) {
+  std::vector<std::vector<int>> kept;
+  for (const std::vector<int>& gr : group_runs) {
+    std::vector<int> order = gr;
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return runs[a].loss < runs[b].loss; });
+    const int n = keep > 0 ? std::min<int>(keep, int(order.size())) : int(order.size());
+    for (int j = n; j < int(order.size()); ++j) runs[order[j]].pruned = true;
+    order.resize(size_t(n));
+    std::sort(order.begin(), order.end());
+    kept.push_back(std::move(order));
+  }
+  return kept;
+}
+
+std::vector<int> flatten(const std::vector<std::vector<int>>& groups) {
+  std::vector<int> all;
+  for (const auto& g : groups) all.insert(all.end(), g.begin(), g.end());
+  std::sort(all.begin(), all.end());
+  return all;
+}
+
 // §4.8 schedule over all runs (group-major, then option, then init). Fast profile: a coarse
-// phase, then the best keep_inits runs of each group by coarse E_g go on, on the coarse
-// subsets until their last full_epochs (0: none), and at full resolution for those.
+// phase (after prune_epochs only the best prune_keep runs of each group go on), then the
+// best keep_inits runs of each group by coarse E_g go on, on the coarse subsets until their
+// last full_epochs (0: none), and at full resolution for those.
 void run_schedule(std::vector<Run>& runs, const std::vector<std::vector<int>>& group_runs, const GroupData& d,
                   const MotionConfig& cfg) {
   auto launch = [&](const std::vector<int>& which, bool coarse, int epochs, bool converge) {
@@ -408,18 +433,17 @@ void run_schedule(std::vector<Run>& runs, const std::vector<std::vector<int>>& g
     launch(all, false, cfg.epochs, cfg.converge_window > 0);
     return;
   }
-  launch(all, true, std::min(cfg.coarse_epochs, cfg.epochs), false);
-  std::vector<int> kept;
-  for (const std::vector<int>& gr : group_runs) {
-    std::vector<int> order = gr;
-    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return runs[a].loss < runs[b].loss; });
-    const int keep = cfg.keep_inits > 0 ? std::min<int>(cfg.keep_inits, int(order.size())) : int(order.size());
-    for (int j = 0; j < int(order.size()); ++j)
-      if (j < keep) kept.push_back(order[j]);
-      else runs[order[j]].pruned = true;
+  const int coarse = std::min(cfg.coarse_epochs, cfg.epochs);
+  std::vector<std::vector<int>> alive = group_runs;
+  if (cfg.prune_epochs > 0 && cfg.prune_epochs < coarse) {
+    launch(all, true, cfg.prune_epochs, false);
+    alive = keep_best(runs, group_runs, cfg.prune_keep);
+    launch(flatten(alive), true, coarse - cfg.prune_epochs, false);
+  } else {
+    launch(all, true, coarse, false);
   }
-  std::sort(kept.begin(), kept.end());
-  const int rest = cfg.epochs - std::min(cfg.coarse_epochs, cfg.epochs);
+  const std::vector<int> kept = flatten(keep_best(runs, alive, cfg.keep_inits));
+  const int rest = cfg.epochs - coarse;
   const int full = cfg.full_epochs > 0 ? std::min(cfg.full_epochs, rest) : rest;
   launch(kept, true, rest - full, cfg.coarse_stop);  // the same coarse losses: the window goes on
   for (int i : kept) restart_stops(runs[i]);         // convergence is judged at full resolution

@@ -143,6 +143,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("motion.validation_pair_stop", c.motion_validation_pair_stop, Resume::kFixed);
   v("motion.validation_full_epochs", c.motion_validation_full_epochs, Resume::kFixed);
   v("motion.full_epochs", c.motion_full_epochs, Resume::kFixed);
+  v("motion.prune_epochs", c.motion_prune_epochs, Resume::kFixed);
   v("motion.coarse_stop", c.motion_coarse_stop, Resume::kFixed);
   ResolveConfig& r = c.resolve;
   v("resolve.iteration_choice", r.iteration_choice, Resume::kMayChange);
@@ -265,6 +266,7 @@ MotionConfig RunConfig::motion(MotionType type) const {
   m.validation_pair_stop = motion_validation_pair_stop;
   if (motion_validation_full_epochs >= 0) m.validation_full_epochs = motion_validation_full_epochs;
   if (motion_full_epochs >= 0) m.full_epochs = motion_full_epochs;
+  if (motion_prune_epochs >= 0) m.prune_epochs = motion_prune_epochs;
   m.coarse_stop = motion_coarse_stop;
   if (motion_epochs > 0) {
     m.epochs = m.validation_epochs = motion_epochs;
@@ -303,8 +305,11 @@ double motion_fit_work(const MotionConfig& m, double points) {
     const int coarse = std::min(m.coarse_epochs, m.epochs), rest = m.epochs - coarse;
     const int kept = m.keep_inits > 0 ? std::min(m.keep_inits, inits) : inits;
     const int full = m.full_epochs > 0 ? std::min(m.full_epochs, rest) : rest;
-    return inits * double(coarse) * m.coarse_points * m.coarse_points +
-           kept * phases_work(m, coarse, rest - full, full, points);
+    const bool prune = m.prune_epochs > 0 && m.prune_epochs < coarse;
+    const int alive = prune && m.prune_keep > 0 ? std::min(m.prune_keep, inits) : inits;
+    const double coarse_runs =
+        prune ? inits * double(m.prune_epochs) + alive * double(coarse - m.prune_epochs) : inits * double(coarse);
+    return coarse_runs * m.coarse_points * m.coarse_points + kept * phases_work(m, coarse, rest - full, full, points);
   }
   return inits * expected_epochs(m.min_epochs, m.epochs, m.converge_window > 0) * points * points;
 }

@@ -211,6 +211,35 @@ TEST_CASE("motion fit: hinge axes held at the moving part's box axes") {
   CHECK(test::line_distance(f.pivot, c.syn.pivot, c.syn.axis) / c.syn.diag < 0.05f);
 }
 
+// prune_epochs (off by default): after 100 coarse epochs only the best 9 of the 30 hinge runs
+// go on; the coarse pair-epochs are exactly those of that schedule (no coarse continuation
+// here: epochs = coarse_epochs + full_epochs), and the fit is the one of the whole coarse
+// phase.
+TEST_CASE("motion fit: hinge, pruning after prune_epochs keeps the whole coarse phase's answer") {
+  const Case c = make_case(true, 384);
+  MotionConfig whole = MotionConfig::make(MotionType::kRotation, MotionProfile::Fast);
+  REQUIRE(whole.prune_epochs == 0);
+  whole.epochs = whole.coarse_epochs + whole.full_epochs;
+  MotionConfig cfg = whole;
+  cfg.prune_epochs = 100, cfg.prune_keep = 9;
+  REQUIRE(cfg.prune_epochs < cfg.coarse_epochs);
+  MotionStats ps, ws;
+  const MotionFit p = fit_motion(c.syn.joints, c.groups, cfg, &ps)[0];
+  const MotionFit w = fit_motion(c.syn.joints, c.groups, whole, &ws)[0];
+  report("hinge, pruned at prune_epochs", p, c.syn);
+  report("hinge, whole coarse phase", w, c.syn);
+  const int64_t k = int64_t(c.groups[0].targets.size()), runs = int64_t(p.run_loss.size());
+  REQUIRE(runs == 30);
+  CHECK(ps.coarse_pair_epochs ==
+        (runs * cfg.prune_epochs + int64_t(cfg.prune_keep) * (cfg.coarse_epochs - cfg.prune_epochs)) * k);
+  CHECK(ws.coarse_pair_epochs == runs * cfg.coarse_epochs * k);
+  CHECK(std::count(p.run_pruned.begin(), p.run_pruned.end(), char(0)) == cfg.keep_inits);
+  CHECK(p.init == w.init);
+  CHECK(p.prealign_option == w.prealign_option);
+  CHECK(test::axis_error_deg(p.axis, w.axis) < 0.5f);
+  CHECK(p.group_loss == doctest::Approx(w.group_loss).epsilon(0.01));
+}
+
 // The paper profile's full schedule (30 runs x 800 epochs) against fast (coarse phase on 256
 // points, best 3 inits kept, early stop): same snapped axis, pivot and loss.
 TEST_CASE("motion fit: hinge, fast profile reaches the paper profile's answer") {

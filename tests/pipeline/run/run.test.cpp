@@ -370,11 +370,11 @@ TEST_CASE("run_step_work: stage weights follow the measured stage times") {
   CHECK(wf[1].encoder == 0);  // it 0 trains no encoder (G11)
   CHECK(wf[3].encoder > 0);
   // fast (coarse phases with stops, the last 200 epochs at full resolution, cached
-  // pre-alignments): grouping 3.5 s, it0 rotation 46.6 s, it0 translation 23.7 s, it1
-  // rotation 45.3 s
-  CHECK(within2(ratio(wf[1], wf[0]), 46.6 / 3.5));
-  CHECK(within2(ratio(wf[2], wf[1]), 23.7 / 46.6));
-  CHECK(within2(ratio(wf[3], wf[1]), 45.3 / 46.6));
+  // pre-alignments, 7-partial path terms): grouping 3.1 s, it0 rotation 38.6 s, it0
+  // translation 16.0 s, it1 rotation 37.4 s
+  CHECK(within2(ratio(wf[1], wf[0]), 38.6 / 3.1));
+  CHECK(within2(ratio(wf[2], wf[1]), 16.0 / 38.6));
+  CHECK(within2(ratio(wf[3], wf[1]), 37.4 / 38.6));
   // paper: grouping 918 s, it0 rotation 1461 s, it0 translation 561 s, it1 rotation 1603 s
   // and translation 706 s (each with its encoder training, about 145 s)
   const RunConfig paper = RunConfig::make("paper");

@@ -131,7 +131,14 @@ struct MotionConfig {
   // ---- fast profile only (ignored by paper) ----
   int coarse_points = 0;  // > 0: the first coarse_epochs use this many points per cloud
   int coarse_epochs = 0;
-  int keep_inits = 0;       // > 0: after the coarse phase keep the best few runs per group
+  int keep_inits = 0;  // > 0: after the coarse phase keep the best few runs per group
+  // > 0 (with coarse_epochs > prune_epochs): after this many coarse epochs only the best
+  // prune_keep runs per group go on through the rest of the coarse phase. Why: the coarse
+  // phase over all 30 hinge initialisations is the largest part of a hinge stage. Off in both
+  // profiles: at 100 / 9 every part keeps its type on the shared categories, but Faucet's and
+  // Stapler's axis and pivot errors move by more than the speed work allows (bench/RESULTS.md
+  // "Pruning the hinge initialisations after 100 coarse epochs").
+  int prune_epochs = 0, prune_keep = 9;
   int converge_window = 0;  // > 0: stop when the loss improved < converge_tol (relative)
   double converge_tol = 0;  //      over the last converge_window epochs
   int min_epochs = 0;       // never stop before this many epochs

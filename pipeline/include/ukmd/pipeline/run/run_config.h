@@ -65,6 +65,7 @@ struct RunConfig {
   bool motion_validation_pair_stop = true;
   int motion_validation_full_epochs = -1;  // MotionConfig::validation_full_epochs (-1: the profile's)
   int motion_full_epochs = -1;             // MotionConfig::full_epochs (-1: the profile's)
+  int motion_prune_epochs = -1;            // MotionConfig::prune_epochs (-1: the profile's; 0: off)
   bool motion_coarse_stop = true;          // MotionConfig::coarse_stop; only where runs stop (fast)
   ResolveConfig resolve;
   SplitConfig split;
