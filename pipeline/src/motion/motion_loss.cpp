@@ -344,16 +344,17 @@ struct PairDuals {
   D<T> q;
 };
 
+// Three consecutive parameters p[at..at+2] as duals seeded in lanes lane..lane+2.
+template <int N, class T>
+V3<Dual<T, N>> seed3(const T* p, int at, int lane) {
+  return {
+      {Dual<T, N>::seed(p[at], lane), Dual<T, N>::seed(p[at + 1], lane + 1), Dual<T, N>::seed(p[at + 2], lane + 2)}};
+}
+
 template <class T>
 PairDuals<T> seed_duals(const T* sp, const T* pp) {
-  using S = D<T>;
-  PairDuals<T> x;
-  for (int i = 0; i < 3; ++i) {
-    x.c[i] = S::seed(sp[pidx::kPivot + i], pidx::kPivot + i);
-    x.l[i] = S::seed(pp[pidx::kLocal + i], kSourceParams + pidx::kLocal + i);
-  }
-  x.q = S::seed(pp[pidx::kValue], kSourceParams + pidx::kValue);
-  return x;
+  return {seed3<kNP>(sp, pidx::kPivot, pidx::kPivot), seed3<kNP>(pp, pidx::kLocal, kSourceParams + pidx::kLocal),
+          D<T>::seed(pp[pidx::kValue], kSourceParams + pidx::kValue)};
 }
 
 // Reconstruction: CD(M4, M_t)/sigma_m (+ the same for the bases), chained through the affine
@@ -426,13 +427,8 @@ struct PathDuals {
 
 template <class T>
 PathDuals<T> seed_path_duals(const T* sp, const T* pp) {
-  PathDuals<T> x;
-  for (int i = 0; i < 3; ++i) {
-    x.a[i] = PD<T>::seed(sp[pidx::kAxis + i], pidx::kAxis + i);
-    x.c[i] = PD<T>::seed(sp[pidx::kPivot + i], pidx::kPivot + i);
-  }
-  x.q = PD<T>::seed(pp[pidx::kValue], kSourceParams + pidx::kValue);
-  return x;
+  return {seed3<kPathParams>(sp, pidx::kAxis, pidx::kAxis), seed3<kPathParams>(sp, pidx::kPivot, pidx::kPivot),
+          PD<T>::seed(pp[pidx::kValue], kSourceParams + pidx::kValue)};
 }
 
 // The moving box at path sample f: local coordinates u_x = Q x - o, and (hinge) the rotation.
