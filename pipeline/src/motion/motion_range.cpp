@@ -39,4 +39,18 @@ MotionRange motion_range(MotionType type, std::span<const float> values, std::sp
   return r;
 }
 
+bool box_turns(std::span<const float> values, std::span<const float> errors, double valid_error, double tolerance) {
+  UKMD_CHECK_EQ(values.size(), errors.size(), "[pipeline] box_turns: one error per value");
+  if (!(tolerance > 0)) return false;
+  constexpr double kPi = std::numbers::pi;
+  int turning = 0, quarter_or_half = 0;
+  for (size_t i = 0; i < values.size(); ++i) {
+    const double q = std::abs(double(values[i]));
+    if (!(errors[i] < valid_error) || q < tolerance) continue;
+    ++turning;
+    quarter_or_half += std::abs(q - kPi / 2) < tolerance || std::abs(q - kPi) < tolerance;
+  }
+  return quarter_or_half >= 2 && 2 * quarter_or_half >= turning;
+}
+
 }  // namespace ukmd::pipeline

@@ -38,30 +38,37 @@ double best_quarter(const TypeAnnotation& a, const SmallMotionPrior& prior) {
 JointTrust joint_trust(std::span<const TypeAnnotation> rotation_iterations,
                        std::span<const TypeAnnotation> translation_iterations, const JointDecision& d,
                        bool symmetry_axis, const SmallMotionPrior& rotation_prior,
-                       const SmallMotionPrior& translation_prior, double fit_scale) {
+                       const SmallMotionPrior& translation_prior, const ResolveConfig& cfg) {
   JointTrust t;
   const bool rot = d.type == MotionType::kRotation;
   const auto iters = rot ? rotation_iterations : translation_iterations;
   const TypeAnnotation& c = d.chosen();
   int agree = 0;
-  for (const TypeAnnotation& a : iters) agree += axis_error_deg(a.axis.cast<double>(), c.axis.cast<double>()) <= 10.0;
+  for (const TypeAnnotation& a : iters)
+    agree += axis_error_deg(a.axis.cast<double>(), c.axis.cast<double>()) <= 10.0 &&
+             !(rot && box_turns(a.values, a.errors, cfg.range.valid_error, cfg.box_turn_tolerance));
   t.agreement = symmetry_axis ? 1.0 : iters.empty() ? 0.0 : double(agree) / double(iters.size());
   const double qr = std::max(best_quarter(*d.rotation, rotation_prior), 0.1);
   const double qt = std::max(best_quarter(*d.translation, translation_prior), 0.1);
   t.margin = std::min(1.0, std::abs(std::log(qr / qt)) / std::log(2.0));
-  t.fit = std::exp(-(rot ? qr : qt) / fit_scale);
+  t.fit = std::exp(-(rot ? qr : qt) / cfg.trust_fit_scale);
   t.value = t.agreement * (0.5 + 0.5 * t.margin) * t.fit;
   return t;
 }
 
-const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_iteration, int first, IterationChoice how) {
+const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_iteration, int first, IterationChoice how,
+                                       const std::vector<bool>& passed_over) {
   if (per_iteration.empty()) throw std::logic_error("[pipeline] choose_iteration: no annotation");
   if (first >= int(per_iteration.size())) first = 0;
-  size_t best = size_t(first);
-  double best_score = iteration_score(per_iteration[best], how);
-  for (size_t i = size_t(first) + 1; i < per_iteration.size(); ++i) {
+  auto over = [&](size_t i) { return i < passed_over.size() && passed_over[i]; };
+  bool all_over = true;
+  for (size_t i = size_t(first); i < per_iteration.size(); ++i) all_over = all_over && over(i);
+  size_t best = per_iteration.size();
+  double best_score = 0;
+  for (size_t i = size_t(first); i < per_iteration.size(); ++i) {
+    if (over(i) && !all_over) continue;
     const double sc = iteration_score(per_iteration[i], how);
-    if (sc < best_score) best = i, best_score = sc;
+    if (best == per_iteration.size() || sc < best_score) best = i, best_score = sc;
   }
   return per_iteration[best];
 }
@@ -100,6 +107,20 @@ JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& 
   }
   d.type = rot ? MotionType::kRotation : MotionType::kTranslation;
   d.confidence = std::max(cr, ct);
+  return d;
+}
+
+JointDecision choose_joint(std::span<const TypeAnnotation> rotation_iterations,
+                           std::span<const TypeAnnotation> translation_iterations, const ResolveConfig& cfg,
+                           const SmallMotionPrior& rotation_prior, const SmallMotionPrior& translation_prior) {
+  const int first = cfg.first_iteration;
+  const TypeAnnotation& r = choose_iteration(rotation_iterations, first, cfg.iteration_choice);
+  const TypeAnnotation& t = choose_iteration(translation_iterations, first, cfg.iteration_choice);
+  JointDecision d = choose_type(r, t, cfg, rotation_prior, translation_prior);
+  std::vector<bool> turns;
+  for (const TypeAnnotation& a : rotation_iterations)
+    turns.push_back(box_turns(a.values, a.errors, cfg.range.valid_error, cfg.box_turn_tolerance));
+  d.rotation = &choose_iteration(rotation_iterations, first, cfg.iteration_choice, turns);
   return d;
 }
 

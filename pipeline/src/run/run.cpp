@@ -590,9 +590,9 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
     rot.push_back(x.ms.ann[0][size_t(it)][size_t(jg)]);
     tra.push_back(x.ms.ann[1][size_t(it)][size_t(jg)]);
   }
-  c.rsel = choose_iteration(rot, cfg.resolve.first_iteration, cfg.resolve.iteration_choice);
-  c.tsel = choose_iteration(tra, cfg.resolve.first_iteration, cfg.resolve.iteration_choice);
-  c.dec = choose_type(c.rsel, c.tsel, cfg.resolve, x.prior_r, x.prior_t);
+  c.dec = choose_joint(rot, tra, cfg.resolve, x.prior_r, x.prior_t);
+  c.rsel = *c.dec.rotation, c.tsel = *c.dec.translation;
+  c.dec.rotation = &c.rsel, c.dec.translation = &c.tsel;
   // The symmetry axis serves a hinge, or the blocked share of the hinge hypothesis.
   const bool sym_used = cfg.resolve.symmetric_hinge_axis && (x.embree || c.dec.type == MotionType::kRotation);
   const int sym = sym_used ? symmetry_axis(J.mov_pc, J.mov_box) : -1;
@@ -611,7 +611,7 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
     c.rsel.pivot = J.mov_box.c;
     c.symmetric = true;
   }
-  c.trust = joint_trust(rot, tra, c.dec, c.symmetric, x.prior_r, x.prior_t, cfg.resolve.trust_fit_scale);
+  c.trust = joint_trust(rot, tra, c.dec, c.symmetric, x.prior_r, x.prior_t, cfg.resolve);
   const Part& part = sh.parts[size_t(p)];
   const auto [sigma, dg] = part_measures(part.mesh, cfg.resolve.sigma_samples, mr.split(uint64_t(p)));
   c.static_input = {J.mov_part_indices, J.base_part_indices.empty() ? -1 : J.base_part_indices[0],

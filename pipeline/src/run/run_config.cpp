@@ -165,6 +165,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.symmetric_hinge_axis", r.symmetric_hinge_axis, Resume::kMayChange);
   v("resolve.trust_fit_scale", r.trust_fit_scale, Resume::kMayChange);
   v("resolve.type_blocked_margin", r.type_blocked_margin, Resume::kMayChange);
+  v("resolve.box_turn_tolerance", r.box_turn_tolerance, Resume::kMayChange);
   v("split.train_fraction", c.split.train_fraction, Resume::kFixed);
   v("split.seed", c.split.seed, Resume::kFixed);
 }
@@ -376,6 +377,8 @@ void RunConfig::validate() const {
   need(resolve.trust_fit_scale > 0, "resolve.trust_fit_scale must be > 0");
   need(resolve.type_blocked_margin >= 0 && resolve.type_blocked_margin <= 1,
        "resolve.type_blocked_margin must be in [0, 1]");
+  need(resolve.box_turn_tolerance >= 0 && resolve.box_turn_tolerance < 0.75,
+       "resolve.box_turn_tolerance must be in [0, 0.75) radians");
   need(resolve.type_choice != TypeChoice::kStrictCount || resolve.type_valid_error > 0,
        "resolve.type_choice strict_count needs resolve.type_valid_error > 0");
   need(!motion_slider_clearance || motion_slider_box_axes, "motion.slider_clearance needs motion.slider_box_axes");

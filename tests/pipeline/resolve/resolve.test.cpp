@@ -31,6 +31,42 @@ TEST_CASE("choose_iteration by validation: the better half of the errors, not E_
   CHECK(choose_iteration(a, 2, IterationChoice::kValidationHalf).iteration == 2);
 }
 
+TEST_CASE("choose_iteration passes over marked iterations unless every candidate is marked") {
+  std::vector<TypeAnnotation> a(3);
+  for (int i = 0; i < 3; ++i) a[size_t(i)].iteration = i;
+  a[0].errors = {30, 30}, a[1].errors = {10, 10}, a[2].errors = {20, 20};
+  const auto how = IterationChoice::kValidationHalf;
+  CHECK(choose_iteration(a, 0, how, {false, true, false}).iteration == 2);
+  CHECK(choose_iteration(a, 0, how, {false, true, true}).iteration == 0);
+  CHECK(choose_iteration(a, 0, how, {true, true, true}).iteration == 1);   // all marked: the best
+  CHECK(choose_iteration(a, 1, how, {false, true, true}).iteration == 1);  // it >= 1 all marked
+  CHECK(choose_iteration(a, 0, how, {false, true}).iteration == 2);        // unlisted: not marked
+  CHECK(choose_iteration(a, 0, how, {}).iteration == 1);
+}
+
+TEST_CASE("choose_joint: the type from the best iterations, the hinge from the best without box turns") {
+  const float q = 1.5707964f;
+  std::vector<TypeAnnotation> rot(2), tra(1);
+  rot[0].iteration = 0, rot[0].values = {q, -q, q, -q}, rot[0].errors = {10, 10, 10, 10};
+  rot[1].iteration = 1, rot[1].values = {0.3f, 0.6f, 0.9f, 1.2f}, rot[1].errors = {30, 30, 30, 30};
+  tra[0].iteration = 0, tra[0].values = {0.1f, 0.2f, 0.3f, 0.4f}, tra[0].errors = {20, 20, 20, 20};
+  const SmallMotionPrior pr{0.001, 3.14159265}, pt{0.001, 1.0};
+  ResolveConfig cfg;  // box_turn_tolerance 0.1
+  JointDecision d = choose_joint(rot, tra, cfg, pr, pt);
+  // it 0 (best quarter 10 - (pi - pi/2) = 8.4) beats the slider (20 - 0.9 = 19.1), though
+  // it 1 alone (30 - (pi - 1.2) = 28.1) would not; its axis is not the one reported
+  CHECK(d.type == MotionType::kRotation);
+  CHECK(d.rotation->iteration == 1);
+  CHECK(d.translation == &tra[0]);
+  cfg.box_turn_tolerance = 0;
+  d = choose_joint(rot, tra, cfg, pr, pt);
+  CHECK(d.type == MotionType::kRotation);
+  CHECK(d.rotation->iteration == 0);
+  cfg.box_turn_tolerance = 0.1;
+  rot[1].values = {q, q, 0.2f, -q};  // both box turns: the best of them
+  CHECK(choose_joint(rot, tra, cfg, pr, pt).rotation->iteration == 0);
+}
+
 TEST_CASE("choose_type with a stricter type valid error") {
   // Both types explain all 6 targets under 50; the hinge's values spread over more bins,
   // so [C]'s rule picks it, but only the slider explains them well.
@@ -166,9 +202,19 @@ TEST_CASE("joint_trust: agreement over iterations, type margin, fit") {
   const double qr = 13.0 - 3.14159265358979, qt = 29.0;
   CHECK(t.margin == doctest::Approx(std::min(1.0, std::log(qt / qr) / std::log(2.0))));
   CHECK(t.fit == doctest::Approx(std::exp(-qr / 40.0)));  // the default fit scale
-  CHECK(joint_trust(rot, tra, d, false, pr, pt, 20.0).fit == doctest::Approx(std::exp(-qr / 20.0)));
+  ResolveConfig scale20;
+  scale20.trust_fit_scale = 20;
+  CHECK(joint_trust(rot, tra, d, false, pr, pt, scale20).fit == doctest::Approx(std::exp(-qr / 20.0)));
   CHECK(t.value == doctest::Approx(t.agreement * (0.5 + 0.5 * t.margin) * t.fit));
   CHECK(joint_trust(rot, tra, d, true, pr, pt).agreement == 1.0);  // the symmetry axis
+  // An agreeing iteration whose valid targets sit at quarter turns does not count.
+  const std::vector<float> turned = rot[1].values;
+  rot[1].values = {1.5708f, -1.5708f, 0, 0, 0, 0, 0, 0};
+  CHECK(joint_trust(rot, tra, d, false, pr, pt).agreement == doctest::Approx(1.0 / 3));
+  ResolveConfig no_turns;
+  no_turns.box_turn_tolerance = 0;
+  CHECK(joint_trust(rot, tra, d, false, pr, pt, no_turns).agreement == doctest::Approx(2.0 / 3));
+  rot[1].values = turned;
   // Types alike: no margin, lower trust.
   for (auto& a : tra) a.errors = std::vector<float>(8, 13.0f - 3.14159265f + 1.0f);
   const JointTrust u = joint_trust(rot, tra, d, false, pr, pt);

@@ -90,6 +90,13 @@ struct ResolveConfig {
   // replaced by the other (clearance.h range_blocked_fraction). Why: a drawer's hinge fit can
   // reconstruct its targets by turning it 90 degrees through its carcass. 0: off ([C]).
   double type_blocked_margin = 0;
+  // > 0: the hinge reported (axis, pivot, range) comes from the best iteration whose
+  // validation values are not box turns (motion_range.h box_turns, this tolerance in
+  // radians), when there is one; the type and the static decision still weigh the best
+  // iteration, whose targets a turn explains either way. Why: a wrong axis can match targets
+  // that turn about another edge by a quarter turn of the part's box (StorageFurniture doors
+  // fitted about their normal, every moving value at +-pi/2). 0: off ([C]).
+  double box_turn_tolerance = 0.1;
 };
 
 // One joint's annotation and validation for one type in one iteration.
@@ -109,9 +116,11 @@ struct TypeAnnotation {
 // §6.2: the annotation of `per_iteration` (index = iteration) with the best score among
 // iterations >= first (when none is that late, among all; strict <, so the earliest wins
 // ties). Score: E_g ([C], kGroupLoss) or the mean of the better half (ceil(n/2)) of the
-// validation errors (kValidationHalf; E_g when there are none). Empty input throws.
+// validation errors (kValidationHalf; E_g when there are none). `passed_over` (may be empty)
+// marks iterations that count only when every candidate is marked. Empty input throws.
 const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_iteration, int first,
-                                       IterationChoice how = IterationChoice::kGroupLoss);
+                                       IterationChoice how = IterationChoice::kGroupLoss,
+                                       const std::vector<bool>& passed_over = {});
 
 // The small-motion prior of a type in validation-error units: 1000 weight relu(tau - |q|)
 // (MotionWeights::small, small_tau): every near-rest target pays it, a hinge up to 3.1 and a
@@ -135,6 +144,15 @@ JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& 
                           const ResolveConfig& cfg = {}, const SmallMotionPrior& rotation_prior = {},
                           const SmallMotionPrior& translation_prior = {});
 
+// §6.2 - §6.4 for one joint from its annotations per iteration (index = iteration) of each
+// type: the type by choose_type from each type's choose_iteration, then, with
+// cfg.box_turn_tolerance > 0, the hinge reported (`rotation`) from the best iteration whose
+// validation values are not box turns (motion_range.h box_turns), when there is one. The
+// decision points into the spans.
+JointDecision choose_joint(std::span<const TypeAnnotation> rotation_iterations,
+                           std::span<const TypeAnnotation> translation_iterations, const ResolveConfig& cfg,
+                           const SmallMotionPrior& rotation_prior, const SmallMotionPrior& translation_prior);
+
 // The other type when the chosen one's blocked share (clearance.h range_blocked_fraction, in
 // [0, 1]) exceeds the other's by at least `margin` (> 0); `d` unchanged otherwise. Returns
 // whether it switched.
@@ -148,12 +166,13 @@ double best_quarter(const TypeAnnotation& a, const SmallMotionPrior& prior);
 // Trust: how far a user can believe one joint's answer, in [0, 1], from what the run saw
 // without labels. Three factors, each in [0, 1], multiplied:
 //   agreement  the share of iterations whose fit of the chosen type has its axis within 10
-//              degrees of the chosen axis (1 when the symmetric-part rule set the axis): an
-//              answer that other targets reproduce
+//              degrees of the chosen axis and, for a hinge, is not a box-turn fit
+//              (ResolveConfig::box_turn_tolerance; 1 when the symmetric-part rule set the
+//              axis): an answer that other targets reproduce by turning, not by box symmetry
 //   margin     how clearly the two types differ: |ln(q_rot / q_trans)| / ln 2, clipped to 1,
 //              q = the mean of the best quarter of a type's validation errors less its
 //              small-motion prior (the type-specific term every near-rest target pays)
-//   fit        exp(-q_chosen / fit_scale): how well the chosen type explains its best
+//   fit        exp(-q_chosen / cfg.trust_fit_scale): how well the chosen type explains its best
 //              cluster members
 // value = agreement (0.5 + 0.5 margin) fit. Measured on the shared categories
 // (bench/RESULTS.md "Trust"): parts above 0.5 are right far more often than those below.
@@ -163,7 +182,7 @@ struct JointTrust {
 JointTrust joint_trust(std::span<const TypeAnnotation> rotation_iterations,
                        std::span<const TypeAnnotation> translation_iterations, const JointDecision& d,
                        bool symmetry_axis, const SmallMotionPrior& rotation_prior,
-                       const SmallMotionPrior& translation_prior, double fit_scale = 40.0);
+                       const SmallMotionPrior& translation_prior, const ResolveConfig& cfg = {});
 
 struct PartStaticInput {
   std::vector<int32_t> moving_group;  // the part's joint: mov_part_indices (its own id first)
