@@ -587,6 +587,7 @@ std::vector<MotionValidation> validate_motion(std::span<const MotionJoint> joint
       out[g].values.push_back(r.p[kSourceParams + i * kPairParams + pidx::kValue]);
       out[g].errors.push_back(1000.0f * r.pair_loss[i]);
       out[g].local.push_back(local_norm(r, i, cfg.type));
+      out[g].reconstruction.push_back(float(1000.0 * r.terms[size_t(i)].rec));
     }
     out[g].range = motion_range(cfg.type, out[g].values, out[g].errors, range_cfg);
   }

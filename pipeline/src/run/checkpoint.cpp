@@ -60,6 +60,7 @@ json annotation_json(const TypeAnnotation& a) {
   json j = {{"iteration", a.iteration}, {"group_loss", a.group_loss}, {"axis", vec(a.axis)}, {"pivot", vec(a.pivot)},
             {"group", a.group},         {"values", a.values},         {"errors", a.errors}};
   if (!a.local.empty()) j["local"] = a.local;
+  if (!a.reconstruction.empty()) j["reconstruction"] = a.reconstruction;
   return j;
 }
 
@@ -73,6 +74,7 @@ TypeAnnotation annotation_from(const json& j) {
   a.values = finite_floats(j.at("values"));
   a.errors = finite_floats(j.at("errors"));
   if (j.contains("local")) a.local = finite_floats(j.at("local"));
+  if (j.contains("reconstruction")) a.reconstruction = finite_floats(j.at("reconstruction"));
   return a;
 }
 
@@ -80,7 +82,8 @@ TypeAnnotation annotation_from(const json& j) {
 // holds a value and an error per member (motion_range needs at least one).
 bool fits_run(const TypeAnnotation& a, int32_t n) {
   return !a.group.empty() && indices_in_range(a.group, n) && !a.values.empty() && a.values.size() == a.errors.size() &&
-         (a.local.empty() || a.local.size() == a.errors.size());
+         (a.local.empty() || a.local.size() == a.errors.size()) &&
+         (a.reconstruction.empty() || a.reconstruction.size() == a.errors.size());
 }
 
 }  // namespace

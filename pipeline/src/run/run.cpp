@@ -394,8 +394,8 @@ int64_t progress_block() { return std::max<int64_t>(int64_t(2 * num_threads()), 
 // What a motion stage keeps of one joint's fit and validation (what ranks exchange).
 struct JointOutcome {
   double group_loss = 0;
-  Vec3f axis = Vec3f::UnitY(), pivot = Vec3f::Zero();   // snapped axis, pivot
-  std::vector<float> pair_loss, values, errors, local;  // per target; per validation member
+  Vec3f axis = Vec3f::UnitY(), pivot = Vec3f::Zero();                   // snapped axis, pivot
+  std::vector<float> pair_loss, values, errors, local, reconstruction;  // per target; per member
 };
 
 // §4 and §6.1 for the groups [b, e) of this rank: each fit, then its validation with axis and
@@ -434,7 +434,8 @@ std::vector<JointOutcome> fit_and_validate(const RunContext& rc, std::span<const
     const std::vector<MotionValidation> v = validate_motion(mj, vg, axes, pivots, mc, rc.cfg.resolve.range);
     for (int64_t i = b; i < e; ++i) {
       const MotionValidation& x = v[size_t(i - b)];
-      out[size_t(i)].values = x.values, out[size_t(i)].errors = x.errors, out[size_t(i)].local = x.local;
+      JointOutcome& o = out[size_t(i)];
+      o.values = x.values, o.errors = x.errors, o.local = x.local, o.reconstruction = x.reconstruction;
     }
     rc.report(type_key(s.type), s.it, s.step, N + e * N / n, 2 * N, w.fit + w.validation * double(e) / double(n));
   }
@@ -452,7 +453,7 @@ std::vector<JointOutcome> gather_outcomes(const RunContext& rc, const std::vecto
     b.put(o.group_loss);
     for (int d = 0; d < 3; ++d) b.put(o.axis[d]);
     for (int d = 0; d < 3; ++d) b.put(o.pivot[d]);
-    b.put_vec(o.pair_loss), b.put_vec(o.values), b.put_vec(o.errors), b.put_vec(o.local);
+    b.put_vec(o.pair_loss), b.put_vec(o.values), b.put_vec(o.errors), b.put_vec(o.local), b.put_vec(o.reconstruction);
   }
   std::vector<JointOutcome> all;
   stats.pair_epochs = stats.coarse_pair_epochs = 0;
@@ -468,6 +469,7 @@ std::vector<JointOutcome> gather_outcomes(const RunContext& rc, const std::vecto
       for (int d = 0; d < 3; ++d) o.pivot[d] = in.get<float>("an outcome");
       o.pair_loss = in.get_vec<float>("an outcome"), o.values = in.get_vec<float>("an outcome");
       o.errors = in.get_vec<float>("an outcome"), o.local = in.get_vec<float>("an outcome");
+      o.reconstruction = in.get_vec<float>("an outcome");
       all.push_back(std::move(o));
     }
   }
@@ -543,7 +545,7 @@ bool motion_stage(RunContext& rc, const Dataset& data, const Grouping& grouping,
     x.group_loss = o.group_loss, x.axis = o.axis, x.pivot = o.pivot;
     x.group = {j};
     for (int32_t t : groups[size_t(j)].targets) x.group.push_back(t);
-    x.values = o.values, x.errors = o.errors, x.local = o.local;
+    x.values = o.values, x.errors = o.errors, x.local = o.local, x.reconstruction = o.reconstruction;
   }
   const std::string text = stage_checkpoint_json(stage);
   if (rc.opt.share.root()) write_file_durable(jf, text);

@@ -385,6 +385,12 @@ TEST_CASE("motion validation: fixed axis and pivot give per-target values, error
   REQUIRE(v.local.size() == o.values.size());
   // beyond the targets' 3 % scale jitter (measured at most 0.032, the door's diagonal is 0.86)
   for (float l : v.local) CHECK(l < 0.05f);
+  // the reconstruction is the error less the penalties, so never above it
+  REQUIRE(v.reconstruction.size() == o.values.size());
+  for (size_t i = 0; i < v.errors.size(); ++i) {
+    CHECK(v.reconstruction[i] > 0);
+    CHECK(v.reconstruction[i] <= v.errors[i]);
+  }
 }
 
 TEST_CASE("motion validation: a hinge held on a drawer leaves the slide to the local translation") {

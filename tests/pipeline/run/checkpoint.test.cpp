@@ -34,6 +34,7 @@ StageCheckpoint stage_of_3() {
     a.group = {j, (j + 1) % 3};
     a.values = {0.5f, -0.25f}, a.errors = {1.5f, 20.0f};
     if (j != 1) a.local = {0.01f, 0.375f};  // joint 1 as written before |l_t| was recorded
+    if (j != 1) a.reconstruction = {1.25f, 18.5f};
     s.joints.push_back(a);
   }
   s.alpha = 0.75;
@@ -52,6 +53,8 @@ TEST_CASE("checkpoint: a stage reads back bit for bit, its ranges derived again"
   CHECK(b.joints[0].group_loss == a.joints[0].group_loss);
   CHECK(b.joints[0].local == a.joints[0].local);
   CHECK(b.joints[1].local.empty());
+  CHECK(b.joints[2].reconstruction == a.joints[2].reconstruction);
+  CHECK(b.joints[1].reconstruction.empty());
   CHECK(*b.alpha == 0.75);
   const MotionRange r = motion_range(MotionType::kRotation, a.joints[1].values, a.joints[1].errors);
   CHECK(b.joints[1].range.lo == r.lo);
@@ -79,10 +82,13 @@ TEST_CASE("checkpoint: a stage that does not fit the run is refused") {
   j["joints"][2]["local"].push_back(1.0);
   refused(read, j.dump(), "does not fit");
   j = good;
+  j["joints"][0]["reconstruction"].push_back(1.0);
+  refused(read, j.dump(), "does not fit");
+  j = good;
   j["joints"][0]["axis"] = {1, 0};
   refused(read, j.dump(), "malformed");
   // A number beyond float's range would read as infinity and write back as null.
-  for (const char* field : {"values", "errors", "local", "axis", "pivot"}) {
+  for (const char* field : {"values", "errors", "local", "reconstruction", "axis", "pivot"}) {
     j = good;
     j["joints"][2][field][0] = 1e39;
     refused(read, j.dump(), "beyond float's range");

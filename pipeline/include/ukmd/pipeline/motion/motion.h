@@ -85,6 +85,9 @@ struct MotionValidation {
   // |l_t| per target, shape units: the local translation the joint's motion left unexplained
   // (a slider's along-axis part excluded, as it moves no point)
   std::vector<float> local;
+  // 1000 L_rec per target: the two normalised Chamfer terms of the error, without the
+  // penalties, whose weights differ between the types (§4.6, §4.7)
+  std::vector<float> reconstruction;
   MotionRange range;
 };
 

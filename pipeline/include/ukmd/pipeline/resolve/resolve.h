@@ -102,15 +102,17 @@ struct ResolveConfig {
 // One joint's annotation and validation for one type in one iteration.
 struct TypeAnnotation {
   int iteration = -1;
-  double group_loss = 0;        // E_g of the annotation fit
-  Vec3f axis = Vec3f::UnitY();  // snapped axis
-  Vec3f pivot = Vec3f::Zero();  // hinge pivot; slider: the moving OBB centre (unused, G34)
-  std::vector<int32_t> group;   // [source, targets...] global joint indices of the fit
-  std::vector<float> values;    // validation q_st per cluster member
-  std::vector<float> errors;    // validation 1000 L_st
-  std::vector<float> local;     // validation |l_t| (MotionValidation::local); empty in
-                                // checkpoints written before it was recorded
-  MotionRange range;            // §6.3 from the validation
+  double group_loss = 0;              // E_g of the annotation fit
+  Vec3f axis = Vec3f::UnitY();        // snapped axis
+  Vec3f pivot = Vec3f::Zero();        // hinge pivot; slider: the moving OBB centre (unused, G34)
+  std::vector<int32_t> group;         // [source, targets...] global joint indices of the fit
+  std::vector<float> values;          // validation q_st per cluster member
+  std::vector<float> errors;          // validation 1000 L_st
+  std::vector<float> local;           // validation |l_t| (MotionValidation::local); empty in
+                                      // checkpoints written before it was recorded
+  std::vector<float> reconstruction;  // validation 1000 L_rec (MotionValidation); empty in
+                                      // checkpoints written before it was recorded
+  MotionRange range;                  // §6.3 from the validation
 };
 
 // §6.2: the annotation of `per_iteration` (index = iteration) with the best score among

@@ -5,8 +5,9 @@
 //   config.json         {input, config{...}}                      (checkpointed_run, run.h)
 //   grouping.json       {n, distance[n*n], clusters[n][m], epochs}
 //   it<i>_<type>.json   {joints[n]: {iteration, group_loss, axis[3], pivot[3], group[],
-//                        values[], errors[], local[]?}, alpha?, encoder_loss?}
-//                       (local: validation |l_t|, absent in checkpoints that predate it)
+//                        values[], errors[], local[]?, reconstruction[]?}, alpha?,
+//                        encoder_loss?} (local: validation |l_t|; reconstruction: its
+//                        1000 L_rec; each absent in checkpoints that predate it)
 // Nothing in a checkpoint is trusted: a reader refuses text that does not fit the run (another
 // run's, or damaged: bad JSON, a missing key, a wrong kind, a count or index that does not fit
 // n joints) with an InputError naming the file and what is wrong.
