@@ -30,13 +30,13 @@ MotionRange motion_range(MotionType type, std::span<const float> values, std::sp
                          const RangeConfig& cfg = {});
 
 // Whether a hinge's validation values (radians, one per target, beside its errors 1000 L_st)
-// explain its targets by turning the part's box onto itself (ResolveConfig::box_turn_tolerance): at least two valid targets (error below
-// valid_error) turn by a quarter or a half turn (| |q| - pi/2 | or | |q| - pi | below
-// `tolerance`), and they are at least half of the valid targets that turn by `tolerance` or
-// more. Why: a flat part turned a quarter or half turn about a box axis lands on a box of the
-// same or swapped extents, which the box deformers absorb, so a wrong axis can match targets
-// that turn about another edge; a true hinge's targets sit at any angle. False for
-// tolerance <= 0.
+// explain its targets by turning the part's box onto itself (ResolveConfig::
+// box_turn_tolerance): at least two valid targets (error below valid_error) turn by a quarter
+// or a half turn (| |q| - pi/2 | or | |q| - pi | below `tolerance`), and they are at least
+// half of the valid targets that turn by `tolerance` or more. Why: a flat part turned a
+// quarter or half turn about a box axis lands on a box of the same or swapped extents, which
+// the box deformers absorb, so a wrong axis can match targets that turn about another edge; a
+// true hinge's targets sit at any angle. False for tolerance <= 0.
 bool box_turns(std::span<const float> values, std::span<const float> errors, double valid_error, double tolerance);
 
 }  // namespace ukmd::pipeline
