@@ -94,8 +94,9 @@ struct ResolveConfig {
   // validation values are not box turns (motion_range.h box_turns, this tolerance in
   // radians), when there is one; the type and the static decision still weigh the best
   // iteration, whose targets a turn explains either way. Why: a wrong axis can match targets
-  // that turn about another edge by a quarter turn of the part's box (StorageFurniture doors
-  // fitted about their normal, every moving value at +-pi/2). 0: off ([C]).
+  // that turn about another edge by a quarter turn of the part's box (StorageFurniture flaps
+  // posed open, fitted about their own long box axis, every turning value at +-pi/2). 0: off
+  // ([C]).
   double box_turn_tolerance = 0.1;
 };
 
