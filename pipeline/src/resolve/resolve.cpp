@@ -24,6 +24,11 @@ double iteration_score(const TypeAnnotation& a, IterationChoice how) {
   if (how == IterationChoice::kGroupLoss || a.errors.empty()) return a.group_loss;
   return mean_of_smallest(std::vector<double>(a.errors.begin(), a.errors.end()), (a.errors.size() + 1) / 2);
 }
+
+// Whether a hinge annotation's validation is a box-turn fit at cfg's valid error and tolerance.
+bool box_turn_fit(const TypeAnnotation& a, const ResolveConfig& cfg) {
+  return box_turns(a.values, a.errors, cfg.range.valid_error, cfg.box_turn_tolerance);
+}
 }  // namespace
 
 double best_quarter(const TypeAnnotation& a, const SmallMotionPrior& prior) {
@@ -45,8 +50,7 @@ JointTrust joint_trust(std::span<const TypeAnnotation> rotation_iterations,
   const TypeAnnotation& c = d.chosen();
   int agree = 0;
   for (const TypeAnnotation& a : iters)
-    agree += axis_error_deg(a.axis.cast<double>(), c.axis.cast<double>()) <= 10.0 &&
-             !(rot && box_turns(a.values, a.errors, cfg.range.valid_error, cfg.box_turn_tolerance));
+    agree += axis_error_deg(a.axis.cast<double>(), c.axis.cast<double>()) <= 10.0 && !(rot && box_turn_fit(a, cfg));
   t.agreement = symmetry_axis ? 1.0 : iters.empty() ? 0.0 : double(agree) / double(iters.size());
   const double qr = std::max(best_quarter(*d.rotation, rotation_prior), 0.1);
   const double qt = std::max(best_quarter(*d.translation, translation_prior), 0.1);
@@ -118,8 +122,7 @@ JointDecision choose_joint(std::span<const TypeAnnotation> rotation_iterations,
   const TypeAnnotation& t = choose_iteration(translation_iterations, first, cfg.iteration_choice);
   JointDecision d = choose_type(r, t, cfg, rotation_prior, translation_prior);
   std::vector<bool> turns;
-  for (const TypeAnnotation& a : rotation_iterations)
-    turns.push_back(box_turns(a.values, a.errors, cfg.range.valid_error, cfg.box_turn_tolerance));
+  for (const TypeAnnotation& a : rotation_iterations) turns.push_back(box_turn_fit(a, cfg));
   d.rotation = &choose_iteration(rotation_iterations, first, cfg.iteration_choice, turns);
   return d;
 }
