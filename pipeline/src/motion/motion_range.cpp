@@ -4,10 +4,32 @@
 #include <cmath>
 #include <numbers>
 #include <set>
+#include <vector>
 
 #include "ukmd/engine/check.h"
 
 namespace ukmd::pipeline {
+
+namespace {
+
+// Whether target i counts towards the range: valid, or (RangeConfig::best_quarter) among the
+// best quarter of the targets by error, the earliest on ties.
+std::vector<bool> range_targets(std::span<const float> errors, const RangeConfig& cfg) {
+  std::vector<bool> in(errors.size());
+  for (size_t i = 0; i < errors.size(); ++i) in[i] = errors[i] < cfg.valid_error;
+  if (!cfg.best_quarter || errors.empty()) return in;
+  std::vector<size_t> order(errors.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  const auto by_error = [&](size_t a, size_t b) { return errors[a] < errors[b]; };  // NaN last
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t a, size_t b) { return std::isnan(errors[b]) ? !std::isnan(errors[a]) : by_error(a, b); });
+  const size_t n = std::max<size_t>(1, (errors.size() + 2) / 4);
+  for (size_t k = 0; k < n; ++k)
+    if (!std::isnan(errors[order[k]])) in[order[k]] = true;
+  return in;
+}
+
+}  // namespace
 
 MotionRange motion_range(MotionType type, std::span<const float> values, std::span<const float> errors,
                          const RangeConfig& cfg) {
@@ -20,11 +42,13 @@ MotionRange motion_range(MotionType type, std::span<const float> values, std::sp
   const int markers = static_cast<int>(std::ceil(((hinge ? 2 * std::numbers::pi : 3.0) - start) / step));
   MotionRange r;
   std::set<int> bins;
+  const std::vector<bool> spanned = range_targets(errors, cfg);
+  int n_spanned = 0;
   for (size_t i = 0; i < values.size(); ++i) {
-    if (!(errors[i] < cfg.valid_error)) continue;
     const double q = values[i];
+    if (spanned[i]) ++n_spanned, qmin = std::min(qmin, q), qmax = std::max(qmax, q);
+    if (!(errors[i] < cfg.valid_error)) continue;
     ++r.n_valid;
-    qmin = std::min(qmin, q), qmax = std::max(qmax, q);
     int best = 0;
     double best_d = std::abs(q - start);
     for (int m = 1; m < markers; ++m) {  // nearest marker, the first on ties
@@ -32,6 +56,11 @@ MotionRange motion_range(MotionType type, std::span<const float> values, std::sp
       if (d < best_d) best_d = d, best = m;
     }
     bins.insert(best);
+  }
+  if (cfg.extension > 0 && n_spanned >= 2) {
+    const double w = cfg.extension * (qmax - qmin) / (n_spanned - 1);
+    qmin -= w, qmax += w;
+    if (hinge) qmin = std::max(qmin, -2 * std::numbers::pi), qmax = std::min(qmax, 2 * std::numbers::pi);
   }
   r.n_bins = static_cast<int>(bins.size());
   r.lo = std::min(0.0, qmin), r.hi = std::max(0.0, qmax);

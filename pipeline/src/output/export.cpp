@@ -202,10 +202,12 @@ ShapeViews shape_views(const ShapeResult& res, const std::map<std::string, const
     v.pred.axis = p.axis;
     v.pred.center = p.origin;
     v.pred.min = p.lo, v.pred.max = p.hi;
+    v.pred.no_limit = turns_freely(p.type, p.lo, p.hi);
     v.gt.type = p.gt.type;
     v.gt.axis = p.gt.axis;
     v.gt.center = p.gt.origin;
     v.gt.min = p.gt.rebased_lo, v.gt.max = p.gt.rebased_hi;
+    v.gt.no_limit = turns_freely(p.gt.type, v.gt.min, v.gt.max);
     if (v.gt.movable() && v.gt.axis.norm() == 0) v.gt.type = MotionType::kStatic;
     v.confidence = p.confidence.joint;
     views.push_back(std::move(v));

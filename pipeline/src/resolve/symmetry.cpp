@@ -4,6 +4,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include "ukmd/engine/kdtree.h"
 
@@ -46,6 +47,12 @@ int symmetry_axis(const Points& P, const Box& box, double tolerance, double exte
     if (symmetry_score(P, box, k) < tolerance) found = k, ++count;
   }
   return count == 1 ? found : -1;
+}
+
+void turn_about_symmetry_axis(TypeAnnotation& hinge, const Box& box, int k, bool full_turn) {
+  hinge.axis = box.R.col(k).normalized();
+  hinge.pivot = box.c;
+  if (full_turn) hinge.range.lo = -2 * std::numbers::pi, hinge.range.hi = 2 * std::numbers::pi;
 }
 
 }  // namespace ukmd::pipeline

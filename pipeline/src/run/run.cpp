@@ -609,8 +609,7 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
     prefer_unblocked(c.dec, c.blocked[0], c.blocked[1], cfg.resolve.type_blocked_margin);
   }
   if (c.dec.type == MotionType::kRotation && sym >= 0) {
-    c.rsel.axis = J.mov_box.R.col(sym).normalized();
-    c.rsel.pivot = J.mov_box.c;
+    turn_about_symmetry_axis(c.rsel, J.mov_box, sym, cfg.resolve.symmetric_full_turn);
     c.symmetric = true;
   }
   c.trust = joint_trust(rot, tra, c.dec, c.symmetric, x.prior_r, x.prior_t, cfg.resolve);

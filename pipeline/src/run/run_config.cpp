@@ -152,6 +152,8 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.lambda_valid", r.range.lambda_valid, Resume::kMayChange);
   v("resolve.lambda_bins", r.range.lambda_bins, Resume::kMayChange);
   v("resolve.min_bins", r.range.min_bins, Resume::kMayChange);
+  v("resolve.range_best_quarter", r.range.best_quarter, Resume::kMayChange);
+  v("resolve.range_extension", r.range.extension, Resume::kMayChange);
   v("resolve.k3", r.k3, Resume::kMayChange);
   v("resolve.k4_moving", r.k4_moving, Resume::kMayChange);
   v("resolve.k5_base", r.k5_base, Resume::kMayChange);
@@ -163,6 +165,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.type_valid_error", r.type_valid_error, Resume::kMayChange);
   v("resolve.type_choice", r.type_choice, Resume::kMayChange);
   v("resolve.symmetric_hinge_axis", r.symmetric_hinge_axis, Resume::kMayChange);
+  v("resolve.symmetric_full_turn", r.symmetric_full_turn, Resume::kMayChange);
   v("resolve.trust_fit_scale", r.trust_fit_scale, Resume::kMayChange);
   v("resolve.type_blocked_margin", r.type_blocked_margin, Resume::kMayChange);
   v("resolve.box_turn_tolerance", r.box_turn_tolerance, Resume::kMayChange);
@@ -377,6 +380,7 @@ void RunConfig::validate() const {
   need(resolve.trust_fit_scale > 0, "resolve.trust_fit_scale must be > 0");
   need(resolve.type_blocked_margin >= 0 && resolve.type_blocked_margin <= 1,
        "resolve.type_blocked_margin must be in [0, 1]");
+  need(resolve.range.extension >= 0 && resolve.range.extension <= 4, "resolve.range_extension must be in [0, 4]");
   need(resolve.box_turn_tolerance >= 0 && resolve.box_turn_tolerance < 0.75,
        "resolve.box_turn_tolerance must be in [0, 0.75) radians");
   need(resolve.type_choice != TypeChoice::kStrictCount || resolve.type_valid_error > 0,

@@ -370,7 +370,9 @@ TEST_CASE("motion validation: fixed axis and pivot give per-target values, error
   const std::vector<MotionGroup> groups{g};
   const std::vector<Vec3f> axes{Vec3f::UnitY()}, pivots{s.pivot};
   MotionConfig cfg = MotionConfig::make(MotionType::kRotation);
-  const auto v = validate_motion(s.joints, groups, axes, pivots, cfg)[0];
+  RangeConfig paper;  // the valid values alone span the range [C]
+  paper.best_quarter = false, paper.extension = 0;
+  const auto v = validate_motion(s.joints, groups, axes, pivots, cfg, paper)[0];
   float err = 0;
   for (size_t i = 0; i < o.values.size(); ++i) err = std::max(err, std::abs(v.values[i] - o.values[i]));
   MESSAGE("validation: max value err " << err << ", range [" << v.range.lo << ", " << v.range.hi << "], valid "

@@ -3,6 +3,7 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <string>
 
@@ -195,9 +196,11 @@ TEST_CASE("motion loss: collision rules out the sweep through the body (same end
 }
 
 TEST_CASE("motion range: valid targets, bins, confidence (§6.3)") {
+  RangeConfig c;  // [C]: the valid values alone, not widened
+  c.best_quarter = false, c.extension = 0;
   const std::vector<float> q = {0.31f, 0.52f, 0.8f, 1.21f, -0.1f, 2.0f};
   const std::vector<float> e = {10, 20, 49.9f, 3, 60, 50};
-  const MotionRange r = motion_range(MotionType::kRotation, q, e);
+  const MotionRange r = motion_range(MotionType::kRotation, q, e, c);
   CHECK(r.n_valid == 4);
   CHECK(r.n_bins == 4);
   CHECK(r.lo == 0);
@@ -205,17 +208,60 @@ TEST_CASE("motion range: valid targets, bins, confidence (§6.3)") {
   CHECK(r.confidence == doctest::Approx(2 * 4 + 4));
   // two bins only: confidence 0; nothing valid: [0, 0]
   const std::vector<float> q2 = {0.3f, 0.31f, -0.5f}, e2 = {1, 1, 1};
-  CHECK(motion_range(MotionType::kRotation, q2, e2).confidence == 0);
+  CHECK(motion_range(MotionType::kRotation, q2, e2, c).confidence == 0);
   const std::vector<float> e3 = {99, 99, 99};
-  const MotionRange r3 = motion_range(MotionType::kTranslation, q2, e3);
+  const MotionRange r3 = motion_range(MotionType::kTranslation, q2, e3, c);
   CHECK(r3.lo == 0);
   CHECK(r3.hi == 0);
   CHECK(r3.n_valid == 0);
   // slider markers 0.04 apart: 0.1 and 0.11 share a marker, -0.2 does not
   const std::vector<float> q4 = {0.1f, 0.11f, -0.2f, 0.3f}, e4 = {1, 1, 1, 1};
-  const MotionRange r4 = motion_range(MotionType::kTranslation, q4, e4);
+  const MotionRange r4 = motion_range(MotionType::kTranslation, q4, e4, c);
   CHECK(r4.n_bins == 3);
   CHECK(r4.lo == doctest::Approx(-0.2));
+}
+
+TEST_CASE("motion range: the best quarter of the targets spans it too, and its ends widen") {
+  RangeConfig paper;
+  paper.best_quarter = false, paper.extension = 0;
+  RangeConfig quarter = paper;
+  quarter.best_quarter = true;
+  // 8 targets, none valid: the best quarter (2: errors 55 and 60) spans the range; validity,
+  // bins and confidence stay those of the valid targets
+  const std::vector<float> q = {0.2f, -0.5f, 0.9f, 0.4f, 0.1f, 1.3f, -0.2f, 0.6f};
+  const std::vector<float> e = {80, 60, 55, 90, 70, 65, 100, 75};
+  const MotionRange none = motion_range(MotionType::kRotation, q, e, paper);
+  CHECK((none.lo == 0 && none.hi == 0));
+  const MotionRange best = motion_range(MotionType::kRotation, q, e, quarter);
+  CHECK(best.lo == doctest::Approx(-0.5));
+  CHECK(best.hi == doctest::Approx(0.9));
+  CHECK(best.n_valid == 0);
+  CHECK(best.confidence == 0);
+  // errors that are not numbers never count; one target of 4 is the quarter
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const MotionRange skip = motion_range(MotionType::kTranslation, std::vector<float>{0.7f, 0.8f, 0.3f, 0.4f},
+                                        std::vector<float>{nan, nan, 80, 70}, quarter);
+  CHECK(skip.hi == doctest::Approx(0.4));
+  // 5 valid values evenly over [-0.3, 0.5]: each end widens by extension * 0.8 / 4
+  const std::vector<float> even = {0.5f, -0.1f, 0.1f, -0.3f, 0.3f}, ok(5, 1.0f);
+  for (const double x : {1.0, 0.5}) {
+    RangeConfig wide = paper;
+    wide.extension = x;
+    const MotionRange w = motion_range(MotionType::kTranslation, even, ok, wide);
+    CHECK(w.lo == doctest::Approx(-0.3 - 0.2 * x));
+    CHECK(w.hi == doctest::Approx(0.5 + 0.2 * x));
+    CHECK(w.n_valid == 5);
+  }
+  // a hinge widens to two whole turns at most, a slider without bound; one value never widens
+  RangeConfig wide = paper;
+  wide.extension = 1;
+  const std::vector<float> far = {-6.0f, 6.0f}, two(2, 1.0f);
+  const MotionRange h = motion_range(MotionType::kRotation, far, two, wide);
+  CHECK(h.lo == doctest::Approx(-2 * std::numbers::pi));
+  CHECK(h.hi == doctest::Approx(2 * std::numbers::pi));
+  CHECK(motion_range(MotionType::kTranslation, far, two, wide).hi == doctest::Approx(18.0));
+  const MotionRange one = motion_range(MotionType::kRotation, std::vector<float>{0.4f}, std::vector<float>{1}, wide);
+  CHECK(one.hi == doctest::Approx(0.4));
 }
 
 TEST_CASE("motion inits and axis snapping (§4.8, §4.9)") {

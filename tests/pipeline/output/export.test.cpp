@@ -1,15 +1,17 @@
-// export_run on a tiny synthetic ukmd-run output: URDFs (check_urdf when on PATH), mobility_v2.json
-// round trip through parse_mobility, deterministic PNGs, a self-contained report.html.
+// export_run on a tiny synthetic ukmd-run output: URDFs (check_urdf when on PATH; a free hinge as
+// a continuous joint), mobility_v2.json round trip through parse_mobility, deterministic PNGs, a self-contained report.html.
 #include <doctest/doctest.h>
 #include <nlohmann/json.hpp>
 
 #include <cstdlib>
 #include <iterator>
 #include <map>
+#include <numbers>
 
 #include "pipeline/dataset_fixtures.h"
 #include "ukmd/engine/file.h"
 #include "ukmd/pipeline/output/export.h"
+#include "ukmd/pipeline/output/shape_result.h"
 #include "ukmd/pipeline/run/run.h"
 #include "ukmd/pipeline/load/synthetic.h"
 
@@ -35,6 +37,23 @@ TEST_CASE("export_run: URDF, mobility round trip, deterministic PNGs, offline re
   write_synthetic_collection(SynthCategory::kLaptop, 3, 7, tmp.path / "data");
   const fs::path out = tmp.path / "run";
   REQUIRE(run_category(tmp.path / "data" / "Laptop", out, tiny_export_config()).completed);
+  // One hinge made free, as resolve makes a part that turns about its symmetry axis: a
+  // continuous joint in the URDF, noLimit in mobility_v2.json.
+  std::string free_id;
+  for (const auto& e : fs::directory_iterator(out / "shapes")) {
+    nlohmann::json doc = nlohmann::json::parse(read_text_file(e.path()));
+    for (auto& p : doc["parts"])
+      if (p["type"] == "hinge") {
+        p["range"] = {-2 * std::numbers::pi, 2 * std::numbers::pi};
+        free_id = doc["shape_id"];
+        break;
+      }
+    if (!free_id.empty()) {
+      write_file_durable(e.path(), doc.dump());
+      break;
+    }
+  }
+  REQUIRE_FALSE(free_id.empty());
 
   ExportOptions opt;
   opt.image_size = 64;
@@ -61,6 +80,9 @@ TEST_CASE("export_run: URDF, mobility round trip, deterministic PNGs, offline re
       REQUIRE(fs::exists(u));
       if (have_check) CHECK(std::system(("check_urdf '" + u.string() + "' >/dev/null 2>&1").c_str()) == 0);
     }
+    const bool continuous =
+        read_text_file(out / "export" / "urdf" / id / (id + ".urdf")).find("\"continuous\"") != std::string::npos;
+    CHECK(continuous == (id == free_id));
     // Mobility round trip: one entry per predicted part, in order, giving back the prediction.
     const fs::path mf = out / "export" / "mobility" / id / "mobility_v2.json";
     const std::vector<MobilityEntry> entries = parse_mobility(read_text_file(mf), mf.string());
@@ -77,6 +99,7 @@ TEST_CASE("export_run: URDF, mobility round trip, deterministic PNGs, offline re
       for (int k = 0; k < 3; ++k) CHECK(g.axis[k] == doctest::Approx(p["axis"][k].get<double>()).epsilon(1e-5));
       if (t == "hinge")
         for (int k = 0; k < 3; ++k) CHECK(g.center[k] == doctest::Approx(p["origin"][k].get<double>()).epsilon(1e-5));
+      CHECK(g.no_limit == turns_freely(g.type, p["range"][0], p["range"][1]));
       CHECK(g.min == doctest::Approx(p["range"][0].get<double>()).epsilon(1e-5));
       CHECK(g.max == doctest::Approx(p["range"][1].get<double>()).epsilon(1e-5));
       CHECK(fs::exists(out / "export" / "png" / (id + "_m" + std::to_string(p["mobility_index"].get<int>()) + ".png")));

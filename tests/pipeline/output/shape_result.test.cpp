@@ -3,6 +3,7 @@
 #include <doctest/doctest.h>
 
 #include <nlohmann/json.hpp>
+#include <numbers>
 
 #include "ukmd/engine/check.h"
 #include "ukmd/pipeline/output/shape_result.h"
@@ -53,6 +54,15 @@ TEST_CASE("shape result: written and read back field for field") {
   CHECK_FALSE(b.parts[1].blocked.has_value());
   CHECK_FALSE(b.parts[1].trust.has_value());
   CHECK(b.parts[1].root);
+}
+
+TEST_CASE("turns_freely: a hinge range of two whole turns, as read back from float") {
+  const double two_pi = 2 * std::numbers::pi;
+  CHECK(turns_freely(MotionType::kRotation, -two_pi, two_pi));
+  CHECK(turns_freely(MotionType::kRotation, double(float(-two_pi)), double(float(two_pi))));
+  CHECK(turns_freely(MotionType::kRotation, -0.5, 4 * std::numbers::pi - 0.5));  // rebased
+  CHECK_FALSE(turns_freely(MotionType::kRotation, -two_pi, two_pi - 0.01));
+  CHECK_FALSE(turns_freely(MotionType::kTranslation, -two_pi, two_pi));  // lengths
 }
 
 TEST_CASE("shape result: what is not one is refused, naming the file") {

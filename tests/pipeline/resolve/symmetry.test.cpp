@@ -81,3 +81,21 @@ TEST_CASE("symmetry_axis: plates, a sphere-like cube and a knob with a pointer a
   KB << K, bar;
   CHECK(symmetry_axis(KB, min_volume_box(KB)) == -1);
 }
+
+TEST_CASE("turn_about_symmetry_axis: the box axis through its centre, and a free turn when asked") {
+  Box b;
+  b.c = Vec3f(0.1f, 0.2f, -0.3f);
+  b.R = Eigen::AngleAxisf(0.4f, Vec3f::UnitZ()).toRotationMatrix();
+  TypeAnnotation fitted;
+  fitted.axis = Vec3f(0, 0, 1);
+  fitted.pivot = Vec3f(1, 1, 1);
+  fitted.range.lo = -0.2, fitted.range.hi = 1.57;  // a quarter turn of the box, as fits find
+  for (const bool full : {false, true}) {
+    TypeAnnotation h = fitted;
+    turn_about_symmetry_axis(h, b, 1, full);
+    CHECK((h.axis - b.R.col(1)).norm() < 1e-6f);
+    CHECK((h.pivot - b.c).norm() == 0);
+    CHECK(h.range.lo == doctest::Approx(full ? -2 * kPi : -0.2));
+    CHECK(h.range.hi == doctest::Approx(full ? 2 * kPi : 1.57));
+  }
+}

@@ -215,7 +215,8 @@ TEST_CASE("run_category: tiny collection end to end, refusal, resume equality") 
   // Resolve settings may change on resume: the stored fits are resolved again, nothing is
   // re-fitted, and going back restores the first output.
   RunConfig strict = cfg;
-  strict.resolve.range.valid_error = 1e-9;  // no validation target is valid
+  strict.resolve.range.valid_error = 1e-9;    // no validation target is valid,
+  strict.resolve.range.best_quarter = false;  // nor spans the range
   const RunSummary ss = run_category(in, a, strict, res);
   REQUIRE(ss.completed);
   CHECK(ss.checkpoints_written == 0);

@@ -1,9 +1,10 @@
 // Range of motion, valid targets, bins and confidence from a validation run (METHOD.md
 // §6.3, [C resolve.py:resolve_validations]). A target is valid when its error 1000*L_st is
-// below 50; the range spans the valid values and always contains 0 (the current pose); each
-// valid value goes to its nearest bin marker (0.1 rad over [-2pi, 2pi) for hinges, 0.04 over
-// [-3, 3) for sliders; the lowest marker on ties), and the confidence is 0 when at most two
-// bins are hit, else 2 N_valid + N_bin.
+// below 50; the range spans the valid values (by default also the best quarter of the
+// targets, and widened as an estimate of the interval they were drawn from: RangeConfig) and
+// always contains 0 (the current pose); each valid value goes to its nearest bin marker (0.1
+// rad over [-2pi, 2pi) for hinges, 0.04 over [-3, 3) for sliders; the lowest marker on ties),
+// and the confidence is 0 when at most two bins are hit, else 2 N_valid + N_bin.
 #pragma once
 
 #include <span>
@@ -17,10 +18,21 @@ struct RangeConfig {
   double lambda_valid = 2;  // k1 [C]
   double lambda_bins = 1;   // k2 [C]
   int min_bins = 3;         // confidence is 0 unless N_bin >= 3 (N_bin > 2) [C]
+  // The range also spans the values of the best quarter of the targets by error (the count
+  // of the type rule's best quarter, resolve.h best_quarter), valid or not. Why: a category
+  // whose parts differ in shape leaves few targets under the valid error (Faucet: 0-6 of
+  // 16), and the range of one or none is a point. Not in the code ([C]: false).
+  bool best_quarter = true;
+  // > 0: the spanned values [q_min, q_max] of n targets widen by extension (q_max - q_min) /
+  // (n - 1) at each end (hinges clamped to [-2pi, 2pi]); 1 is the unbiased estimate of the
+  // ends of an interval that n values were drawn from evenly, whose extremes fall short of
+  // them by (q_max - q_min) / (n - 1) on average. Why: targets posed across their range still
+  // leave its ends out. Not in the code ([C]: 0).
+  double extension = 1;
 };
 
 struct MotionRange {
-  double lo = 0, hi = 0;  // [min(0, q_min), max(0, q_max)] (radians or dataset units)
+  double lo = 0, hi = 0;  // [min(0, q_min), max(0, q_max)] (radians or dataset units), widened
   int n_valid = 0, n_bins = 0;
   double confidence = 0;
 };

@@ -52,6 +52,11 @@ struct ShapeResult {
   std::vector<PartResult> parts;
 };
 
+// Whether a range of `type` spans two whole turns, [-2pi, 2pi] or a shift of it: a hinge
+// without limits (how mobility.h stores one; resolve gives one to a part turning about its
+// symmetry axis), exported as a continuous joint.
+bool turns_freely(MotionType type, double lo, double hi);
+
 std::string shape_result_json(const ShapeResult& s);
 // Throws InputError naming `file` for text that is not a shape result: bad JSON, a missing key,
 // a value of the wrong kind, an unknown type name, or a moving part whose axis is not a finite

@@ -81,6 +81,12 @@ struct ResolveConfig {
   // own axis is arbitrary there (Microwave turntables came out 60-90 degrees off). A round lid
   // hinged at its rim would be mislabelled. Not in the paper or the code ([C]: false).
   bool symmetric_hinge_axis = true;
+  // A hinge given its symmetry axis (above) turns freely: range [-2pi, 2pi], how a joint
+  // without limits is stored (mobility.h), exported as a continuous joint. Why: turning the
+  // part changes no geometry, so its targets cannot show a range (their valid values sit at
+  // quarter turns of its box); every such part of the shared categories (turntables, a dial)
+  // turns without limit. Not in the paper or the code ([C]: false).
+  bool symmetric_full_turn = true;
   // The error scale of trust's fit factor, exp(-q / scale) (resolve.h joint_trust). 40: on
   // the shared categories 43 % of the moving answers are then above the trust line, 94 % of
   // them right, against 64 % of the rest (20: 23 % above, 98 % right).

@@ -7,6 +7,7 @@
 #pragma once
 
 #include "ukmd/engine/types.h"
+#include "ukmd/pipeline/resolve/resolve.h"
 
 namespace ukmd::pipeline {
 
@@ -22,5 +23,10 @@ int symmetry_axis(const Points& P, const Box& box, double tolerance = 1.2, doubl
 
 // The score above for one axis k (1 for a perfectly symmetric, densely sampled cloud).
 double symmetry_score(const Points& P, const Box& box, int k);
+
+// Gives `hinge` the symmetry axis k (0..2) of the part's oriented box `box`, through its centre,
+// and, when `full_turn` (ResolveConfig::symmetric_full_turn), the range of a free turn,
+// [-2pi, 2pi].
+void turn_about_symmetry_axis(TypeAnnotation& hinge, const Box& box, int k, bool full_turn);
 
 }  // namespace ukmd::pipeline
