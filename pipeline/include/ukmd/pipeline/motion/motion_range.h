@@ -24,11 +24,13 @@ struct RangeConfig {
   // 16), and the range of one or none is a point. Not in the code ([C]: false).
   bool best_quarter = true;
   // > 0: the spanned values [q_min, q_max] of n targets widen by extension (q_max - q_min) /
-  // (n - 1) at each end (hinges clamped to [-2pi, 2pi]); 1 is the unbiased estimate of the
-  // ends of an interval that n values were drawn from evenly, whose extremes fall short of
-  // them by (q_max - q_min) / (n - 1) on average. Why: targets posed across their range still
-  // leave its ends out. Not in the code ([C]: 0).
-  double extension = 1;
+  // (n - 1) at each end (hinges clamped to [-2pi, 2pi]). Why: n values drawn evenly from an
+  // interval fall short of its ends by (q_max - q_min) / (n - 1) on average (1 is the
+  // unbiased correction), and targets posed across their range leave its ends out; 0.5,
+  // since fitting noise already spreads the extremes (on the shared categories the mean
+  // error of a hinge's two ends, 1.48 rad without widening, is 1.48 at 0.5 and 1.52 at 1).
+  // Not in the code ([C]: 0).
+  double extension = 0.5;
 };
 
 struct MotionRange {
