@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <numeric>
 #include <set>
 #include <vector>
 
@@ -19,10 +20,10 @@ std::vector<bool> range_targets(std::span<const float> errors, const RangeConfig
   for (size_t i = 0; i < errors.size(); ++i) in[i] = errors[i] < cfg.valid_error;
   if (!cfg.best_quarter || errors.empty()) return in;
   std::vector<size_t> order(errors.size());
-  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-  const auto by_error = [&](size_t a, size_t b) { return errors[a] < errors[b]; };  // NaN last
-  std::stable_sort(order.begin(), order.end(),
-                   [&](size_t a, size_t b) { return std::isnan(errors[b]) ? !std::isnan(errors[a]) : by_error(a, b); });
+  std::iota(order.begin(), order.end(), size_t{0});
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {  // by error, NaN last
+    return std::isnan(errors[b]) ? !std::isnan(errors[a]) : errors[a] < errors[b];
+  });
   const size_t n = std::max<size_t>(1, (errors.size() + 2) / 4);
   for (size_t k = 0; k < n; ++k)
     if (!std::isnan(errors[order[k]])) in[order[k]] = true;
