@@ -152,8 +152,8 @@ std::vector<MobilityEntry> parse_mobility(std::string_view text, const std::stri
       m.gt.no_limit = flag(*limit, "noLimit", file, where + ".limit");
       if (m.gt.type == MotionType::kRotation) {
         if (m.gt.no_limit) {
-          m.gt.min = -2.0 * std::numbers::pi;
-          m.gt.max = 2.0 * std::numbers::pi;
+          m.gt.min = -kFreeTurn;
+          m.gt.max = kFreeTurn;
         } else {
           bool wa = false, wb = false;
           const double ra = hinge_limit_radians(a, &wa), rb = hinge_limit_radians(b, &wb);

@@ -24,13 +24,15 @@ std::vector<bool> range_targets(std::span<const float> errors, const RangeConfig
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {  // by error, NaN last
     return std::isnan(errors[b]) ? !std::isnan(errors[a]) : errors[a] < errors[b];
   });
-  const size_t n = std::max<size_t>(1, (errors.size() + 2) / 4);
+  const size_t n = best_quarter_count(errors.size());
   for (size_t k = 0; k < n; ++k)
     if (!std::isnan(errors[order[k]])) in[order[k]] = true;
   return in;
 }
 
 }  // namespace
+
+size_t best_quarter_count(size_t n) { return std::max<size_t>(1, (n + 2) / 4); }
 
 MotionRange motion_range(MotionType type, std::span<const float> values, std::span<const float> errors,
                          const RangeConfig& cfg) {

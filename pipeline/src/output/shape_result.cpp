@@ -2,7 +2,6 @@
 #include "ukmd/pipeline/output/shape_result.h"
 
 #include <cmath>
-#include <numbers>
 #include <stdexcept>
 
 #include <nlohmann/json.hpp>
@@ -128,7 +127,7 @@ PartResult part_from(const json& j) {
 
 bool turns_freely(MotionType type, double lo, double hi) {
   // 1e-6: the float range of a checkpoint, written back as double
-  return type == MotionType::kRotation && hi - lo >= 4 * std::numbers::pi - 1e-6;
+  return type == MotionType::kRotation && hi - lo >= 2 * kFreeTurn - 1e-6;
 }
 
 std::string shape_result_json(const ShapeResult& s) {

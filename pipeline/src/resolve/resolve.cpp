@@ -36,8 +36,7 @@ double best_quarter(const TypeAnnotation& a, const SmallMotionPrior& prior) {
   std::vector<double> e(a.errors.size());
   for (size_t i = 0; i < e.size(); ++i)
     e[i] = a.errors[i] - 1000.0 * prior.weight * std::max(0.0, prior.tau - std::abs(double(a.values[i])));
-  const size_t n = std::max<size_t>(1, (e.size() + 2) / 4);
-  return mean_of_smallest(std::move(e), n);
+  return mean_of_smallest(std::move(e), best_quarter_count(e.size()));
 }
 
 JointTrust joint_trust(std::span<const TypeAnnotation> rotation_iterations,

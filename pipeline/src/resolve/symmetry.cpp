@@ -4,7 +4,6 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
-#include <numbers>
 
 #include "ukmd/engine/kdtree.h"
 
@@ -52,7 +51,7 @@ int symmetry_axis(const Points& P, const Box& box, double tolerance, double exte
 void turn_about_symmetry_axis(TypeAnnotation& hinge, const Box& box, int k, bool full_turn) {
   hinge.axis = box.R.col(k).normalized();
   hinge.pivot = box.c;
-  if (full_turn) hinge.range.lo = -2 * std::numbers::pi, hinge.range.hi = 2 * std::numbers::pi;
+  if (full_turn) hinge.range.lo = -kFreeTurn, hinge.range.hi = kFreeTurn;
 }
 
 }  // namespace ukmd::pipeline

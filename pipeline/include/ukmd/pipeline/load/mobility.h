@@ -15,6 +15,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <numbers>
 #include <string>
 #include <string_view>
 #include <unordered_map>
@@ -25,6 +26,10 @@
 #include "ukmd/pipeline/load/drop_reason.h"
 
 namespace ukmd::pipeline {
+
+// A hinge without limits (`noLimit`) is stored with the range [-kFreeTurn, kFreeTurn], a whole
+// turn each way; so is a predicted one (resolve.h symmetric_full_turn, shape_result.h turns_freely).
+inline constexpr double kFreeTurn = 2 * std::numbers::pi;
 
 using ukmd::MotionType;  // engine/types.h
 
@@ -41,7 +46,7 @@ struct GroundTruth {
   // Range rebased to the perturbed pose (corrected, G4): [min - s, max - s].
   double rebased_min() const { return min - pose_offset; }
   double rebased_max() const { return max - pose_offset; }
-  bool no_limit = false;       // hinge `noLimit` (range [-2pi, 2pi])
+  bool no_limit = false;       // hinge `noLimit` (range [-kFreeTurn, kFreeTurn])
   bool limit_wrapped = false;  // a hinge limit with |deg| >= 360 was wrapped (G30 quirk)
   bool screw = false;          // slider with `rotates` true (treated as a pure slider)
   bool movable() const { return type != MotionType::kStatic; }

@@ -7,6 +7,7 @@
 // and the confidence is 0 when at most two bins are hit, else 2 N_valid + N_bin.
 #pragma once
 
+#include <cstddef>
 #include <span>
 
 #include "ukmd/pipeline/motion/motion_config.h"
@@ -38,6 +39,10 @@ struct MotionRange {
   int n_valid = 0, n_bins = 0;
   double confidence = 0;
 };
+
+// How many of n validation targets are their best quarter: max(1, (n + 2) / 4), 4 of 16. The
+// range (RangeConfig::best_quarter) and the type rule (resolve.h best_quarter) both count so.
+size_t best_quarter_count(size_t n);
 
 // `values` and `errors` (err_st = 1000 L_st) have one entry per validation target.
 MotionRange motion_range(MotionType type, std::span<const float> values, std::span<const float> errors,
