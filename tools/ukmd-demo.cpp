@@ -61,7 +61,7 @@ struct DemoArgs {
   int max_joints = 0;
   std::string targets_by = "next";
   std::string types = "both";
-  bool slider_box_axes = false, slider_clearance = false, hinge_box_axes = false;
+  bool slider_box_axes = false, slider_clearance = false, slider_ybox_axes = false, hinge_box_axes = false;
 };
 
 void add_options(CLI::App& app, DemoArgs& a) {
@@ -91,6 +91,8 @@ void add_options(CLI::App& app, DemoArgs& a) {
   app.add_flag("--hinge-box-axes", a.hinge_box_axes, "hinge axes held at the moving part's box axes");
   app.add_flag("--slider-clearance", a.slider_clearance,
                "with --slider-box-axes: only the axes the part can slide along");
+  app.add_flag("--slider-ybox-axes", a.slider_ybox_axes,
+               "with --slider-box-axes: the Y-aligned box's axes held as well");
 }
 
 // The category folder to load: --input, or a synthetic category written for the run.
@@ -185,6 +187,7 @@ void fit_type(const Dataset& data, const std::vector<MotionJoint>& joints, Motio
   MotionConfig cfg = MotionConfig::make(type, profile_from_name(a.profile));
   cfg.slider_box_axes = a.slider_box_axes;
   cfg.slider_clearance = a.slider_clearance;
+  cfg.slider_ybox_axes = a.slider_ybox_axes;
   cfg.hinge_box_axes = a.hinge_box_axes;
   const std::vector<MotionFit> fits = fit_motion(joints, groups, cfg);
   for (size_t g = 0; g < groups.size(); ++g) print_fit(data.joints[groups[g].source], fits[g], type, tally);
@@ -212,7 +215,7 @@ int main(int argc, char** argv) {
     std::vector<MotionJoint> joints;
     joints.reserve(data.joints.size());
     for (const Joint& j : data.joints) joints.push_back(motion_joint_from(j));
-    if (a.slider_clearance) measure_clearance(data, joints);
+    if (a.slider_clearance) measure_clearance(data, joints, a.slider_ybox_axes);
     std::printf("\n%-8s %-5s %-11s %-26s %9s %9s %-s\n", "shape", "part", "type", "axis (snapped)", "axis err",
                 "pivot err", "values per target");
     Tally tally;

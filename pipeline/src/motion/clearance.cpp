@@ -76,22 +76,25 @@ Mesh joint_obstacles(const Shape& shape, const Joint& joint) {
   return merge_meshes(std::span<const Mesh* const>(parts));
 }
 
-std::vector<float> slider_axis_blocking(const TriangleBvh& obstacles, const Joint& joint, const ClearanceConfig& cfg) {
+std::vector<float> slider_axis_blocking(const TriangleBvh& obstacles, const Joint& joint,
+                                        const std::vector<Vec3f>& axes, const ClearanceConfig& cfg) {
   const float dist = float(cfg.sweep * 2.0 * joint.mov_box.z.maxCoeff());
   std::vector<float> out;
-  for (const Vec3f& a : axes_by_extent(joint.mov_box))
+  for (const Vec3f& a : axes)
     out.push_back(float(std::min(blocked_fraction(obstacles, joint.mov_pc, a, dist),
                                  blocked_fraction(obstacles, joint.mov_pc, -a, dist))));
   return out;
 }
 
-void measure_clearance(const Dataset& data, std::vector<MotionJoint>& motion, const ClearanceConfig& cfg) {
+void measure_clearance(const Dataset& data, std::vector<MotionJoint>& motion, bool with_ybox,
+                       const ClearanceConfig& cfg) {
   UKMD_CHECK_EQ(motion.size(), data.joints.size(), "[pipeline] measure_clearance: one motion joint per joint");
   const EmbreeDevice dev;
   parallel_for(0, int64_t(motion.size()), [&](int64_t i) {
     const Joint& j = data.joints[size_t(i)];
     const TriangleBvh bvh(dev, joint_obstacles(data.shapes[size_t(j.shape_index)], j));
-    motion[size_t(i)].axis_blocked = slider_axis_blocking(bvh, j, cfg);
+    MotionJoint& m = motion[size_t(i)];
+    m.axis_blocked = slider_axis_blocking(bvh, j, slider_held_axes(m, with_ybox), cfg);
   });
 }
 

@@ -99,6 +99,7 @@ RunCheckpoint parse_run_checkpoint(std::string_view text, const std::string& fil
     const json& c = j.at("config");
     try {
       r.config = RunConfig::make(c.at("profile").get<std::string>());
+      apply_keys_absent_from(c, r.config);
       apply_run_config_json(c, r.config);
       r.config.validate();
     } catch (const std::invalid_argument& e) {

@@ -30,6 +30,7 @@
 #include "ukmd/pipeline/motion/motion_joint.h"
 #include "ukmd/pipeline/resolve/resolve.h"
 #include "ukmd/pipeline/output/shape_result.h"
+#include "ukmd/pipeline/resolve/contact_pivot.h"
 #include "ukmd/pipeline/resolve/symmetry.h"
 
 namespace ukmd::pipeline {
@@ -231,7 +232,7 @@ struct RunContext {
 void check_resume(const RunContext& rc, const RunCheckpoint& this_run) {
   const fs::path& out = rc.out;
   // The checkpoint is read back through the current reader: a key added since it was written
-  // takes its default, which is the behaviour the checkpoint was computed with.
+  // takes the value that run had (run_config.h apply_keys_absent_from).
   const fs::path cf = rc.ck / "config.json";
   const RunCheckpoint was = parse_run_checkpoint(read_file(cf), cf.string());
   bool changeable_changed = false;
@@ -578,6 +579,7 @@ struct PartChoice {
   TypeAnnotation rsel, tsel;  // the chosen iteration of each type
   JointDecision dec;
   bool symmetric = false;
+  bool contact_pivot = false;  // rsel's pivot from the contacts (contact_pivot.h)
   JointTrust trust;
   std::array<double, 2> blocked = {0.0, 0.0};  // rotation, translation
   PartStaticInput static_input;
@@ -595,6 +597,11 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
   c.dec = choose_joint(rot, tra, cfg.resolve, x.prior_r, x.prior_t);
   c.rsel = *c.dec.rotation, c.tsel = *c.dec.translation;
   c.dec.rotation = &c.rsel, c.dec.translation = &c.tsel;
+  if (cfg.resolve.contact_pivot_spread > 0)
+    if (const auto cp = contact_pivot(J, c.rsel.axis, cfg.resolve.contact_pivot_spread)) {
+      c.rsel.pivot = *cp;
+      c.contact_pivot = true;
+    }
   // The symmetry axis serves a hinge, or the blocked share of the hinge hypothesis.
   const bool sym_used = cfg.resolve.symmetric_hinge_axis && (x.embree || c.dec.type == MotionType::kRotation);
   const int sym = sym_used ? symmetry_axis(J.mov_pc, J.mov_box) : -1;
@@ -611,6 +618,7 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
   if (c.dec.type == MotionType::kRotation && sym >= 0) {
     turn_about_symmetry_axis(c.rsel, J.mov_box, sym, cfg.resolve.symmetric_full_turn);
     c.symmetric = true;
+    c.contact_pivot = false;
   }
   c.trust = joint_trust(rot, tra, c.dec, c.symmetric, x.prior_r, x.prior_t, cfg.resolve);
   const Part& part = sh.parts[size_t(p)];
@@ -637,6 +645,7 @@ PartResult part_result(const Shape& sh, const Joint& J, int32_t p, const PartCho
   r.origin = a.pivot.cast<double>();
   r.origin_used = d.type == MotionType::kRotation;
   r.symmetry_axis = c.symmetric;
+  r.contact_pivot = c.contact_pivot && d.type == MotionType::kRotation;
   r.lo = a.range.lo, r.hi = a.range.hi;
   for (int32_t m : J.mov_part_indices) r.moving_group.push_back(sh.parts[size_t(m)].mobility_index);
   for (int32_t b : J.base_part_indices) r.base.push_back(sh.parts[size_t(b)].mobility_index);
@@ -747,7 +756,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
   std::vector<MotionJoint> mj;
   mj.reserve(data.joints.size());
   for (const Joint& j : data.joints) mj.push_back(motion_joint_from(j));
-  if (cfg.motion_slider_clearance) measure_clearance(data, mj);
+  if (cfg.motion_slider_clearance) measure_clearance(data, mj, cfg.motion_slider_ybox_axes);
   MotionState ms;
   for (int it = 0; it < cfg.iteration.iterations; ++it)
     for (int ti = 0; ti < 2; ++ti) {

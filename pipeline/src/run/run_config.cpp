@@ -139,6 +139,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("motion.epochs", c.motion_epochs, Resume::kFixed);
   v("motion.slider_box_axes", c.motion_slider_box_axes, Resume::kFixed);
   v("motion.slider_clearance", c.motion_slider_clearance, Resume::kFixed);
+  v("motion.slider_ybox_axes", c.motion_slider_ybox_axes, Resume::kFixed);
   v("motion.hinge_box_axes", c.motion_hinge_box_axes, Resume::kFixed);
   v("motion.validation_pair_stop", c.motion_validation_pair_stop, Resume::kFixed);
   v("motion.validation_full_epochs", c.motion_validation_full_epochs, Resume::kFixed);
@@ -166,6 +167,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.type_choice", r.type_choice, Resume::kMayChange);
   v("resolve.symmetric_hinge_axis", r.symmetric_hinge_axis, Resume::kMayChange);
   v("resolve.symmetric_full_turn", r.symmetric_full_turn, Resume::kMayChange);
+  v("resolve.contact_pivot_spread", r.contact_pivot_spread, Resume::kMayChange);
   v("resolve.trust_fit_scale", r.trust_fit_scale, Resume::kMayChange);
   v("resolve.type_blocked_margin", r.type_blocked_margin, Resume::kMayChange);
   v("resolve.box_turn_tolerance", r.box_turn_tolerance, Resume::kMayChange);
@@ -266,6 +268,7 @@ MotionConfig RunConfig::motion(MotionType type) const {
   MotionConfig m = MotionConfig::make(type, motion_profile);
   m.slider_box_axes = motion_slider_box_axes;
   m.slider_clearance = motion_slider_clearance;
+  m.slider_ybox_axes = motion_slider_ybox_axes;
   m.hinge_box_axes = motion_hinge_box_axes;
   m.validation_pair_stop = motion_validation_pair_stop;
   if (motion_validation_full_epochs >= 0) m.validation_full_epochs = motion_validation_full_epochs;
@@ -380,12 +383,14 @@ void RunConfig::validate() const {
   need(resolve.trust_fit_scale > 0, "resolve.trust_fit_scale must be > 0");
   need(resolve.type_blocked_margin >= 0 && resolve.type_blocked_margin <= 1,
        "resolve.type_blocked_margin must be in [0, 1]");
+  need(resolve.contact_pivot_spread >= 0, "resolve.contact_pivot_spread must be >= 0");
   need(resolve.range.extension >= 0 && resolve.range.extension <= 4, "resolve.range_extension must be in [0, 4]");
   need(resolve.box_turn_tolerance >= 0 && resolve.box_turn_tolerance < 0.75,
        "resolve.box_turn_tolerance must be in [0, 0.75) radians");
   need(resolve.type_choice != TypeChoice::kStrictCount || resolve.type_valid_error > 0,
        "resolve.type_choice strict_count needs resolve.type_valid_error > 0");
   need(!motion_slider_clearance || motion_slider_box_axes, "motion.slider_clearance needs motion.slider_box_axes");
+  need(!motion_slider_ybox_axes || motion_slider_box_axes, "motion.slider_ybox_axes needs motion.slider_box_axes");
 }
 
 nlohmann::json run_config_to_json(const RunConfig& c_in) {
@@ -409,6 +414,15 @@ void apply_run_config_json(const nlohmann::json& j, RunConfig& c) {
     if (it == setters.end()) throw std::invalid_argument("[pipeline] config: unknown key " + k);
     it->second(*val);
   }
+}
+
+void apply_keys_absent_from(const nlohmann::json& j, RunConfig& c) {
+  const auto absent = [&](const char* key) { return !j.contains(pointer_of(key)); };
+  if (absent("motion.slider_ybox_axes")) c.motion_slider_ybox_axes = false;
+  if (absent("resolve.symmetric_full_turn")) c.resolve.symmetric_full_turn = false;
+  if (absent("resolve.range_best_quarter")) c.resolve.range.best_quarter = false;
+  if (absent("resolve.range_extension")) c.resolve.range.extension = 0;
+  if (absent("resolve.contact_pivot_spread")) c.resolve.contact_pivot_spread = 0;
 }
 
 std::vector<ConfigDifference> config_differences(const RunConfig& a_in, const RunConfig& b_in) {

@@ -45,8 +45,8 @@ TEST_CASE("clearance: a drawer slides out of an open-front carcass, not sideways
   CHECK(blocked_fraction(bvh, j.mov_pc, {1, 0, 0}, d) > 0.3);
   CHECK(blocked_fraction(bvh, j.mov_pc, {0, -1, 0}, d) > 0.3);
   CHECK(blocked_fraction(bvh, j.mov_pc, {1, 0, 0}, 0.0f) == 0.0);  // no sweep, nothing met
-  const std::vector<float> b = slider_axis_blocking(bvh, j);
   const auto axes = axes_by_extent(j.mov_box);
+  const std::vector<float> b = slider_axis_blocking(bvh, j, axes);
   REQUIRE(b.size() == 3);
   for (size_t k = 0; k < 3; ++k) {
     CAPTURE(k);
@@ -67,7 +67,13 @@ TEST_CASE("clearance: the drawers of synthetic cabinets at rest are free only al
   const Dataset data = load_dataset(tmp.path / "StorageFurniture", lc);
   std::vector<MotionJoint> mj;
   for (const Joint& j : data.joints) mj.push_back(motion_joint_from(j));
-  measure_clearance(data, mj);
+  measure_clearance(data, mj, false);
+  std::vector<MotionJoint> my = mj;
+  measure_clearance(data, my, true);  // one share per held direction, the box's 3 first
+  for (size_t i = 0; i < mj.size(); ++i) {
+    REQUIRE(my[i].axis_blocked.size() == slider_held_axes(my[i], true).size());
+    for (size_t k = 0; k < 3; ++k) CHECK(my[i].axis_blocked[k] == mj[i].axis_blocked[k]);
+  }
   MotionConfig mc = MotionConfig::make(MotionType::kTranslation, MotionProfile::Fast);
   mc.slider_box_axes = mc.slider_clearance = true;
   int drawers = 0;

@@ -175,6 +175,37 @@ TEST_CASE("motion fit: slider held at the moving part's box axes") {
     if (int(i) != f.init) CHECK(f.run_loss[i] > f.group_loss);
 }
 
+// slider_ybox_axes: the Y-aligned box's axes first, then the OBB's more than 1 degree from them;
+// a source whose OBB is pitched 6 degrees off the runner slides along the Y-aligned box's exact
+// runner axis instead.
+TEST_CASE("motion fit: slider held at the Y-aligned box axes as well, a pitched box loses") {
+  Case s = make_case(false, 512);
+  MotionJoint& j = s.syn.joints[0];
+  j.moving_box.R = Eigen::AngleAxisf(0.1047f, Vec3f::UnitX()).toRotationMatrix() * j.moving_ybox.R;
+  const auto box = axes_by_extent(j.moving_box), ybox = axes_by_extent(j.moving_ybox);
+  const auto held = slider_held_axes(j, true);
+  REQUIRE(slider_held_axes(j, false).size() == 3);
+  REQUIRE(held.size() == 5);  // the X axes coincide
+  for (size_t k = 0; k < 3; ++k) CHECK((held[k] - ybox[k]).norm() < 1e-6f);
+  for (size_t k = 3; k < 5; ++k) {
+    CHECK(std::abs(held[k].x()) < 1e-6f);  // the pitched Y and Z
+    CHECK(std::any_of(box.begin(), box.end(), [&](const Vec3f& b) { return (held[k] - b).norm() < 1e-6f; }));
+  }
+  MotionConfig cfg = MotionConfig::make(MotionType::kTranslation, MotionProfile::Fast);
+  cfg.slider_box_axes = true;
+  const MotionFit pitched = fit_motion(s.syn.joints, s.groups, cfg)[0];
+  CHECK(test::axis_error_deg(pitched.axis, s.syn.axis) > 5.0f);
+  cfg.slider_ybox_axes = true;
+  REQUIRE(motion_inits(j, cfg).size() == 5);
+  const MotionFit f = fit_motion(s.syn.joints, s.groups, cfg)[0];
+  report("slider ybox axes", f, s.syn);
+  REQUIRE(f.run_loss.size() == 5);
+  CHECK(f.init < 3);
+  CHECK(test::axis_error_deg(f.axis, s.syn.axis) < 0.5f);
+  CHECK(f.group_loss < pitched.group_loss);
+  CHECK(value_error(f, s.syn) < 0.01f);
+}
+
 // slider_clearance: with the blocked shares measured, only the axes within clearance_ratio
 // (least + clearance_floor) are tried.
 TEST_CASE("motion inits: slider_clearance keeps only the axes the part can slide along") {

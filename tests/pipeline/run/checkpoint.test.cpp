@@ -120,6 +120,15 @@ TEST_CASE("checkpoint: grouping and run configuration read back, misfits refused
   nlohmann::json j = nlohmann::json::parse(run_checkpoint_json(r));
   j["config"]["profile"] = "slow";
   refused(read_run, j.dump(), "unusable configuration");
+  // A checkpoint from before motion.slider_ybox_axes was computed without it.
+  CHECK(s.config.motion_slider_ybox_axes);
+  j = nlohmann::json::parse(run_checkpoint_json(r));
+  j["config"]["motion"].erase("slider_ybox_axes");
+  j["config"]["resolve"].erase("contact_pivot_spread");
+  const RunConfig old = read_run(j.dump()).config;
+  CHECK_FALSE(old.motion_slider_ybox_axes);
+  CHECK(old.resolve.contact_pivot_spread == 0);
+  CHECK(old.resolve.range.extension == r.config.resolve.range.extension);  // present: as stored
   j = nlohmann::json::parse(run_checkpoint_json(r));
   j["config"]["no_such_key"] = 1;
   refused(read_run, j.dump(), "no_such_key");

@@ -51,13 +51,15 @@ double range_blocked_fraction(const TriangleBvh& obstacles, const Joint& joint, 
 // The parts of `shape` outside `joint`'s moving group, merged (empty when there are none).
 Mesh joint_obstacles(const Shape& shape, const Joint& joint);
 
-// For each axis of the joint's moving box, by descending extent (motion_init.h axes_by_extent,
-// the order of the held slider directions): the smaller blocked fraction of its two signs.
+// For each of `axes` (unit, world frame): the smaller blocked fraction of its two signs, over a
+// slide of cfg.sweep times the joint's longest moving box side.
 std::vector<float> slider_axis_blocking(const TriangleBvh& obstacles, const Joint& joint,
-                                        const ClearanceConfig& cfg = {});
+                                        const std::vector<Vec3f>& axes, const ClearanceConfig& cfg = {});
 
-// MotionJoint::axis_blocked of every joint: `motion[i]` is data.joints[i]'s (parallel over
-// joints, each against its own shape's obstacles).
-void measure_clearance(const Dataset& data, std::vector<MotionJoint>& motion, const ClearanceConfig& cfg = {});
+// MotionJoint::axis_blocked of every joint, for its held slider directions
+// (motion_init.h slider_held_axes with `with_ybox`, MotionConfig::slider_ybox_axes):
+// `motion[i]` is data.joints[i]'s (parallel over joints, each against its own shape's obstacles).
+void measure_clearance(const Dataset& data, std::vector<MotionJoint>& motion, bool with_ybox,
+                       const ClearanceConfig& cfg = {});
 
 }  // namespace ukmd::pipeline

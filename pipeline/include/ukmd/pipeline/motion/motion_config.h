@@ -108,6 +108,13 @@ struct MotionConfig {
   // perpendicular axis can reconstruct targets whose drawers sit higher or lower and win on
   // E_g by a small margin; that axis drives it into the carcass or the next drawer.
   bool slider_clearance = false;
+  // With slider_box_axes: the held directions are the axes of the moving part's Y-aligned box
+  // (the reference's initial axes) first, then the minimum-volume box axes more than 1 degree
+  // from all of those (motion_init.h slider_held_axes). Why: a drawer with a handle or an open
+  // top, or a tapered blade, gets a minimum-volume box pitched 2-9 degrees off its runners,
+  // and the local translation absorbs most of the tilt, so the two directions reconstruct
+  // about equally and the first held wins; a part that slides at a pitch keeps its own box's.
+  bool slider_ybox_axes = false;
   // Hinge axes held at their initial values (the moving part's Y-aligned box axes, every
   // pivot and pre-align option as usual): only the pivot and the per-target values are
   // optimised, and the best E_g over the held axes wins. Free (false, the reference), the

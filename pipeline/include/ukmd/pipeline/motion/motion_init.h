@@ -27,10 +27,16 @@ std::vector<Vec3f> axes_by_extent(const Box& box);
 // [c, face centres by descending distance to c] (7 points), world frame (§2.4 key points).
 std::vector<Vec3f> key_points(const Box& box);
 
+// The directions a slider is held at (MotionConfig::slider_box_axes): the moving OBB's 3 axes by
+// descending extent; with `with_ybox` (slider_ybox_axes), the moving Y-aligned box's 3 axes by
+// descending extent, then the OBB's that are more than 1 degree from all of those (3-6). The
+// first of equal losses wins a fit (§4.8), so near ties go to the upright box.
+std::vector<Vec3f> slider_held_axes(const MotionJoint& joint, bool with_ybox);
+
 // §4.8, in the reference's loop order (axis-major): hinge: axis i, pivot j for i < hinge_axes,
 // j < hinge_pivots; slider: axis i < slider_axes with the OBB centre, or with slider_box_axes
-// the moving OBB's 3 axes by descending extent (each then held fixed), with slider_clearance
-// only those the part can slide along (MotionConfig::slider_clearance).
+// slider_held_axes (each then held fixed, at the OBB centre), with slider_clearance only those
+// the part can slide along (MotionConfig::slider_clearance).
 std::vector<MotionInit> motion_inits(const MotionJoint& joint, const MotionConfig& cfg);
 
 // motion_inits(joint, cfg).size() without a joint (an upper bound under slider_clearance): the

@@ -21,8 +21,9 @@ struct MotionJoint {
   Box moving_ybox;  // Y-aligned box of M: its axes are the initial motion axes (§2.4)
   // §2.6 contact multisets: indices into moving / base rows, same length (102), duplicates kept.
   std::vector<int32_t> contact_moving, contact_base;
-  // For each axis of moving_box by descending extent: the share of M that a slide along it
-  // (the freer sign) drives through the rest of the shape (clearance.h). Empty: not measured.
+  // For each held slider direction (motion_init.h slider_held_axes): the share of M that a
+  // slide along it (the freer sign) drives through the rest of the shape (clearance.h).
+  // Empty: not measured.
   std::vector<float> axis_blocked;
 };
 

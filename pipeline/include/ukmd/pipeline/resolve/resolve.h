@@ -87,6 +87,16 @@ struct ResolveConfig {
   // quarter turns of its box); every such part of the shared categories (turntables, a dial)
   // turns without limit. Not in the paper or the code ([C]: false).
   bool symmetric_full_turn = true;
+  // > 0: a hinge not given its symmetry axis keeps its fitted axis but passes through the
+  // centroid of its part's contact points with the base (§2.6), when those lie within this
+  // share of the moving box's diagonal of the line through it along the axis (RMS distance;
+  // contact_pivot.h). Why: the local translation l lets a fit turn about any parallel line and
+  // translate back, so the fitted pivot is loosely held (the re-centring of §4.8 helps, but
+  // Faucet switches with no valid target kept pivots 30-70 % of the diagonal off), while a posed
+  // part touches its base where it is hinged. Contacts spread across the axis (a handle
+  // resting on a rim, a lid on its box) say less, so those keep the fit's pivot. 0: off
+  // (the paper and [C]).
+  double contact_pivot_spread = 0.15;
   // The error scale of trust's fit factor, exp(-q / scale) (resolve.h joint_trust). 40: on
   // the shared categories 43 % of the moving answers are then above the trust line, 94 % of
   // them right, against 64 % of the rest (20: 23 % above, 98 % right).

@@ -60,6 +60,7 @@ struct RunConfig {
   // has the measurements). true is not parity: the released code optimises both axes freely.
   bool motion_slider_box_axes = true;   // MotionConfig::slider_box_axes
   bool motion_slider_clearance = true;  // MotionConfig::slider_clearance (needs slider_box_axes)
+  bool motion_slider_ybox_axes = true;  // MotionConfig::slider_ybox_axes (needs slider_box_axes)
   bool motion_hinge_box_axes = true;    // MotionConfig::hinge_box_axes
   // MotionConfig::validation_pair_stop; only where validation stops on convergence (fast).
   bool motion_validation_pair_stop = true;
@@ -118,5 +119,12 @@ nlohmann::json run_config_to_json(const RunConfig& c);
 // Overrides the fields `j` names; unknown keys or wrongly typed values throw
 // std::invalid_argument("[pipeline] config: ...").
 void apply_run_config_json(const nlohmann::json& j, RunConfig& c);
+
+// For a checkpoint's stored configuration `j`: the keys added since earlier versions wrote
+// checkpoints (motion.slider_ybox_axes, resolve.symmetric_full_turn, range_best_quarter,
+// range_extension, contact_pivot_spread) that `j` lacks take the value those versions ran with
+// (off), not today's default: a resumed run goes on with the fits it was computed with, and
+// re-resolves them when a resolve key's default has changed since.
+void apply_keys_absent_from(const nlohmann::json& j, RunConfig& c);
 
 }  // namespace ukmd::pipeline
