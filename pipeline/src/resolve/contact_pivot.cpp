@@ -19,8 +19,7 @@ double spread_across_axis(const Points& P, const Vec3f& axis) {
 
 std::optional<Vec3f> contact_pivot(const Joint& joint, const Vec3f& axis, double max_spread) {
   if (joint.contact_mov.empty()) return std::nullopt;
-  Points C(Eigen::Index(joint.contact_mov.size()), 3);
-  for (size_t i = 0; i < joint.contact_mov.size(); ++i) C.row(Eigen::Index(i)) = joint.mov_pc.row(joint.contact_mov[i]);
+  const Points C = joint.mov_pc(joint.contact_mov, Eigen::all);
   const double diag = 2.0 * double(joint.mov_box.z.norm());
   if (spread_across_axis(C, axis) > max_spread * diag) return std::nullopt;
   return Vec3f(C.colwise().mean().transpose());

@@ -597,14 +597,15 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
   c.dec = choose_joint(rot, tra, cfg.resolve, x.prior_r, x.prior_t);
   c.rsel = *c.dec.rotation, c.tsel = *c.dec.translation;
   c.dec.rotation = &c.rsel, c.dec.translation = &c.tsel;
-  if (cfg.resolve.contact_pivot_spread > 0)
+  // The symmetry axis serves a hinge, or the blocked share of the hinge hypothesis.
+  const bool sym_used = cfg.resolve.symmetric_hinge_axis && (x.embree || c.dec.type == MotionType::kRotation);
+  const int sym = sym_used ? symmetry_axis(J.mov_pc, J.mov_box) : -1;
+  // A symmetric part keeps its box centre (below); any other hinge may take its contacts'.
+  if (sym < 0 && cfg.resolve.contact_pivot_spread > 0)
     if (const auto cp = contact_pivot(J, c.rsel.axis, cfg.resolve.contact_pivot_spread)) {
       c.rsel.pivot = *cp;
       c.contact_pivot = true;
     }
-  // The symmetry axis serves a hinge, or the blocked share of the hinge hypothesis.
-  const bool sym_used = cfg.resolve.symmetric_hinge_axis && (x.embree || c.dec.type == MotionType::kRotation);
-  const int sym = sym_used ? symmetry_axis(J.mov_pc, J.mov_box) : -1;
   if (x.embree) {
     // A symmetric part turns in place about its symmetry axis (set below if it stays a hinge).
     const TriangleBvh bvh(*x.embree, joint_obstacles(sh, J));
@@ -618,7 +619,6 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
   if (c.dec.type == MotionType::kRotation && sym >= 0) {
     turn_about_symmetry_axis(c.rsel, J.mov_box, sym, cfg.resolve.symmetric_full_turn);
     c.symmetric = true;
-    c.contact_pivot = false;
   }
   c.trust = joint_trust(rot, tra, c.dec, c.symmetric, x.prior_r, x.prior_t, cfg.resolve);
   const Part& part = sh.parts[size_t(p)];

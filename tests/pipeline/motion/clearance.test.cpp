@@ -69,7 +69,7 @@ TEST_CASE("clearance: the drawers of synthetic cabinets at rest are free only al
   for (const Joint& j : data.joints) mj.push_back(motion_joint_from(j));
   measure_clearance(data, mj, false);
   std::vector<MotionJoint> my = mj;
-  measure_clearance(data, my, true);  // one share per held direction, the box's 3 first
+  measure_clearance(data, my, true);  // one share per held direction; these boxes coincide
   for (size_t i = 0; i < mj.size(); ++i) {
     REQUIRE(my[i].axis_blocked.size() == slider_held_axes(my[i], true).size());
     for (size_t k = 0; k < 3; ++k) CHECK(my[i].axis_blocked[k] == mj[i].axis_blocked[k]);
