@@ -112,7 +112,7 @@ std::vector<int32_t> filter_parts(const std::string& id, const LoadedParts& lp, 
 
 // The kept parts renumbered 0..m-1, with their meshes, measures, root labels, ground truth
 // and the parts each one carries (§1.5) in the new numbering.
-void make_parts(RawShape& raw, LoadedParts& lp, std::span<const int32_t> kept, const std::vector<bool>& roots,
+void make_parts(RawShape& raw, LoadedParts& lp, std::span<const int32_t> kept, const GroundContact& ground,
                 const std::vector<std::vector<int32_t>>& carried, Shape& shape) {
   const int32_t n = int32_t(lp.meshes.size()), m = int32_t(kept.size());
   std::vector<int32_t> new_id(static_cast<size_t>(n), -1);
@@ -131,7 +131,8 @@ void make_parts(RawShape& raw, LoadedParts& lp, std::span<const int32_t> kept, c
     p.mesh = std::move(lp.meshes[k]);
     p.area = surface_area(p.mesh);
     p.aabb = bounding_box(p.mesh);
-    p.is_root = roots[k];
+    p.is_root = ground.root[k];
+    p.footprint = ground.footprint[k];
     p.gt = lp.gt[k];
     for (int32_t q : carried[k])
       if (new_id[q] >= 0) p.carried.push_back(new_id[q]);
@@ -166,7 +167,7 @@ void process_shape(const fs::path& dir, const LoadConfig& cfg, Shape& shape, std
                                                           "', expected '" + cfg.category + "'");
   LoadedParts lp = take_parts(dir, raw);
   // §1.4, §1.5 (and G3): on all parts.
-  const std::vector<bool> roots0 = label_roots(lp.ptrs(), cfg.root_samples, cfg.root_band, rng.split(kRoots0));
+  const std::vector<bool> roots0 = label_roots(lp.ptrs(), cfg.root_samples, cfg.root_band, rng.split(kRoots0)).root;
   const PartGraph pre = pre_part_graph(lp.ptrs(), lp.names, cfg, rng.split(kPreGraph));
   const auto carried =
       vary_pose(lp.meshes, lp.gt, roots0, pre, cfg.pose_level, cfg.fix_slider_child_centre, rng.split(kPose));
@@ -174,14 +175,15 @@ void process_shape(const fs::path& dir, const LoadConfig& cfg, Shape& shape, std
     Rng up = rng.split(kUp);
     shape.up_rotation = apply_up_rotation(lp.meshes, lp.gt, up);
   }
-  const std::vector<bool> roots1 = label_roots(lp.ptrs(), cfg.root_samples, cfg.root_band, rng.split(kRoots1));
+  const GroundContact ground1 = label_roots(lp.ptrs(), cfg.root_samples, cfg.root_band, rng.split(kRoots1));
   const std::vector<int32_t> kept = filter_parts(id, lp, cfg, rng.split(kFilter), drops);
-  make_parts(raw, lp, kept, roots1, carried, shape);
+  make_parts(raw, lp, kept, ground1, carried, shape);
   if (cfg.relabel_roots_after_filter) {
     std::vector<const Mesh*> ptrs;
     for (const Part& p : shape.parts) ptrs.push_back(&p.mesh);
-    const auto roots = label_roots(ptrs, cfg.root_samples, cfg.root_band, rng.split(kRoots1).split(1));
-    for (size_t i = 0; i < shape.parts.size(); ++i) shape.parts[i].is_root = roots[i];
+    const GroundContact g = label_roots(ptrs, cfg.root_samples, cfg.root_band, rng.split(kRoots1).split(1));
+    for (size_t i = 0; i < shape.parts.size(); ++i)
+      shape.parts[i].is_root = g.root[i], shape.parts[i].footprint = g.footprint[i];
   }
   graph_and_joints(cfg, rng, shape, joints);
   for (Joint& j : joints) j.shape_id = id;

@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 
 #include "ukmd/engine/check.h"
+#include "ukmd/engine/convex_hull.h"
 #include "ukmd/engine/parallel.h"
 #include "ukmd/engine/sampling.h"
 
@@ -32,21 +33,42 @@ void translate_points(Points& X, const Vec3d& offset) {
     X.row(i) = (X.row(i).transpose().cast<double>() + offset).cast<float>().transpose();
 }
 
-std::vector<bool> label_roots(const std::vector<const Mesh*>& meshes, int samples, double band, const Rng& rng) {
+namespace {
+// Area of the x-z convex hull of the rows of P whose y lies below `height`.
+double footprint_below(const Points& P, double height) {
+  Eigen::Matrix<double, Eigen::Dynamic, 2> Q(P.rows(), 2);
+  Eigen::Index n = 0;
+  for (Eigen::Index i = 0; i < P.rows(); ++i)
+    if (P(i, 1) < height) Q.row(n++) << P(i, 0), P(i, 2);
+  Q.conservativeResize(n, 2);
+  if (n < 3) return 0.0;
+  const std::vector<int32_t> h = convex_hull_2d(Q);
+  double twice = 0;  // shoelace
+  for (size_t i = 0; i < h.size(); ++i) {
+    const auto a = Q.row(h[i]), b = Q.row(h[(i + 1) % h.size()]);
+    twice += a(0) * b(1) - a(1) * b(0);
+  }
+  return 0.5 * std::abs(twice);
+}
+}  // namespace
+
+GroundContact label_roots(const std::vector<const Mesh*>& meshes, int samples, double band, const Rng& rng) {
   const size_t n = meshes.size();
-  std::vector<double> lo(n), hi(n);
+  std::vector<Points> P(n);
   parallel_for(0, static_cast<int64_t>(n), [&](int64_t k) {
     Rng r = rng.split(static_cast<uint64_t>(k));
-    const Points P = sample_surface(*meshes[k], samples, r);
-    lo[k] = P.col(1).minCoeff();
-    hi[k] = P.col(1).maxCoeff();
+    P[k] = sample_surface(*meshes[k], samples, r);
   });
-  const double h_min = *std::min_element(lo.begin(), lo.end());
-  const double h_max = *std::max_element(hi.begin(), hi.end());
+  double h_min = std::numeric_limits<double>::infinity(), h_max = -h_min;
+  for (const Points& X : P)
+    h_min = std::min(h_min, double(X.col(1).minCoeff())), h_max = std::max(h_max, double(X.col(1).maxCoeff()));
   const double ground = h_min + band * (h_max - h_min);
-  std::vector<bool> root(n);
-  for (size_t k = 0; k < n; ++k) root[k] = lo[k] < ground;
-  return root;
+  GroundContact g{std::vector<bool>(n), std::vector<double>(n, 0.0)};
+  for (size_t k = 0; k < n; ++k) {
+    g.root[k] = P[k].col(1).minCoeff() < ground;
+    if (g.root[k]) g.footprint[k] = footprint_below(P[k], ground);
+  }
+  return g;
 }
 
 std::vector<std::vector<int32_t>> vary_pose(std::vector<Mesh>& meshes, std::vector<GroundTruth>& gt,

@@ -71,6 +71,7 @@ json part_json(const PartResult& p) {
             {"n_valid", p.n_valid},
             {"n_bins", p.n_bins},
             {"root", p.root},
+            {"support", p.support},
             {"sigma", p.sigma},
             {"part_diag", p.part_diag},
             {"pose_offset", p.pose_offset},
@@ -114,6 +115,7 @@ PartResult part_from(const json& j) {
   p.n_valid = j.at("n_valid").get<int>();
   p.n_bins = j.at("n_bins").get<int>();
   p.root = j.at("root").get<bool>();
+  p.support = j.value("support", p.root);  // absent in results written before it: every root
   p.sigma = j.at("sigma").get<double>();
   p.part_diag = j.at("part_diag").get<double>();
   p.pose_offset = j.at("pose_offset").get<double>();

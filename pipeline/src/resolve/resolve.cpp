@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 #include "ukmd/pipeline/output/evaluate.h"
 
@@ -134,6 +135,18 @@ bool prefer_unblocked(JointDecision& d, double blocked_rotation, double blocked_
   if (mine - other < margin) return false;
   d.type = rot ? MotionType::kTranslation : MotionType::kRotation;
   return true;
+}
+
+std::vector<bool> supporting_roots(const std::vector<bool>& root, std::span<const double> footprint, double share) {
+  if (root.size() != footprint.size())
+    throw std::invalid_argument("[pipeline] supporting_roots: " + std::to_string(root.size()) + " labels, " +
+                                std::to_string(footprint.size()) + " footprints");
+  double widest = 0;
+  for (size_t j = 0; j < root.size(); ++j)
+    if (root[j]) widest = std::max(widest, footprint[j]);
+  std::vector<bool> out(root.size());
+  for (size_t j = 0; j < root.size(); ++j) out[j] = root[j] && footprint[j] >= share * widest;
+  return out;
 }
 
 std::vector<PartStaticDecision> decide_static(std::span<const PartStaticInput> parts, const ResolveConfig& cfg) {

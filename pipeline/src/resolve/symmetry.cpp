@@ -3,7 +3,11 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <numbers>
+#include <span>
+#include <vector>
 
 #include "ukmd/engine/kdtree.h"
 
@@ -18,32 +22,56 @@ double spacing(const KdTree& tree, const Points& P) {
   }
   return s / double(std::max<Eigen::Index>(P.rows(), 1));
 }
-}  // namespace
 
-double symmetry_score(const Points& P, const Box& box, int k) {
-  if (P.rows() < 8) return 1e30;
+// Per angle: the mean distance from the cloud turned by it about box axis k (through box.c)
+// to the nearest original point, in units of the sampling spacing; empty for a degenerate cloud.
+std::vector<double> turn_scores(const Points& P, const Box& box, int k, std::span<const float> angles) {
+  if (P.rows() < 8) return {};
   const KdTree tree(P);
   const double h = spacing(tree, P);
-  if (!(h > 0)) return 1e30;
+  if (!(h > 0)) return {};
   const Vec3f u = box.R.col(k).normalized();
-  double worst = 0;
-  for (const float angle : {0.7f, 1.6f, 2.5f}) {
+  std::vector<double> out;
+  for (const float angle : angles) {
     const Mat3f R = Eigen::AngleAxisf(angle, u).toRotationMatrix();
     Points Q = ((P.rowwise() - box.c.transpose()) * R.transpose()).rowwise() + box.c.transpose();
     Eigen::VectorXi idx;
     Eigen::VectorXf d2;
     tree.nearest(Q, idx, d2);
-    worst = std::max(worst, double(d2.cwiseSqrt().mean()));
+    out.push_back(double(d2.cwiseSqrt().mean()) / h);
   }
-  return worst / h;
+  return out;
+}
+
+bool square_about(const Box& box, int k, double extent_ratio) {
+  const float a = box.z[(k + 1) % 3], b = box.z[(k + 2) % 3];
+  return std::abs(a - b) <= extent_ratio * std::max(a, b);
+}
+}  // namespace
+
+double symmetry_score(const Points& P, const Box& box, int k) {
+  const std::array<float, 3> angles = {0.7f, 1.6f, 2.5f};
+  const std::vector<double> s = turn_scores(P, box, k, angles);
+  return s.empty() ? 1e30 : *std::max_element(s.begin(), s.end());
 }
 
 int symmetry_axis(const Points& P, const Box& box, double tolerance, double extent_ratio) {
   int found = -1, count = 0;
+  for (int k = 0; k < 3; ++k)
+    if (square_about(box, k, extent_ratio) && symmetry_score(P, box, k) < tolerance) found = k, ++count;
+  return count == 1 ? found : -1;
+}
+
+int nfold_symmetry_axis(const Points& P, const Box& box, double tolerance, double contrast, double extent_ratio) {
+  std::array<float, 6> angles;
+  for (int n = 3; n <= 8; ++n) angles[size_t(n - 3)] = float(2 * std::numbers::pi / n);
+  int found = -1, count = 0;
   for (int k = 0; k < 3; ++k) {
-    const float a = box.z[(k + 1) % 3], b = box.z[(k + 2) % 3];
-    if (std::abs(a - b) > extent_ratio * std::max(a, b)) continue;
-    if (symmetry_score(P, box, k) < tolerance) found = k, ++count;
+    if (!square_about(box, k, extent_ratio)) continue;
+    const std::vector<double> s = turn_scores(P, box, k, angles);
+    if (s.empty()) continue;
+    const auto [lo, hi] = std::minmax_element(s.begin(), s.end());
+    if (*lo < tolerance && *hi >= contrast * *lo) found = k, ++count;
   }
   return count == 1 ? found : -1;
 }

@@ -599,7 +599,8 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
   c.dec.rotation = &c.rsel, c.dec.translation = &c.tsel;
   // The symmetry axis serves a hinge, or the blocked share of the hinge hypothesis.
   const bool sym_used = cfg.resolve.symmetric_hinge_axis && (x.embree || c.dec.type == MotionType::kRotation);
-  const int sym = sym_used ? symmetry_axis(J.mov_pc, J.mov_box) : -1;
+  int sym = sym_used ? symmetry_axis(J.mov_pc, J.mov_box) : -1;
+  if (sym < 0 && sym_used && cfg.resolve.nfold_symmetric_axis) sym = nfold_symmetry_axis(J.mov_pc, J.mov_box);
   // A symmetric part keeps its box centre (below); any other hinge may take its contacts'.
   if (sym < 0 && cfg.resolve.contact_pivot_spread > 0)
     if (const auto cp = contact_pivot(J, c.rsel.axis, cfg.resolve.contact_pivot_spread)) {
@@ -625,7 +626,7 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
   const auto [sigma, dg] = part_measures(part.mesh, cfg.resolve.sigma_samples, mr.split(uint64_t(p)));
   c.static_input = {J.mov_part_indices, J.base_part_indices.empty() ? -1 : J.base_part_indices[0],
                     c.dec.confidence,   sigma,
-                    part.area,          part.is_root};
+                    part.area,          part.is_root};  // root: resolve_shape keeps the supporting ones
   c.diag = dg;
 }
 
@@ -669,15 +670,23 @@ ShapeResult resolve_shape(const ResolveContext& x, const Dataset& data, const Sh
   const Rng mr = Rng(x.cfg.seed).split(kKeyMeasure).split(shape_stream(sh.id));
   std::vector<PartChoice> choice(static_cast<size_t>(n));
   std::vector<PartStaticInput> sin;
+  std::vector<bool> root;
+  std::vector<double> footprint;
   for (int32_t p = 0; p < n; ++p) {
     choose_part(x, sh, data.joints[size_t(sh.first_joint + p)], p, mr, choice[size_t(p)]);
     sin.push_back(choice[size_t(p)].static_input);
+    root.push_back(sh.parts[size_t(p)].is_root);
+    footprint.push_back(sh.parts[size_t(p)].footprint);
   }
+  const std::vector<bool> support = supporting_roots(root, footprint, x.cfg.resolve.support_footprint);
+  for (int32_t p = 0; p < n; ++p) sin[size_t(p)].root = support[size_t(p)];
   const std::vector<PartStaticDecision> st = decide_static(sin, x.cfg.resolve);
   ShapeResult res{sh.id, sh.category, sh.up_rotation, {}};
-  for (int32_t p = 0; p < n; ++p)
+  for (int32_t p = 0; p < n; ++p) {
     res.parts.push_back(part_result(sh, data.joints[size_t(sh.first_joint + p)], p, choice[size_t(p)], st[size_t(p)],
                                     x.embree != nullptr));
+    res.parts.back().support = support[size_t(p)];
+  }
   return res;
 }
 

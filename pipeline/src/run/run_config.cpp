@@ -161,12 +161,14 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.force_most_movable", r.force_most_movable, Resume::kMayChange);
   v("resolve.force_most_static", r.force_most_static, Resume::kMayChange);
   v("resolve.root_static_weight", r.root_static_weight, Resume::kMayChange);
+  v("resolve.support_footprint", r.support_footprint, Resume::kMayChange);
   v("resolve.forced_static", r.forced_static, Resume::kMayChange);
   v("resolve.sigma_samples", r.sigma_samples, Resume::kMayChange);
   v("resolve.type_valid_error", r.type_valid_error, Resume::kMayChange);
   v("resolve.type_choice", r.type_choice, Resume::kMayChange);
   v("resolve.symmetric_hinge_axis", r.symmetric_hinge_axis, Resume::kMayChange);
   v("resolve.symmetric_full_turn", r.symmetric_full_turn, Resume::kMayChange);
+  v("resolve.nfold_symmetric_axis", r.nfold_symmetric_axis, Resume::kMayChange);
   v("resolve.contact_pivot_spread", r.contact_pivot_spread, Resume::kMayChange);
   v("resolve.trust_fit_scale", r.trust_fit_scale, Resume::kMayChange);
   v("resolve.type_blocked_margin", r.type_blocked_margin, Resume::kMayChange);
@@ -380,6 +382,7 @@ void RunConfig::validate() const {
   need(resolve.sigma_samples >= 4, "resolve.sigma_samples must be >= 4");
   need(resolve.type_valid_error >= 0, "resolve.type_valid_error must be >= 0");
   need(resolve.root_static_weight > 0, "resolve.root_static_weight must be > 0");
+  need(resolve.support_footprint >= 0 && resolve.support_footprint <= 1, "resolve.support_footprint must be in [0, 1]");
   need(resolve.trust_fit_scale > 0, "resolve.trust_fit_scale must be > 0");
   need(resolve.type_blocked_margin >= 0 && resolve.type_blocked_margin <= 1,
        "resolve.type_blocked_margin must be in [0, 1]");
@@ -420,9 +423,11 @@ void apply_keys_absent_from(const nlohmann::json& j, RunConfig& c) {
   const auto absent = [&](const char* key) { return !j.contains(pointer_of(key)); };
   if (absent("motion.slider_ybox_axes")) c.motion_slider_ybox_axes = false;
   if (absent("resolve.symmetric_full_turn")) c.resolve.symmetric_full_turn = false;
+  if (absent("resolve.nfold_symmetric_axis")) c.resolve.nfold_symmetric_axis = false;
   if (absent("resolve.range_best_quarter")) c.resolve.range.best_quarter = false;
   if (absent("resolve.range_extension")) c.resolve.range.extension = 0;
   if (absent("resolve.contact_pivot_spread")) c.resolve.contact_pivot_spread = 0;
+  if (absent("resolve.support_footprint")) c.resolve.support_footprint = 0;
 }
 
 std::vector<ConfigDifference> config_differences(const RunConfig& a_in, const RunConfig& b_in) {

@@ -23,11 +23,18 @@ TEST_CASE("rotation_about is right-handed Rodrigues about a normalised axis") {
   CHECK_THROWS_AS(rotation_about(Vec3d::Zero(), 1.0), std::invalid_argument);
 }
 
-TEST_CASE("label_roots marks the parts touching the bottom band") {
+TEST_CASE("label_roots marks the parts touching the bottom band, with their footprints") {
+  // A slab, a block on it, a block standing just above the floor, a thin panel standing on it.
   std::vector<Mesh> m = {box_mesh({0, 0, 0}, {1, 0.2f, 1}), box_mesh({0, 0.2f, 0}, {1, 1, 1}),
-                         box_mesh({2, 0.01f, 0}, {3, 1, 1})};
-  const auto roots = label_roots({&m[0], &m[1], &m[2]}, 1000, 0.05, ukmd::Rng(1));
-  CHECK(roots == std::vector<bool>{true, false, true});
+                         box_mesh({2, 0.01f, 0}, {3, 1, 1}), box_mesh({4, 0, 0}, {4.02f, 1, 0.5f})};
+  const GroundContact g = label_roots({&m[0], &m[1], &m[2], &m[3]}, 1000, 0.05, ukmd::Rng(1));
+  CHECK(g.root == std::vector<bool>{true, false, true, true});
+  // The hull of samples spans the face (its corners are not sampled exactly): within 10 %.
+  CHECK(g.footprint[0] == doctest::Approx(1.0).epsilon(0.1));
+  CHECK(g.footprint[1] == 0.0);
+  CHECK(g.footprint[2] == doctest::Approx(1.0).epsilon(0.1));
+  CHECK(g.footprint[3] > 0.0);
+  CHECK(g.footprint[3] <= 0.02 * 0.5 + 1e-6);  // the panel meets the floor along its edge
 }
 
 TEST_CASE("vary_pose moves a cut part with what it carries, and their GT with them") {

@@ -183,6 +183,34 @@ TEST_CASE("decide_static: ground contact decides a two-part shape's static part"
   CHECK_FALSE(d[0].is_static);
 }
 
+TEST_CASE("supporting_roots: the roots whose footprint spans the base, every root at share 0") {
+  const std::vector<bool> root = {true, true, false, true};
+  const std::vector<double> foot = {0.8, 0.03, 0.0, 0.5};  // a carcass, a door's edge, a lid, a side
+  CHECK(supporting_roots(root, foot, 0.3) == std::vector<bool>{true, false, false, true});
+  CHECK(supporting_roots(root, foot, 0.7) == std::vector<bool>{true, false, false, false});
+  CHECK(supporting_roots(root, foot, 0.0) == root);
+  // No root with a footprint (every one meets the floor along a line): every root.
+  CHECK(supporting_roots(root, std::vector<double>(4, 0.0), 0.3) == root);
+  CHECK_THROWS_AS(supporting_roots(root, std::vector<double>(3, 0.0), 0.3), std::invalid_argument);
+}
+
+TEST_CASE("decide_static: a door posed to the floor beside its carcass, with and without support") {
+  // Both touch the floor; the carcass moving about the door reconstructs its targets better
+  // (a two-part shape's two joints describe one motion), as in StorageFurniture 45621.
+  std::vector<PartStaticInput> p(2);
+  p[0] = {{0}, 1, 29.0, 0.368, 1.0, true};  // door
+  p[1] = {{1}, 0, 43.0, 0.552, 2.0, true};  // carcass
+  ResolveConfig cfg;
+  auto d = decide_static(p, cfg);
+  CHECK(d[0].is_static);  // both roots: the confidences decide, wrongly
+  CHECK_FALSE(d[1].is_static);
+  const auto support = supporting_roots({true, true}, std::vector<double>{0.03, 0.89}, cfg.support_footprint);
+  for (size_t j = 0; j < 2; ++j) p[j].root = support[j];
+  d = decide_static(p, cfg);
+  CHECK_FALSE(d[0].is_static);
+  CHECK(d[1].is_static);
+}
+
 TEST_CASE("joint_trust: agreement over iterations, type margin, fit") {
   std::vector<TypeAnnotation> rot(3), tra(3);
   for (int i = 0; i < 3; ++i) {

@@ -1,5 +1,6 @@
 // Rotational symmetry about box axes: found for a disc-like turntable and a knob, refused for
-// flat plates (rectangular or square), a sphere and a bar with a pointer.
+// flat plates (rectangular or square), a sphere and a bar with a pointer; n-fold symmetry
+// found for spoked handwheels and refused for plates and round knobs.
 #include <doctest/doctest.h>
 
 #include <Eigen/Geometry>
@@ -80,6 +81,44 @@ TEST_CASE("symmetry_axis: plates, a sphere-like cube and a knob with a pointer a
   Points KB(K.rows() + bar.rows(), 3);
   KB << K, bar;
   CHECK(symmetry_axis(KB, min_volume_box(KB)) == -1);
+}
+
+namespace {
+// A handwheel about +Y: a hub and `spokes` bars in the x-z plane, 1024 samples.
+Points handwheel(int spokes, Rng& rng) {
+  Points W(1024, 3);
+  const int each = 768 / spokes, hub = 1024 - each * spokes;
+  W.topRows(hub) = cylinder(0.03, 0.04, hub, rng);
+  for (int s = 0; s < spokes; ++s) {
+    Points bar = cuboid(Vec3d(0.1, 0.012, 0.012), each, rng);
+    bar.col(0).array() += 0.1f;
+    const Mat3f R = Eigen::AngleAxisf(float(2 * kPi * s / spokes), Vec3f::UnitY()).toRotationMatrix();
+    W.middleRows(hub + s * each, each) = moved(bar, R, Vec3f::Zero());
+  }
+  return W;
+}
+}  // namespace
+
+TEST_CASE("nfold_symmetry_axis: spoked handwheels in any pose, not plates or round knobs") {
+  Rng rng(11);
+  const Mat3f R = Eigen::AngleAxisf(0.9f, Vec3f(0.3f, 1, -0.6f).normalized()).toRotationMatrix();
+  const Vec3f t(-0.4f, 0.25f, 0.7f);
+  for (const int spokes : {4, 8}) {
+    const Points P = moved(handwheel(spokes, rng), R, t);
+    const Box b = min_volume_box(P);
+    CHECK(symmetry_axis(P, b) == -1);  // not under every turn
+    const int k = nfold_symmetry_axis(P, b);
+    REQUIRE(k >= 0);
+    CHECK(std::abs(b.R.col(k).normalized().dot(R.col(1))) > 0.995f);
+  }
+  // Plates turned in their plane score alike at every n; a round knob at every n (the
+  // continuous rule's case, not this one's).
+  for (const Vec3d& e : {Vec3d(0.3, 0.45, 0.015), Vec3d(0.4, 0.4, 0.015)}) {
+    const Points P = cuboid(e, 1024, rng);
+    CHECK(nfold_symmetry_axis(P, min_volume_box(P)) == -1);
+  }
+  const Points K = cylinder(0.08, 0.05, 1024, rng);
+  CHECK(nfold_symmetry_axis(K, min_volume_box(K)) == -1);
 }
 
 TEST_CASE("turn_about_symmetry_axis: the box axis through its centre, and a free turn when asked") {

@@ -125,9 +125,13 @@ TEST_CASE("checkpoint: grouping and run configuration read back, misfits refused
   j = nlohmann::json::parse(run_checkpoint_json(r));
   j["config"]["motion"].erase("slider_ybox_axes");
   j["config"]["resolve"].erase("contact_pivot_spread");
+  j["config"]["resolve"].erase("support_footprint");
+  j["config"]["resolve"].erase("nfold_symmetric_axis");
   const RunConfig old = read_run(j.dump()).config;
   CHECK_FALSE(old.motion_slider_ybox_axes);
   CHECK(old.resolve.contact_pivot_spread == 0);
+  CHECK(old.resolve.support_footprint == 0);
+  CHECK_FALSE(old.resolve.nfold_symmetric_axis);
   CHECK(old.resolve.range.extension == r.config.resolve.range.extension);  // present: as stored
   j = nlohmann::json::parse(run_checkpoint_json(r));
   j["config"]["no_such_key"] = 1;

@@ -22,6 +22,7 @@ struct Part {
   double area = 0.0;              // mesh surface area (pose does not change it)
   Aabb aabb;                      // of the posed mesh
   bool is_root = false;           // §1.4 ground contact
+  double footprint = 0.0;         // §1.4 x-z hull area of its samples in the ground band
   std::vector<int32_t> carried;   // parts (ids in this shape) moved with it by pose variation;
                                   // carried parts that were filtered out are not listed
   GroundTruth gt;                 // shape frame; gt.pose_offset is the sampled s

@@ -1,5 +1,6 @@
 // Pose variation and root labelling (METHOD.md §1.4, §1.5, G3, G4, G5).
-// Root: a part whose lowest sample lies in the bottom band of the shape height. Pose variation:
+// Root: a part whose lowest sample lies in the bottom band of the shape height; its footprint is
+// the area of the ground-plane (x-z) hull of its samples in that band. Pose variation:
 // each movable part p, in index order, is moved by an offset s ~ U[0.2 L min, 0.2 L max] along
 // its own GT joint, together with the parts it carries (if p is a non-root cut vertex of the pre
 // graph: the root-free components hanging off it); the GT axes/centres of carried parts move
@@ -25,9 +26,15 @@ Mat3d rotation_about(const Vec3d& axis, double angle);
 void rotate_points(Points& X, const Vec3d& axis, const Vec3d& center, double angle);
 void translate_points(Points& X, const Vec3d& offset);
 
-// §1.4: per part, true when its lowest of `samples` surface samples is below
-// h_min + band (h_max - h_min) over all parts' samples. Part k samples from rng.split(k).
-std::vector<bool> label_roots(const std::vector<const Mesh*>& meshes, int samples, double band, const Rng& rng);
+// §1.4 per part (index = part): root when its lowest of `samples` surface samples is below
+// h_min + band (h_max - h_min) over all parts' samples; footprint the area of the x-z convex
+// hull of its samples below that height (0 for a non-root, and for a root that meets the band
+// only along a line). Part k samples from rng.split(k).
+struct GroundContact {
+  std::vector<bool> root;
+  std::vector<double> footprint;
+};
+GroundContact label_roots(const std::vector<const Mesh*>& meshes, int samples, double band, const Rng& rng);
 
 // §1.5 on `meshes` and `gt` (n each, shape frame), in place. `is_root`, `pre` are the labels and
 // the pre graph of the unposed shape. Part p's offset is drawn from rng.split(p) and stored in

@@ -36,6 +36,7 @@ struct PartResult {
   std::vector<int32_t> group;                         // [source, targets...] joints of the chosen fit
   int n_valid = 0, n_bins = 0;
   bool root = false;
+  bool support = false;  // a root that carries the shape (resolve.h support_footprint)
   double sigma = 0, part_diag = 0, pose_offset = 0;
   struct GroundTruthResult {
     MotionType type = MotionType::kStatic;

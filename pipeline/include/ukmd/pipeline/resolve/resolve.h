@@ -65,6 +65,13 @@ struct ResolveConfig {
   // confidences of a two-part shape's two joints describe the same relative motion, so
   // without it the larger part is called static (Knife blades, Faucet frames). 1: [C].
   double root_static_weight = 2;
+  // Which roots carry the object: a root counts for root_static_weight only when its ground
+  // footprint (§1.4) is at least this share of the largest root footprint in its shape. Why:
+  // a door, a lid or a screen posed down to the floor touches it along an edge, while the
+  // object stands on the part whose footprint spans its base; counted as roots both, the
+  // confidences alone decided (StorageFurniture doors static beside their carcass, a Laptop
+  // screen beside its keyboard). 0: every root counts (the rule before).
+  double support_footprint = 0.3;
   // override 3, G7. Default none, not parity: overrides 1 and 2 already leave every shape one
   // moving and one static part, and a third one contradicts them where the moving part is
   // the first listed or the larger. Same fits, type accuracy without static parts: Knife
@@ -87,6 +94,12 @@ struct ResolveConfig {
   // quarter turns of its box); every such part of the shared categories (turntables, a dial)
   // turns without limit. Not in the paper or the code ([C]: false).
   bool symmetric_full_turn = true;
+  // With symmetric_hinge_axis: a hinge part symmetric only under turns of 2 pi / n about one
+  // box axis (symmetry.h nfold_symmetry_axis: spoked handwheels, fan blades) is treated as
+  // symmetric about it too: that axis through its box centre, and a free turn with
+  // symmetric_full_turn. Its fits see no more hinge than a round knob's (Safe handwheels came
+  // out 90 degrees off, with 1-2 valid targets). Not in the paper or the code ([C]: false).
+  bool nfold_symmetric_axis = true;
   // > 0: a hinge not given its symmetry axis keeps its fitted axis but passes through the
   // centroid of its part's contact points with the base (§2.6), when those lie within this
   // share of the moving box's diagonal of the line through it along the axis (RMS distance;
@@ -209,7 +222,7 @@ struct PartStaticInput {
   double joint_confidence = 0;        // C* of the part's joint
   double sigma = 1;                   // mean OBB half-extent of the part
   double area = 0;                    // mesh surface area (ForcedStatic::kLargestArea)
-  bool root = false;                  // touches the bottom of the shape (root_static_weight)
+  bool root = false;                  // carries the shape: a supporting root (root_static_weight)
 };
 
 struct PartStaticDecision {
@@ -217,6 +230,11 @@ struct PartStaticDecision {
   double c_mov = 0, c_base = 0;
   double movable = 0, static_score = 0;  // (C_mov / C_base) / sigma, (C_base / C_mov) sigma
 };
+
+// Per part of one shape (index = part id): a root whose ground footprint is at least `share` of
+// the largest root footprint of the shape (ResolveConfig::support_footprint); with share 0, or
+// where no root has a footprint, every root. `root` and `footprint` have one entry per part.
+std::vector<bool> supporting_roots(const std::vector<bool>& root, std::span<const double> footprint, double share);
 
 // §6.5 over the parts of one shape (index = part id).
 std::vector<PartStaticDecision> decide_static(std::span<const PartStaticInput> parts, const ResolveConfig& cfg);

@@ -24,6 +24,17 @@ int symmetry_axis(const Points& P, const Box& box, double tolerance = 1.2, doubl
 // The score above for one axis k (1 for a perfectly symmetric, densely sampled cloud).
 double symmetry_score(const Points& P, const Box& box, int k);
 
+// n-fold symmetry (ResolveConfig::nfold_symmetric_axis): a spoked handwheel or a fan is
+// unchanged by turns of 2 pi / n about its axis but not by others, so symmetry_axis misses it
+// and its fits see no hinge either. For each box axis k whose two other half-extents differ by
+// less than `extent_ratio`, the cloud is turned by 2 pi / n, n = 3..8, each turn scored as
+// above; n-fold symmetric about k when the best turn scores below `tolerance` and the worst at
+// least `contrast` times the best. A flat plate turned in its plane scores about the same at
+// every n (real doors and lids 1.2-2.0, worst within 1.6x the best), spoked Safe handwheels
+// 1.0-1.1 at n = 4 or 8 and 3-7 at n = 5. Returns k when exactly one axis qualifies, else -1.
+int nfold_symmetry_axis(const Points& P, const Box& box, double tolerance = 1.3, double contrast = 2.0,
+                        double extent_ratio = 0.1);
+
 // Gives `hinge` the symmetry axis k (0..2) of the part's oriented box `box`, through its centre,
 // and, when `full_turn` (ResolveConfig::symmetric_full_turn), the range of a free turn,
 // [-2pi, 2pi].
