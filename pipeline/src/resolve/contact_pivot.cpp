@@ -1,7 +1,10 @@
 // Hinge pivots from contact points (contact_pivot.h).
 #include "ukmd/pipeline/resolve/contact_pivot.h"
 
+#include <Eigen/Eigenvalues>
 #include <cmath>
+#include <limits>
+#include <numbers>
 
 namespace ukmd::pipeline {
 
@@ -23,6 +26,31 @@ std::optional<Vec3f> contact_pivot(const Joint& joint, const Vec3f& axis, double
   const double diag = 2.0 * double(joint.mov_box.z.norm());
   if (spread_across_axis(C, axis) > max_spread * diag) return std::nullopt;
   return Vec3f(C.colwise().mean().transpose());
+}
+
+ContactLine contact_line(const Points& P) {
+  ContactLine line;
+  if (P.rows() < 3) return line;
+  const Eigen::MatrixXd X = P.cast<double>().rowwise() - P.cast<double>().colwise().mean();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(X.transpose() * X / double(P.rows()));
+  const Eigen::Vector3d l = eig.eigenvalues();  // ascending
+  if (!(l(2) > 0)) return line;
+  line.elongation = l(1) > 0 ? std::sqrt(l(2) / l(1)) : std::numeric_limits<double>::infinity();
+  line.direction = eig.eigenvectors().col(2).cast<float>().normalized();
+  return line;
+}
+
+std::optional<Vec3f> contact_axis(const Joint& joint, const Vec3f& axis, double min_elongation) {
+  if (!(min_elongation > 0) || joint.contact_mov.empty() || !(axis.norm() > 0)) return std::nullopt;
+  const ContactLine line = contact_line(joint.mov_pc(joint.contact_mov, Eigen::all));
+  const double cross = std::cos(kContactAxisAngle * std::numbers::pi / 180.0);
+  if (line.elongation < min_elongation || std::abs(line.direction.dot(axis.normalized())) >= cross) return std::nullopt;
+  int best = 0;
+  for (int k = 1; k < 3; ++k)
+    if (std::abs(joint.mov_box.R.col(k).normalized().dot(line.direction)) >
+        std::abs(joint.mov_box.R.col(best).normalized().dot(line.direction)))
+      best = k;
+  return Vec3f(joint.mov_box.R.col(best).normalized());
 }
 
 }  // namespace ukmd::pipeline

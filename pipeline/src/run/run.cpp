@@ -580,6 +580,7 @@ struct PartChoice {
   JointDecision dec;
   bool symmetric = false;
   bool contact_pivot = false;  // rsel's pivot from the contacts (contact_pivot.h)
+  bool contact_axis = false;   // rsel's axis the box axis along the contacts (contact_pivot.h)
   JointTrust trust;
   std::array<double, 2> blocked = {0.0, 0.0};  // rotation, translation
   PartStaticInput static_input;
@@ -601,7 +602,13 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
   const bool sym_used = cfg.resolve.symmetric_hinge_axis && (x.embree || c.dec.type == MotionType::kRotation);
   int sym = sym_used ? symmetry_axis(J.mov_pc, J.mov_box) : -1;
   if (sym < 0 && sym_used && cfg.resolve.nfold_symmetric_axis) sym = nfold_symmetry_axis(J.mov_pc, J.mov_box);
-  // A symmetric part keeps its box centre (below); any other hinge may take its contacts'.
+  // A symmetric part keeps its box centre (below); any other hinge may take the box axis along
+  // its contacts, and their centroid.
+  if (sym < 0 && cfg.resolve.contact_axis_elongation > 0)
+    if (const auto ca = contact_axis(J, c.rsel.axis, cfg.resolve.contact_axis_elongation)) {
+      c.rsel.axis = *ca;
+      c.contact_axis = true;
+    }
   if (sym < 0 && cfg.resolve.contact_pivot_spread > 0)
     if (const auto cp = contact_pivot(J, c.rsel.axis, cfg.resolve.contact_pivot_spread)) {
       c.rsel.pivot = *cp;
@@ -647,6 +654,7 @@ PartResult part_result(const Shape& sh, const Joint& J, int32_t p, const PartCho
   r.origin_used = d.type == MotionType::kRotation;
   r.symmetry_axis = c.symmetric;
   r.contact_pivot = c.contact_pivot && d.type == MotionType::kRotation;
+  r.contact_axis = c.contact_axis && d.type == MotionType::kRotation;
   r.lo = a.range.lo, r.hi = a.range.hi;
   for (int32_t m : J.mov_part_indices) r.moving_group.push_back(sh.parts[size_t(m)].mobility_index);
   for (int32_t b : J.base_part_indices) r.base.push_back(sh.parts[size_t(b)].mobility_index);

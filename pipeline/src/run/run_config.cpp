@@ -170,6 +170,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.symmetric_full_turn", r.symmetric_full_turn, Resume::kMayChange);
   v("resolve.nfold_symmetric_axis", r.nfold_symmetric_axis, Resume::kMayChange);
   v("resolve.contact_pivot_spread", r.contact_pivot_spread, Resume::kMayChange);
+  v("resolve.contact_axis_elongation", r.contact_axis_elongation, Resume::kMayChange);
   v("resolve.trust_fit_scale", r.trust_fit_scale, Resume::kMayChange);
   v("resolve.type_blocked_margin", r.type_blocked_margin, Resume::kMayChange);
   v("resolve.box_turn_tolerance", r.box_turn_tolerance, Resume::kMayChange);
@@ -387,6 +388,7 @@ void RunConfig::validate() const {
   need(resolve.type_blocked_margin >= 0 && resolve.type_blocked_margin <= 1,
        "resolve.type_blocked_margin must be in [0, 1]");
   need(resolve.contact_pivot_spread >= 0, "resolve.contact_pivot_spread must be >= 0");
+  need(resolve.contact_axis_elongation >= 0, "resolve.contact_axis_elongation must be >= 0");
   need(resolve.range.extension >= 0 && resolve.range.extension <= 4, "resolve.range_extension must be in [0, 4]");
   need(resolve.box_turn_tolerance >= 0 && resolve.box_turn_tolerance < 0.75,
        "resolve.box_turn_tolerance must be in [0, 0.75) radians");
@@ -428,6 +430,7 @@ void apply_keys_absent_from(const nlohmann::json& j, RunConfig& c) {
   if (absent("resolve.range_extension")) c.resolve.range.extension = 0;
   if (absent("resolve.contact_pivot_spread")) c.resolve.contact_pivot_spread = 0;
   if (absent("resolve.support_footprint")) c.resolve.support_footprint = 0;
+  if (absent("resolve.contact_axis_elongation")) c.resolve.contact_axis_elongation = 0;
 }
 
 std::vector<ConfigDifference> config_differences(const RunConfig& a_in, const RunConfig& b_in) {

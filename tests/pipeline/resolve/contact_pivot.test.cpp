@@ -1,7 +1,9 @@
 // Hinge pivots from contact points: the spread across an axis, the centroid kept or refused, and
 // the posed synthetic laptops, boxes and cabinets, whose hinged parts touch their base along
-// the hinge.
+// the hinge; the contacts' line and the box axis it gives a hinge fitted across it.
 #include <doctest/doctest.h>
+
+#include <Eigen/Geometry>
 
 #include "pipeline/dataset_fixtures.h"
 #include "ukmd/pipeline/load/dataset.h"
@@ -72,4 +74,56 @@ TEST_CASE("contact pivot: on the hinge line of posed synthetic laptops, boxes an
   }
   CHECK(hinges >= 12);
   CHECK(open >= 10);
+}
+
+TEST_CASE("contact line and contact axis: a hinge edge gives its box axis to a fit across it") {
+  Points edge(40, 3);  // a hinge edge along the box's second axis, 2 mm thick
+  const Mat3f R = Eigen::AngleAxisf(0.5f, Vec3f(0.2f, 1, 0.3f).normalized()).toRotationMatrix();
+  for (int i = 0; i < 40; ++i)
+    edge.row(i) = (R * Vec3f(0.002f * float(i % 2), -0.5f + float(i) / 39.0f, 0.002f * float(i % 3 == 0))).transpose();
+  const ContactLine line = contact_line(edge);
+  CHECK(line.elongation > 50);
+  CHECK(std::abs(line.direction.dot(R.col(1))) > 0.9999f);
+  Points patch(100, 3);  // a square patch: no line
+  for (int i = 0; i < 100; ++i) patch.row(i) << float(i % 10) * 0.01f, 0.0f, float(i / 10) * 0.01f;
+  CHECK(contact_line(patch).elongation < 1.1);
+  CHECK(contact_line(patch.topRows(2)).elongation == 0.0);
+
+  Joint j = contact_joint(edge, Vec3f(0.02f, 0.5f, 0.4f));
+  j.mov_box.R = R;
+  const auto a = contact_axis(j, R.col(2), 6.0);  // a fit about the door's width: across the edge
+  REQUIRE(a.has_value());
+  CHECK((*a - R.col(1)).norm() < 1e-6f);
+  CHECK_FALSE(contact_axis(j, R.col(1), 6.0).has_value());                                   // along it: kept
+  CHECK_FALSE(contact_axis(j, (R.col(1) + 0.5f * R.col(2)).normalized(), 6.0).has_value());  // 27 degrees: kept
+  CHECK_FALSE(contact_axis(j, R.col(2), 0.0).has_value());                                   // off
+  Joint flat = contact_joint(patch, Vec3f(0.05f, 0.01f, 0.05f));
+  CHECK_FALSE(contact_axis(flat, Vec3f::UnitX(), 6.0).has_value());
+}
+
+// A right hinge is never overturned on the posed synthetic shapes; a fit about a box axis across
+// the hinge gets the right one back wherever the contacts form a line.
+TEST_CASE("contact axis: on posed synthetic laptops, boxes and cabinets") {
+  TempDir tmp;
+  int turned = 0;
+  for (const SynthCategory cat : {SynthCategory::kLaptop, SynthCategory::kBox, SynthCategory::kCabinet}) {
+    write_synthetic_collection(cat, 4, 2, tmp.path);
+    LoadConfig lc;
+    lc.part_points = 512;
+    const Dataset data = load_dataset(tmp.path / std::string(model_cat(cat)), lc);
+    for (const Joint& j : data.joints) {
+      if (j.gt.type != MotionType::kRotation) continue;
+      const Vec3f g = j.gt.axis.cast<float>().normalized();
+      CAPTURE(j.shape_id);
+      CHECK_FALSE(contact_axis(j, g, 6.0).has_value());
+      int across = 0;  // the box axis most nearly perpendicular to the hinge
+      for (int k = 1; k < 3; ++k)
+        if (std::abs(j.mov_box.R.col(k).dot(g)) < std::abs(j.mov_box.R.col(across).dot(g))) across = k;
+      if (const auto a = contact_axis(j, j.mov_box.R.col(across), 6.0)) {
+        ++turned;
+        CHECK(axis_error_deg(a->cast<double>(), j.gt.axis) < 2.0);
+      }
+    }
+  }
+  CHECK(turned >= 10);
 }

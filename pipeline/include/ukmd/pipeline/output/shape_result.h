@@ -26,6 +26,7 @@ struct PartResult {
   Vec3d origin = Vec3d::Zero();             // pivot (meaningful for a hinge: origin_used)
   bool origin_used = false, symmetry_axis = false;
   bool contact_pivot = false;               // origin from the contacts (resolve.h contact_pivot_spread)
+  bool contact_axis = false;                // axis along the contacts (resolve.h contact_axis_elongation)
   double lo = 0, hi = 0;                    // range of motion about/along `axis`
   std::vector<int32_t> moving_group, base;  // mobility indices of the moving parts and the base
   struct {

@@ -110,6 +110,16 @@ struct ResolveConfig {
   // resting on a rim, a lid on its box) say less, so those keep the fit's pivot. 0: off
   // (the paper and [C]).
   double contact_pivot_spread = 0.15;
+  // > 0: a hinge not given its symmetry axis whose part's contact points form a line (their
+  // elongation, contact_pivot.h contact_line, at least this) that its fitted axis crosses at
+  // more than 60 degrees takes the moving box's axis nearest to that line (then the contact
+  // pivot above). Why: turning about an axis across the line the part touches its base along
+  // drives the part through the base; the fits do so where a door posed as a flap lands on
+  // other cabinets' doors turned a quarter turn about its long box axis (the box-turn fits of
+  // box_turn_tolerance, when every iteration is one). On the shared categories no hinge whose
+  // fitted axis was right has contacts that long across it (at most 4.3, Stapler bodies;
+  // the doors it sets right 7.2-15.5). 0: off (the paper and [C]).
+  double contact_axis_elongation = 6;
   // The error scale of trust's fit factor, exp(-q / scale) (resolve.h joint_trust). 40: on
   // the shared categories 43 % of the moving answers are then above the trust line, 94 % of
   // them right, against 64 % of the rest (20: 23 % above, 98 % right).
