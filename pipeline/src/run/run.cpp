@@ -399,12 +399,32 @@ struct JointOutcome {
   std::vector<float> pair_loss, values, errors, local, reconstruction;  // per target; per member
 };
 
+// An earlier iteration's annotation of joint j that validated the same motion as `o`: the
+// same axis bits and, for a hinge, the same pivot bits (a slider validates about its box
+// centre), with all kv members recorded. Validation is a function of the source, its cluster
+// members, the axis and the pivot alone, so its values and errors are those this one would
+// give; box-held slider axes repeat from one iteration to the next.
+const TypeAnnotation* earlier_validation(std::span<const std::vector<TypeAnnotation>> earlier, int32_t j,
+                                         const JointOutcome& o, MotionType type, int kv) {
+  auto same = [](const Vec3f& a, const Vec3f& b) { return std::memcmp(a.data(), b.data(), sizeof(float) * 3) == 0; };
+  for (const std::vector<TypeAnnotation>& it : earlier) {
+    const TypeAnnotation& a = it[size_t(j)];
+    const size_t n = size_t(kv);
+    if (same(a.axis, o.axis) && (type == MotionType::kTranslation || same(a.pivot, o.pivot)) && a.errors.size() == n &&
+        a.values.size() == n && a.local.size() == n && a.reconstruction.size() == n)
+      return &a;
+  }
+  return nullptr;
+}
+
 // §4 and §6.1 for the groups [b, e) of this rank: each fit, then its validation with axis and
-// pivot held against the first kv members of its cluster. Progress counts this rank's share
-// as the fraction of the whole stage that it stands for.
+// pivot held against the first kv members of its cluster (taken from an earlier iteration of
+// this type that validated the same motion, `earlier`). Progress counts this rank's share as
+// the fraction of the whole stage that it stands for.
 std::vector<JointOutcome> fit_and_validate(const RunContext& rc, std::span<const MotionJoint> mj,
                                            const Grouping& grouping, std::span<const MotionGroup> groups,
-                                           const MotionConfig& mc, const StageId& s, MotionStats& stats,
+                                           const MotionConfig& mc, const StageId& s,
+                                           std::span<const std::vector<TypeAnnotation>> earlier, MotionStats& stats,
                                            PreAlignCache& cache, double& fit_s, double& validation_s) {
   const auto t0 = Clock::now();
   const int64_t n = int64_t(groups.size()), N = int64_t(grouping.clusters.size()), block = progress_block();
@@ -426,16 +446,24 @@ std::vector<JointOutcome> fit_and_validate(const RunContext& rc, std::span<const
     const int64_t e = std::min<int64_t>(n, b + block);
     std::vector<MotionGroup> vg;
     std::vector<Vec3f> axes, pivots;
+    std::vector<int64_t> todo;
     for (int64_t i = b; i < e; ++i) {
       const int32_t j = groups[size_t(i)].source;
+      JointOutcome& o = out[size_t(i)];
+      if (const TypeAnnotation* a = earlier_validation(earlier, j, o, s.type, s.kv)) {
+        o.values = a->values, o.errors = a->errors, o.local = a->local, o.reconstruction = a->reconstruction;
+        continue;
+      }
       const auto& c = grouping.clusters[size_t(j)];
       vg.push_back({j, std::vector<int32_t>(c.begin(), c.begin() + s.kv)});
-      axes.push_back(out[size_t(i)].axis), pivots.push_back(out[size_t(i)].pivot);
+      axes.push_back(o.axis), pivots.push_back(o.pivot);
+      todo.push_back(i);
     }
-    const std::vector<MotionValidation> v = validate_motion(mj, vg, axes, pivots, mc, rc.cfg.resolve.range);
-    for (int64_t i = b; i < e; ++i) {
-      const MotionValidation& x = v[size_t(i - b)];
-      JointOutcome& o = out[size_t(i)];
+    const std::vector<MotionValidation> v =
+        vg.empty() ? std::vector<MotionValidation>{} : validate_motion(mj, vg, axes, pivots, mc, rc.cfg.resolve.range);
+    for (size_t q = 0; q < todo.size(); ++q) {
+      const MotionValidation& x = v[q];
+      JointOutcome& o = out[size_t(todo[q])];
       o.values = x.values, o.errors = x.errors, o.local = x.local, o.reconstruction = x.reconstruction;
     }
     rc.report(type_key(s.type), s.it, s.step, N + e * N / n, 2 * N, w.fit + w.validation * double(e) / double(n));
@@ -532,7 +560,7 @@ bool motion_stage(RunContext& rc, const Dataset& data, const Grouping& grouping,
   const std::vector<JointOutcome> all =
       gather_outcomes(rc,
                       fit_and_validate(rc, mj, grouping, std::span(groups).subspan(size_t(b), size_t(e - b)), mc, s,
-                                       stats, ms.prealign, fit_s, validation_s),
+                                       ms.ann[s.ti], stats, ms.prealign, fit_s, validation_s),
                       stats, comm);
   StageCheckpoint stage;
   const auto te = Clock::now();

@@ -481,3 +481,31 @@ TEST_CASE("motion validation: with per-pair stops each target's pair runs as it 
   MESSAGE("per-pair stops against each target alone: " << off_alone << ", one stop for all: " << off_together);
   CHECK(off_alone < 1e-5f);
 }
+
+TEST_CASE("motion validation: a group's answer does not depend on the groups validated beside it") {
+  // ukmd-run reuses an earlier iteration's validation of the same motion (same axis bits, and
+  // pivot for a hinge) instead of validating it again in another batch: the same bits.
+  for (const bool hinge : {true, false}) {
+    test::SynthOptions o;
+    o.hinge = hinge, o.points = kPoints;
+    const test::Synthetic s = test::make_synthetic(o);
+    const int n = int(s.joints.size());
+    MotionGroup a{0, {}}, b{1, {}};
+    for (int i = 0; i < n; ++i) {
+      if (i != 0) a.targets.push_back(i);
+      if (i != 1) b.targets.push_back(i);
+    }
+    const MotionConfig cfg =
+        MotionConfig::make(hinge ? MotionType::kRotation : MotionType::kTranslation, MotionProfile::Fast);
+    const Vec3f axis_a = s.axis, axis_b = (s.axis + Vec3f(0.05f, 0, 0.02f)).normalized();
+    const auto both = validate_motion(s.joints, std::vector<MotionGroup>{a, b}, std::vector<Vec3f>{axis_a, axis_b},
+                                      std::vector<Vec3f>{s.pivot, s.pivot}, cfg);
+    const auto alone = validate_motion(s.joints, std::vector<MotionGroup>{b}, std::vector<Vec3f>{axis_b},
+                                       std::vector<Vec3f>{s.pivot}, cfg);
+    CAPTURE(hinge);
+    CHECK(both[1].values == alone[0].values);
+    CHECK(both[1].errors == alone[0].errors);
+    CHECK(both[1].local == alone[0].local);
+    CHECK(both[1].reconstruction == alone[0].reconstruction);
+  }
+}

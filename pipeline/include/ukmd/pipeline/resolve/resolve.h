@@ -8,8 +8,10 @@
 //   §6.5  per part j: C_mov = k3 mean(M_mov) + k4 |M_mov| over the C* of the joints whose moving
 //         group holds j, C_base = k3 mean(M_base) + k5 |M_base| over the joints whose base is j
 //         (empty: 1e-13); static when C_base sigma_j > C_mov (sigma_j the mean OBB half-extent of
-//         part j), each side first weighted by ground contact (ResolveConfig::root_static_weight); then the overrides (largest movable -> moving, largest static -> static, last
-//         maximum on ties; then the forced-static part, G7).
+//         part j), each side first weighted by ground contact (ResolveConfig::root_static_weight,
+//         for the roots that carry the shape: support_footprint); then the overrides (largest
+//         movable -> moving, largest static -> static, last maximum on ties; then the
+//         forced-static part, G7).
 // Part indices are the shape's filtered part ids (0..n-1); joint k of a shape is part k's joint.
 #pragma once
 
