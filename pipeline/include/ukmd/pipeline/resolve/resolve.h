@@ -119,7 +119,7 @@ struct ResolveConfig {
   // drives the part through the base; the fits do so where a door posed as a flap lands on
   // other cabinets' doors turned a quarter turn about its long box axis (the box-turn fits of
   // box_turn_tolerance, when every iteration is one). On the shared categories no hinge whose
-  // fitted axis was right has contacts that long across it (at most 4.3, Stapler bodies;
+  // fitted axis was right has contacts that long across it (at most 4.1, a Bucket handle;
   // the doors it sets right 7.2-15.5). 0: off (the paper and [C]).
   double contact_axis_elongation = 6;
   // The error scale of trust's fit factor, exp(-q / scale) (resolve.h joint_trust). 40: on
