@@ -24,6 +24,19 @@ Joint contact_joint(const Points& P, const Vec3f& e) {
   for (Eigen::Index i = 0; i < P.rows(); ++i) j.contact_mov.push_back(int32_t(i));
   return j;
 }
+// The hinge joints of 4 posed synthetic laptops, boxes and cabinets each, as the method loads them.
+std::vector<Joint> posed_synthetic_hinges(const TempDir& tmp) {
+  std::vector<Joint> out;
+  for (const SynthCategory cat : {SynthCategory::kLaptop, SynthCategory::kBox, SynthCategory::kCabinet}) {
+    write_synthetic_collection(cat, 4, 2, tmp.path);
+    LoadConfig lc;
+    lc.part_points = 512;
+    const Dataset data = load_dataset(tmp.path / std::string(model_cat(cat)), lc);
+    for (const Joint& j : data.joints)
+      if (j.gt.type == MotionType::kRotation) out.push_back(j);
+  }
+  return out;
+}
 }  // namespace
 
 TEST_CASE("contact pivot: spread across the axis, centroid kept along a hinge edge, refused across it") {
@@ -52,25 +65,18 @@ TEST_CASE("contact pivot: spread across the axis, centroid kept along a hinge ed
 TEST_CASE("contact pivot: on the hinge line of posed synthetic laptops, boxes and cabinets") {
   TempDir tmp;
   int hinges = 0, open = 0;
-  for (const SynthCategory cat : {SynthCategory::kLaptop, SynthCategory::kBox, SynthCategory::kCabinet}) {
-    write_synthetic_collection(cat, 4, 2, tmp.path);
-    LoadConfig lc;
-    lc.part_points = 512;
-    const Dataset data = load_dataset(tmp.path / std::string(model_cat(cat)), lc);
-    for (const Joint& j : data.joints) {
-      if (j.gt.type != MotionType::kRotation) continue;
-      const auto p = contact_pivot(j, j.gt.axis.cast<float>(), 0.15);
-      REQUIRE(p.has_value());
-      ++hinges;
-      const double diag = 2.0 * double(j.mov_box.z.norm());
-      const double err = pivot_error_pct(p->cast<double>(), j.gt.center, j.gt.axis, diag);
-      CAPTURE(j.shape_id);
-      CAPTURE(j.gt.pose_offset);
-      CHECK(err < 12.0);
-      if (std::abs(j.gt.pose_offset) < 0.1) continue;
-      ++open;
-      CHECK(err < 5.0);
-    }
+  for (const Joint& j : posed_synthetic_hinges(tmp)) {
+    const auto p = contact_pivot(j, j.gt.axis.cast<float>(), 0.15);
+    REQUIRE(p.has_value());
+    ++hinges;
+    const double diag = 2.0 * double(j.mov_box.z.norm());
+    const double err = pivot_error_pct(p->cast<double>(), j.gt.center, j.gt.axis, diag);
+    CAPTURE(j.shape_id);
+    CAPTURE(j.gt.pose_offset);
+    CHECK(err < 12.0);
+    if (std::abs(j.gt.pose_offset) < 0.1) continue;
+    ++open;
+    CHECK(err < 5.0);
   }
   CHECK(hinges >= 12);
   CHECK(open >= 10);
@@ -106,23 +112,16 @@ TEST_CASE("contact line and contact axis: a hinge edge gives its box axis to a f
 TEST_CASE("contact axis: on posed synthetic laptops, boxes and cabinets") {
   TempDir tmp;
   int turned = 0;
-  for (const SynthCategory cat : {SynthCategory::kLaptop, SynthCategory::kBox, SynthCategory::kCabinet}) {
-    write_synthetic_collection(cat, 4, 2, tmp.path);
-    LoadConfig lc;
-    lc.part_points = 512;
-    const Dataset data = load_dataset(tmp.path / std::string(model_cat(cat)), lc);
-    for (const Joint& j : data.joints) {
-      if (j.gt.type != MotionType::kRotation) continue;
-      const Vec3f g = j.gt.axis.cast<float>().normalized();
-      CAPTURE(j.shape_id);
-      CHECK_FALSE(contact_axis(j, g, 6.0).has_value());
-      int across = 0;  // the box axis most nearly perpendicular to the hinge
-      for (int k = 1; k < 3; ++k)
-        if (std::abs(j.mov_box.R.col(k).dot(g)) < std::abs(j.mov_box.R.col(across).dot(g))) across = k;
-      if (const auto a = contact_axis(j, j.mov_box.R.col(across), 6.0)) {
-        ++turned;
-        CHECK(axis_error_deg(a->cast<double>(), j.gt.axis) < 2.0);
-      }
+  for (const Joint& j : posed_synthetic_hinges(tmp)) {
+    const Vec3f g = j.gt.axis.cast<float>().normalized();
+    CAPTURE(j.shape_id);
+    CHECK_FALSE(contact_axis(j, g, 6.0).has_value());
+    int across = 0;  // the box axis most nearly perpendicular to the hinge
+    for (int k = 1; k < 3; ++k)
+      if (std::abs(j.mov_box.R.col(k).dot(g)) < std::abs(j.mov_box.R.col(across).dot(g))) across = k;
+    if (const auto a = contact_axis(j, j.mov_box.R.col(across), 6.0)) {
+      ++turned;
+      CHECK(axis_error_deg(a->cast<double>(), j.gt.axis) < 2.0);
     }
   }
   CHECK(turned >= 10);
