@@ -24,8 +24,8 @@ double spread_across_axis(const Points& P, const Vec3f& axis);
 std::optional<Vec3f> contact_pivot(const Joint& joint, const Vec3f& axis, double max_spread);
 
 // The contacts' elongation and main direction: sqrt(l1 / l2) of the two largest eigenvalues of
-// the covariance of `P` (#P x 3; 0 below three points or for a point-like set), and the unit
-// eigenvector of l1.
+// the covariance of `P` (#P x 3; 0 below three points or for a point-like set, infinite for
+// collinear points), and the unit eigenvector of l1.
 struct ContactLine {
   double elongation = 0;
   Vec3f direction = Vec3f::UnitX();

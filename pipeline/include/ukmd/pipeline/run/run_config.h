@@ -123,9 +123,9 @@ void apply_run_config_json(const nlohmann::json& j, RunConfig& c);
 // For a checkpoint's stored configuration `j`: the keys added since earlier versions wrote
 // checkpoints (motion.slider_ybox_axes, resolve.symmetric_full_turn, nfold_symmetric_axis,
 // range_best_quarter, range_extension, contact_pivot_spread, contact_axis_elongation,
-// support_footprint) that `j` lacks
-// take the value those versions ran with (off), not today's default: a resumed run goes on with the fits it was computed with, and
-// re-resolves them when a resolve key's default has changed since.
+// support_footprint) that `j` lacks take the value those versions ran with (off), not today's
+// default: a resumed run goes on with the fits and the resolution it was computed with, unless
+// `--config` sets such a resolve key anew.
 void apply_keys_absent_from(const nlohmann::json& j, RunConfig& c);
 
 }  // namespace ukmd::pipeline
