@@ -116,21 +116,29 @@ bool min_area_rect(const Points2D& P, Rect2& rect) {
   return true;
 }
 
-Box pca_box(const Points& X) {
-  check_points(X, "[pca_box]");
+PrincipalAxes principal_axes(const Points& X) {
   // Fixed-size accumulation (no dynamic GEMM: it is slower for #X x 3 and trips a GCC 12
   // AVX-512 false -Wmaybe-uninitialized inside Eigen).
-  Vec3d mean = Vec3d::Zero();
-  for (Eigen::Index i = 0; i < X.rows(); ++i) mean += X.row(i).cast<double>().transpose();
-  mean /= static_cast<double>(X.rows());
+  PrincipalAxes pa;
+  for (Eigen::Index i = 0; i < X.rows(); ++i) pa.mean += X.row(i).cast<double>().transpose();
+  pa.mean /= static_cast<double>(X.rows());
   Mat3d cov = Mat3d::Zero();
   for (Eigen::Index i = 0; i < X.rows(); ++i) {
-    const Vec3d d = X.row(i).cast<double>().transpose() - mean;
+    const Vec3d d = X.row(i).cast<double>().transpose() - pa.mean;
     cov += d * d.transpose();
   }
   cov /= static_cast<double>(X.rows());
   const Eigen::SelfAdjointEigenSolver<Mat3d> eig(cov);
-  const Mat3d V = eig.eigenvectors();
+  pa.values = eig.eigenvalues();
+  pa.vectors = eig.eigenvectors();
+  return pa;
+}
+
+Box pca_box(const Points& X) {
+  check_points(X, "[pca_box]");
+  const PrincipalAxes pa = principal_axes(X);
+  const Vec3d& mean = pa.mean;
+  const Mat3d& V = pa.vectors;
   Vec3d lo = Vec3d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
   for (Eigen::Index i = 0; i < X.rows(); ++i) {
     const Vec3d l = V.transpose() * (X.row(i).cast<double>().transpose() - mean);

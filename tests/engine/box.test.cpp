@@ -262,6 +262,19 @@ TEST_CASE("pca_box: mean centre, ascending extents") {
   CHECK(std::abs(b.R.col(0).x()) > 0.99f);
 }
 
+TEST_CASE("principal_axes: the mean, ascending variances and their directions") {
+  // Four points +-(2, 0, 0), +-(0, 1, 0) about (1, 1, 1): variances 2, 0.5, 0 along x, y, z.
+  Points X(4, 3);
+  X << 3, 1, 1, -1, 1, 1, 1, 2, 1, 1, 0, 1;
+  const ukmd::PrincipalAxes pa = ukmd::principal_axes(X);
+  CHECK((pa.mean - ukmd::Vec3d(1, 1, 1)).norm() < 1e-12);
+  CHECK(pa.values[0] == doctest::Approx(0.0).epsilon(1e-12));
+  CHECK(pa.values[1] == doctest::Approx(0.5));
+  CHECK(pa.values[2] == doctest::Approx(2.0));
+  CHECK(std::abs(pa.vectors.col(2).x()) == doctest::Approx(1.0));
+  CHECK(std::abs(pa.vectors.col(1).y()) == doctest::Approx(1.0));
+}
+
 TEST_CASE("face centres, corners and point-in-box tests") {
   Box b;
   b.R = Eigen::AngleAxisf(0.5f, Vec3f::UnitZ()).toRotationMatrix();

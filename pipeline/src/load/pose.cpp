@@ -55,17 +55,19 @@ double footprint_below(const Points& P, double height) {
 GroundContact label_roots(const std::vector<const Mesh*>& meshes, int samples, double band, const Rng& rng) {
   const size_t n = meshes.size();
   std::vector<Points> P(n);
+  std::vector<double> lo(n), hi(n);
   parallel_for(0, static_cast<int64_t>(n), [&](int64_t k) {
     Rng r = rng.split(static_cast<uint64_t>(k));
     P[k] = sample_surface(*meshes[k], samples, r);
+    lo[k] = P[k].col(1).minCoeff();
+    hi[k] = P[k].col(1).maxCoeff();
   });
-  double h_min = std::numeric_limits<double>::infinity(), h_max = -h_min;
-  for (const Points& X : P)
-    h_min = std::min(h_min, double(X.col(1).minCoeff())), h_max = std::max(h_max, double(X.col(1).maxCoeff()));
+  const double h_min = *std::min_element(lo.begin(), lo.end());
+  const double h_max = *std::max_element(hi.begin(), hi.end());
   const double ground = h_min + band * (h_max - h_min);
   GroundContact g{std::vector<bool>(n), std::vector<double>(n, 0.0)};
   for (size_t k = 0; k < n; ++k) {
-    g.root[k] = P[k].col(1).minCoeff() < ground;
+    g.root[k] = lo[k] < ground;
     if (g.root[k]) g.footprint[k] = footprint_below(P[k], ground);
   }
   return g;

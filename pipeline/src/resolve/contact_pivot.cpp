@@ -1,10 +1,11 @@
 // Hinge pivots from contact points (contact_pivot.h).
 #include "ukmd/pipeline/resolve/contact_pivot.h"
 
-#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <limits>
 #include <numbers>
+
+#include "ukmd/engine/box.h"
 
 namespace ukmd::pipeline {
 
@@ -31,12 +32,11 @@ std::optional<Vec3f> contact_pivot(const Joint& joint, const Vec3f& axis, double
 ContactLine contact_line(const Points& P) {
   ContactLine line;
   if (P.rows() < 3) return line;
-  const Eigen::MatrixXd X = P.cast<double>().rowwise() - P.cast<double>().colwise().mean();
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(X.transpose() * X / double(P.rows()));
-  const Eigen::Vector3d l = eig.eigenvalues();  // ascending
+  const PrincipalAxes pa = principal_axes(P);
+  const Vec3d& l = pa.values;  // ascending
   if (!(l(2) > 0)) return line;
   line.elongation = l(1) > 0 ? std::sqrt(l(2) / l(1)) : std::numeric_limits<double>::infinity();
-  line.direction = eig.eigenvectors().col(2).cast<float>().normalized();
+  line.direction = pa.vectors.col(2).cast<float>().normalized();
   return line;
 }
 

@@ -6,6 +6,7 @@
 #include <array>
 #include <cmath>
 #include <numbers>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -23,24 +24,43 @@ double spacing(const KdTree& tree, const Points& P) {
   return s / double(std::max<Eigen::Index>(P.rows(), 1));
 }
 
-// Per angle: the mean distance from the cloud turned by it about box axis k (through box.c)
-// to the nearest original point, in units of the sampling spacing; empty for a degenerate cloud.
-std::vector<double> turn_scores(const Points& P, const Box& box, int k, std::span<const float> angles) {
-  if (P.rows() < 8) return {};
-  const KdTree tree(P);
-  const double h = spacing(tree, P);
-  if (!(h > 0)) return {};
-  const Vec3f u = box.R.col(k).normalized();
-  std::vector<double> out;
-  for (const float angle : angles) {
-    const Mat3f R = Eigen::AngleAxisf(angle, u).toRotationMatrix();
-    Points Q = ((P.rowwise() - box.c.transpose()) * R.transpose()).rowwise() + box.c.transpose();
-    Eigen::VectorXi idx;
-    Eigen::VectorXf d2;
-    tree.nearest(Q, idx, d2);
-    out.push_back(double(d2.cwiseSqrt().mean()) / h);
+// Turns of one cloud about its box axes, scored against the cloud itself: its KD-tree and its
+// sampling spacing are built on the first score asked for and serve every axis and angle.
+class TurnScorer {
+ public:
+  explicit TurnScorer(const Points& P) : P_(P) {}
+
+  // Per angle: the mean distance from the cloud turned by it about box axis k (through box.c)
+  // to the nearest original point, in units of the sampling spacing; empty for a degenerate
+  // cloud.
+  std::vector<double> scores(const Box& box, int k, std::span<const float> angles) {
+    if (P_.rows() < 8) return {};
+    if (!tree_) tree_.emplace(P_), h_ = spacing(*tree_, P_);
+    if (!(h_ > 0)) return {};
+    const Vec3f u = box.R.col(k).normalized();
+    std::vector<double> out;
+    for (const float angle : angles) {
+      const Mat3f R = Eigen::AngleAxisf(angle, u).toRotationMatrix();
+      Points Q = ((P_.rowwise() - box.c.transpose()) * R.transpose()).rowwise() + box.c.transpose();
+      Eigen::VectorXi idx;
+      Eigen::VectorXf d2;
+      tree_->nearest(Q, idx, d2);
+      out.push_back(double(d2.cwiseSqrt().mean()) / h_);
+    }
+    return out;
   }
-  return out;
+
+ private:
+  const Points& P_;
+  std::optional<KdTree> tree_;
+  double h_ = 0;
+};
+
+// The continuous test of symmetry_score: the worst of three turns (1e30 for a degenerate cloud).
+double continuous_score(TurnScorer& t, const Box& box, int k) {
+  const std::array<float, 3> angles = {0.7f, 1.6f, 2.5f};
+  const std::vector<double> s = t.scores(box, k, angles);
+  return s.empty() ? 1e30 : *std::max_element(s.begin(), s.end());
 }
 
 bool square_about(const Box& box, int k, double extent_ratio) {
@@ -50,25 +70,26 @@ bool square_about(const Box& box, int k, double extent_ratio) {
 }  // namespace
 
 double symmetry_score(const Points& P, const Box& box, int k) {
-  const std::array<float, 3> angles = {0.7f, 1.6f, 2.5f};
-  const std::vector<double> s = turn_scores(P, box, k, angles);
-  return s.empty() ? 1e30 : *std::max_element(s.begin(), s.end());
+  TurnScorer t(P);
+  return continuous_score(t, box, k);
 }
 
 int symmetry_axis(const Points& P, const Box& box, double tolerance, double extent_ratio) {
+  TurnScorer t(P);
   int found = -1, count = 0;
   for (int k = 0; k < 3; ++k)
-    if (square_about(box, k, extent_ratio) && symmetry_score(P, box, k) < tolerance) found = k, ++count;
+    if (square_about(box, k, extent_ratio) && continuous_score(t, box, k) < tolerance) found = k, ++count;
   return count == 1 ? found : -1;
 }
 
 int nfold_symmetry_axis(const Points& P, const Box& box, double tolerance, double contrast, double extent_ratio) {
   std::array<float, 6> angles;
   for (int n = 3; n <= 8; ++n) angles[size_t(n - 3)] = float(2 * std::numbers::pi / n);
+  TurnScorer t(P);
   int found = -1, count = 0;
   for (int k = 0; k < 3; ++k) {
     if (!square_about(box, k, extent_ratio)) continue;
-    const std::vector<double> s = turn_scores(P, box, k, angles);
+    const std::vector<double> s = t.scores(box, k, angles);
     if (s.empty()) continue;
     const auto [lo, hi] = std::minmax_element(s.begin(), s.end());
     if (*lo < tolerance && *hi >= contrast * *lo) found = k, ++count;

@@ -659,9 +659,9 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
   c.trust = joint_trust(rot, tra, c.dec, c.symmetric, x.prior_r, x.prior_t, cfg.resolve);
   const Part& part = sh.parts[size_t(p)];
   const auto [sigma, dg] = part_measures(part.mesh, cfg.resolve.sigma_samples, mr.split(uint64_t(p)));
-  c.static_input = {J.mov_part_indices, J.base_part_indices.empty() ? -1 : J.base_part_indices[0],
-                    c.dec.confidence,   sigma,
-                    part.area,          part.is_root};  // root: resolve_shape keeps the supporting ones
+  // root: resolve_shape sets it for the supporting roots, which needs the whole shape.
+  c.static_input = {J.mov_part_indices, J.base_part_indices.empty() ? -1 : J.base_part_indices[0], c.dec.confidence,
+                    sigma, part.area};
   c.diag = dg;
 }
 
@@ -692,6 +692,7 @@ PartResult part_result(const Shape& sh, const Joint& J, int32_t p, const PartCho
   r.group = a.group;
   r.n_valid = a.range.n_valid, r.n_bins = a.range.n_bins;
   r.root = part.is_root;
+  r.support = c.static_input.root;
   r.sigma = c.static_input.sigma, r.part_diag = c.diag;
   const GroundTruth& g = part.gt;
   r.pose_offset = g.pose_offset;
@@ -705,24 +706,24 @@ ShapeResult resolve_shape(const ResolveContext& x, const Dataset& data, const Sh
   const int32_t n = int32_t(sh.parts.size());
   const Rng mr = Rng(x.cfg.seed).split(kKeyMeasure).split(shape_stream(sh.id));
   std::vector<PartChoice> choice(static_cast<size_t>(n));
-  std::vector<PartStaticInput> sin;
   std::vector<bool> root;
   std::vector<double> footprint;
   for (int32_t p = 0; p < n; ++p) {
     choose_part(x, sh, data.joints[size_t(sh.first_joint + p)], p, mr, choice[size_t(p)]);
-    sin.push_back(choice[size_t(p)].static_input);
     root.push_back(sh.parts[size_t(p)].is_root);
     footprint.push_back(sh.parts[size_t(p)].footprint);
   }
   const std::vector<bool> support = supporting_roots(root, footprint, x.cfg.resolve.support_footprint);
-  for (int32_t p = 0; p < n; ++p) sin[size_t(p)].root = support[size_t(p)];
+  std::vector<PartStaticInput> sin;
+  for (int32_t p = 0; p < n; ++p) {
+    choice[size_t(p)].static_input.root = support[size_t(p)];
+    sin.push_back(choice[size_t(p)].static_input);
+  }
   const std::vector<PartStaticDecision> st = decide_static(sin, x.cfg.resolve);
   ShapeResult res{sh.id, sh.category, sh.up_rotation, {}};
-  for (int32_t p = 0; p < n; ++p) {
+  for (int32_t p = 0; p < n; ++p)
     res.parts.push_back(part_result(sh, data.joints[size_t(sh.first_joint + p)], p, choice[size_t(p)], st[size_t(p)],
                                     x.embree != nullptr));
-    res.parts.back().support = support[size_t(p)];
-  }
   return res;
 }
 

@@ -46,6 +46,15 @@ Box min_volume_box(const Points& X);
 // in y. Falls back to pca_box when the (x, z) projection is collinear or < 3 points.
 Box y_aligned_box(const Points& X);
 
+// Principal axes of `X` (#X x 3, #X >= 1): the mean, the eigenvalues of the covariance
+// (divided by #X) in ascending order, and their unit eigenvectors as columns.
+struct PrincipalAxes {
+  Vec3d mean = Vec3d::Zero();
+  Vec3d values = Vec3d::Zero();
+  Mat3d vectors = Mat3d::Identity();
+};
+PrincipalAxes principal_axes(const Points& X);
+
 // `X` #X x 3 points (#X >= 1). The reference's PCA fallback: centre = mean (not mid-range,
 // for parity, so the box need not contain every point), axes = principal directions sorted by
 // ascending half-extent, z = half of the local coordinate ranges, det R = +1.
