@@ -2,10 +2,13 @@
 #include "ukmd/pipeline/resolve/resolve.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <numbers>
 #include <stdexcept>
 #include <string>
 
+#include "ukmd/pipeline/load/pose.h"
 #include "ukmd/pipeline/output/evaluate.h"
 
 namespace ukmd::pipeline {
@@ -137,6 +140,19 @@ bool prefer_unblocked(JointDecision& d, double blocked_rotation, double blocked_
   return true;
 }
 
+Vec3f frame_axis(const Vec3f& axis, double up_rotation, double max_degrees) {
+  if (!(max_degrees > 0)) return axis;
+  const Mat3d R = rotation_about(Vec3d::UnitY(), up_rotation);
+  const Vec3d a = axis.cast<double>().normalized();
+  const double cos_max = std::cos(max_degrees * std::numbers::pi / 180.0);
+  const std::array<Vec3d, 3> frame = {Vec3d::UnitY(), R * Vec3d::UnitX(), R * Vec3d::UnitZ()};
+  for (const Vec3d& f : frame) {
+    const double d = a.dot(f);
+    if (std::abs(d) >= cos_max) return (d < 0 ? -f : f).cast<float>();
+  }
+  return axis;
+}
+
 std::vector<bool> supporting_roots(const std::vector<bool>& root, std::span<const double> footprint, double share) {
   if (root.size() != footprint.size())
     throw std::invalid_argument("[pipeline] supporting_roots: " + std::to_string(root.size()) + " labels, " +
@@ -179,7 +195,8 @@ std::vector<PartStaticDecision> decide_static(std::span<const PartStaticInput> p
       if (out[j].movable >= out[best].movable) best = j;  // last maximum [C]
     out[best].is_static = false;
   }
-  if (cfg.force_most_static) {
+  const bool grounded = std::any_of(parts.begin(), parts.end(), [](const PartStaticInput& p) { return p.root; });
+  if (cfg.force_most_static && (grounded || !cfg.force_static_needs_root)) {
     size_t best = 0;
     for (size_t j = 1; j < n; ++j)
       if (out[j].static_score >= out[best].static_score) best = j;

@@ -657,6 +657,10 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
     c.symmetric = true;
   }
   c.trust = joint_trust(rot, tra, c.dec, c.symmetric, x.prior_r, x.prior_t, cfg.resolve);
+  // After the trust, which judges the fits themselves: the frame axis a box axis tilted by
+  // sampling noise stands for.
+  c.rsel.axis = frame_axis(c.rsel.axis, sh.up_rotation, cfg.resolve.frame_axis_degrees);
+  c.tsel.axis = frame_axis(c.tsel.axis, sh.up_rotation, cfg.resolve.frame_axis_degrees);
   const Part& part = sh.parts[size_t(p)];
   const auto [sigma, dg] = part_measures(part.mesh, cfg.resolve.sigma_samples, mr.split(uint64_t(p)));
   // root: resolve_shape sets it for the supporting roots, which needs the whole shape.

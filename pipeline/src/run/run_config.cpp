@@ -160,6 +160,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.k5_base", r.k5_base, Resume::kMayChange);
   v("resolve.force_most_movable", r.force_most_movable, Resume::kMayChange);
   v("resolve.force_most_static", r.force_most_static, Resume::kMayChange);
+  v("resolve.force_static_needs_root", r.force_static_needs_root, Resume::kMayChange);
   v("resolve.root_static_weight", r.root_static_weight, Resume::kMayChange);
   v("resolve.support_footprint", r.support_footprint, Resume::kMayChange);
   v("resolve.forced_static", r.forced_static, Resume::kMayChange);
@@ -171,6 +172,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.nfold_symmetric_axis", r.nfold_symmetric_axis, Resume::kMayChange);
   v("resolve.contact_pivot_spread", r.contact_pivot_spread, Resume::kMayChange);
   v("resolve.contact_axis_elongation", r.contact_axis_elongation, Resume::kMayChange);
+  v("resolve.frame_axis_degrees", r.frame_axis_degrees, Resume::kMayChange);
   v("resolve.trust_fit_scale", r.trust_fit_scale, Resume::kMayChange);
   v("resolve.type_blocked_margin", r.type_blocked_margin, Resume::kMayChange);
   v("resolve.box_turn_tolerance", r.box_turn_tolerance, Resume::kMayChange);
@@ -389,6 +391,8 @@ void RunConfig::validate() const {
        "resolve.type_blocked_margin must be in [0, 1]");
   need(resolve.contact_pivot_spread >= 0, "resolve.contact_pivot_spread must be >= 0");
   need(resolve.contact_axis_elongation >= 0, "resolve.contact_axis_elongation must be >= 0");
+  need(resolve.frame_axis_degrees >= 0 && resolve.frame_axis_degrees < 45,
+       "resolve.frame_axis_degrees must be in [0, 45)");
   need(resolve.range.extension >= 0 && resolve.range.extension <= 4, "resolve.range_extension must be in [0, 4]");
   need(resolve.box_turn_tolerance >= 0 && resolve.box_turn_tolerance < 0.75,
        "resolve.box_turn_tolerance must be in [0, 0.75) radians");
@@ -431,6 +435,8 @@ void apply_keys_absent_from(const nlohmann::json& j, RunConfig& c) {
   if (absent("resolve.contact_pivot_spread")) c.resolve.contact_pivot_spread = 0;
   if (absent("resolve.support_footprint")) c.resolve.support_footprint = 0;
   if (absent("resolve.contact_axis_elongation")) c.resolve.contact_axis_elongation = 0;
+  if (absent("resolve.force_static_needs_root")) c.resolve.force_static_needs_root = false;
+  if (absent("resolve.frame_axis_degrees")) c.resolve.frame_axis_degrees = 0;
 }
 
 std::vector<ConfigDifference> config_differences(const RunConfig& a_in, const RunConfig& b_in) {

@@ -2,7 +2,9 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <numbers>
 
+#include "ukmd/pipeline/load/pose.h"
 #include "ukmd/pipeline/resolve/resolve.h"
 
 using namespace ukmd;
@@ -138,6 +140,7 @@ TEST_CASE("decide_static: C_base sigma > C_mov, overrides in order") {
   ResolveConfig cfg;
   cfg.forced_static = ForcedStatic::kNone;
   cfg.force_most_movable = cfg.force_most_static = false;
+  cfg.force_static_needs_root = false;  // no part is labelled a root here
   auto d = decide_static(p, cfg);
   // part 0: M_mov = {0} -> C_mov = 0 + 3 = 3; M_base = {30, 20} -> 25 + 20 = 45; 45 * 0.5 > 3
   CHECK(d[0].c_mov == doctest::Approx(3));
@@ -183,6 +186,25 @@ TEST_CASE("decide_static: ground contact decides a two-part shape's static part"
   CHECK_FALSE(d[0].is_static);
 }
 
+TEST_CASE("frame_axis: an axis within the tolerance of a frame axis takes it, its sense kept") {
+  const double deg = std::numbers::pi / 180.0;
+  auto tilted = [&](const Vec3d& a, const Vec3d& toward, double degrees) {
+    return Vec3f((a * std::cos(degrees * deg) + toward * std::sin(degrees * deg)).cast<float>());
+  };
+  const Vec3f near_x = tilted(-Vec3d::UnitX(), Vec3d::UnitY(), 0.3);  // a sampled box's tilt
+  CHECK((frame_axis(near_x, 0.0, 0.5) - Vec3f(-1, 0, 0)).norm() < 1e-6f);
+  CHECK((frame_axis(near_x, 0.0, 0.2) - near_x).norm() == 0.0f);  // beyond the tolerance
+  CHECK((frame_axis(near_x, 0.0, 0.0) - near_x).norm() == 0.0f);  // 0: off
+  const Vec3f near_y = tilted(Vec3d::UnitY(), Vec3d::UnitZ(), 0.4);
+  CHECK((frame_axis(near_y, 0.0, 0.5) - Vec3f(0, 1, 0)).norm() < 1e-6f);
+  // A shape turned about up (§1.5): its horizontal frame axes turn with it; world X is not one.
+  const double up = 0.6;
+  const Vec3d fx = rotation_about(Vec3d::UnitY(), up) * Vec3d::UnitX();
+  const Vec3f near_fx = tilted(fx, Vec3d::UnitY(), 0.3);
+  CHECK((frame_axis(near_fx, up, 0.5).cast<double>() - fx).norm() < 1e-6);
+  CHECK((frame_axis(near_x, up, 0.5) - near_x).norm() == 0.0f);
+}
+
 TEST_CASE("supporting_roots: the roots whose footprint spans the base, every root at share 0") {
   const std::vector<bool> root = {true, true, false, true};
   const std::vector<double> foot = {0.8, 0.03, 0.0, 0.5};  // a carcass, a door's edge, a lid, a side
@@ -206,6 +228,27 @@ TEST_CASE("decide_static: a door posed to the floor beside its carcass, with and
   CHECK_FALSE(d[1].is_static);
   const auto support = supporting_roots({true, true}, std::vector<double>{0.03, 0.89}, cfg.support_footprint);
   for (size_t j = 0; j < 2; ++j) p[j].root = support[j];
+  d = decide_static(p, cfg);
+  CHECK_FALSE(d[0].is_static);
+  CHECK(d[1].is_static);
+}
+
+TEST_CASE("decide_static: a shape with no part on the ground keeps every part moving") {
+  // Two switches, each the other's base, with no evidence (confidence 0): the body they
+  // turn on was not kept (Faucet 811). Equal scores: override 2 holds one of them still.
+  std::vector<PartStaticInput> p(2);
+  p[0] = {{0}, 1, 0.0, 0.114, 1.0, false};
+  p[1] = {{1}, 0, 0.0, 0.114, 1.0, false};
+  ResolveConfig cfg;
+  cfg.force_static_needs_root = false;  // [C]
+  auto d = decide_static(p, cfg);
+  CHECK(d[0].is_static != d[1].is_static);
+  cfg.force_static_needs_root = true;
+  d = decide_static(p, cfg);
+  CHECK_FALSE(d[0].is_static);
+  CHECK_FALSE(d[1].is_static);
+  // A part on the ground: the override holds again (here the root, by root_static_weight).
+  p[1].root = true;
   d = decide_static(p, cfg);
   CHECK_FALSE(d[0].is_static);
   CHECK(d[1].is_static);

@@ -61,6 +61,12 @@ struct ResolveConfig {
   double k3 = 1, k4_moving = 3, k5_base = 10;  // lambda3, lambda4 (moving / base) [C]
   bool force_most_movable = true;              // override 1 [C]
   bool force_most_static = true;               // override 2 [C]
+  // Override 2 only in a shape that keeps a part on the ground (a supporting root, §1.4).
+  // Why: it holds one part still because an object stands on a part that does not move;
+  // where the part it stands on was not kept (dropped by the part filter, so no kept part
+  // reaches the floor), every kept part may move relative to it: Faucet switches whose body
+  // was dropped, both hinges in the ground truth, one of them forced static. false: [C].
+  bool force_static_needs_root = true;
   // Ground contact: a part that touches the bottom of the shape (§1.4 root) has its static
   // score, and a part that does not its movable score, multiplied by this before the static
   // test and the overrides. Why: an object stands on the part that does not move, and the
@@ -122,6 +128,14 @@ struct ResolveConfig {
   // fitted axis was right has contacts that long across it (at most 4.1, a Bucket handle;
   // the doors it sets right 7.2-15.5). 0: off (the paper and [C]).
   double contact_axis_elongation = 6;
+  // > 0: a reported axis (either type) within this many degrees of one of the shape's frame
+  // axes (up, and the two horizontal axes turned by the shape's up rotation, §1.5) takes that
+  // axis, its sense kept. Why: the box axes that §4.9 snaps to are estimated from samples and
+  // tilt by their noise (Laptop screens whose hinge lies exactly along a frame axis came out
+  // 0.01-0.27 degrees off, a Box lid 0.43), while the dataset's objects stand in their frame,
+  // and the tilts of real joints seen there are mostly larger (Bucket handles 0.3-6.3 degrees,
+  // a Laptop 1.0). 0: off (the paper and [C]).
+  double frame_axis_degrees = 0.5;
   // The error scale of trust's fit factor, exp(-q / scale) (resolve.h joint_trust). 40: on
   // the shared categories 43 % of the moving answers are then above the trust line, 94 % of
   // them right, against 64 % of the rest (20: 23 % above, 98 % right).
@@ -247,6 +261,11 @@ struct PartStaticDecision {
 // the largest root footprint of the shape (ResolveConfig::support_footprint); with share 0, or
 // where no root has a footprint, every root. `root` and `footprint` have one entry per part.
 std::vector<bool> supporting_roots(const std::vector<bool>& root, std::span<const double> footprint, double share);
+
+// `axis` (unit) replaced by the nearest of the frame axes Y, R_y(up_rotation) X and
+// R_y(up_rotation) Z, with the sign of their dot product, when it lies within `max_degrees` of
+// it (ResolveConfig::frame_axis_degrees); otherwise `axis` unchanged.
+Vec3f frame_axis(const Vec3f& axis, double up_rotation, double max_degrees);
 
 // §6.5 over the parts of one shape (index = part id).
 std::vector<PartStaticDecision> decide_static(std::span<const PartStaticInput> parts, const ResolveConfig& cfg);
