@@ -132,7 +132,7 @@ struct ResolveConfig {
   // axes (up, and the two horizontal axes turned by the shape's up rotation, §1.5) takes that
   // axis, its sense kept. Why: the box axes that §4.9 snaps to are estimated from samples and
   // tilt by their noise (Laptop screens whose hinge lies exactly along a frame axis came out
-  // 0.01-0.27 degrees off, a Box lid 0.43), while the dataset's objects stand in their frame,
+  // 0.005-0.27 degrees off, a Box lid 0.43), while the dataset's objects stand in their frame,
   // and the tilts of real joints seen there are mostly larger (Bucket handles 0.3-6.3 degrees,
   // a Laptop 1.0). 0: off (the paper and [C]).
   double frame_axis_degrees = 0.5;
