@@ -38,8 +38,10 @@ bool box_turn_fit(const TypeAnnotation& a, const ResolveConfig& cfg) {
 double best_quarter(const TypeAnnotation& a, const SmallMotionPrior& prior) {
   if (a.errors.empty()) return 1000.0 * a.group_loss;
   std::vector<double> e(a.errors.size());
+  const bool local = prior.local != 0 && a.local.size() == e.size();
   for (size_t i = 0; i < e.size(); ++i)
-    e[i] = a.errors[i] - 1000.0 * prior.weight * std::max(0.0, prior.tau - std::abs(double(a.values[i])));
+    e[i] = a.errors[i] - 1000.0 * prior.weight * std::max(0.0, prior.tau - std::abs(double(a.values[i]))) -
+           (local ? 1000.0 * prior.local * double(a.local[i]) : 0.0);
   return mean_of_smallest(std::move(e), best_quarter_count(e.size()));
 }
 

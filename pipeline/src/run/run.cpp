@@ -739,7 +739,12 @@ std::map<std::string, int> resolve_stage(RunContext& rc, const Dataset& data, co
   const MotionWeights wr = rc.cfg.motion(MotionType::kRotation).w, wt = rc.cfg.motion(MotionType::kTranslation).w;
   std::optional<EmbreeDevice> embree;  // for the blocked shares of type_blocked_margin
   if (rc.cfg.resolve.type_blocked_margin > 0) embree.emplace();
-  const ResolveContext x{rc.cfg, ms, {wr.small, wr.small_tau}, {wt.small, wt.small_tau}, embree ? &*embree : nullptr};
+  const double wl = rc.cfg.resolve.type_local_weight;  // < 0: each type's local term as fitted
+  const ResolveContext x{rc.cfg,
+                         ms,
+                         {wr.small, wr.small_tau, wl < 0 ? 0.0 : wr.local - wl},
+                         {wt.small, wt.small_tau, wl < 0 ? 0.0 : wt.local - wl},
+                         embree ? &*embree : nullptr};
   std::map<std::string, int> predicted;
   for (const Shape& sh : data.shapes) {
     const ShapeResult res = resolve_shape(x, data, sh);

@@ -173,6 +173,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.contact_pivot_spread", r.contact_pivot_spread, Resume::kMayChange);
   v("resolve.contact_axis_elongation", r.contact_axis_elongation, Resume::kMayChange);
   v("resolve.frame_axis_degrees", r.frame_axis_degrees, Resume::kMayChange);
+  v("resolve.type_local_weight", r.type_local_weight, Resume::kMayChange);
   v("resolve.trust_fit_scale", r.trust_fit_scale, Resume::kMayChange);
   v("resolve.type_blocked_margin", r.type_blocked_margin, Resume::kMayChange);
   v("resolve.box_turn_tolerance", r.box_turn_tolerance, Resume::kMayChange);
@@ -393,6 +394,7 @@ void RunConfig::validate() const {
   need(resolve.contact_axis_elongation >= 0, "resolve.contact_axis_elongation must be >= 0");
   need(resolve.frame_axis_degrees >= 0 && resolve.frame_axis_degrees < 45,
        "resolve.frame_axis_degrees must be in [0, 45)");
+  need(resolve.type_local_weight < 1, "resolve.type_local_weight must be < 1 (negative: as fitted)");
   need(resolve.range.extension >= 0 && resolve.range.extension <= 4, "resolve.range_extension must be in [0, 4]");
   need(resolve.box_turn_tolerance >= 0 && resolve.box_turn_tolerance < 0.75,
        "resolve.box_turn_tolerance must be in [0, 0.75) radians");
@@ -437,6 +439,7 @@ void apply_keys_absent_from(const nlohmann::json& j, RunConfig& c) {
   if (absent("resolve.contact_axis_elongation")) c.resolve.contact_axis_elongation = 0;
   if (absent("resolve.force_static_needs_root")) c.resolve.force_static_needs_root = false;
   if (absent("resolve.frame_axis_degrees")) c.resolve.frame_axis_degrees = 0;
+  if (absent("resolve.type_local_weight")) c.resolve.type_local_weight = -1;
 }
 
 std::vector<ConfigDifference> config_differences(const RunConfig& a_in, const RunConfig& b_in) {

@@ -69,6 +69,28 @@ TEST_CASE("choose_joint: the type from the best iterations, the hinge from the b
   CHECK(choose_joint(rot, tra, cfg, pr, pt).rotation->iteration == 0);
 }
 
+TEST_CASE("best_quarter: one price for the local translation of both types") {
+  // A drawer's cluster: its targets are drawers of other cabinets at rest, each needing the
+  // same local translation |l| = 0.4 from either type. The fits price it 0.0025 (hinge) and
+  // 0.005 (slider), which leaves the hinge ahead; at one price the slider's better
+  // reconstruction decides. Best quarter of 4 targets: the best one.
+  TypeAnnotation r, t;
+  r.values = {0, 0, 0, 0}, r.errors = {26, 25, 27, 28}, r.local = {0.4f, 0.4f, 0.4f, 0.4f};
+  t.values = {0, 0, 0, 0}, t.errors = {24, 23.4f, 25, 26}, t.local = r.local;
+  const double pi = 3.14159265358979;
+  SmallMotionPrior pr{0.001, pi}, pt{0.001, 1.0};  // as fitted (type_local_weight < 0)
+  ResolveConfig cfg;
+  CHECK(best_quarter(r, pr) == doctest::Approx(25 - pi));
+  CHECK(best_quarter(t, pt) == doctest::Approx(23.4 - 1));
+  CHECK(choose_type(r, t, cfg, pr, pt).type == MotionType::kRotation);
+  pr.local = 0.0025 - 0.0025, pt.local = 0.005 - 0.0025;  // type_local_weight 0.0025
+  CHECK(best_quarter(r, pr) == doctest::Approx(25 - pi));
+  CHECK(best_quarter(t, pt) == doctest::Approx(23.4 - 1 - 1.0));
+  CHECK(choose_type(r, t, cfg, pr, pt).type == MotionType::kTranslation);
+  t.local.clear();  // a checkpoint from before |l| was recorded: no local term
+  CHECK(best_quarter(t, pt) == doctest::Approx(23.4 - 1));
+}
+
 TEST_CASE("choose_type with a stricter type valid error") {
   // Both types explain all 6 targets under 50; the hinge's values spread over more bins,
   // so [C]'s rule picks it, but only the slider explains them well.

@@ -91,6 +91,14 @@ struct ResolveConfig {
   // kStrict* rules. bench/RESULTS.md "Resolve deviations" has the measurements behind the default.
   TypeChoice type_choice = TypeChoice::kBestQuarterAdjusted;
   double type_valid_error = 10;
+  // >= 0: kBestQuarterAdjusted (and trust's margin and fit) also price each target's local
+  // translation |l_t| (§4.3) at this one weight for both types, instead of each fit's own
+  // (MotionWeights::local: hinge 0.0025, slider 0.005). Why: a hinge's l moves its part in
+  // every direction and a slider's only off its axis, so the types differ on a target mostly
+  // by how much l each needs; where targets sit in other positions in their shapes (drawers
+  // of other cabinets) both need the same l, and the slider paid twice the hinge's price for
+  // it, which typed drawers as hinges. 0.0025: the hinge's own weight. < 0: as fitted ([C]).
+  double type_local_weight = 0.0025;
   // A hinge part rotationally symmetric about one box axis (symmetry.h: a knob, a turntable)
   // gets that axis through its box centre: turning about it changes no geometry, so the fit's
   // own axis is arbitrary there (Microwave turntables came out 60-90 degrees off). A round lid
@@ -183,8 +191,11 @@ const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_itera
 // The small-motion prior of a type in validation-error units: 1000 weight relu(tau - |q|)
 // (MotionWeights::small, small_tau): every near-rest target pays it, a hinge up to 3.1 and a
 // slider up to 1, so comparisons between the types may leave it out.
+// `local` (ResolveConfig::type_local_weight): a further 1000 local |l_t| per target, the part
+// of the fit's local-translation penalty above the price both types share (0: none).
 struct SmallMotionPrior {
   double weight = 0.001, tau = 0;  // err units: 1000 weight relu(tau - |q|) (MotionWeights)
+  double local = 0;                // err units: 1000 local |l_t| (an empty `local` adds none)
 };
 
 struct JointDecision {
@@ -217,8 +228,8 @@ JointDecision choose_joint(std::span<const TypeAnnotation> rotation_iterations,
 bool prefer_unblocked(JointDecision& d, double blocked_rotation, double blocked_translation, double margin);
 
 // The mean of the best quarter (at least one) of a validation's errors, each less its
-// small-motion prior 1000 weight relu(tau - |q|) (tau 0: the raw errors); E_g (x 1000)
-// when there is no validation.
+// small-motion prior 1000 weight relu(tau - |q|) (tau 0: the raw errors) and 1000 local |l_t|;
+// E_g (x 1000) when there is no validation.
 double best_quarter(const TypeAnnotation& a, const SmallMotionPrior& prior);
 
 // Trust: how far a user can believe one joint's answer, in [0, 1], from what the run saw
@@ -228,8 +239,9 @@ double best_quarter(const TypeAnnotation& a, const SmallMotionPrior& prior);
 //              (ResolveConfig::box_turn_tolerance; 1 when the symmetric-part rule set the
 //              axis): an answer that other targets reproduce by turning, not by box symmetry
 //   margin     how clearly the two types differ: |ln(q_rot / q_trans)| / ln 2, clipped to 1,
-//              q = the mean of the best quarter of a type's validation errors less its
-//              small-motion prior (the type-specific term every near-rest target pays)
+//              q = best_quarter with the type's prior: the mean of the best quarter of its
+//              validation errors less its small-motion prior (the type-specific term every
+//              near-rest target pays) and the local-translation term of type_local_weight
 //   fit        exp(-q_chosen / cfg.trust_fit_scale): how well the chosen type explains its best
 //              cluster members
 // value = agreement (0.5 + 0.5 margin) fit. Measured on the shared categories
