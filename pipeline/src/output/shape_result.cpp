@@ -57,6 +57,7 @@ json part_json(const PartResult& p) {
             {"symmetry_axis", p.symmetry_axis},
             {"contact_pivot", p.contact_pivot},
             {"contact_axis", p.contact_axis},
+            {"frame_axis", p.frame_axis},
             {"range", {p.lo, p.hi}},
             {"units", p.motion == MotionType::kRotation ? "radians" : "length"},
             {"moving_group", p.moving_group},
@@ -98,6 +99,7 @@ PartResult part_from(const json& j) {
   p.symmetry_axis = j.at("symmetry_axis").get<bool>();
   p.contact_pivot = j.value("contact_pivot", false);  // absent in results written before it
   p.contact_axis = j.value("contact_axis", false);
+  p.frame_axis = j.value("frame_axis", false);
   const auto r = pair_of(j.at("range"));
   p.lo = r[0], p.hi = r[1];
   p.moving_group = j.at("moving_group").get<std::vector<int32_t>>();

@@ -607,8 +607,9 @@ struct PartChoice {
   TypeAnnotation rsel, tsel;  // the chosen iteration of each type
   JointDecision dec;
   bool symmetric = false;
-  bool contact_pivot = false;  // rsel's pivot from the contacts (contact_pivot.h)
-  bool contact_axis = false;   // rsel's axis the box axis along the contacts (contact_pivot.h)
+  bool contact_pivot = false;                       // rsel's pivot from the contacts (contact_pivot.h)
+  bool contact_axis = false;                        // rsel's axis the box axis along the contacts (contact_pivot.h)
+  std::array<bool, 2> frame_axis = {false, false};  // rsel's, tsel's axis moved onto a frame axis
   JointTrust trust;
   std::array<double, 2> blocked = {0.0, 0.0};  // rotation, translation
   PartStaticInput static_input;
@@ -659,8 +660,12 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
   c.trust = joint_trust(rot, tra, c.dec, c.symmetric, x.prior_r, x.prior_t, cfg.resolve);
   // After the trust, which judges the fits themselves: the frame axis a box axis tilted by
   // sampling noise stands for.
-  c.rsel.axis = frame_axis(c.rsel.axis, sh.up_rotation, cfg.resolve.frame_axis_degrees);
-  c.tsel.axis = frame_axis(c.tsel.axis, sh.up_rotation, cfg.resolve.frame_axis_degrees);
+  for (int t = 0; t < 2; ++t) {
+    Vec3f& axis = t == 0 ? c.rsel.axis : c.tsel.axis;
+    const Vec3f framed = frame_axis(axis, sh.up_rotation, cfg.resolve.frame_axis_degrees);
+    c.frame_axis[size_t(t)] = framed != axis;
+    axis = framed;
+  }
   const Part& part = sh.parts[size_t(p)];
   const auto [sigma, dg] = part_measures(part.mesh, cfg.resolve.sigma_samples, mr.split(uint64_t(p)));
   // root: resolve_shape sets it for the supporting roots, which needs the whole shape.
@@ -687,6 +692,7 @@ PartResult part_result(const Shape& sh, const Joint& J, int32_t p, const PartCho
   r.symmetry_axis = c.symmetric;
   r.contact_pivot = c.contact_pivot && d.type == MotionType::kRotation;
   r.contact_axis = c.contact_axis && d.type == MotionType::kRotation;
+  r.frame_axis = c.frame_axis[d.type == MotionType::kRotation ? 0 : 1];
   r.lo = a.range.lo, r.hi = a.range.hi;
   for (int32_t m : J.mov_part_indices) r.moving_group.push_back(sh.parts[size_t(m)].mobility_index);
   for (int32_t b : J.base_part_indices) r.base.push_back(sh.parts[size_t(b)].mobility_index);
