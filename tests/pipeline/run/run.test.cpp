@@ -2,9 +2,11 @@
 // their fields, refusal of an existing output, resume after a stop equals an uninterrupted
 // run, and the configuration's JSON round trip; then the accuracy of a demo-sized run.
 #include <doctest/doctest.h>
+
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -58,6 +60,11 @@ TEST_CASE("run_config: JSON round trip, unknown keys refused") {
                   std::invalid_argument);
   b.resolve.type_valid_error = 0;
   CHECK_THROWS_WITH_AS(b.validate(), doctest::Contains("type_valid_error"), std::invalid_argument);
+  b = RunConfig::make("fast");
+  apply_run_config_json(nlohmann::json{{"resolve", {{"type_local_weight", -1}}}}, b);
+  CHECK_NOTHROW(b.validate());  // negative: each fit's own local weight
+  b.resolve.type_local_weight = std::nan("");
+  CHECK_THROWS_WITH_AS(b.validate(), doctest::Contains("type_local_weight"), std::invalid_argument);
   b = RunConfig::make("fast");
   b.motion_slider_clearance = true;
   b.motion_slider_box_axes = false;
