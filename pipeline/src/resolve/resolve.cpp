@@ -35,7 +35,11 @@ bool box_turn_fit(const TypeAnnotation& a, const ResolveConfig& cfg) {
 }
 }  // namespace
 
-double best_quarter(const TypeAnnotation& a, const SmallMotionPrior& prior) {
+TypePrior type_prior(const MotionWeights& w, double type_local_weight) {
+  return {w.small, w.small_tau, type_local_weight < 0 ? 0.0 : w.local - type_local_weight};
+}
+
+double best_quarter(const TypeAnnotation& a, const TypePrior& prior) {
   if (a.errors.empty()) return 1000.0 * a.group_loss;
   std::vector<double> e(a.errors.size());
   const bool local = prior.local != 0 && a.local.size() == e.size();
@@ -47,8 +51,8 @@ double best_quarter(const TypeAnnotation& a, const SmallMotionPrior& prior) {
 
 JointTrust joint_trust(std::span<const TypeAnnotation> rotation_iterations,
                        std::span<const TypeAnnotation> translation_iterations, const JointDecision& d,
-                       bool symmetry_axis, const SmallMotionPrior& rotation_prior,
-                       const SmallMotionPrior& translation_prior, const ResolveConfig& cfg) {
+                       bool symmetry_axis, const TypePrior& rotation_prior, const TypePrior& translation_prior,
+                       const ResolveConfig& cfg) {
   JointTrust t;
   const bool rot = d.type == MotionType::kRotation;
   const auto iters = rot ? rotation_iterations : translation_iterations;
@@ -83,7 +87,7 @@ const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_itera
 }
 
 JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& translation, const ResolveConfig& cfg,
-                          const SmallMotionPrior& rotation_prior, const SmallMotionPrior& translation_prior) {
+                          const TypePrior& rotation_prior, const TypePrior& translation_prior) {
   JointDecision d;
   d.rotation = &rotation;
   d.translation = &translation;
@@ -121,7 +125,7 @@ JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& 
 
 JointDecision choose_joint(std::span<const TypeAnnotation> rotation_iterations,
                            std::span<const TypeAnnotation> translation_iterations, const ResolveConfig& cfg,
-                           const SmallMotionPrior& rotation_prior, const SmallMotionPrior& translation_prior) {
+                           const TypePrior& rotation_prior, const TypePrior& translation_prior) {
   const int first = cfg.first_iteration;
   const TypeAnnotation& r = choose_iteration(rotation_iterations, first, cfg.iteration_choice);
   const TypeAnnotation& t = choose_iteration(translation_iterations, first, cfg.iteration_choice);

@@ -589,12 +589,12 @@ bool motion_stage(RunContext& rc, const Dataset& data, const Grouping& grouping,
   return !rc.checkpoint_hit();
 }
 
-// What resolution needs beside the annotations: the small-motion priors of both types and,
+// What resolution needs beside the annotations: the type priors of both types (type_prior) and,
 // for type_blocked_margin, an Embree device.
 struct ResolveContext {
   const RunConfig& cfg;
   const MotionState& ms;
-  SmallMotionPrior prior_r, prior_t;
+  TypePrior prior_r, prior_t;
   EmbreeDevice* embree = nullptr;
 };
 
@@ -660,12 +660,13 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
   c.trust = joint_trust(rot, tra, c.dec, c.symmetric, x.prior_r, x.prior_t, cfg.resolve);
   // After the trust, which judges the fits themselves: the frame axis a box axis tilted by
   // sampling noise stands for.
-  for (int t = 0; t < 2; ++t) {
-    Vec3f& axis = t == 0 ? c.rsel.axis : c.tsel.axis;
+  auto to_frame = [&](Vec3f& axis) {  // whether the axis moved
     const Vec3f framed = frame_axis(axis, sh.up_rotation, cfg.resolve.frame_axis_degrees);
-    c.frame_axis[size_t(t)] = framed != axis;
+    const bool moved = framed != axis;
     axis = framed;
-  }
+    return moved;
+  };
+  c.frame_axis = {to_frame(c.rsel.axis), to_frame(c.tsel.axis)};
   const Part& part = sh.parts[size_t(p)];
   const auto [sigma, dg] = part_measures(part.mesh, cfg.resolve.sigma_samples, mr.split(uint64_t(p)));
   // root: resolve_shape sets it for the supporting roots, which needs the whole shape.
@@ -745,12 +746,8 @@ std::map<std::string, int> resolve_stage(RunContext& rc, const Dataset& data, co
   const MotionWeights wr = rc.cfg.motion(MotionType::kRotation).w, wt = rc.cfg.motion(MotionType::kTranslation).w;
   std::optional<EmbreeDevice> embree;  // for the blocked shares of type_blocked_margin
   if (rc.cfg.resolve.type_blocked_margin > 0) embree.emplace();
-  const double wl = rc.cfg.resolve.type_local_weight;  // < 0: each type's local term as fitted
-  const ResolveContext x{rc.cfg,
-                         ms,
-                         {wr.small, wr.small_tau, wl < 0 ? 0.0 : wr.local - wl},
-                         {wt.small, wt.small_tau, wl < 0 ? 0.0 : wt.local - wl},
-                         embree ? &*embree : nullptr};
+  const double wl = rc.cfg.resolve.type_local_weight;
+  const ResolveContext x{rc.cfg, ms, type_prior(wr, wl), type_prior(wt, wl), embree ? &*embree : nullptr};
   std::map<std::string, int> predicted;
   for (const Shape& sh : data.shapes) {
     const ShapeResult res = resolve_shape(x, data, sh);

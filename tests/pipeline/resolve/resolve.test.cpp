@@ -52,7 +52,7 @@ TEST_CASE("choose_joint: the type from the best iterations, the hinge from the b
   rot[0].iteration = 0, rot[0].values = {q, -q, q, -q}, rot[0].errors = {10, 10, 10, 10};
   rot[1].iteration = 1, rot[1].values = {0.3f, 0.6f, 0.9f, 1.2f}, rot[1].errors = {30, 30, 30, 30};
   tra[0].iteration = 0, tra[0].values = {0.1f, 0.2f, 0.3f, 0.4f}, tra[0].errors = {20, 20, 20, 20};
-  const SmallMotionPrior pr{0.001, 3.14159265}, pt{0.001, 1.0};
+  const TypePrior pr{0.001, 3.14159265}, pt{0.001, 1.0};
   ResolveConfig cfg;  // box_turn_tolerance 0.1
   JointDecision d = choose_joint(rot, tra, cfg, pr, pt);
   // it 0 (best quarter 10 - (pi - pi/2) = 8.4) beats the slider (20 - 0.9 = 19.1), though
@@ -78,7 +78,7 @@ TEST_CASE("best_quarter: one price for the local translation of both types") {
   r.values = {0, 0, 0, 0}, r.errors = {26, 25, 27, 28}, r.local = {0.4f, 0.4f, 0.4f, 0.4f};
   t.values = {0, 0, 0, 0}, t.errors = {24, 23.4f, 25, 26}, t.local = r.local;
   const double pi = 3.14159265358979;
-  SmallMotionPrior pr{0.001, pi}, pt{0.001, 1.0};  // as fitted (type_local_weight < 0)
+  TypePrior pr{0.001, pi}, pt{0.001, 1.0};  // as fitted (type_local_weight < 0)
   ResolveConfig cfg;
   CHECK(best_quarter(r, pr) == doctest::Approx(25 - pi));
   CHECK(best_quarter(t, pt) == doctest::Approx(23.4 - 1));
@@ -287,7 +287,7 @@ TEST_CASE("joint_trust: agreement over iterations, type margin, fit") {
   rot[0].axis = Vec3f::UnitY();
   rot[1].axis = Vec3f(0.1f, 1.0f, 0.0f).normalized();  // 5.7 degrees: agrees
   rot[2].axis = Vec3f::UnitX();                        // 90 degrees: does not
-  const SmallMotionPrior pr{0.001, 3.14159265358979}, pt{0.001, 1.0};
+  const TypePrior pr{0.001, 3.14159265358979}, pt{0.001, 1.0};
   const JointDecision d = choose_type(rot[0], tra[0]);
   REQUIRE(d.type == MotionType::kRotation);
   const JointTrust t = joint_trust(rot, tra, d, false, pr, pt);
@@ -324,7 +324,7 @@ TEST_CASE("choose_type by the best quarter of the errors, raw or less the small-
   t.errors = {7, 7, 9, 9, 9, 9, 9, 9};
   ResolveConfig cfg;
   cfg.type_choice = TypeChoice::kBestQuarter;
-  const SmallMotionPrior pr{0.001, 3.14159265358979}, pt{0.001, 1.0};
+  const TypePrior pr{0.001, 3.14159265358979}, pt{0.001, 1.0};
   CHECK(best_quarter(r, {}) == doctest::Approx(6));
   CHECK(best_quarter(r, pr) == doctest::Approx(6 - 3.14159265358979));
   CHECK(choose_type(r, t, cfg, pr, pt).type == MotionType::kRotation);  // 6 against 7

@@ -21,6 +21,7 @@
 
 #include "ukmd/engine/types.h"
 #include "ukmd/pipeline/load/mobility.h"
+#include "ukmd/pipeline/motion/motion_config.h"
 #include "ukmd/pipeline/motion/motion_range.h"
 
 namespace ukmd::pipeline {
@@ -188,15 +189,19 @@ const TypeAnnotation& choose_iteration(std::span<const TypeAnnotation> per_itera
                                        IterationChoice how = IterationChoice::kGroupLoss,
                                        const std::vector<bool>& passed_over = {});
 
-// The small-motion prior of a type in validation-error units: 1000 weight relu(tau - |q|)
-// (MotionWeights::small, small_tau): every near-rest target pays it, a hinge up to 3.1 and a
-// slider up to 1, so comparisons between the types may leave it out.
-// `local` (ResolveConfig::type_local_weight): a further 1000 local |l_t| per target, the part
-// of the fit's local-translation penalty above the price both types share (0: none).
-struct SmallMotionPrior {
+// What a comparison between the types takes out of a type's validation errors, in error
+// units. The small-motion prior 1000 weight relu(tau - |q|) (MotionWeights::small, small_tau):
+// every near-rest target pays it, a hinge up to 3.1 and a slider up to 1. `local`
+// (ResolveConfig::type_local_weight): a further 1000 local |l_t| per target, the part of the
+// fit's local-translation penalty above the price both types share (0: none).
+struct TypePrior {
   double weight = 0.001, tau = 0;  // err units: 1000 weight relu(tau - |q|) (MotionWeights)
   double local = 0;                // err units: 1000 local |l_t| (an empty `local` adds none)
 };
+
+// A type's prior from its fit's weights `w`: the small-motion term, and the local-translation
+// weight above `type_local_weight` (ResolveConfig; < 0: none, each fit's own price).
+TypePrior type_prior(const MotionWeights& w, double type_local_weight);
 
 struct JointDecision {
   MotionType type = MotionType::kRotation;  // kRotation or kTranslation (§6.4)
@@ -210,8 +215,8 @@ struct JointDecision {
 // kBestQuarterAdjusted. `confidence` is always C* = max(C_rot, C_trans) of the range
 // confidences (§6.4), which §6.5 uses.
 JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& translation,
-                          const ResolveConfig& cfg = {}, const SmallMotionPrior& rotation_prior = {},
-                          const SmallMotionPrior& translation_prior = {});
+                          const ResolveConfig& cfg = {}, const TypePrior& rotation_prior = {},
+                          const TypePrior& translation_prior = {});
 
 // §6.2 - §6.4 for one joint from its annotations per iteration (index = iteration) of each
 // type: the type by choose_type from each type's choose_iteration, then, with
@@ -220,7 +225,7 @@ JointDecision choose_type(const TypeAnnotation& rotation, const TypeAnnotation& 
 // decision points into the spans.
 JointDecision choose_joint(std::span<const TypeAnnotation> rotation_iterations,
                            std::span<const TypeAnnotation> translation_iterations, const ResolveConfig& cfg,
-                           const SmallMotionPrior& rotation_prior, const SmallMotionPrior& translation_prior);
+                           const TypePrior& rotation_prior, const TypePrior& translation_prior);
 
 // The other type when the chosen one's blocked share (clearance.h range_blocked_fraction, in
 // [0, 1]) exceeds the other's by at least `margin` (> 0); `d` unchanged otherwise. Returns
@@ -230,7 +235,7 @@ bool prefer_unblocked(JointDecision& d, double blocked_rotation, double blocked_
 // The mean of the best quarter (at least one) of a validation's errors, each less its
 // small-motion prior 1000 weight relu(tau - |q|) (tau 0: the raw errors) and 1000 local |l_t|;
 // E_g (x 1000) when there is no validation.
-double best_quarter(const TypeAnnotation& a, const SmallMotionPrior& prior);
+double best_quarter(const TypeAnnotation& a, const TypePrior& prior);
 
 // Trust: how far a user can believe one joint's answer, in [0, 1], from what the run saw
 // without labels. Three factors, each in [0, 1], multiplied:
@@ -251,8 +256,8 @@ struct JointTrust {
 };
 JointTrust joint_trust(std::span<const TypeAnnotation> rotation_iterations,
                        std::span<const TypeAnnotation> translation_iterations, const JointDecision& d,
-                       bool symmetry_axis, const SmallMotionPrior& rotation_prior,
-                       const SmallMotionPrior& translation_prior, const ResolveConfig& cfg = {});
+                       bool symmetry_axis, const TypePrior& rotation_prior, const TypePrior& translation_prior,
+                       const ResolveConfig& cfg = {});
 
 struct PartStaticInput {
   std::vector<int32_t> moving_group;  // the part's joint: mov_part_indices (its own id first)
