@@ -47,25 +47,53 @@ double motion_blocked_fraction(const TriangleBvh& obstacles, const Points& movin
   return double(blocked) / double(moving.rows());
 }
 
+namespace {
+
+// The largest displacement of any sample per unit q: 1 for a slider, the largest distance from
+// the axis line for a hinge.
+float motion_reach(const Joint& joint, MotionType type, const Vec3f& axis, const Vec3f& pivot) {
+  if (type != MotionType::kRotation) return 1;
+  const Vec3f a = axis.normalized();
+  float reach = 0;
+  for (Eigen::Index i = 0; i < joint.mov_pc.rows(); ++i) {
+    const Vec3f r = joint.mov_pc.row(i).transpose() - pivot;
+    reach = std::max(reach, (r - r.dot(a) * a).norm());
+  }
+  return reach;
+}
+
+}  // namespace
+
 double range_blocked_fraction(const TriangleBvh& obstacles, const Joint& joint, MotionType type, const Vec3f& axis,
                               const Vec3f& pivot, double lo, double hi, const ClearanceConfig& cfg) {
   const float diag = 2.0f * joint.mov_box.z.norm();
-  // The largest displacement of any sample at q: |q| for a slider, |q| times the largest
-  // distance from the axis line for a hinge.
-  float reach = 1;
-  if (type == MotionType::kRotation) {
-    const Vec3f a = axis.normalized();
-    reach = 0;
-    for (Eigen::Index i = 0; i < joint.mov_pc.rows(); ++i) {
-      const Vec3f r = joint.mov_pc.row(i).transpose() - pivot;
-      reach = std::max(reach, (r - r.dot(a) * a).norm());
-    }
-  }
+  const float reach = motion_reach(joint, type, axis, pivot);
   double best = std::numeric_limits<double>::infinity();
   for (const double q : {lo, hi})
     if (std::abs(q) * reach >= cfg.min_sweep * diag)
       best = std::min(best, motion_blocked_fraction(obstacles, joint.mov_pc, type, axis, pivot, q, cfg.arc_steps));
   return std::isfinite(best) ? best : 0.0;
+}
+
+double free_range_end(const TriangleBvh& obstacles, const Joint& joint, MotionType type, const Vec3f& axis,
+                      const Vec3f& pivot, double end, double tolerance, const ClearanceConfig& cfg) {
+  if (end == 0) return end;
+  const auto blocked = [&](double q) {
+    return motion_blocked_fraction(obstacles, joint.mov_pc, type, axis, pivot, q, cfg.arc_steps);
+  };
+  // Samples already in contact at rest (touching or overlapping the base) block at once; they
+  // say nothing about where the motion ends. Probe: the move of the farthest sample by 1 % of
+  // the moving box's diagonal.
+  const double probe = std::copysign(0.01 * 2.0 * joint.mov_box.z.norm() / motion_reach(joint, type, axis, pivot), end);
+  const double base = std::abs(probe) < std::abs(end) ? blocked(probe) : 0.0;
+  const auto free = [&](double q) { return blocked(q) - base <= tolerance; };
+  if (free(end)) return end;
+  double ok = 0, bad = end;  // free(ok), !free(bad)
+  for (int i = 0; i < 8; ++i) {
+    const double mid = 0.5 * (ok + bad);
+    (free(mid) ? ok : bad) = mid;
+  }
+  return ok;
 }
 
 Mesh joint_obstacles(const Shape& shape, const Joint& joint) {

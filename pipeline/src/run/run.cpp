@@ -590,7 +590,7 @@ bool motion_stage(RunContext& rc, const Dataset& data, const Grouping& grouping,
 }
 
 // What resolution needs beside the annotations: the type priors of both types (type_prior) and,
-// for type_blocked_margin, an Embree device.
+// for type_blocked_margin and range_clearance, an Embree device.
 struct ResolveContext {
   const RunConfig& cfg;
   const MotionState& ms;
@@ -628,7 +628,8 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
   c.rsel = *c.dec.rotation, c.tsel = *c.dec.translation;
   c.dec.rotation = &c.rsel, c.dec.translation = &c.tsel;
   // The symmetry axis serves a hinge, or the blocked share of the hinge hypothesis.
-  const bool sym_used = cfg.resolve.symmetric_hinge_axis && (x.embree || c.dec.type == MotionType::kRotation);
+  const bool with_blocked = x.embree && cfg.resolve.type_blocked_margin > 0;
+  const bool sym_used = cfg.resolve.symmetric_hinge_axis && (with_blocked || c.dec.type == MotionType::kRotation);
   int sym = sym_used ? symmetry_axis(J.mov_pc, J.mov_box) : -1;
   if (sym < 0 && sym_used && cfg.resolve.nfold_symmetric_axis) sym = nfold_symmetry_axis(J.mov_pc, J.mov_box);
   // A symmetric part keeps its box centre (below); any other hinge may take the box axis along
@@ -643,13 +644,14 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
       c.rsel.pivot = *cp;
       c.contact_pivot = true;
     }
-  if (x.embree) {
+  std::optional<TriangleBvh> bvh;
+  if (x.embree) bvh.emplace(*x.embree, joint_obstacles(sh, J));
+  if (with_blocked) {
     // A symmetric part turns in place about its symmetry axis (set below if it stays a hinge).
-    const TriangleBvh bvh(*x.embree, joint_obstacles(sh, J));
     const Vec3f ra = sym >= 0 ? Vec3f(J.mov_box.R.col(sym).normalized()) : c.rsel.axis;
     const Vec3f rp = sym >= 0 ? J.mov_box.c : c.rsel.pivot;
-    c.blocked = {range_blocked_fraction(bvh, J, MotionType::kRotation, ra, rp, c.rsel.range.lo, c.rsel.range.hi),
-                 range_blocked_fraction(bvh, J, MotionType::kTranslation, c.tsel.axis, c.tsel.pivot, c.tsel.range.lo,
+    c.blocked = {range_blocked_fraction(*bvh, J, MotionType::kRotation, ra, rp, c.rsel.range.lo, c.rsel.range.hi),
+                 range_blocked_fraction(*bvh, J, MotionType::kTranslation, c.tsel.axis, c.tsel.pivot, c.tsel.range.lo,
                                         c.tsel.range.hi)};
     prefer_unblocked(c.dec, c.blocked[0], c.blocked[1], cfg.resolve.type_blocked_margin);
   }
@@ -667,6 +669,11 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
     return moved;
   };
   c.frame_axis = {to_frame(c.rsel.axis), to_frame(c.tsel.axis)};
+  if (bvh && cfg.resolve.range_clearance > 0 && !c.symmetric) {
+    TypeAnnotation& a = c.dec.type == MotionType::kRotation ? c.rsel : c.tsel;
+    for (double* end : {&a.range.lo, &a.range.hi})
+      *end = free_range_end(*bvh, J, c.dec.type, a.axis, a.pivot, *end, cfg.resolve.range_clearance);
+  }
   const Part& part = sh.parts[size_t(p)];
   const auto [sigma, dg] = part_measures(part.mesh, cfg.resolve.sigma_samples, mr.split(uint64_t(p)));
   // root: resolve_shape sets it for the supporting roots, which needs the whole shape.
@@ -734,7 +741,7 @@ ShapeResult resolve_shape(const ResolveContext& x, const Dataset& data, const Sh
   ShapeResult res{sh.id, sh.category, sh.up_rotation, {}};
   for (int32_t p = 0; p < n; ++p)
     res.parts.push_back(part_result(sh, data.joints[size_t(sh.first_joint + p)], p, choice[size_t(p)], st[size_t(p)],
-                                    x.embree != nullptr));
+                                    x.cfg.resolve.type_blocked_margin > 0));
   return res;
 }
 
@@ -744,8 +751,8 @@ std::map<std::string, int> resolve_stage(RunContext& rc, const Dataset& data, co
   rc.report("resolve", -1, rc.steps - 1, 1, 1, rc.work.empty() ? 0.0 : rc.work.back().total());
   fs::create_directories(rc.out / "shapes");
   const MotionWeights wr = rc.cfg.motion(MotionType::kRotation).w, wt = rc.cfg.motion(MotionType::kTranslation).w;
-  std::optional<EmbreeDevice> embree;  // for the blocked shares of type_blocked_margin
-  if (rc.cfg.resolve.type_blocked_margin > 0) embree.emplace();
+  std::optional<EmbreeDevice> embree;  // for type_blocked_margin and range_clearance
+  if (rc.cfg.resolve.type_blocked_margin > 0 || rc.cfg.resolve.range_clearance > 0) embree.emplace();
   const double wl = rc.cfg.resolve.type_local_weight;
   const ResolveContext x{rc.cfg, ms, type_prior(wr, wl), type_prior(wt, wl), embree ? &*embree : nullptr};
   std::map<std::string, int> predicted;

@@ -177,6 +177,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.trust_fit_scale", r.trust_fit_scale, Resume::kMayChange);
   v("resolve.type_blocked_margin", r.type_blocked_margin, Resume::kMayChange);
   v("resolve.box_turn_tolerance", r.box_turn_tolerance, Resume::kMayChange);
+  v("resolve.range_clearance", r.range_clearance, Resume::kMayChange);
   v("split.train_fraction", c.split.train_fraction, Resume::kFixed);
   v("split.seed", c.split.seed, Resume::kFixed);
 }
@@ -398,6 +399,7 @@ void RunConfig::validate() const {
   need(resolve.range.extension >= 0 && resolve.range.extension <= 4, "resolve.range_extension must be in [0, 4]");
   need(resolve.box_turn_tolerance >= 0 && resolve.box_turn_tolerance < 0.75,
        "resolve.box_turn_tolerance must be in [0, 0.75) radians");
+  need(resolve.range_clearance >= 0 && resolve.range_clearance < 1, "resolve.range_clearance must be in [0, 1)");
   need(resolve.type_choice != TypeChoice::kStrictCount || resolve.type_valid_error > 0,
        "resolve.type_choice strict_count needs resolve.type_valid_error > 0");
   need(!motion_slider_clearance || motion_slider_box_axes, "motion.slider_clearance needs motion.slider_box_axes");
@@ -440,6 +442,7 @@ void apply_keys_absent_from(const nlohmann::json& j, RunConfig& c) {
   if (absent("resolve.force_static_needs_root")) c.resolve.force_static_needs_root = false;
   if (absent("resolve.frame_axis_degrees")) c.resolve.frame_axis_degrees = 0;
   if (absent("resolve.type_local_weight")) c.resolve.type_local_weight = -1;
+  if (absent("resolve.range_clearance")) c.resolve.range_clearance = 0;
 }
 
 std::vector<ConfigDifference> config_differences(const RunConfig& a_in, const RunConfig& b_in) {

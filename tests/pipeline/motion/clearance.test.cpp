@@ -2,6 +2,8 @@
 // nowhere else; synthetic cabinets' drawers have their runner axis as the freest box axis.
 #include <doctest/doctest.h>
 
+#include <Eigen/Geometry>
+
 #include "pipeline/dataset_fixtures.h"
 #include "ukmd/engine/box.h"
 #include "ukmd/engine/sampling.h"
@@ -120,4 +122,55 @@ TEST_CASE("clearance: swept motions, a drawer turned through its carcass is bloc
   CHECK(range_blocked_fraction(bvh, j, MotionType::kTranslation, front, {}, -0.5, 0.001) > 0.3);
   CHECK(range_blocked_fraction(bvh, j, MotionType::kTranslation, front, {}, -0.001, 0.001) == 0.0);
   CHECK(range_blocked_fraction(bvh, j, MotionType::kRotation, up, hinge_at_front, -1.2, 0.0) > 0.3);
+}
+
+namespace {
+// A closed box (top face at y = 0) and its lid, a plate on top hinged about +x at the back
+// edge (y = 0, z = -0.4), posed open by `open` radians (the front lifts).
+Mesh closed_box() { return box_mesh({-0.5f, -0.3f, -0.4f}, {0.5f, 0.0f, 0.4f}); }
+const Vec3f kLidPivot(0, 0, -0.4f);
+Joint lid(double open, uint64_t seed) {
+  Rng rng(seed);
+  Joint j;
+  const Points flat = sample_surface(box_mesh({-0.5f, 0.0f, -0.4f}, {0.5f, 0.02f, 0.4f}), 600, rng);
+  const Eigen::Matrix3f R = Eigen::AngleAxisf(float(-open), Vec3f::UnitX()).toRotationMatrix();
+  j.mov_pc = flat;
+  for (Eigen::Index i = 0; i < flat.rows(); ++i)
+    j.mov_pc.row(i) = (R * (flat.row(i).transpose() - kLidPivot) + kLidPivot).transpose();
+  j.mov_box = min_volume_box(j.mov_pc);
+  return j;
+}
+}  // namespace
+
+TEST_CASE("clearance: a range's ends cut back to where the part meets the rest of its shape") {
+  EmbreeDevice dev;
+  const Vec3f x(1, 0, 0), front(0, 0, 1);
+  {
+    // A lid open by 0.8 rad closes by +0.8 onto its box, and beyond that passes through it;
+    // opening further (negative) is free.
+    const TriangleBvh bvh(dev, closed_box());
+    const Joint j = lid(0.8, 7);
+    CHECK(free_range_end(bvh, j, MotionType::kRotation, x, kLidPivot, 2.0, 0.2) == doctest::Approx(0.8).epsilon(0.05));
+    CHECK(free_range_end(bvh, j, MotionType::kRotation, x, kLidPivot, 0.5, 0.2) == 0.5);  // short of the box: kept
+    CHECK(free_range_end(bvh, j, MotionType::kRotation, x, kLidPivot, -1.0, 0.2) == -1.0);
+    CHECK(free_range_end(bvh, j, MotionType::kRotation, x, kLidPivot, 0.0, 0.2) == 0.0);
+    // Shut (resting on its box: its lower face touches the top at once), it still opens.
+    const Joint shut = lid(0.0, 8);
+    CHECK(free_range_end(bvh, shut, MotionType::kRotation, x, kLidPivot, -1.5, 0.2) == -1.5);
+    CHECK(std::abs(free_range_end(bvh, shut, MotionType::kRotation, x, kLidPivot, 1.0, 0.2)) < 0.05);
+    // A tolerance of the whole part keeps every end.
+    CHECK(free_range_end(bvh, j, MotionType::kRotation, x, kLidPivot, 2.0, 0.999) > 1.9);
+  }
+  {
+    // The drawer (back face at z = -0.45) slides out freely; back, it meets the back wall at
+    // z = -0.5 after 0.05, and the share blocked grows as its sides follow.
+    const TriangleBvh bvh(dev, carcass());
+    const Joint j = drawer(9);
+    CHECK(free_range_end(bvh, j, MotionType::kTranslation, front, {}, 0.5, 0.2) == 0.5);
+    const double back = free_range_end(bvh, j, MotionType::kTranslation, front, {}, -0.5, 0.2);
+    CHECK(back < -0.04);
+    CHECK(back > -0.5);
+    // A stricter tolerance stops sooner.
+    CHECK(free_range_end(bvh, j, MotionType::kTranslation, front, {}, -0.5, 0.05) > back);
+  }
 }

@@ -66,6 +66,13 @@ TEST_CASE("run_config: JSON round trip, unknown keys refused") {
   b.resolve.type_local_weight = std::nan("");
   CHECK_THROWS_WITH_AS(b.validate(), doctest::Contains("type_local_weight"), std::invalid_argument);
   b = RunConfig::make("fast");
+  for (const double bad : {-0.1, 1.0, std::nan("")}) {
+    b.resolve.range_clearance = bad;
+    CHECK_THROWS_WITH_AS(b.validate(), doctest::Contains("range_clearance"), std::invalid_argument);
+  }
+  b.resolve.range_clearance = 0;  // off
+  CHECK_NOTHROW(b.validate());
+  b = RunConfig::make("fast");
   b.motion_slider_clearance = true;
   b.motion_slider_box_axes = false;
   CHECK_THROWS_WITH_AS(b.validate(), doctest::Contains("slider_box_axes"), std::invalid_argument);

@@ -48,6 +48,13 @@ double motion_blocked_fraction(const TriangleBvh& obstacles, const Points& movin
 double range_blocked_fraction(const TriangleBvh& obstacles, const Joint& joint, MotionType type, const Vec3f& axis,
                               const Vec3f& pivot, double lo, double hi, const ClearanceConfig& cfg = {});
 
+// The end of a fitted range the part can reach without passing through its obstacles: `end`
+// itself when the motion from 0 to `end` blocks at most `tolerance` of the moving samples
+// (motion_blocked_fraction), else the largest q between 0 and `end` (same sign) found so by
+// bisection to 1/256 of |end| (the blocked share grows with |q|). 0 stays 0.
+double free_range_end(const TriangleBvh& obstacles, const Joint& joint, MotionType type, const Vec3f& axis,
+                      const Vec3f& pivot, double end, double tolerance, const ClearanceConfig& cfg = {});
+
 // The parts of `shape` outside `joint`'s moving group, merged (empty when there are none).
 Mesh joint_obstacles(const Shape& shape, const Joint& joint);
 

@@ -162,6 +162,14 @@ struct ResolveConfig {
   // posed open, fitted about their own long box axis, every turning value at +-pi/2). 0: off
   // ([C]).
   double box_turn_tolerance = 0.1;
+  // > 0: each end of the chosen type's range is cut back to where its motion from the pose
+  // would carry more than this share of the part's samples through the rest of its shape
+  // (clearance.h free_range_end; not for a part given its symmetry axis). Why: the range
+  // spans the values that explain other shapes' parts, and those reach past where this
+  // part stops: a door closing into its frame, a drawer into its carcass, a blade into its
+  // handle's end. The share, not the first sample: a posed part's mesh often overlaps its base
+  // a little, and its rim brushes the frame it closes against. 0: off (the paper and [C]).
+  double range_clearance = 0.2;
 };
 
 // One joint's annotation and validation for one type in one iteration.
