@@ -208,6 +208,10 @@ std::vector<PartStaticDecision> decide_static(std::span<const PartStaticInput> p
       if (out[j].static_score >= out[best].static_score) best = j;
     out[best].is_static = true;
   }
+  if (cfg.two_part_root_static && n == 2 && parts[0].root != parts[1].root) {
+    const size_t r = parts[0].root ? 0 : 1;
+    out[r].is_static = true, out[1 - r].is_static = false;
+  }
   if (cfg.forced_static == ForcedStatic::kPartZero) {
     out[0].is_static = true;  // [C] largest_part_index never leaves 0 (G7)
   } else if (cfg.forced_static == ForcedStatic::kLargestArea) {

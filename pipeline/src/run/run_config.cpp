@@ -178,6 +178,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.type_blocked_margin", r.type_blocked_margin, Resume::kMayChange);
   v("resolve.box_turn_tolerance", r.box_turn_tolerance, Resume::kMayChange);
   v("resolve.range_clearance", r.range_clearance, Resume::kMayChange);
+  v("resolve.two_part_root_static", r.two_part_root_static, Resume::kMayChange);
   v("split.train_fraction", c.split.train_fraction, Resume::kFixed);
   v("split.seed", c.split.seed, Resume::kFixed);
 }
@@ -443,6 +444,7 @@ void apply_keys_absent_from(const nlohmann::json& j, RunConfig& c) {
   if (absent("resolve.frame_axis_degrees")) c.resolve.frame_axis_degrees = 0;
   if (absent("resolve.type_local_weight")) c.resolve.type_local_weight = -1;
   if (absent("resolve.range_clearance")) c.resolve.range_clearance = 0;
+  if (absent("resolve.two_part_root_static")) c.resolve.two_part_root_static = false;
 }
 
 std::vector<ConfigDifference> config_differences(const RunConfig& a_in, const RunConfig& b_in) {

@@ -196,6 +196,7 @@ TEST_CASE("decide_static: ground contact decides a two-part shape's static part"
   p[1] = {{1}, 0, 30.0, 0.3, 1.0, true};
   ResolveConfig cfg;
   cfg.root_static_weight = 1;  // [C]: the larger part is the static one
+  cfg.two_part_root_static = false;
   auto d = decide_static(p, cfg);
   CHECK(d[0].is_static);
   CHECK_FALSE(d[1].is_static);
@@ -206,6 +207,35 @@ TEST_CASE("decide_static: ground contact decides a two-part shape's static part"
   CHECK(d[0].movable == doctest::Approx(33.0 / 40.0 / 0.4 * 2));
   CHECK(d[1].is_static);
   CHECK_FALSE(d[0].is_static);
+}
+
+TEST_CASE("decide_static: of two parts, the one the shape stands on is static, after the overrides") {
+  // Faucet 991: a switch (no valid target) and the frame it turns on, which stands on the
+  // floor; the frame's own joint "turns" it onto other faucets' frames (rotation confidence 9).
+  std::vector<PartStaticInput> p(2);
+  p[0] = {{0}, 1, 0.0, 0.26, 1.0, false};  // switch: C_mov 3, C_base 9 + 10
+  p[1] = {{1}, 0, 9.0, 0.51, 2.0, true};   // frame: C_mov 12, C_base 10
+  ResolveConfig cfg;
+  cfg.two_part_root_static = false;
+  auto d = decide_static(p, cfg);
+  CHECK(d[0].is_static);  // by the scores (19/3 0.26 against 10/12 0.51 2) and both overrides
+  CHECK_FALSE(d[1].is_static);
+  cfg.two_part_root_static = true;
+  d = decide_static(p, cfg);
+  CHECK_FALSE(d[0].is_static);
+  CHECK(d[1].is_static);
+  // Both on the floor, or a third part: the scores and overrides decide, as before.
+  p[0].root = true;
+  d = decide_static(p, cfg);
+  CHECK(d[0].is_static);
+  CHECK_FALSE(d[1].is_static);
+  p[0].root = false;
+  p.push_back({{2}, 1, 0.0, 0.1, 0.5, false});
+  cfg.two_part_root_static = false;
+  const auto three_off = decide_static(p, cfg);
+  cfg.two_part_root_static = true;
+  d = decide_static(p, cfg);
+  for (size_t j = 0; j < 3; ++j) CHECK(d[j].is_static == three_off[j].is_static);
 }
 
 TEST_CASE("frame_axis: an axis within the tolerance of a frame axis takes it, its sense kept") {

@@ -132,6 +132,7 @@ TEST_CASE("checkpoint: grouping and run configuration read back, misfits refused
   j["config"]["resolve"].erase("frame_axis_degrees");
   j["config"]["resolve"].erase("type_local_weight");
   j["config"]["resolve"].erase("range_clearance");
+  j["config"]["resolve"].erase("two_part_root_static");
   const RunConfig old = read_run(j.dump()).config;
   CHECK_FALSE(old.motion_slider_ybox_axes);
   CHECK(old.resolve.contact_pivot_spread == 0);
@@ -142,6 +143,7 @@ TEST_CASE("checkpoint: grouping and run configuration read back, misfits refused
   CHECK(old.resolve.frame_axis_degrees == 0);
   CHECK(old.resolve.type_local_weight < 0);
   CHECK(old.resolve.range_clearance == 0);
+  CHECK_FALSE(old.resolve.two_part_root_static);
   CHECK(old.resolve.range.extension == r.config.resolve.range.extension);  // present: as stored
   j = nlohmann::json::parse(run_checkpoint_json(r));
   j["config"]["no_such_key"] = 1;
