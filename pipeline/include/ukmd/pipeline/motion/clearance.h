@@ -3,9 +3,10 @@
 // along its runners, and sideways, up or down it meets the carcass or the next drawer. The
 // reconstruction alone does not see this (a drawer displaced along a perpendicular axis can
 // reconstruct targets whose drawers sit elsewhere), so the slider fit uses it to choose among
-// the moving part's box axes (MotionConfig::slider_clearance), and the type decision uses it to
+// the moving part's box axes (MotionConfig::slider_clearance), the type decision can use it to
 // reject a hinge or slider whose fitted range would carry the part through its base
-// (ResolveConfig::type_blocked_margin).
+// (ResolveConfig::type_blocked_margin), and resolution cuts a reported range back to where the
+// part stops (ResolveConfig::range_clearance).
 //   blocked fraction  the share of the moving samples x whose path x -> x + d dir meets an
 //                     obstacle triangle (a ray cast against the obstacles' BVH)
 //   obstacles         every part of the shape outside the joint's moving group
