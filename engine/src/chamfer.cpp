@@ -472,6 +472,7 @@ void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Poin
   ws.segs.clear();
   const bool simd = isa != ChamferIsa::Scalar;
   int64_t soa_size = 0, cost = 0;
+  bool any_kd = false;
   auto add_seg = [&](int64_t p, Kind k, int64_t units, int64_t unit_cost) {
     ws.segs.push_back({p, k, units, unit_cost, cost});
     cost += units * unit_cost;
@@ -480,6 +481,7 @@ void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Poin
     const size_t sp = static_cast<size_t>(p);
     const int64_t nx = x_off[sp + 1] - x_off[sp], ny = y_off[sp + 1] - y_off[sp];
     const bool kd_xy = use_kd(nx, ny), kd_yx = use_kd(ny, nx);
+    any_kd = any_kd || kd_xy || kd_yx;
     // SIMD kernels read both clouds of a brute direction as centred SoA.
     const bool soa = simd && !(kd_xy && kd_yx);
     if (soa) {
@@ -529,19 +531,21 @@ void chamfer_forward(const Points& X, std::span<const int64_t> x_off, const Poin
         }
       },
       2);
-  // KD-trees are built one per parallel item (a build is single-threaded).
-  parallel_for(
-      0, 2 * npairs,
-      [&](int64_t i) {
-        const size_t sp = static_cast<size_t>(i / 2);
-        const bool is_x = (i % 2) == 0;
-        const int64_t nx = x_off[sp + 1] - x_off[sp], ny = y_off[sp + 1] - y_off[sp];
-        if (is_x && use_kd(ny, nx))
-          ws.x_kd[sp] = std::make_unique<KdEntry>(X.data() + 3 * x_off[sp], static_cast<size_t>(nx));
-        if (!is_x && use_kd(nx, ny))
-          ws.y_kd[sp] = std::make_unique<KdEntry>(Y.data() + 3 * y_off[sp], static_cast<size_t>(ny));
-      },
-      2);
+  // KD-trees are built one per parallel item (a build is single-threaded); without any, the
+  // loop is not entered: its fork and join cost microseconds, a share of one small pair's call.
+  if (any_kd)
+    parallel_for(
+        0, 2 * npairs,
+        [&](int64_t i) {
+          const size_t sp = static_cast<size_t>(i / 2);
+          const bool is_x = (i % 2) == 0;
+          const int64_t nx = x_off[sp + 1] - x_off[sp], ny = y_off[sp + 1] - y_off[sp];
+          if (is_x && use_kd(ny, nx))
+            ws.x_kd[sp] = std::make_unique<KdEntry>(X.data() + 3 * x_off[sp], static_cast<size_t>(nx));
+          if (!is_x && use_kd(nx, ny))
+            ws.y_kd[sp] = std::make_unique<KdEntry>(Y.data() + 3 * y_off[sp], static_cast<size_t>(ny));
+        },
+        2);
 
   // Tasks: thread t gets the cost interval [C t / nt, C (t+1) / nt), cut at unit borders.
   // Which thread runs what changes nothing: every output slot is written from one task.
