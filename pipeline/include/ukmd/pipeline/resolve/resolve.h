@@ -10,8 +10,8 @@
 //         (empty: 1e-13); static when C_base sigma_j > C_mov (sigma_j the mean OBB half-extent of
 //         part j), each side first weighted by ground contact (ResolveConfig::root_static_weight,
 //         for the roots that carry the shape: support_footprint); then the overrides (largest
-//         movable -> moving, largest static -> static, last maximum on ties; then the
-//         forced-static part, G7).
+//         movable -> moving, largest static -> static, last maximum on ties; of two parts the
+//         one the shape stands on, two_part_root_static; then the forced-static part, G7).
 // Part indices are the shape's filtered part ids (0..n-1); joint k of a shape is part k's joint.
 #pragma once
 
@@ -172,9 +172,10 @@ struct ResolveConfig {
   // would carry more than this share of the part's samples through the rest of its shape
   // (clearance.h free_range_end; not for a part given its symmetry axis). Why: the range
   // spans the values that explain other shapes' parts, and those reach past where this
-  // part stops: a door closing into its frame, a drawer into its carcass, a blade into its
-  // handle's end. The share, not the first sample: a posed part's mesh often overlaps its base
-  // a little, and its rim brushes the frame it closes against. 0: off (the paper and [C]).
+  // part stops: a screen or lid closing onto its base, a blade into its handle's end, a
+  // bucket handle through its bucket. The share, not the first sample: a posed part's mesh
+  // often overlaps its base a little, and its rim brushes the frame it closes against. 0: off
+  // (the paper and [C]).
   double range_clearance = 0.2;
 };
 
