@@ -439,4 +439,33 @@ TEST_CASE("run_category: demo-sized synthetic laptops, lids found as hinges with
     CHECK(moving == 1);
   }
   CHECK(lids == 4);
+  // The range cut (range_clearance) only narrows, and here it narrows: resolved again without
+  // it, every range holds the one with it, some strictly (a lid closing through its base), and
+  // every type, axis and trust is the same.
+  REQUIRE(cfg.resolve.range_clearance > 0);
+  const auto cut = shape_files(out);
+  RunConfig uncut = cfg;
+  uncut.resolve.range_clearance = 0;
+  RunOptions resume;
+  resume.resume = true;
+  REQUIRE(run_category(tmp.path / "data" / "Laptop", out, uncut, resume).completed);
+  const auto wide = shape_files(out);
+  REQUIRE(wide.size() == cut.size());
+  int narrower = 0;
+  for (const auto& [name, text] : cut) {
+    const nlohmann::json c = nlohmann::json::parse(text), w = nlohmann::json::parse(wide.at(name));
+    REQUIRE(c["parts"].size() == w["parts"].size());
+    for (size_t i = 0; i < c["parts"].size(); ++i) {
+      const nlohmann::json &pc = c["parts"][i], &pw = w["parts"][i];
+      CHECK(pc["type"] == pw["type"]);
+      CHECK(pc["axis"] == pw["axis"]);
+      CHECK(pc["trust"] == pw["trust"]);
+      const double clo = pc["range"][0].get<double>(), chi = pc["range"][1].get<double>();
+      const double wlo = pw["range"][0].get<double>(), whi = pw["range"][1].get<double>();
+      CHECK(wlo <= clo);
+      CHECK(chi <= whi);
+      narrower += (wlo < clo || chi < whi);
+    }
+  }
+  CHECK(narrower > 0);
 }
