@@ -77,15 +77,17 @@ double range_blocked_fraction(const TriangleBvh& obstacles, const Joint& joint, 
 
 double free_range_end(const TriangleBvh& obstacles, const Joint& joint, MotionType type, const Vec3f& axis,
                       const Vec3f& pivot, double end, double tolerance, const ClearanceConfig& cfg) {
-  if (end == 0) return end;
+  if (end == 0 || !std::isfinite(end)) return end;
   const auto blocked = [&](double q) {
     return motion_blocked_fraction(obstacles, joint.mov_pc, type, axis, pivot, q, cfg.arc_steps);
   };
   // Samples already in contact at rest (touching or overlapping the base) block at once; they
   // say nothing about where the motion ends. Probe: the move of the farthest sample by 1 % of
-  // the moving box's diagonal.
+  // the moving box's diagonal. An end no longer than the probe is kept: it moves no sample far
+  // enough to tell contact at rest from a stop.
   const double probe = std::copysign(0.01 * 2.0 * joint.mov_box.z.norm() / motion_reach(joint, type, axis, pivot), end);
-  const double base = std::abs(probe) < std::abs(end) ? blocked(probe) : 0.0;
+  if (!(std::abs(probe) < std::abs(end))) return end;
+  const double base = blocked(probe);
   const auto free = [&](double q) { return blocked(q) - base <= tolerance; };
   if (free(end)) return end;
   double ok = 0, bad = end;  // free(ok), !free(bad)

@@ -669,6 +669,8 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
     return moved;
   };
   c.frame_axis = {to_frame(c.rsel.axis), to_frame(c.tsel.axis)};
+  // After the frame axis, so the cut follows the axis reported; the type and the trust judged
+  // the ranges as fitted.
   if (bvh && cfg.resolve.range_clearance > 0 && !c.symmetric) {
     TypeAnnotation& a = c.dec.type == MotionType::kRotation ? c.rsel : c.tsel;
     for (double* end : {&a.range.lo, &a.range.hi})

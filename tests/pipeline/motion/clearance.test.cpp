@@ -3,6 +3,7 @@
 #include <doctest/doctest.h>
 
 #include <Eigen/Geometry>
+#include <cmath>
 
 #include "pipeline/dataset_fixtures.h"
 #include "ukmd/engine/box.h"
@@ -158,6 +159,9 @@ TEST_CASE("clearance: a range's ends cut back to where the part meets the rest o
     const Joint shut = lid(0.0, 8);
     CHECK(free_range_end(bvh, shut, MotionType::kRotation, x, kLidPivot, -1.5, 0.2) == -1.5);
     CHECK(std::abs(free_range_end(bvh, shut, MotionType::kRotation, x, kLidPivot, 1.0, 0.2)) < 0.05);
+    // An end shorter than the probe (the farthest sample moved by 1 % of the diagonal) says
+    // nothing about a stop and stays.
+    CHECK(free_range_end(bvh, shut, MotionType::kRotation, x, kLidPivot, 0.001, 0.2) == 0.001);
     // A tolerance of the whole part keeps every end.
     CHECK(free_range_end(bvh, j, MotionType::kRotation, x, kLidPivot, 2.0, 0.999) > 1.9);
   }

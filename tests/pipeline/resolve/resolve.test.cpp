@@ -224,6 +224,12 @@ TEST_CASE("decide_static: of two parts, the one the shape stands on is static, a
   d = decide_static(p, cfg);
   CHECK_FALSE(d[0].is_static);
   CHECK(d[1].is_static);
+  // The forced-static part comes after it ([C]: part 0, whatever the rule said).
+  cfg.forced_static = ForcedStatic::kPartZero;
+  d = decide_static(p, cfg);
+  CHECK(d[0].is_static);
+  CHECK(d[1].is_static);
+  cfg.forced_static = ForcedStatic::kNone;
   // Both on the floor, or a third part: the scores and overrides decide, as before.
   p[0].root = true;
   d = decide_static(p, cfg);

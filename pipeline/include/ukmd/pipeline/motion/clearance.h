@@ -51,8 +51,10 @@ double range_blocked_fraction(const TriangleBvh& obstacles, const Joint& joint, 
 
 // The end of a fitted range the part can reach without passing through its obstacles: `end`
 // itself when the motion from 0 to `end` blocks at most `tolerance` of the moving samples
-// (motion_blocked_fraction), else the largest q between 0 and `end` (same sign) found so by
-// bisection to 1/256 of |end| (the blocked share grows with |q|). 0 stays 0.
+// (motion_blocked_fraction), else a q between 0 and `end` (same sign) that does, found by
+// bisection to 1/256 of |end|: the largest one for a slider, whose blocked share grows with
+// |q|; a hinge's arcs are cut into a fixed number of chords, so its share grows only nearly
+// so. An end that moves no sample by 1 % of the moving box's diagonal, 0, or not finite, stays.
 double free_range_end(const TriangleBvh& obstacles, const Joint& joint, MotionType type, const Vec3f& axis,
                       const Vec3f& pivot, double end, double tolerance, const ClearanceConfig& cfg = {});
 

@@ -82,10 +82,11 @@ struct ResolveConfig {
   // screen beside its keyboard). 0: every root counts (the rule before).
   double support_footprint = 0.3;
   // In a shape of two kept parts of which exactly one carries it (a supporting root, above),
-  // that one is static and the other moves, after the overrides. Why: the two joints are one
-  // relative motion seen from either side, so their fits cannot say which part moves (each is
-  // compared with its own kind in other shapes: a faucet frame "turns" onto other faucets'
-  // frames), and an object stands on the part that does not move. false: [C].
+  // that one is static and the other moves, after overrides 1 and 2 and before the
+  // forced-static part. Why: the two joints are one relative motion seen from either side, so
+  // their fits cannot say which part moves (each is compared with its own kind in other
+  // shapes: a faucet frame "turns" onto other faucets' frames), and an object stands on the
+  // part that does not move. false: [C].
   bool two_part_root_static = true;
   // override 3, G7. Default none, not parity: overrides 1 and 2 already leave every shape one
   // moving and one static part, and a third one contradicts them where the moving part is
