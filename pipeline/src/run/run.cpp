@@ -644,15 +644,20 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
       c.rsel.pivot = *cp;
       c.contact_pivot = true;
     }
+  // The rest of the shape, built on first use (not for a part that needs no clearance).
   std::optional<TriangleBvh> bvh;
-  if (x.embree) bvh.emplace(*x.embree, joint_obstacles(sh, J));
+  const auto obstacles = [&]() -> const TriangleBvh& {
+    if (!bvh) bvh.emplace(*x.embree, joint_obstacles(sh, J));
+    return *bvh;
+  };
   if (with_blocked) {
     // A symmetric part turns in place about its symmetry axis (set below if it stays a hinge).
     const Vec3f ra = sym >= 0 ? Vec3f(J.mov_box.R.col(sym).normalized()) : c.rsel.axis;
     const Vec3f rp = sym >= 0 ? J.mov_box.c : c.rsel.pivot;
-    c.blocked = {range_blocked_fraction(*bvh, J, MotionType::kRotation, ra, rp, c.rsel.range.lo, c.rsel.range.hi),
-                 range_blocked_fraction(*bvh, J, MotionType::kTranslation, c.tsel.axis, c.tsel.pivot, c.tsel.range.lo,
-                                        c.tsel.range.hi)};
+    c.blocked = {
+        range_blocked_fraction(obstacles(), J, MotionType::kRotation, ra, rp, c.rsel.range.lo, c.rsel.range.hi),
+        range_blocked_fraction(obstacles(), J, MotionType::kTranslation, c.tsel.axis, c.tsel.pivot, c.tsel.range.lo,
+                               c.tsel.range.hi)};
     prefer_unblocked(c.dec, c.blocked[0], c.blocked[1], cfg.resolve.type_blocked_margin);
   }
   if (c.dec.type == MotionType::kRotation && sym >= 0) {
@@ -671,10 +676,10 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
   c.frame_axis = {to_frame(c.rsel.axis), to_frame(c.tsel.axis)};
   // After the frame axis, so the cut follows the axis reported; the type and the trust judged
   // the ranges as fitted.
-  if (bvh && cfg.resolve.range_clearance > 0 && !c.symmetric) {
+  if (x.embree && cfg.resolve.range_clearance > 0 && !c.symmetric) {
     TypeAnnotation& a = c.dec.type == MotionType::kRotation ? c.rsel : c.tsel;
     for (double* end : {&a.range.lo, &a.range.hi})
-      *end = free_range_end(*bvh, J, c.dec.type, a.axis, a.pivot, *end, cfg.resolve.range_clearance);
+      *end = free_range_end(obstacles(), J, c.dec.type, a.axis, a.pivot, *end, cfg.resolve.range_clearance);
   }
   const Part& part = sh.parts[size_t(p)];
   const auto [sigma, dg] = part_measures(part.mesh, cfg.resolve.sigma_samples, mr.split(uint64_t(p)));
