@@ -5,6 +5,13 @@
 // ukmd::set_num_threads, so every benchmark measures wall time (UseRealTime).
 // Counters: items_per_second (point pairs, or point-box evaluations) and GFLOPS (8 flops per
 // Chamfer point pair, the convention of peers/torch/bench_chamfer.py; FMA = 2 flops).
+// GCC 12 reports -Wmaybe-uninitialized and -Wuninitialized inside its own AVX-512 intrinsics
+// where Eigen's packets are inlined here (the _mm512_undefined_* pass-through operands, GCC bug
+// 105593); it must be silenced before immintrin.h is first read, as in engine/src/chamfer.cpp.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#endif
 #include <benchmark/benchmark.h>
 
 #include <vector>
@@ -123,7 +130,44 @@ void BM_NearestBothWays(benchmark::State& state) {
   set_counters(state, pairs, 8.0 * pairs);
   state.SetLabel(ukmd::chamfer_best_isa());
 }
-BENCHMARK(BM_NearestBothWays)->Arg(256)->Arg(1024)->UseRealTime()->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_NearestBothWays)->Arg(256)->Arg(512)->Arg(1024)->UseRealTime()->Unit(benchmark::kMicrosecond);
+
+// The same on space-ordered clouds (NearestCloud::order_by_space, as the motion fits keep
+// them): the same indices, from the target blocks that can hold a nearest point. Two clouds
+// of the same shape (shape 0: uniform in a cube, as above; 1: a bent sheet, as a part's
+// surface samples are), the query one shifted by `offset` thousandths of the shape's size.
+void BM_NearestBothWaysOrdered(benchmark::State& state) {
+  const int64_t n = state.range(0), shape = state.range(1);
+  const float offset = float(state.range(2)) * 1e-3f;
+  ukmd::set_num_threads(1);
+  ukmd::Rng rng(0);
+  auto cloud = [&](float shift) {
+    ukmd::NearestCloud c;
+    c.resize(n);
+    for (int64_t i = 0; i < n; ++i) {
+      const float u = float(rng.uniform(-1, 1)), v = float(rng.uniform(-1, 1)), w = float(rng.uniform(-1, 1));
+      if (shape == 0) c.set(i, u + shift, v, w);
+      else c.set(i, u + shift, 0.3f * u * u, v);
+    }
+    c.order_by_space(0);
+    return c;
+  };
+  const ukmd::NearestCloud Q = cloud(offset), T = cloud(0.0f);
+  std::vector<int32_t> qn(static_cast<size_t>(n)), tn(static_cast<size_t>(n));
+  for (auto _ : state) {
+    ukmd::nearest(Q, T, qn.data());
+    ukmd::nearest(T, Q, tn.data());
+    benchmark::DoNotOptimize(qn.data());
+    benchmark::DoNotOptimize(tn.data());
+  }
+  const double pairs = static_cast<double>(n) * static_cast<double>(n);
+  set_counters(state, pairs, 8.0 * pairs);
+  state.SetLabel(ukmd::chamfer_best_isa());
+}
+BENCHMARK(BM_NearestBothWaysOrdered)
+    ->ArgsProduct({{256, 512, 1024}, {0, 1}, {0, 100}})
+    ->UseRealTime()
+    ->Unit(benchmark::kMicrosecond);
 
 BENCHMARK(BM_Chamfer)->Apply(chamfer_args);
 BENCHMARK(BM_ChamferFwdBwd)->Apply(chamfer_args);

@@ -9,6 +9,8 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <numeric>
+#include <span>
 #include <nanoflann.hpp>
 
 #include "ukmd/engine/check.h"
@@ -245,6 +247,219 @@ static_assert(kBlock % kLanes == 0 && kBlock <= 2 * kLanes, "the re-scan reads w
   }
 }
 static_assert(kQv == 4, "brute_avx512 dispatches K = 1..4");
+
+// The space-ordered path (NearestCloud::order_by_space). Per query tile: the box of its real
+// queries, and the squared gap D_b between that box and each target block's box. The nearest
+// block is scanned first; then every block whose D_b is at most r, the largest |q|^2 + best
+// over the tile's real lanes (the farthest nearest found so far) plus a rounding margin,
+// shrinking r as blocks are scanned. A skipped block's candidates lie at least D_b from every
+// query, farther than each lane's best: none can win or tie. Blocks are scanned out of index
+// order, so a lane that meets its best value again in another block (an exact tie) is settled
+// by a re-scan of the blocks the tile scanned, to the smallest caller index, as the unordered
+// path's order settles it.
+// Horizontal minimum and maximum of the lanes in `m` (the others ignored): lane permutations
+// with an explicit pass-through, not _mm512_reduce_*, whose undefined operands GCC 12 reports
+// as uninitialised once link-time optimisation inlines them elsewhere.
+template <bool kMax>
+float lanes_extreme(__mmask16 m, __m512 v) {
+  v = _mm512_mask_mov_ps(_mm512_set1_ps(kMax ? -kInf : kInf), m, v);
+  for (const int s : {8, 4, 2, 1}) {
+    const __m512i idx =
+        _mm512_add_epi32(_mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15), _mm512_set1_epi32(s));
+    const __m512 w = _mm512_mask_permutexvar_ps(v, 0xFFFF, _mm512_and_si512(idx, _mm512_set1_epi32(15)), v);
+    v = kMax ? _mm512_max_ps(v, w) : _mm512_min_ps(v, w);
+  }
+  return _mm512_cvtss_f32(v);
+}
+
+struct BlockBounds {
+  std::vector<float> lo[3], hi[3];  // per block of kBlock slots (real points); padded with empty boxes
+  int64_t blocks = 0;
+  float max_norm = 0;  // the largest |p|^2 over the real points
+  void build(const Soa& T) {
+    blocks = (T.count + kBlock - 1) / kBlock;
+    const auto np = static_cast<size_t>(pad_to(blocks, kLanes));
+    const float* c[3] = {T.x, T.y, T.z};
+    for (int a = 0; a < 3; ++a) lo[a].assign(np, kInf), hi[a].assign(np, -kInf);
+    __m512 mx = _mm512_setzero_ps();
+    for (int64_t b = 0; b < blocks; ++b) {  // one block is one vector of slots
+      const int64_t left = T.count - b * kBlock;
+      const __mmask16 real = left >= kLanes ? __mmask16(0xFFFF) : __mmask16((1u << left) - 1);
+      for (int a = 0; a < 3; ++a) {
+        const __m512 v = _mm512_loadu_ps(c[a] + b * kBlock);
+        lo[a][size_t(b)] = lanes_extreme<false>(real, v), hi[a][size_t(b)] = lanes_extreme<true>(real, v);
+      }
+      mx = _mm512_mask_max_ps(mx, real, mx, _mm512_loadu_ps(T.n + b * kBlock));
+    }
+    max_norm = lanes_extreme<true>(0xFFFF, mx);
+  }
+};
+
+// The slot of the smallest caller index (tidx, or the slot when null) among the targets of
+// `blocks` whose metric for query q is `value` (its minimum): one block (one vector) per step,
+// the kernel's fma sequence, so the values compare bit for bit. Exact duplicates in a cloud
+// make such ties common (a gathered subset may repeat points); a skipped block holds none.
+int64_t smallest_tied(const Soa& Q, const Soa& T, int64_t q, float value, const int32_t* tidx,
+                      std::span<const int32_t> blocks) {
+  const __m512 sx = _mm512_set1_ps(-2.0f * Q.x[q]), sy = _mm512_set1_ps(-2.0f * Q.y[q]),
+               sz = _mm512_set1_ps(-2.0f * Q.z[q]), sm = _mm512_set1_ps(value);
+  int64_t arg = T.count;
+  int64_t lowest = std::numeric_limits<int64_t>::max();
+  for (const int32_t b : blocks) {
+    const int64_t o = int64_t{b} * kBlock;
+    __m512 d = _mm512_fmadd_ps(sz, _mm512_loadu_ps(T.z + o), _mm512_loadu_ps(T.n + o));
+    d = _mm512_fmadd_ps(sy, _mm512_loadu_ps(T.y + o), d);
+    d = _mm512_fmadd_ps(sx, _mm512_loadu_ps(T.x + o), d);
+    for (uint32_t m = _mm512_cmp_ps_mask(d, sm, _CMP_EQ_OQ); m; m &= m - 1) {
+      const int64_t j = o + __builtin_ctz(m);
+      if (j >= T.count) break;  // padding
+      const int64_t c = tidx ? int64_t{tidx[j]} : j;
+      if (c < lowest) lowest = c, arg = j;
+    }
+  }
+  return arg;
+}
+
+template <int K>
+void tile_pruned(const Soa& Q, const Soa& T, const BlockBounds& B, float tol, const int32_t* qidx, const int32_t* tidx,
+                 int64_t q0, int32_t* nn, std::vector<float>& D, std::vector<int32_t>& seen) {
+  const float *Tx = T.x, *Ty = T.y, *Tz = T.z, *Tn = T.n;
+  const int64_t nt = T.count, nfull = nt / kBlock;
+  const int64_t nq = std::min<int64_t>(K * kLanes, Q.count - q0);
+  const __m512 m2 = _mm512_set1_ps(-2.0f);
+  __m512 qx[K], qy[K], qz[K], qn[K], best[K], bm[K];
+  __m512i bid[K];
+  __mmask16 real[K], tie[K];
+  float tlo[3] = {kInf, kInf, kInf}, thi[3] = {-kInf, -kInf, -kInf};
+  for (int k = 0; k < K; ++k) {
+    const int64_t left = nq - k * kLanes;
+    real[k] = left >= kLanes ? __mmask16(0xFFFF) : __mmask16((1u << std::max<int64_t>(left, 0)) - 1);
+    const __m512 x = _mm512_loadu_ps(Q.x + q0 + k * kLanes), y = _mm512_loadu_ps(Q.y + q0 + k * kLanes),
+                 z = _mm512_loadu_ps(Q.z + q0 + k * kLanes);
+    const __m512 c[3] = {x, y, z};
+    for (int a = 0; a < 3; ++a) {
+      tlo[a] = std::min(tlo[a], lanes_extreme<false>(real[k], c[a]));
+      thi[a] = std::max(thi[a], lanes_extreme<true>(real[k], c[a]));
+    }
+    qx[k] = _mm512_mul_ps(m2, x), qy[k] = _mm512_mul_ps(m2, y), qz[k] = _mm512_mul_ps(m2, z);
+    qn[k] = _mm512_loadu_ps(Q.n + q0 + k * kLanes);
+    best[k] = _mm512_set1_ps(kInf);
+    bid[k] = _mm512_setzero_si512();
+    tie[k] = 0;
+  }
+  // squared gap between the tile's box and each block's box
+  const __m512 zero = _mm512_setzero_ps();
+  const int64_t nbv = pad_to(B.blocks, kLanes);
+  D.resize(static_cast<size_t>(nbv));
+  for (int64_t b = 0; b < nbv; b += kLanes) {
+    __m512 d = zero;
+    for (int a = 0; a < 3; ++a) {
+      const __m512 g =
+          _mm512_max_ps(_mm512_max_ps(_mm512_sub_ps(_mm512_loadu_ps(B.lo[a].data() + b), _mm512_set1_ps(thi[a])),
+                                      _mm512_sub_ps(_mm512_set1_ps(tlo[a]), _mm512_loadu_ps(B.hi[a].data() + b))),
+                        zero);
+      d = _mm512_fmadd_ps(g, g, d);
+    }
+    _mm512_storeu_ps(D.data() + b, d);
+  }
+  auto cand = [&](int64_t j, bool first) {
+    const __m512 bx = _mm512_set1_ps(Tx[j]), by = _mm512_set1_ps(Ty[j]), bz = _mm512_set1_ps(Tz[j]),
+                 bn = _mm512_set1_ps(Tn[j]);
+    for (int k = 0; k < K; ++k) {
+      __m512 d = _mm512_fmadd_ps(qz[k], bz, bn);
+      d = _mm512_fmadd_ps(qy[k], by, d);
+      d = _mm512_fmadd_ps(qx[k], bx, d);
+      bm[k] = first ? d : _mm512_min_ps(bm[k], d);
+    }
+  };
+  int32_t* const seen_at = seen.data();  // one slot per block, sized by the caller
+  int64_t nseen = 0;
+  auto scan_block = [&](int64_t b) {
+    seen_at[nseen++] = static_cast<int32_t>(b);  // a plain store: a push_back's call would spill the tile
+    const int64_t j0 = b * kBlock;
+    cand(j0, true);
+    if (b < nfull) {
+#pragma GCC unroll 16
+      for (int64_t i = 1; i < kBlock; ++i) cand(j0 + i, false);
+    } else {
+      for (int64_t j = j0 + 1; j < nt; ++j) cand(j, false);
+    }
+    const __m512i block_id = _mm512_set1_epi32(static_cast<int32_t>(b));
+    for (int k = 0; k < K; ++k) {
+      tie[k] |= _mm512_cmp_ps_mask(bm[k], best[k], _CMP_EQ_OQ);
+      const __mmask16 m = _mm512_cmp_ps_mask(bm[k], best[k], _CMP_LT_OQ);
+      best[k] = _mm512_mask_mov_ps(best[k], m, bm[k]);
+      bid[k] = _mm512_mask_mov_epi32(bid[k], m, block_id);
+    }
+  };
+  // a block can still win when some real lane's |q|^2 + best reaches its gap
+  const __m512 vtol = _mm512_set1_ps(tol);
+  auto may_win = [&](float gap) {
+    const __m512 g = _mm512_set1_ps(gap);
+    __mmask16 any = 0;
+    for (int k = 0; k < K; ++k)
+      any |= _mm512_mask_cmp_ps_mask(real[k], _mm512_add_ps(_mm512_add_ps(best[k], qn[k]), vtol), g, _CMP_GE_OQ);
+    return any != 0;
+  };
+  const int64_t first = std::min_element(D.begin(), D.begin() + B.blocks) - D.begin();
+  scan_block(first);
+  // the candidates after the first block, as a bit mask per 16 blocks (no branch per block)
+  __m512 r = _mm512_set1_ps(-kInf);
+  for (int k = 0; k < K; ++k) r = _mm512_mask_max_ps(r, real[k], r, _mm512_add_ps(best[k], qn[k]));
+  const __m512 r0 = _mm512_add_ps(_mm512_set1_ps(lanes_extreme<true>(0xFFFF, r)), vtol);
+  for (int64_t b0 = 0; b0 < B.blocks; b0 += kLanes) {
+    uint32_t m = _mm512_cmp_ps_mask(_mm512_loadu_ps(D.data() + b0), r0, _CMP_LE_OQ);
+    while (m) {
+      const int64_t b = b0 + __builtin_ctz(m);
+      m &= m - 1;
+      if (b != first && may_win(D[static_cast<size_t>(b)])) scan_block(b);
+    }
+  }
+  alignas(64) float bv[K * kLanes];
+  alignas(64) int32_t bb[K * kLanes];
+  for (int k = 0; k < K; ++k) {
+    _mm512_store_ps(bv + k * kLanes, best[k]);
+    _mm512_store_si512(bb + k * kLanes, bid[k]);
+  }
+  for (int64_t l = 0; l < nq; ++l) {
+    const int64_t q = q0 + l;
+    const int64_t at = int64_t{bb[l]} * kBlock;
+    const __m512 sx = _mm512_set1_ps(-2.0f * Q.x[q]), sy = _mm512_set1_ps(-2.0f * Q.y[q]),
+                 sz = _mm512_set1_ps(-2.0f * Q.z[q]), sm = _mm512_set1_ps(bv[l]);
+    __m512 d = _mm512_fmadd_ps(sz, _mm512_loadu_ps(Tz + at), _mm512_loadu_ps(Tn + at));
+    d = _mm512_fmadd_ps(sy, _mm512_loadu_ps(Ty + at), d);
+    d = _mm512_fmadd_ps(sx, _mm512_loadu_ps(Tx + at), d);
+    const uint32_t hit = _mm512_cmp_ps_mask(d, sm, _CMP_EQ_OQ);
+    const bool tied = (tie[l / kLanes] >> (l % kLanes)) & 1u;
+    int64_t arg = hit ? at + __builtin_ctz(hit) : nt;
+    if (tied) {
+      arg = smallest_tied(Q, T, q, bv[l], tidx, std::span<const int32_t>(seen_at, size_t(nseen)));
+    } else if (__builtin_popcount(hit) > 1 && tidx && arg < nt) {  // duplicates inside the block
+      for (uint32_t m = hit & (hit - 1); m; m &= m - 1)
+        if (const int64_t j = at + __builtin_ctz(m); j < nt && tidx[j] < tidx[arg]) arg = j;
+    }
+    const int32_t w = arg < nt ? static_cast<int32_t>(arg) : 0;  // 0 only for non-finite input
+    nn[qidx ? qidx[q] : q] = tidx ? tidx[w] : w;
+  }
+}
+static_assert(kBlock == kLanes, "tile_pruned re-scans one vector per query");
+
+void pruned_avx512(const Soa& Q, const Soa& T, const int32_t* qidx, const int32_t* tidx, int32_t* nn) {
+  BlockBounds B, BQ;
+  B.build(T);
+  BQ.build(Q);
+  // rounding margin of the metric against the boxes' gap: a few ulps of (|q| + |t|)^2
+  const float span = std::sqrt(BQ.max_norm) + std::sqrt(B.max_norm);
+  const float tol = 1e-5f * span * span;
+  std::vector<float> D;
+  std::vector<int32_t> seen(static_cast<size_t>(B.blocks));  // the blocks a tile scanned
+  // tiles of 32 queries: a smaller box than the plain kernel's 64 prunes more blocks
+  // (BM_NearestBothWaysOrdered/1024 on a sheet: 31.2 / 30.2 / 35.2 us at 16 / 32 / 64)
+  for (int64_t q0 = 0; q0 < Q.count; q0 += 2 * kLanes) {
+    if (Q.count - q0 > kLanes) tile_pruned<2>(Q, T, B, tol, qidx, tidx, q0, nn, D, seen);
+    else tile_pruned<1>(Q, T, B, tol, qidx, tidx, q0, nn, D, seen);
+  }
+}
 #endif
 
 #if defined(__AVX2__) && defined(__FMA__)
@@ -336,14 +551,95 @@ void nearest_scalar(const NearestCloud& Q, const NearestCloud& T, int32_t* nn) {
   }
 }
 
+// Space-ordered clouds: the pruned AVX-512 kernel; AVX2 runs its brute force on the slots and
+// maps them back (an exact tie goes to the first slot, not the smallest caller index); the
+// scalar twin walks caller order through the slots (ties to the smallest caller index).
+void nearest_ordered(const NearestCloud& Q, const NearestCloud& T, const int32_t* qidx, const int32_t* tidx,
+                     int32_t* nn, ChamferIsa isa) {
+  [[maybe_unused]] const auto soa = [](const NearestCloud& c) {
+    return Soa{c.x.data(), c.y.data(), c.z.data(), c.n.data(), c.count, static_cast<int64_t>(c.x.size())};
+  };
+#if defined(__AVX512F__)
+  if (isa == ChamferIsa::Avx512) {
+    pruned_avx512(soa(Q), soa(T), qidx, tidx, nn);
+    return;
+  }
+#endif
+#if defined(__AVX2__) && defined(__FMA__)
+  if (isa == ChamferIsa::Avx2) {
+    std::vector<int32_t> r(static_cast<size_t>(Q.count));
+    brute_avx2(soa(Q), soa(T), 0, pad_to(Q.count, kTile) / kTile, r.data());
+    for (size_t s = 0; s < r.size(); ++s) nn[qidx ? qidx[s] : s] = tidx ? tidx[r[s]] : r[s];
+    return;
+  }
+#endif
+  (void)isa;
+  const auto at = [](const NearestCloud& c, int64_t i) {
+    return c.slot.empty() ? size_t(i) : static_cast<size_t>(c.slot[static_cast<size_t>(i)]);
+  };
+  for (int64_t q = 0; q < Q.count; ++q) {
+    const size_t s = at(Q, q);
+    float best = kInf;
+    int32_t arg = 0;
+    for (int64_t j = 0; j < T.count; ++j) {
+      const size_t u = at(T, j);
+      const float dx = Q.x[s] - T.x[u], dy = Q.y[s] - T.y[u], dz = Q.z[s] - T.z[u];
+      const float d = dx * dx + dy * dy + dz * dz;
+      if (d < best) best = d, arg = static_cast<int32_t>(j);
+    }
+    nn[q] = arg;
+  }
+}
+
 }  // namespace
 
 void NearestCloud::resize(int64_t count_) {
   UKMD_CHECK(count_ >= 0, "[chamfer] NearestCloud: negative size");
+  if (count_ != count) index.clear(), slot.clear();
   count = count_;
   const auto np = static_cast<size_t>(soa_pad(count));
   x.resize(np), y.resize(np), z.resize(np), n.resize(np);
   for (auto i = static_cast<size_t>(count); i < np; ++i) x[i] = y[i] = z[i] = 0.0f, n[i] = kInf;
+}
+
+void NearestCloud::order_by_space(int64_t min_points) {
+  if (count < min_points) return;
+  const auto nc = static_cast<size_t>(count);
+  std::vector<int32_t> perm(nc);  // new slot -> old slot
+  std::iota(perm.begin(), perm.end(), 0);
+  const std::vector<float>* c[3] = {&x, &y, &z};
+  // median splits along the longest side; cuts at multiples of kBlock keep the blocks whole
+  auto split = [&](auto&& self, size_t b, size_t e) -> void {
+    if (e - b <= size_t(kBlock)) return;
+    float lo[3] = {kInf, kInf, kInf}, hi[3] = {-kInf, -kInf, -kInf};
+    for (size_t i = b; i < e; ++i)
+      for (int a = 0; a < 3; ++a) {
+        const float v = (*c[a])[static_cast<size_t>(perm[i])];
+        lo[a] = std::min(lo[a], v), hi[a] = std::max(hi[a], v);
+      }
+    int ax = 0;
+    for (int a = 1; a < 3; ++a)
+      if (hi[a] - lo[a] > hi[ax] - lo[ax]) ax = a;
+    const size_t m = b + std::max<size_t>(size_t(kBlock), (e - b) / 2 / size_t(kBlock) * size_t(kBlock));
+    const std::vector<float>& v = *c[ax];
+    std::nth_element(perm.begin() + long(b), perm.begin() + long(m), perm.begin() + long(e), [&](int32_t i, int32_t j) {
+      const float a = v[static_cast<size_t>(i)], bb = v[static_cast<size_t>(j)];
+      return a < bb || (a == bb && i < j);  // a total order: the same split on every machine
+    });
+    self(self, b, m), self(self, m, e);
+  };
+  split(split, 0, nc);
+  std::vector<int32_t> caller(nc);
+  std::vector<float> nx(x), ny(y), nz(z), nn(n);
+  for (size_t k = 0; k < nc; ++k) {
+    const auto o = static_cast<size_t>(perm[k]);
+    caller[k] = index.empty() ? static_cast<int32_t>(o) : index[o];
+    nx[k] = x[o], ny[k] = y[o], nz[k] = z[o], nn[k] = n[o];
+  }
+  x.swap(nx), y.swap(ny), z.swap(nz), n.swap(nn);
+  index = std::move(caller);
+  slot.assign(nc, 0);
+  for (size_t k = 0; k < nc; ++k) slot[static_cast<size_t>(index[k])] = static_cast<int32_t>(k);
 }
 
 void nearest(const NearestCloud& Q, const NearestCloud& T, int32_t* nn, ChamferIsa isa) {
@@ -354,6 +650,12 @@ void nearest(const NearestCloud& Q, const NearestCloud& T, int32_t* nn, ChamferI
     return Soa{c.x.data(), c.y.data(), c.z.data(), c.n.data(), c.count, static_cast<int64_t>(c.x.size())};
   };
   const int64_t tiles = pad_to(Q.count, kTile) / kTile;
+  const int32_t* qidx = Q.index.empty() ? nullptr : Q.index.data();
+  const int32_t* tidx = T.index.empty() ? nullptr : T.index.data();
+  if (qidx || tidx) {
+    nearest_ordered(Q, T, qidx, tidx, nn, resolve_isa(isa));
+    return;
+  }
   switch (resolve_isa(isa)) {
 #if defined(__AVX512F__)
     case ChamferIsa::Avx512:

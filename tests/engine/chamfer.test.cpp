@@ -297,6 +297,83 @@ TEST_CASE("nearest on prepared clouds: the double oracle on every ISA, and chamf
   }
 }
 
+TEST_CASE("nearest on space-ordered clouds: the unordered kernel's indices exactly, on every ISA") {
+  ukmd::Rng rng(41);
+  // a surface-like cloud (a bent sheet) and a volume cloud, moved apart or overlapping
+  auto sheet = [&](int64_t n, float off) {
+    Points P(n, 3);
+    for (int64_t i = 0; i < n; ++i) {
+      const float u = float(rng.uniform(-1, 1)), v = float(rng.uniform(-1, 1));
+      P.row(i) = Eigen::RowVector3f(u + off, 0.3f * u * u, v);
+    }
+    return P;
+  };
+  auto order = [](ukmd::NearestCloud c, bool on) {
+    if (on) c.order_by_space(0);
+    return c;
+  };
+  for (int64_t nq : {1, 17, 64, 100, 513, 1024})
+    for (int64_t nt : {1, 16, 33, 250, 1024}) {
+      for (int shape = 0; shape < 3; ++shape) {
+        const Points Q = shape == 0 ? random_cloud(rng, nq) : sheet(nq, shape == 2 ? 0.5f : 0.0f);
+        Points T = shape == 0 ? random_cloud(rng, nt, 0.3f) : sheet(nt, 0.0f);
+        if (nt > 20) T.row(nt / 2) = T.row(3), T.row(nt - 1) = T.row(3);  // exact duplicates: ties
+        const Eigen::RowVector3f c(0.1f, 0.0f, 0.0f);
+        const ukmd::NearestCloud PQ = prepared(Q, c), PT = prepared(T, c);
+        CAPTURE(nq);
+        CAPTURE(nt);
+        CAPTURE(shape);
+        for (ChamferIsa isa : {ChamferIsa::Best, ChamferIsa::Avx2, ChamferIsa::Scalar}) {
+          CAPTURE(static_cast<int>(isa));
+          std::vector<int32_t> plain(size_t(nq), -1);
+          ukmd::nearest(PQ, PT, plain.data(), isa);
+          for (int mode = 1; mode < 4; ++mode) {
+            std::vector<int32_t> nn(size_t(nq), -1);
+            ukmd::nearest(order(PQ, mode & 1), order(PT, mode & 2), nn.data(), isa);
+            CAPTURE(mode);
+            if (isa == ChamferIsa::Avx2) {  // ties go to the first slot: the same distances
+              for (int64_t i = 0; i < nq; ++i)
+                CHECK((Q.row(i) - T.row(nn[size_t(i)])).squaredNorm() ==
+                      doctest::Approx((Q.row(i) - T.row(plain[size_t(i)])).squaredNorm()).epsilon(1e-5));
+            } else {
+              CHECK(nn == plain);
+            }
+          }
+        }
+      }
+    }
+  SUBCASE("a multiset (every point 60 times): ties across blocks go to the smallest caller index") {
+    const Points U = random_cloud(rng, 10);
+    Points T(600, 3);
+    for (int64_t j = 0; j < 600; ++j) T.row(j) = U.row((j * 7) % 10);
+    const Points Q = random_cloud(rng, 700);
+    ukmd::NearestCloud PQ = prepared(Q, {0, 0, 0}), PT = prepared(T, {0, 0, 0});
+    std::vector<int32_t> plain(700), nn(700);
+    ukmd::nearest(PQ, PT, plain.data());
+    PQ.order_by_space(), PT.order_by_space();
+    ukmd::nearest(PQ, PT, nn.data());
+    CHECK(nn == plain);
+    for (int32_t j : nn) CHECK(j < 10);  // the first copy of each point
+  }
+  SUBCASE("set() after the order writes each caller index to its slot; resize keeps the order") {
+    const Points Q = random_cloud(rng, 300), T = random_cloud(rng, 200);
+    ukmd::NearestCloud PQ = prepared(Q, {0, 0, 0}), PT = prepared(T, {0, 0, 0});
+    PQ.order_by_space(0), PT.order_by_space(0);
+    const Points Q2 = random_cloud(rng, 300, 0.1f);  // the cloud moved
+    PQ.resize(300);
+    for (int64_t i = 0; i < 300; ++i) PQ.set(i, Q2(i, 0), Q2(i, 1), Q2(i, 2));
+    CHECK(PQ.index.size() == 300);
+    std::vector<int32_t> nn(300), plain(300);
+    ukmd::nearest(PQ, PT, nn.data());
+    ukmd::nearest(prepared(Q2, {0, 0, 0}), prepared(T, {0, 0, 0}), plain.data());
+    CHECK(nn == plain);
+    PQ.resize(301);
+    CHECK(PQ.index.empty());
+    PQ.order_by_space();  // below the default 512 points: left as it is
+    CHECK(PQ.index.empty());
+  }
+}
+
 TEST_CASE("chamfer_pair: chamfer's value and indices bit for bit, on every ISA") {
   ukmd::Rng rng(31);
   ukmd::NearestCloud ws[2];

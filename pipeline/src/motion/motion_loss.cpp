@@ -1,3 +1,10 @@
+// GCC 12 reports -Wmaybe-uninitialized and -Wuninitialized inside its own AVX-512 intrinsics
+// where Eigen's packets are inlined here (the _mm512_undefined_* pass-through operands, GCC bug
+// 105593); it must be silenced before immintrin.h is first read, as in engine/src/chamfer.cpp.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#endif
 #include "motion_loss_impl.h"
 
 #include <algorithm>
@@ -189,6 +196,12 @@ void SourceData<T>::build(const MotionJoint& j, const MotionConfig& cfg, const s
     soa_cb.resize(cb.rows());
     for (Eigen::Index i = 0; i < cb.rows(); ++i)
       soa_cb.set(i, cb(i, 0) - cb_ref[0], cb(i, 1) - cb_ref[1], cb(i, 2) - cb_ref[2]);
+    // a rigid motion and a box deformer keep the blocks of the rest pose's order small
+    for (auto [P, S] : {std::pair{&ms, &order_ms}, std::pair{&bs, &order_bs}}) {
+      S->resize(P->rows());
+      for (Eigen::Index i = 0; i < P->rows(); ++i) S->set(i, (*P)(i, 0), (*P)(i, 1), (*P)(i, 2));
+      S->order_by_space();
+    }
   }
   bsx.resize(size_t(bs.rows())), bsy.resize(size_t(bs.rows())), bsz.resize(size_t(bs.rows()));
   for (Eigen::Index i = 0; i < bs.rows(); ++i)
@@ -215,6 +228,7 @@ void TargetData<T>::build(const MotionJoint& j, const std::vector<int32_t>* msub
     auto fill = [&](const Pts<T>& P, NearestCloud& S) {
       S.resize(P.rows());
       for (Eigen::Index i = 0; i < P.rows(); ++i) S.set(i, P(i, 0) - ref[0], P(i, 1) - ref[1], P(i, 2) - ref[2]);
+      S.order_by_space();  // fixed clouds: nearest() skips the blocks far from a query tile
     };
     fill(mt, soa_m);
     if (bt.rows() > 0) fill(bt, soa_b);
@@ -276,18 +290,23 @@ void prepare(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig&
     w.Ab = matmul(Db, Ry);
     w.bb = add(sub(matvec(Db, bg), matvec(Db, cb3)), cb3);
   }
-  auto apply = [&](const Pts<T>& X, const M3<S>& A, const V3<S>& b, Pts<T>& Y, NearestCloud& soa) {
+  auto apply = [&](const Pts<T>& X, const M3<S>& A, const V3<S>& b, Pts<T>& Y, NearestCloud& soa,
+                   const NearestCloud& order, const void*& ordered_for) {
     const M3<T> Av = value(A);
     const V3<T> bv = value(b);
     Y.resize(X.rows(), 3);
-    if constexpr (std::is_same_v<T, float>) soa.resize(X.rows());
+    if constexpr (std::is_same_v<T, float>) {
+      soa.resize(X.rows());
+      if (ordered_for != &order || soa.index.size() != order.index.size())
+        soa.index = order.index, soa.slot = order.slot, ordered_for = &order;
+    }
     for (Eigen::Index i = 0; i < X.rows(); ++i) {
       for (int r = 0; r < 3; ++r) Y(i, r) = Av(r, 0) * X(i, 0) + Av(r, 1) * X(i, 1) + Av(r, 2) * X(i, 2) + bv[r];
       if constexpr (std::is_same_v<T, float>) soa.set(i, Y(i, 0) - t.ref[0], Y(i, 1) - t.ref[1], Y(i, 2) - t.ref[2]);
     }
   };
-  apply(s.ms, w.Am, w.bm, w.m4, w.soa_m4);
-  if (s.has_base) apply(s.bs, w.Ab, w.bb, w.b4, w.soa_b4);
+  apply(s.ms, w.Am, w.bm, w.m4, w.soa_m4, s.order_ms, w.ordered_for[0]);
+  if (s.has_base) apply(s.bs, w.Ab, w.bb, w.b4, w.soa_b4, s.order_bs, w.ordered_for[1]);
 }
 
 template <class T>

@@ -40,8 +40,10 @@ struct SourceData {
   Pts<T> cm, cb;                 // contact points (gathered multisets)
   NearestCloud soa_cb;           // float only: cb centred on cb_ref, for the detachment queries
   V3<T> cb_ref{};
-  T col0 = 0;       // rest-pose collision (hinge and slider: at q = 0)
-  T col_scale = 1;  // full / used base points (keeps the summed collision comparable)
+  NearestCloud order_ms, order_bs;  // float only: ms and bs in space order; their index and slot
+                                    // lay out the moved clouds (PairWork soa_m4, soa_b4)
+  T col0 = 0;                       // rest-pose collision (hinge and slider: at q = 0)
+  T col_scale = 1;                  // full / used base points (keeps the summed collision comparable)
   bool has_base = false;
   void build(const MotionJoint& j, const MotionConfig& cfg, const std::vector<int32_t>* msub,
              const std::vector<int32_t>* bsub);
@@ -52,7 +54,7 @@ struct TargetData {
   Pts<T> mt, bt;
   T inv_sigma_m = 0, inv_sigma_b = 0;  // 1/|z_t|^2 of the target's boxes
   V3<T> ref{};                         // centring point of the SIMD layout
-  NearestCloud soa_m, soa_b;           // float only
+  NearestCloud soa_m, soa_b;           // float only, in space order
   void build(const MotionJoint& j, const std::vector<int32_t>* msub, const std::vector<int32_t>* bsub);
 };
 
@@ -62,7 +64,10 @@ struct PairWork {
   M3<D> Am, Ab;
   V3<D> bm, bb;
   Pts<T> m4, b4;
+  // float only: the moved clouds, in the space order of the source cloud named in ordered_for
+  // (speed only: any order finds the same neighbours)
   NearestCloud soa_m4, soa_b4;
+  const void* ordered_for[2] = {nullptr, nullptr};
   // nearest neighbours: [0] moving fwd (M4 -> M_t), [1] moving bwd, [2] base fwd, [3] base bwd
   std::vector<int32_t> nn[4];
   // detachment scratch, reused at every path sample: moved contacts (hinge), their nearest

@@ -149,20 +149,36 @@ T chamfer_affine(const T* P, const T* X, int64_t nx, const T* Y, int64_t ny, con
 // point the caller picks (the same point for both clouds of a query: centring keeps the
 // kernels' |t|^2 - 2 q.t metric accurate), padded to whole SIMD blocks with points that
 // never win.
+//
+// A cloud may also be put in space order (order_by_space): its points are stored so that each
+// block of 16 consecutive slots lies in a small box, and set(i, ...) writes point i to its slot.
+// nearest() then skips the target blocks whose box is farther from a query tile's box than every
+// query's nearest found so far: the same answer, from the candidates that can win. The order is
+// only where the points are stored; any order gives the same neighbours, so an order made from
+// one pose of a moving cloud stays right (if less quick) as the cloud moves.
 struct NearestCloud {
-  std::vector<float> x, y, z, n;  // centred coordinates and |p|^2; padding 0, 0, 0, +inf
+  std::vector<float> x, y, z, n;  // centred coordinates and |p|^2 per slot; padding 0, 0, 0, +inf
   int64_t count = 0;              // real points; x.size() is count rounded up to a block
-  // count points, each to be given by set(); the padding is filled here.
+  std::vector<int32_t> index;     // space order: the caller's index of each slot (empty: identity)
+  std::vector<int32_t> slot;      // space order: the slot of each caller's index
+  // count points, each to be given by set(); the padding is filled here. A space order is
+  // kept when count is unchanged, dropped otherwise.
   void resize(int64_t count);
   void set(int64_t i, float px, float py, float pz) {
-    const auto k = static_cast<size_t>(i);
+    const auto k = static_cast<size_t>(index.empty() ? i : slot[static_cast<size_t>(i)]);
     x[k] = px, y[k] = py, z[k] = pz, n[k] = px * px + py * py + pz * pz;
   }
+  // Puts the points set so far in space order (a median split along the longest side, down to
+  // blocks of 16), keeping each point's caller index; a cloud of fewer than min_points stays
+  // as it is: below 512 points the skipped blocks save less than the boxes cost
+  // (BM_NearestBothWaysOrdered against BM_NearestBothWays, bench/RESULTS.md).
+  void order_by_space(int64_t min_points = 512);
 };
 
-// nn[q] for each of Q's count points: the index of its nearest real point of T (the first
-// in a tie). nn has Q.count entries; T.count > 0. Single-threaded and reentrant: callers
-// run pairs and directions in parallel.
+// nn[q] for each of Q's count points (caller indices): the caller index of its nearest real
+// point of T (the smallest in a tie; with a space order on AVX2, the first slot in a tie),
+// whatever the clouds' orders. nn has Q.count entries;
+// T.count > 0. Single-threaded and reentrant: callers run pairs and directions in parallel.
 void nearest(const NearestCloud& Q, const NearestCloud& T, int32_t* nn, ChamferIsa isa = ChamferIsa::Best);
 
 // One pair on the calling thread, for callers that run many small pairs in parallel
