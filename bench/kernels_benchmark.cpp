@@ -109,16 +109,9 @@ void chamfer_args(benchmark::internal::Benchmark* b) {
 // Nearest neighbours both ways on prepared clouds, one thread: the motion fits' kernel (each
 // fit runs its pairs on one thread), two nearest() passes as a pair-epoch runs them for each
 // of its moving and base clouds.
-void BM_NearestBothWays(benchmark::State& state) {
-  const int64_t n = state.range(0);
-  ukmd::set_num_threads(1);
-  const ChamferProblem pb(n, 1);
-  ukmd::NearestCloud Q, T;
-  Q.resize(n), T.resize(n);
-  for (int64_t i = 0; i < n; ++i) {  // centred on 0.5, as a pair's mean
-    Q.set(i, pb.X(i, 0) - 0.5f, pb.X(i, 1) - 0.5f, pb.X(i, 2) - 0.5f);
-    T.set(i, pb.Y(i, 0) - 0.5f, pb.Y(i, 1) - 0.5f, pb.Y(i, 2) - 0.5f);
-  }
+// The timed loop of the two nearest-neighbour benchmarks: Q -> T and T -> Q, n points each.
+void nearest_both_ways(benchmark::State& state, const ukmd::NearestCloud& Q, const ukmd::NearestCloud& T) {
+  const int64_t n = Q.count;
   std::vector<int32_t> qn(static_cast<size_t>(n)), tn(static_cast<size_t>(n));
   for (auto _ : state) {
     ukmd::nearest(Q, T, qn.data());
@@ -129,6 +122,19 @@ void BM_NearestBothWays(benchmark::State& state) {
   const double pairs = static_cast<double>(n) * static_cast<double>(n);
   set_counters(state, pairs, 8.0 * pairs);
   state.SetLabel(ukmd::chamfer_best_isa());
+}
+
+void BM_NearestBothWays(benchmark::State& state) {
+  const int64_t n = state.range(0);
+  ukmd::set_num_threads(1);
+  const ChamferProblem pb(n, 1);
+  ukmd::NearestCloud Q, T;
+  Q.resize(n), T.resize(n);
+  for (int64_t i = 0; i < n; ++i) {  // centred on 0.5, as a pair's mean
+    Q.set(i, pb.X(i, 0) - 0.5f, pb.X(i, 1) - 0.5f, pb.X(i, 2) - 0.5f);
+    T.set(i, pb.Y(i, 0) - 0.5f, pb.Y(i, 1) - 0.5f, pb.Y(i, 2) - 0.5f);
+  }
+  nearest_both_ways(state, Q, T);
 }
 BENCHMARK(BM_NearestBothWays)->Arg(256)->Arg(512)->Arg(1024)->UseRealTime()->Unit(benchmark::kMicrosecond);
 
@@ -153,16 +159,7 @@ void BM_NearestBothWaysOrdered(benchmark::State& state) {
     return c;
   };
   const ukmd::NearestCloud Q = cloud(offset), T = cloud(0.0f);
-  std::vector<int32_t> qn(static_cast<size_t>(n)), tn(static_cast<size_t>(n));
-  for (auto _ : state) {
-    ukmd::nearest(Q, T, qn.data());
-    ukmd::nearest(T, Q, tn.data());
-    benchmark::DoNotOptimize(qn.data());
-    benchmark::DoNotOptimize(tn.data());
-  }
-  const double pairs = static_cast<double>(n) * static_cast<double>(n);
-  set_counters(state, pairs, 8.0 * pairs);
-  state.SetLabel(ukmd::chamfer_best_isa());
+  nearest_both_ways(state, Q, T);
 }
 BENCHMARK(BM_NearestBothWaysOrdered)
     ->ArgsProduct({{256, 512, 1024}, {0, 1}, {0, 100}})

@@ -149,6 +149,20 @@ ChamferIsa resolve_isa(ChamferIsa isa) {
 // candidate) and, at block end, (value, block id) of the first best block; the exact index is
 // found afterwards by re-scanning only the winning block (one vector, targets in lanes)
 // with the same fma sequence, so the values compare bit for bit.
+// One target (tx, ty, tz, |t|^2) against K query vectors (-2q per coordinate): the metric, into
+// the running block minima bm (set, for the block's first target).
+template <int K>
+[[gnu::always_inline]] inline void candidate(const __m512 (&qx)[K], const __m512 (&qy)[K], const __m512 (&qz)[K],
+                                             __m512 (&bm)[K], float tx, float ty, float tz, float tn, bool first) {
+  const __m512 bx = _mm512_set1_ps(tx), by = _mm512_set1_ps(ty), bz = _mm512_set1_ps(tz), bn = _mm512_set1_ps(tn);
+  for (int k = 0; k < K; ++k) {
+    __m512 d = _mm512_fmadd_ps(qz[k], bz, bn);
+    d = _mm512_fmadd_ps(qy[k], by, d);
+    d = _mm512_fmadd_ps(qx[k], bx, d);
+    bm[k] = first ? d : _mm512_min_ps(bm[k], d);
+  }
+}
+
 template <int K>
 [[gnu::always_inline]] inline void tile_avx512(const Soa& Q, const Soa& T, int64_t q0, int32_t* nn) {
   // local copies: the compiler cannot keep struct fields in registers across intrinsics
@@ -164,16 +178,7 @@ template <int K>
     best[k] = _mm512_set1_ps(kInf);
     bid[k] = _mm512_setzero_si512();
   }
-  auto cand = [&](int64_t j, bool first) {
-    const __m512 bx = _mm512_set1_ps(Tx[j]), by = _mm512_set1_ps(Ty[j]), bz = _mm512_set1_ps(Tz[j]),
-                 bn = _mm512_set1_ps(Tn[j]);
-    for (int k = 0; k < K; ++k) {
-      __m512 d = _mm512_fmadd_ps(qz[k], bz, bn);
-      d = _mm512_fmadd_ps(qy[k], by, d);
-      d = _mm512_fmadd_ps(qx[k], bx, d);
-      bm[k] = first ? d : _mm512_min_ps(bm[k], d);
-    }
-  };
+  auto cand = [&](int64_t j, bool first) { candidate<K>(qx, qy, qz, bm, Tx[j], Ty[j], Tz[j], Tn[j], first); };
   auto block_end = [&](int64_t b) {
     const __m512i block_id = _mm512_set1_epi32(static_cast<int32_t>(b));
     for (int k = 0; k < K; ++k) {
@@ -362,16 +367,7 @@ void tile_pruned(const Soa& Q, const Soa& T, const BlockBounds& B, float tol, co
     }
     _mm512_storeu_ps(D.data() + b, d);
   }
-  auto cand = [&](int64_t j, bool first) {
-    const __m512 bx = _mm512_set1_ps(Tx[j]), by = _mm512_set1_ps(Ty[j]), bz = _mm512_set1_ps(Tz[j]),
-                 bn = _mm512_set1_ps(Tn[j]);
-    for (int k = 0; k < K; ++k) {
-      __m512 d = _mm512_fmadd_ps(qz[k], bz, bn);
-      d = _mm512_fmadd_ps(qy[k], by, d);
-      d = _mm512_fmadd_ps(qx[k], bx, d);
-      bm[k] = first ? d : _mm512_min_ps(bm[k], d);
-    }
-  };
+  auto cand = [&](int64_t j, bool first) { candidate<K>(qx, qy, qz, bm, Tx[j], Ty[j], Tz[j], Tn[j], first); };
   int32_t* const seen_at = seen.data();  // one slot per block, sized by the caller
   int64_t nseen = 0;
   auto scan_block = [&](int64_t b) {
