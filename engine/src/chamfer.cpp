@@ -141,14 +141,6 @@ ChamferIsa resolve_isa(ChamferIsa isa) {
 // passes need no merge.
 
 #if defined(__AVX512F__)
-// Queries in lanes, targets broadcast: a tile of K x 16 queries keeps its -2q coordinates and
-// per-lane minima in registers, each target costs 3 FMA + 1 min per query vector and its
-// four scalars are broadcast loads (load ports, not the two vector ALU ports), and a lane's
-// minimum is already its query's minimum (no horizontal reduction).
-// The block trick: per lane a running minimum inside a block of kBlock targets (one op per
-// candidate) and, at block end, (value, block id) of the first best block; the exact index is
-// found afterwards by re-scanning only the winning block (one vector, targets in lanes)
-// with the same fma sequence, so the values compare bit for bit.
 // One target (tx, ty, tz, |t|^2) against K query vectors (-2q per coordinate): the metric, into
 // the running block minima bm (set, for the block's first target).
 template <int K>
@@ -253,15 +245,14 @@ static_assert(kBlock % kLanes == 0 && kBlock <= 2 * kLanes, "the re-scan reads w
 }
 static_assert(kQv == 4, "brute_avx512 dispatches K = 1..4");
 
-// The space-ordered path (NearestCloud::order_by_space). Per query tile: the box of its real
-// queries, and the squared gap D_b between that box and each target block's box. The nearest
-// block is scanned first; then every block whose D_b is at most r, the largest |q|^2 + best
-// over the tile's real lanes (the farthest nearest found so far) plus a rounding margin,
-// shrinking r as blocks are scanned. A skipped block's candidates lie at least D_b from every
-// query, farther than each lane's best: none can win or tie. Blocks are scanned out of index
-// order, so a lane that meets its best value again in another block (an exact tie) is settled
-// by a re-scan of the blocks the tile scanned, to the smallest caller index, as the unordered
-// path's order settles it.
+// Queries in lanes, targets broadcast: a tile of K x 16 queries keeps its -2q coordinates and
+// per-lane minima in registers, each target costs 3 FMA + 1 min per query vector and its
+// four scalars are broadcast loads (load ports, not the two vector ALU ports), and a lane's
+// minimum is already its query's minimum (no horizontal reduction).
+// The block trick: per lane a running minimum inside a block of kBlock targets (one op per
+// candidate) and, at block end, (value, block id) of the first best block; the exact index is
+// found afterwards by re-scanning only the winning block (one vector, targets in lanes)
+// with the same fma sequence, so the values compare bit for bit.
 // Horizontal minimum and maximum of the lanes in `m` (the others ignored): lane permutations
 // with an explicit pass-through, not _mm512_reduce_*, whose undefined operands GCC 12 reports
 // as uninitialised once link-time optimisation inlines them elsewhere.
@@ -277,10 +268,21 @@ float lanes_extreme(__mmask16 m, __m512 v) {
   return _mm512_cvtss_f32(v);
 }
 
+// The space-ordered path (NearestCloud::order_by_space). Per query tile: the box of its real
+// queries, and the squared gap D_b between that box and each target block's box. The nearest
+// block is scanned first; then, in index order, each block whose D_b is at most r0 (the largest
+// |q|^2 + best over the tile's real lanes after the first block, plus a rounding margin) and
+// still within some real lane's |q|^2 + best as it stands. A skipped block's candidates lie at
+// least D_b from every query, farther than each lane's best: none can win or tie. Blocks are
+// scanned out of index order, so a lane that meets its best value again in another block (an
+// exact tie) is settled by a re-scan of the blocks the tile scanned, to the smallest caller
+// index, as the unordered path's order settles it. Clouds with a non-finite |p|^2 (an infinite,
+// NaN or overflowing coordinate) are not pruned: the plain kernel runs on the slots.
 struct BlockBounds {
   std::vector<float> lo[3], hi[3];  // per block of kBlock slots (real points); padded with empty boxes
   int64_t blocks = 0;
   float max_norm = 0;  // the largest |p|^2 over the real points
+  bool finite = true;  // every real |p|^2 finite
   void build(const Soa& T) {
     blocks = (T.count + kBlock - 1) / kBlock;
     const auto np = static_cast<size_t>(pad_to(blocks, kLanes));
@@ -294,7 +296,9 @@ struct BlockBounds {
         const __m512 v = _mm512_loadu_ps(c[a] + b * kBlock);
         lo[a][size_t(b)] = lanes_extreme<false>(real, v), hi[a][size_t(b)] = lanes_extreme<true>(real, v);
       }
-      mx = _mm512_mask_max_ps(mx, real, mx, _mm512_loadu_ps(T.n + b * kBlock));
+      const __m512 n = _mm512_loadu_ps(T.n + b * kBlock);
+      finite = finite && _mm512_mask_cmp_ps_mask(real, n, _mm512_set1_ps(kInf), _CMP_LT_OQ) == real;
+      mx = _mm512_mask_max_ps(mx, real, mx, n);
     }
     max_norm = lanes_extreme<true>(0xFFFF, mx);
   }
@@ -404,7 +408,9 @@ void tile_pruned(const Soa& Q, const Soa& T, const BlockBounds& B, float tol, co
   for (int k = 0; k < K; ++k) r = _mm512_mask_max_ps(r, real[k], r, _mm512_add_ps(best[k], qn[k]));
   const __m512 r0 = _mm512_add_ps(_mm512_set1_ps(lanes_extreme<true>(0xFFFF, r)), vtol);
   for (int64_t b0 = 0; b0 < B.blocks; b0 += kLanes) {
-    uint32_t m = _mm512_cmp_ps_mask(_mm512_loadu_ps(D.data() + b0), r0, _CMP_LE_OQ);
+    const int64_t left = B.blocks - b0;  // the filler entries past the last block never count
+    uint32_t m = _mm512_mask_cmp_ps_mask(left >= kLanes ? __mmask16(0xFFFF) : __mmask16((1u << left) - 1),
+                                         _mm512_loadu_ps(D.data() + b0), r0, _CMP_LE_OQ);
     while (m) {
       const int64_t b = b0 + __builtin_ctz(m);
       m &= m - 1;
@@ -444,6 +450,12 @@ void pruned_avx512(const Soa& Q, const Soa& T, const int32_t* qidx, const int32_
   BlockBounds B, BQ;
   B.build(T);
   BQ.build(Q);
+  if (!B.finite || !BQ.finite) {  // no bound holds: every block, in slot order
+    std::vector<int32_t> r(static_cast<size_t>(Q.count));
+    brute_avx512(Q, T, 0, pad_to(Q.count, kTile) / kTile, r.data());
+    for (size_t s = 0; s < r.size(); ++s) nn[qidx ? qidx[s] : s] = tidx ? tidx[r[s]] : r[s];
+    return;
+  }
   // rounding margin of the metric against the boxes' gap: a few ulps of (|q| + |t|)^2
   const float span = std::sqrt(BQ.max_norm) + std::sqrt(B.max_norm);
   const float tol = 1e-5f * span * span;
@@ -600,6 +612,8 @@ void NearestCloud::resize(int64_t count_) {
 
 void NearestCloud::order_by_space(int64_t min_points) {
   if (count < min_points) return;
+  for (int64_t i = 0; i < count; ++i)  // a NaN has no place in an order (and inf no box)
+    if (!(n[static_cast<size_t>(i)] < kInf)) return;
   const auto nc = static_cast<size_t>(count);
   std::vector<int32_t> perm(nc);  // new slot -> old slot
   std::iota(perm.begin(), perm.end(), 0);
@@ -646,6 +660,9 @@ void nearest(const NearestCloud& Q, const NearestCloud& T, int32_t* nn, ChamferI
     return Soa{c.x.data(), c.y.data(), c.z.data(), c.n.data(), c.count, static_cast<int64_t>(c.x.size())};
   };
   const int64_t tiles = pad_to(Q.count, kTile) / kTile;
+  UKMD_CHECK(
+      (Q.index.empty() || Q.index.size() == size_t(Q.count)) && (T.index.empty() || T.index.size() == size_t(T.count)),
+      "[chamfer] nearest: a space order does not match its cloud's size");
   const int32_t* qidx = Q.index.empty() ? nullptr : Q.index.data();
   const int32_t* tidx = T.index.empty() ? nullptr : T.index.data();
   if (qidx || tidx) {

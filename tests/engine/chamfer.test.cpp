@@ -3,6 +3,7 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "ukmd/engine/parallel.h"
@@ -354,6 +355,24 @@ TEST_CASE("nearest on space-ordered clouds: the unordered kernel's indices exact
     ukmd::nearest(PQ, PT, nn.data());
     CHECK(nn == plain);
     for (int32_t j : nn) CHECK(j < 10);  // the first copy of each point
+  }
+  SUBCASE("a non-finite point: its cloud is not ordered, and an ordered query cloud gets the plain answers") {
+    for (const float bad : {std::numeric_limits<float>::infinity(), std::numeric_limits<float>::quiet_NaN(), 3e19f}) {
+      CAPTURE(bad);
+      Points T = random_cloud(rng, 700), Q = random_cloud(rng, 600), Qbad = Q;
+      T(5, 1) = bad, Qbad(7, 0) = bad;
+      ukmd::NearestCloud PT = prepared(T, {0, 0, 0}), PQbad = prepared(Qbad, {0, 0, 0});
+      PT.order_by_space(), PQbad.order_by_space();
+      CHECK(PT.index.empty());
+      CHECK(PQbad.index.empty());
+      ukmd::NearestCloud PQ = prepared(Q, {0, 0, 0});
+      std::vector<int32_t> plain(600), nn(600);
+      ukmd::nearest(PQ, PT, plain.data());
+      PQ.order_by_space();  // finite: ordered, against the target no bound holds for
+      CHECK(PQ.index.size() == 600);
+      ukmd::nearest(PQ, PT, nn.data());
+      CHECK(nn == plain);
+    }
   }
   SUBCASE("set() after the order writes each caller index to its slot; resize keeps the order") {
     const Points Q = random_cloud(rng, 300), T = random_cloud(rng, 200);

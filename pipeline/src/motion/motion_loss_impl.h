@@ -65,7 +65,7 @@ struct PairWork {
   V3<D> bm, bb;
   Pts<T> m4, b4;
   // float only: the moved clouds, in the space order of the source cloud named in ordered_for
-  // (speed only: any order finds the same neighbours)
+  // (speed only: any order finds the same neighbours, on AVX2 up to exact ties)
   NearestCloud soa_m4, soa_b4;
   const void* ordered_for[2] = {nullptr, nullptr};
   // nearest neighbours: [0] moving fwd (M4 -> M_t), [1] moving bwd, [2] base fwd, [3] base bwd

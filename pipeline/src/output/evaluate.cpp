@@ -70,7 +70,7 @@ double range_iou(MotionType type, double lo, double hi, double gt_lo, double gt_
 
 Metrics evaluate_parts(std::span<const EvalPart> parts, bool with_static, bool rebased) {
   Metrics m;
-  double sum_axis = 0, sum_pivot = 0, sum_iou = 0, sum_ceiling = 0;
+  double sum_axis = 0, sum_pivot = 0, sum_iou = 0, sum_exact = 0;
   int a5 = 0, a10 = 0, p10 = 0, p25 = 0, right_above = 0, right_below = 0;
   for (const EvalPart& p : parts) {
     if (p.pred != MotionType::kStatic) {
@@ -102,12 +102,12 @@ Metrics evaluate_parts(std::span<const EvalPart> parts, bool with_static, bool r
     sum_iou += range_iou(p.gt, p.lo, p.hi, p.gt_min - s, p.gt_max - s, dot, &zu);
     m.zero_unions += zu;
     const double exact_lo = p.gt_min - p.pose_offset, exact_hi = p.gt_max - p.pose_offset;
-    sum_ceiling += range_iou(p.gt, exact_lo, exact_hi, p.gt_min - s, p.gt_max - s, 1.0);
+    sum_exact += range_iou(p.gt, exact_lo, exact_hi, p.gt_min - s, p.gt_max - s, 1.0);
   }
   m.type_acc = m.parts ? double(m.type_correct) / m.parts : 0;
   m.axis_deg = m.moving_correct ? sum_axis / m.moving_correct : 0;
   m.range_iou = m.moving_correct ? sum_iou / m.moving_correct : 0;
-  m.range_iou_ceiling = m.moving_correct ? sum_ceiling / m.moving_correct : 0;
+  m.range_iou_exact = m.moving_correct ? sum_exact / m.moving_correct : 0;
   m.pivot_pct = m.hinge_correct ? sum_pivot / m.hinge_correct : 0;
   if (m.gt_moving) m.axis_within_5 = double(a5) / m.gt_moving, m.axis_within_10 = double(a10) / m.gt_moving;
   if (m.trusted) m.trusted_acc = double(right_above) / m.trusted;
@@ -187,7 +187,7 @@ nlohmann::json metrics_row(const std::string& category, const std::string& varia
                       {"axis_deg", a.axis_deg},
                       {"pivot_pct", a.pivot_pct},
                       {"range_iou", a.range_iou},
-                      {"range_iou_ceiling", a.range_iou_ceiling},
+                      {"range_iou_exact", a.range_iou_exact},
                       {"axis_within_5", a.axis_within_5},
                       {"axis_within_10", a.axis_within_10},
                       {"pivot_within_10", a.pivot_within_10},
@@ -213,7 +213,7 @@ nlohmann::json metrics_row(const std::string& category, const std::string& varia
 constexpr const char* kVariants[] = {"code", "corrected", "test_code", "test_corrected"};
 constexpr const char* kPaperFields[] = {"type_acc", "type_acc_no_static", "axis_deg", "pivot_pct", "range_iou"};
 constexpr const char* kFields[] = {"type_acc",        "type_acc_no_static", "axis_deg",      "pivot_pct",
-                                   "range_iou",       "range_iou_ceiling",  "axis_within_5", "axis_within_10",
+                                   "range_iou",       "range_iou_exact",    "axis_within_5", "axis_within_10",
                                    "pivot_within_10", "pivot_within_25",    "trusted_share", "trusted_acc",
                                    "untrusted_acc"};
 
@@ -299,7 +299,7 @@ nlohmann::json evaluate_runs(std::span<const std::filesystem::path> outs_given) 
 
 std::string evaluation_markdown(const nlohmann::json& report) {
   std::ostringstream s;
-  s << "| category | variant | shapes | time (min) | TypeAcc | w/o static | Axis° | Pivot % | IoU | IoU ceiling |"
+  s << "| category | variant | shapes | time (min) | TypeAcc | w/o static | Axis° | Pivot % | IoU | IoU exact |"
        " Axis ≤5° | ≤10° | Pivot ≤10 % | ≤25 % | trusted share / right / others right |"
        " paper TypeAcc / w/o static / Axis° / Pivot % / IoU |\n";
   s << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
@@ -310,7 +310,7 @@ std::string evaluation_markdown(const nlohmann::json& report) {
                   r["category"].get<std::string>().c_str(), r["variant"].get<std::string>().c_str(),
                   r.value("shapes", r.value("runs", 0)), r.value("seconds", 0.0) / 60.0, r["type_acc"].get<double>(),
                   r["type_acc_no_static"].get<double>(), r["axis_deg"].get<double>(), r["pivot_pct"].get<double>(),
-                  r["range_iou"].get<double>(), r["range_iou_ceiling"].get<double>(), r["axis_within_5"].get<double>(),
+                  r["range_iou"].get<double>(), r["range_iou_exact"].get<double>(), r["axis_within_5"].get<double>(),
                   r["axis_within_10"].get<double>(), r["pivot_within_10"].get<double>(),
                   r["pivot_within_25"].get<double>());
     s << buf;

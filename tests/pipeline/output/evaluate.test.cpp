@@ -118,7 +118,7 @@ TEST_CASE("evaluate_parts: accuracy of the parts predicted moving above and belo
   CHECK(m.untrusted_acc == doctest::Approx(1.0));
 }
 
-TEST_CASE("evaluate_parts: the IoU ceiling is what the exact range scores in each convention") {
+TEST_CASE("evaluate_parts: the exact range's IoU in each convention") {
   // A slider posed at s = 0.5 of its GT range [0, 1]: from this pose it moves [-0.5, 0.5].
   std::vector<EvalPart> p(2);
   for (auto& x : p) x.gt = x.pred = MotionType::kTranslation, x.gt_axis = x.axis = {0, 0, 1};
@@ -129,11 +129,11 @@ TEST_CASE("evaluate_parts: the IoU ceiling is what the exact range scores in eac
   const Metrics code = evaluate_parts(p, true, false);
   const Metrics reb = evaluate_parts(p, true, true);
   // code: the exact [-0.5, 0.5] against [0, 1] overlaps 0.5 of 1.5; the rest part's exact is 1
-  CHECK(code.range_iou_ceiling == doctest::Approx((1.0 / 3 + 1.0) / 2));
+  CHECK(code.range_iou_exact == doctest::Approx((1.0 / 3 + 1.0) / 2));
   CHECK(code.range_iou == doctest::Approx((1.0 / 3 + 0.5) / 2));
-  CHECK(reb.range_iou_ceiling == doctest::Approx(1.0));
+  CHECK(reb.range_iou_exact == doctest::Approx(1.0));
   CHECK(reb.range_iou == doctest::Approx((1.0 + 0.5) / 2));
   // a wrongly typed part is in neither mean
   p[1].pred = MotionType::kRotation;
-  CHECK(evaluate_parts(p, true, false).range_iou_ceiling == doctest::Approx(1.0 / 3));
+  CHECK(evaluate_parts(p, true, false).range_iou_exact == doctest::Approx(1.0 / 3));
 }

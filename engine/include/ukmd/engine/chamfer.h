@@ -154,8 +154,9 @@ T chamfer_affine(const T* P, const T* X, int64_t nx, const T* Y, int64_t ny, con
 // block of 16 consecutive slots lies in a small box, and set(i, ...) writes point i to its slot.
 // nearest() then skips the target blocks whose box is farther from a query tile's box than every
 // query's nearest found so far: the same answer, from the candidates that can win. The order is
-// only where the points are stored; any order gives the same neighbours, so an order made from
-// one pose of a moving cloud stays right (if less quick) as the cloud moves.
+// only where the points are stored; any order gives the same neighbours (on AVX2, up to which
+// of two exactly tied points wins), so an order made from one pose of a moving cloud stays
+// right (if less quick) as the cloud moves. A cloud with a non-finite point is not ordered.
 struct NearestCloud {
   std::vector<float> x, y, z, n;  // centred coordinates and |p|^2 per slot; padding 0, 0, 0, +inf
   int64_t count = 0;              // real points; x.size() is count rounded up to a block

@@ -8,10 +8,12 @@
 //   range IoU       mirrored to [-hi, -lo] when a . g < 0; hinges: lo < -2pi -> lo mod -2pi,
 //                   hi > 2pi -> hi mod 2pi, GT clipped to [-2pi, 2pi]; IoU clipped at 0; a zero
 //                   union counts as 0 and is counted (G31)
-//   IoU ceiling     the range IoU the exact answer would score over the same parts: the GT range
+//   IoU exact       the range IoU the exact answer would score over the same parts: the GT range
 //                   from the shape's own pose, [min - s, max - s], scored like a prediction.
-//                   1 when rebased; under `parity` it is what the GT convention leaves reachable
-//                   (a range exact for the pose the shape is in loses the overlap s shifts away)
+//                   1 rebased (below 1 only where a hinge's range passes 2 pi: the prediction
+//                   wraps, the GT clips); under `parity` below 1, since a range exact for the
+//                   pose the shape is in loses the overlap s shifts away (a range given from
+//                   the unmoved rest pose would score 1 there, and be wrong for the shape)
 //   thresholds      (beyond §7, as the articulation literature reports them) the share of
 //                   GT-moving parts whose type is right and whose axis error is <= 5 / 10
 //                   degrees, and of GT hinges typed hinge with pivot error <= 10 / 25 %; a
@@ -62,7 +64,7 @@ struct Metrics {
   int hinge_correct = 0;   // correctly typed hinges (pivot average)
   int zero_unions = 0;
   double type_acc = 0, axis_deg = 0, pivot_pct = 0, range_iou = 0;  // NaN-free: 0 when empty
-  double range_iou_ceiling = 0;                                     // the exact range's IoU, same parts
+  double range_iou_exact = 0;                                       // the exact range's IoU, same parts
   int gt_moving = 0, gt_hinges = 0;                                 // threshold denominators (static parts never count)
   double axis_within_5 = 0, axis_within_10 = 0, pivot_within_10 = 0, pivot_within_25 = 0;
   int predicted_moving = 0, trusted = 0;      // predicted moving; of those, trust >= kTrustLine
