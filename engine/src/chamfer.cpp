@@ -140,6 +140,13 @@ ChamferIsa resolve_isa(ChamferIsa isa) {
 // would need a horizontal (cross-lane) minimum per target for the column side, and two
 // passes need no merge.
 
+// nn (caller indices) from r, a kernel's answers on the slots: r[s] is the target slot nearest
+// query slot s (qidx, tidx: the clouds' caller index per slot, null for identity).
+[[maybe_unused]] void slots_to_callers(const std::vector<int32_t>& r, const int32_t* qidx, const int32_t* tidx,
+                                       int32_t* nn) {
+  for (size_t s = 0; s < r.size(); ++s) nn[qidx ? qidx[s] : s] = tidx ? tidx[r[s]] : r[s];
+}
+
 #if defined(__AVX512F__)
 // One target (tx, ty, tz, |t|^2) against K query vectors (-2q per coordinate): the metric, into
 // the running block minima bm (set, for the block's first target).
@@ -330,8 +337,9 @@ int64_t smallest_tied(const Soa& Q, const Soa& T, int64_t q, float value, const 
 }
 
 template <int K>
-void tile_pruned(const Soa& Q, const Soa& T, const BlockBounds& B, float tol, const int32_t* qidx, const int32_t* tidx,
-                 int64_t q0, int32_t* nn, std::vector<float>& D, std::vector<int32_t>& seen) {
+void tile_pruned(const Soa& Q, const Soa& T, const BlockBounds& BQ, const BlockBounds& B, float tol,
+                 const int32_t* qidx, const int32_t* tidx, int64_t q0, int32_t* nn, std::vector<float>& D,
+                 std::vector<int32_t>& seen) {
   const float *Tx = T.x, *Ty = T.y, *Tz = T.z, *Tn = T.n;
   const int64_t nt = T.count, nfull = nt / kBlock;
   const int64_t nq = std::min<int64_t>(K * kLanes, Q.count - q0);
@@ -345,11 +353,9 @@ void tile_pruned(const Soa& Q, const Soa& T, const BlockBounds& B, float tol, co
     real[k] = left >= kLanes ? __mmask16(0xFFFF) : __mmask16((1u << std::max<int64_t>(left, 0)) - 1);
     const __m512 x = _mm512_loadu_ps(Q.x + q0 + k * kLanes), y = _mm512_loadu_ps(Q.y + q0 + k * kLanes),
                  z = _mm512_loadu_ps(Q.z + q0 + k * kLanes);
-    const __m512 c[3] = {x, y, z};
-    for (int a = 0; a < 3; ++a) {
-      tlo[a] = std::min(tlo[a], lanes_extreme<false>(real[k], c[a]));
-      thi[a] = std::max(thi[a], lanes_extreme<true>(real[k], c[a]));
-    }
+    // the tile's box: the union of its query blocks' boxes (one block is one vector)
+    const auto qb = static_cast<size_t>(q0 / kBlock + k);
+    for (int a = 0; a < 3; ++a) tlo[a] = std::min(tlo[a], BQ.lo[a][qb]), thi[a] = std::max(thi[a], BQ.hi[a][qb]);
     qx[k] = _mm512_mul_ps(m2, x), qy[k] = _mm512_mul_ps(m2, y), qz[k] = _mm512_mul_ps(m2, z);
     qn[k] = _mm512_loadu_ps(Q.n + q0 + k * kLanes);
     best[k] = _mm512_set1_ps(kInf);
@@ -453,7 +459,7 @@ void pruned_avx512(const Soa& Q, const Soa& T, const int32_t* qidx, const int32_
   if (!B.finite || !BQ.finite) {  // no bound holds: every block, in slot order
     std::vector<int32_t> r(static_cast<size_t>(Q.count));
     brute_avx512(Q, T, 0, pad_to(Q.count, kTile) / kTile, r.data());
-    for (size_t s = 0; s < r.size(); ++s) nn[qidx ? qidx[s] : s] = tidx ? tidx[r[s]] : r[s];
+    slots_to_callers(r, qidx, tidx, nn);
     return;
   }
   // rounding margin of the metric against the boxes' gap: a few ulps of (|q| + |t|)^2
@@ -464,8 +470,8 @@ void pruned_avx512(const Soa& Q, const Soa& T, const int32_t* qidx, const int32_
   // tiles of 32 queries: a smaller box than the plain kernel's 64 prunes more blocks
   // (BM_NearestBothWaysOrdered/1024 on a sheet: 31.2 / 30.2 / 35.2 us at 16 / 32 / 64)
   for (int64_t q0 = 0; q0 < Q.count; q0 += 2 * kLanes) {
-    if (Q.count - q0 > kLanes) tile_pruned<2>(Q, T, B, tol, qidx, tidx, q0, nn, D, seen);
-    else tile_pruned<1>(Q, T, B, tol, qidx, tidx, q0, nn, D, seen);
+    if (Q.count - q0 > kLanes) tile_pruned<2>(Q, T, BQ, B, tol, qidx, tidx, q0, nn, D, seen);
+    else tile_pruned<1>(Q, T, BQ, B, tol, qidx, tidx, q0, nn, D, seen);
   }
 }
 #endif
@@ -577,11 +583,11 @@ void nearest_ordered(const NearestCloud& Q, const NearestCloud& T, const int32_t
   if (isa == ChamferIsa::Avx2) {
     std::vector<int32_t> r(static_cast<size_t>(Q.count));
     brute_avx2(soa(Q), soa(T), 0, pad_to(Q.count, kTile) / kTile, r.data());
-    for (size_t s = 0; s < r.size(); ++s) nn[qidx ? qidx[s] : s] = tidx ? tidx[r[s]] : r[s];
+    slots_to_callers(r, qidx, tidx, nn);
     return;
   }
 #endif
-  (void)isa;
+  (void)isa, (void)qidx, (void)tidx;  // the scalar twin walks the slots through Q.slot and T.slot
   const auto at = [](const NearestCloud& c, int64_t i) {
     return c.slot.empty() ? size_t(i) : static_cast<size_t>(c.slot[static_cast<size_t>(i)]);
   };

@@ -291,22 +291,21 @@ void prepare(const SourceData<T>& s, const TargetData<T>& t, const MotionConfig&
     w.bb = add(sub(matvec(Db, bg), matvec(Db, cb3)), cb3);
   }
   auto apply = [&](const Pts<T>& X, const M3<S>& A, const V3<S>& b, Pts<T>& Y, NearestCloud& soa,
-                   const NearestCloud& order, const void*& ordered_for) {
+                   const NearestCloud& order) {
     const M3<T> Av = value(A);
     const V3<T> bv = value(b);
     Y.resize(X.rows(), 3);
     if constexpr (std::is_same_v<T, float>) {
       soa.resize(X.rows());
-      if (ordered_for != &order || soa.index.size() != order.index.size())
-        soa.index = order.index, soa.slot = order.slot, ordered_for = &order;
+      if (soa.index != order.index) soa.index = order.index, soa.slot = order.slot;  // another source
     }
     for (Eigen::Index i = 0; i < X.rows(); ++i) {
       for (int r = 0; r < 3; ++r) Y(i, r) = Av(r, 0) * X(i, 0) + Av(r, 1) * X(i, 1) + Av(r, 2) * X(i, 2) + bv[r];
       if constexpr (std::is_same_v<T, float>) soa.set(i, Y(i, 0) - t.ref[0], Y(i, 1) - t.ref[1], Y(i, 2) - t.ref[2]);
     }
   };
-  apply(s.ms, w.Am, w.bm, w.m4, w.soa_m4, s.order_ms, w.ordered_for[0]);
-  if (s.has_base) apply(s.bs, w.Ab, w.bb, w.b4, w.soa_b4, s.order_bs, w.ordered_for[1]);
+  apply(s.ms, w.Am, w.bm, w.m4, w.soa_m4, s.order_ms);
+  if (s.has_base) apply(s.bs, w.Ab, w.bb, w.b4, w.soa_b4, s.order_bs);
 }
 
 template <class T>

@@ -64,10 +64,9 @@ struct PairWork {
   M3<D> Am, Ab;
   V3<D> bm, bb;
   Pts<T> m4, b4;
-  // float only: the moved clouds, in the space order of the source cloud named in ordered_for
-  // (speed only: any order finds the same neighbours, on AVX2 up to exact ties)
+  // float only: the moved clouds, in the space order of the source's rest clouds (speed only:
+  // any order finds the same neighbours, on AVX2 up to exact ties)
   NearestCloud soa_m4, soa_b4;
-  const void* ordered_for[2] = {nullptr, nullptr};
   // nearest neighbours: [0] moving fwd (M4 -> M_t), [1] moving bwd, [2] base fwd, [3] base bwd
   std::vector<int32_t> nn[4];
   // detachment scratch, reused at every path sample: moved contacts (hinge), their nearest
