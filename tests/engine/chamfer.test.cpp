@@ -1,3 +1,10 @@
+// GCC 12 reports -Wmaybe-uninitialized inside its own AVX-512 intrinsics where Eigen's packets
+// are inlined here (GCC bug 105593, as in pipeline/src/motion/motion_loss.cpp); silenced before
+// immintrin.h is first read.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#endif
 #include "ukmd/engine/chamfer.h"
 
 #include <doctest/doctest.h>

@@ -30,11 +30,12 @@ M3<T> quat_matrix(T w, T x, T y, T z) {
   return R;
 }
 
-// Nearest neighbours both ways: float through the engine kernel, double by brute force.
+// Nearest neighbours both ways: float through the engine kernel on ws (the pairs run in
+// parallel already: one pair on this thread), double by brute force.
 template <class T>
-T nearest(const PointsT<T>& X, const PointsT<T>& Y, std::vector<int32_t>& x_nn, std::vector<int32_t>& y_nn) {
+T nearest(const PointsT<T>& X, const PointsT<T>& Y, std::vector<int32_t>& x_nn, std::vector<int32_t>& y_nn,
+          NearestCloud ws[2]) {
   if constexpr (std::is_same_v<T, float>) {
-    NearestCloud ws[2];  // the pairs run in parallel already: one pair on this thread
     return chamfer_pair(X, Y, x_nn, y_nn, ws);
   } else {
     return chamfer_reference<T>(X, Y, &x_nn, &y_nn);
@@ -44,7 +45,8 @@ T nearest(const PointsT<T>& X, const PointsT<T>& Y, std::vector<int32_t>& x_nn, 
 }  // namespace
 
 template <class T>
-T rigid_align_loss(const std::array<T, kRigidParams>& x, const RigidPair<T>& pair, std::array<T, kRigidParams>* grad) {
+T rigid_align_loss(const std::array<T, kRigidParams>& x, const RigidPair<T>& pair, std::array<T, kRigidParams>* grad,
+                   RigidWork* work) {
   const PointsT<T>& Ms = *pair.Ms;
   const PointsT<T>& Bs = *pair.Bs;
   const Eigen::Index nm = Ms.rows(), nb = Bs.rows();
@@ -70,8 +72,14 @@ T rigid_align_loss(const std::array<T, kRigidParams>& x, const RigidPair<T>& pai
   for (Eigen::Index i = 0; i < nb; ++i) B2.row(i) = (Ry * Bs.row(i).transpose() + bshift).transpose();
 
   std::vector<int32_t> mx, my, bx, by;
-  const T cdm = nearest<T>(M2, *pair.Mt, mx, my);
-  const T cdb = nearest<T>(B2, *pair.Bt, bx, by);
+  RigidWork local;
+  RigidWork& kept = work ? *work : local;
+  const T cdm = nearest<T>(M2, *pair.Mt, mx, my, kept.moving);
+  const T cdb = nearest<T>(B2, *pair.Bt, bx, by, kept.base);
+  if (work && !work->ordered) {  // once: an order made at every step would cost more than it saves
+    for (NearestCloud* c : {&work->moving[0], &work->moving[1], &work->base[0], &work->base[1]}) c->order_by_space();
+    work->ordered = true;
+  }
   const T loss = pair.wm * cdm + pair.wb * cdb;
   if (!grad) return loss;
 
@@ -119,9 +127,9 @@ T rigid_align_loss(const std::array<T, kRigidParams>& x, const RigidPair<T>& pai
 }
 
 template float rigid_align_loss<float>(const std::array<float, kRigidParams>&, const RigidPair<float>&,
-                                       std::array<float, kRigidParams>*);
+                                       std::array<float, kRigidParams>*, RigidWork*);
 template double rigid_align_loss<double>(const std::array<double, kRigidParams>&, const RigidPair<double>&,
-                                         std::array<double, kRigidParams>*);
+                                         std::array<double, kRigidParams>*, RigidWork*);
 
 std::array<double, kRigidParams> rigid_identity() {
   std::array<double, kRigidParams> x{};
@@ -134,6 +142,7 @@ double align_pair(const RigidPair<float>& pair, const GroupingConfig& cfg, int64
   double best = std::numeric_limits<double>::infinity();
   int64_t steps = 0;
   std::vector<double> hist;
+  RigidWork work;  // every restart moves the same clouds
   for (int r = 0; r < cfg.restarts; ++r) {
     // q and phi re-initialised; u, v carried over [C] unless disabled.
     x[3] = 1, x[4] = x[5] = x[6] = 0;
@@ -146,7 +155,7 @@ double align_pair(const RigidPair<float>& pair, const GroupingConfig& cfg, int64
     for (int e = 0; e < cfg.epochs; ++e) {
       std::array<float, kRigidParams> xf, gf;
       for (int k = 0; k < kRigidParams; ++k) xf[k] = static_cast<float>(x[k]);
-      last = rigid_align_loss<float>(xf, pair, &gf);
+      last = rigid_align_loss<float>(xf, pair, &gf, &work);
       ++steps;
       hist.push_back(last);
       const int w = cfg.converge_window;

@@ -20,7 +20,10 @@ Mat3f rot_y(float phi) {
   return R;
 }
 
-// CD(R_y(phi) X + v, S) / sigma and its gradient in (phi, v); S fixed (SoA built once).
+// CD(R_y(phi) X + v, S) / sigma and its gradient in (phi, v); S fixed (SoA built once). Both
+// clouds are kept in space order (S from the start, the moved X from the first evaluation on,
+// since it only moves rigidly): the same neighbours, fewer target blocks scanned
+// (chamfer.h NearestCloud::order_by_space).
 struct RigidTerm {
   const Points* X = nullptr;
   NearestCloud S;
@@ -35,12 +38,13 @@ struct RigidTerm {
     ref = s.colwise().mean().transpose();
     S.resize(s.rows());
     for (Eigen::Index i = 0; i < s.rows(); ++i) S.set(i, s(i, 0) - ref[0], s(i, 1) - ref[1], s(i, 2) - ref[2]);
+    S.order_by_space();
   }
   // value; accumulates dphi, dv
   float eval(float phi, const Vec3f& v, float& dphi, Vec3f& dv) {
     const Mat3f R = rot_y(phi);
     const Eigen::Index n = X->rows();
-    Xs.resize(n);
+    Xs.resize(n);  // keeps the order made at the first evaluation
     for (Eigen::Index i = 0; i < n; ++i) {
       const Vec3f p = R * X->row(i).transpose() + v - ref;
       Xs.set(i, p[0], p[1], p[2]);
@@ -54,7 +58,8 @@ struct RigidTerm {
     double sumf = 0, sumb = 0;
     const float cf = 2.0f / float(n) * inv_sigma, cb = 2.0f / float(Sp->rows()) * inv_sigma;
     auto add = [&](Eigen::Index i, Eigen::Index j, float coef, double& sum) {
-      const Vec3f d(Xs.x[i] - S.x[j], Xs.y[i] - S.y[j], Xs.z[i] - S.z[j]);
+      const size_t a = Xs.slot_of(i), b = S.slot_of(j);
+      const Vec3f d(Xs.x[a] - S.x[b], Xs.y[a] - S.y[b], Xs.z[a] - S.z[b]);
       sum += d.squaredNorm();
       const Vec3f g = coef * d;
       gA += g * X->row(i);
@@ -67,6 +72,7 @@ struct RigidTerm {
     dR << -s, 0, c, 0, 0, 0, -c, 0, -s;
     dphi += (gA.array() * dR.array()).sum();
     dv += gb;
+    if (Xs.index.empty()) Xs.order_by_space();  // once: a no-op below its size, or when not finite
     return float((sumf / double(n) + sumb / double(Sp->rows())) * inv_sigma);
   }
 };

@@ -65,6 +65,31 @@ TEST_CASE("align_pair recovers a rigid motion of the joint about +Y") {
   CHECK(l < 2e-3);
 }
 
+TEST_CASE("rigid_align_loss: clouds kept in space order between evaluations give the same bits") {
+  Rng rng(9);
+  // 1024 points each, so the kept clouds are ordered (NearestCloud::order_by_space's 512)
+  const Points Ms = random_cloud(1024, rng, 0.3, 0.5, 0.1, 0.4).cast<float>();
+  const Points Bs = random_cloud(1100, rng, 0.6, 0.4, 0.3, -0.2).cast<float>();
+  const Points Mt = random_cloud(1024, rng, 0.35, 0.45, 0.1, 0.3).cast<float>();
+  const Points Bt = random_cloud(1030, rng, 0.5, 0.4, 0.3, -0.1).cast<float>();
+  RigidPair<float> pair{&Ms, &Bs, &Mt, &Bt, 1.7f, 0.9f};
+  RigidWork work;
+  std::array<float, kRigidParams> x{};
+  x[3] = 1;
+  for (int step = 0; step < 6; ++step) {  // a path of poses, each evaluated with and without work
+    CAPTURE(step);
+    std::array<float, kRigidParams> g0{}, g1{};
+    const float l0 = rigid_align_loss<float>(x, pair, &g0);
+    const float l1 = rigid_align_loss<float>(x, pair, &g1, &work);
+    CHECK(l1 == l0);
+    CHECK(g1 == g0);
+    x[0] += 0.03f, x[4] += 0.1f, x[8] -= 0.02f, x[10] += 0.4f;
+  }
+  CHECK(work.ordered);
+  CHECK(work.moving[0].index.size() == 1024);  // the moved source cloud was ordered and kept
+  CHECK(work.base[1].index.size() == 1030);
+}
+
 TEST_CASE("clusters_from_distance: ascending, self excluded, ties to the lower index") {
   // 4 joints, row-major D.
   const std::vector<double> D = {0, 5, 1, 1,  //

@@ -86,3 +86,25 @@ TEST_CASE("prealign cache: a fit through a filled cache is the fit without one")
   CHECK(cached.axis == plain.axis);
   CHECK(cached.values == plain.values);
 }
+
+TEST_CASE("prealign: a target turned and shifted is brought back, on plain and on space-ordered clouds") {
+  for (int points : {256, 1024}) {  // 1024: both clouds of each term are kept in space order
+    CAPTURE(points);
+    test::SynthOptions o;
+    o.points = points;
+    const test::Synthetic s = test::make_synthetic(o);
+    const MotionJoint& source = s.joints[0];
+    PreAlign turn;
+    turn.phi = 0.4f, turn.v = Vec3f(0.05f, 0.0f, -0.03f);
+    const MotionJoint target = apply_prealign(source, turn);
+    const PreAlignConfig cfg = MotionConfig::make(MotionType::kRotation, MotionProfile::Paper).prealign;
+    const std::vector<const MotionJoint*> targets{&target};
+    for (int option : {1, 2}) {
+      CAPTURE(option);
+      const PreAlign back = prealign_targets(source, targets, option, cfg)[0];
+      CHECK(back.loss < 1e-4f);  // a wrong slot in the loss or its gradient leaves it far above
+      const MotionJoint moved = apply_prealign(target, back);
+      CHECK((moved.moving - source.moving).rowwise().norm().maxCoeff() < 5e-3f);
+    }
+  }
+}

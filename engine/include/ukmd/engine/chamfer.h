@@ -166,9 +166,11 @@ struct NearestCloud {
   // kept when count is unchanged, dropped otherwise.
   void resize(int64_t count);
   void set(int64_t i, float px, float py, float pz) {
-    const auto k = static_cast<size_t>(index.empty() ? i : slot[static_cast<size_t>(i)]);
+    const size_t k = slot_of(i);
     x[k] = px, y[k] = py, z[k] = pz, n[k] = px * px + py * py + pz * pz;
   }
+  // Where point i (a caller's index) is stored.
+  size_t slot_of(int64_t i) const { return static_cast<size_t>(index.empty() ? i : slot[static_cast<size_t>(i)]); }
   // Puts the points set so far in space order (a median split along the longest side, down to
   // blocks of 16), keeping each point's caller index; a cloud of fewer than min_points stays
   // as it is: below 512 points the skipped blocks save less than the boxes cost

@@ -71,10 +71,22 @@ struct RigidPair {
 
 inline constexpr int kRigidParams = 11;  // u(3) q(4) v(3) phi(1)
 
+// The nearest-neighbour clouds of one pair kept between its loss evaluations (float): after the
+// first evaluation each cloud of 512 points or more is put in space order, which later
+// evaluations keep, since the source's clouds only move rigidly and the targets not at all
+// (chamfer.h NearestCloud::order_by_space: the same neighbours, fewer target blocks scanned).
+struct RigidWork {
+  NearestCloud moving[2], base[2];  // [0] the moved source cloud, [1] the target's
+  bool ordered = false;
+};
+
 // The loss l_st at parameters x; when grad is non-null, also dl/dx (overwritten). float uses
-// the engine chamfer, double the O(nm) reference (gradient checks).
+// the engine chamfer, double the O(nm) reference (gradient checks). work (float, optional)
+// carries the clouds from one evaluation of the pair to the next; the values and indices are
+// the same with or without it.
 template <class T>
-T rigid_align_loss(const std::array<T, kRigidParams>& x, const RigidPair<T>& pair, std::array<T, kRigidParams>* grad);
+T rigid_align_loss(const std::array<T, kRigidParams>& x, const RigidPair<T>& pair, std::array<T, kRigidParams>* grad,
+                   RigidWork* work = nullptr);
 
 // Initial parameters: u = v = 0, q = (1, 0, 0, 0), phi = 0.
 std::array<double, kRigidParams> rigid_identity();
