@@ -1,3 +1,10 @@
+// GCC 12 reports -Wmaybe-uninitialized inside its own AVX-512 intrinsics where Eigen's packets
+// are inlined here (GCC bug 105593, as in motion_loss.cpp); silenced before immintrin.h is
+// first read.
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#endif
 #include "ukmd/pipeline/motion/motion.h"
 
 #include <algorithm>
@@ -393,12 +400,26 @@ void prepare_group_data(std::span<const MotionJoint> joints, std::span<const Mot
 
 // The best `keep` runs (0: all) of each group by their last loss (stable: ties keep the
 // earlier run); the others are marked pruned. Returns the kept runs per group, in run order.
+// What a run is chosen by (MotionConfig::select_pairs): E_g, or the mean of its m smallest
+// pair losses (summed in double, ascending).
+double selection_score(const Run& r, int m) {
+  const int k = static_cast<int>(r.pair_loss.size());
+  if (m <= 0 || m >= k) return r.loss;
+  std::vector<float> l = r.pair_loss;
+  std::partial_sort(l.begin(), l.begin() + m, l.end());
+  double sum = 0;
+  for (int i = 0; i < m; ++i) sum += l[size_t(i)];
+  return sum / m;
+}
+
 std::vector<std::vector<int>> keep_best(std::vector<Run>& runs, const std::vector<std::vector<int>>& group_runs,
-                                        int keep) {
+                                        int keep, int select_pairs) {
   std::vector<std::vector<int>> kept;
   for (const std::vector<int>& gr : group_runs) {
     std::vector<int> order = gr;
-    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return runs[a].loss < runs[b].loss; });
+    std::vector<double> score(runs.size());
+    for (int i : gr) score[size_t(i)] = selection_score(runs[size_t(i)], select_pairs);
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return score[size_t(a)] < score[size_t(b)]; });
     const int n = keep > 0 ? std::min<int>(keep, int(order.size())) : int(order.size());
     for (int j = n; j < int(order.size()); ++j) runs[order[j]].pruned = true;
     order.resize(size_t(n));
@@ -437,12 +458,12 @@ void run_schedule(std::vector<Run>& runs, const std::vector<std::vector<int>>& g
   std::vector<std::vector<int>> alive = group_runs;
   if (cfg.prune_epochs > 0 && cfg.prune_epochs < coarse) {
     launch(all, true, cfg.prune_epochs, false);
-    alive = keep_best(runs, group_runs, cfg.prune_keep);
+    alive = keep_best(runs, group_runs, cfg.prune_keep, cfg.select_pairs);
     launch(flatten(alive), true, coarse - cfg.prune_epochs, false);
   } else {
     launch(all, true, coarse, false);
   }
-  const std::vector<int> kept = flatten(keep_best(runs, alive, cfg.keep_inits));
+  const std::vector<int> kept = flatten(keep_best(runs, alive, cfg.keep_inits, cfg.select_pairs));
   const int rest = cfg.epochs - coarse;
   const int full = cfg.full_epochs > 0 ? std::min(cfg.full_epochs, rest) : rest;
   launch(kept, true, rest - full, cfg.coarse_stop);  // the same coarse losses: the window goes on
@@ -450,17 +471,19 @@ void run_schedule(std::vector<Run>& runs, const std::vector<std::vector<int>>& g
   launch(kept, false, full, true);
 }
 
-// One group's fit: its run with the smallest E_g, first over inits then options (strict <),
-// with every run's E_g and epochs.
+// One group's fit: its run with the smallest E_g (or selection score, MotionConfig::select_pairs),
+// first over inits then options (strict <), with every run's E_g and epochs.
 MotionFit select_fit(const std::vector<Run>& runs, const std::vector<int>& group_runs, const GroupData& d, int g,
                      const MotionJoint& S, const MotionConfig& cfg, MotionStats* stats) {
   int best = -1;
-  std::vector<double> run_loss;
+  double best_score = 0;
+  std::vector<double> run_loss, run_score;
   std::vector<char> run_pruned;
   int64_t epochs = 0;
   for (int ri : group_runs) {
     const Run& r = runs[ri];
     run_loss.push_back(r.loss);
+    run_score.push_back(selection_score(r, cfg.select_pairs));
     run_pruned.push_back(r.pruned ? 1 : 0);
     epochs += r.epochs_full + r.epochs_coarse;
     if (stats) {
@@ -468,12 +491,13 @@ MotionFit select_fit(const std::vector<Run>& runs, const std::vector<int>& group
       stats->coarse_pair_epochs += r.epochs_coarse * int64_t(r.pair_loss.size());
     }
     if (r.pruned) continue;
-    if (best < 0 || r.loss < runs[best].loss) best = ri;
+    if (best < 0 || run_score.back() < best_score) best = ri, best_score = run_score.back();
   }
   const Run& r = runs[best];
   MotionFit f;
   fill_fit(f, r, cfg, S);
-  f.run_loss = std::move(run_loss), f.run_pruned = std::move(run_pruned), f.epochs = epochs;
+  f.run_loss = std::move(run_loss), f.run_score = std::move(run_score), f.run_pruned = std::move(run_pruned);
+  f.epochs = epochs;
   f.prealign = d.pre[g][d.option_index(r.option)];
   f.axis_snapped = snap_axis(f.axis, S);
   return f;

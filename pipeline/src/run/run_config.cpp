@@ -146,6 +146,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("motion.full_epochs", c.motion_full_epochs, Resume::kFixed);
   v("motion.prune_epochs", c.motion_prune_epochs, Resume::kFixed);
   v("motion.coarse_stop", c.motion_coarse_stop, Resume::kFixed);
+  v("motion.select_pairs", c.motion_select_pairs, Resume::kFixed);
   ResolveConfig& r = c.resolve;
   v("resolve.iteration_choice", r.iteration_choice, Resume::kMayChange);
   v("resolve.first_iteration", r.first_iteration, Resume::kMayChange);
@@ -283,6 +284,7 @@ MotionConfig RunConfig::motion(MotionType type) const {
   if (motion_full_epochs >= 0) m.full_epochs = motion_full_epochs;
   if (motion_prune_epochs >= 0) m.prune_epochs = motion_prune_epochs;
   m.coarse_stop = motion_coarse_stop;
+  m.select_pairs = motion_select_pairs;
   if (motion_epochs > 0) {
     m.epochs = m.validation_epochs = motion_epochs;
     m.min_epochs = std::min(m.min_epochs, motion_epochs);
@@ -380,6 +382,7 @@ void RunConfig::validate() const {
        "iteration.targets must be in 1..grouping.cluster_size");
   need(iteration.validation_targets >= 1 && iteration.validation_targets <= grouping.cluster_size,
        "iteration.validation_targets must be in 1..grouping.cluster_size");
+  need(motion_select_pairs >= 0, "motion.select_pairs must be >= 0 (0: every target)");
   need(resolve.first_iteration >= 0, "resolve.first_iteration must be >= 0");
   need(encoder.epochs >= 0 && encoder.batch >= 1 && encoder.chunk >= 2 && encoder.points >= 2,
        "encoder: epochs >= 0, batch >= 1, chunk >= 2, points >= 2");

@@ -293,6 +293,38 @@ TEST_CASE("motion fit: hinge, fast profile reaches the paper profile's answer") 
   CHECK(fstats.pair_epochs < ps.pair_epochs / 4);
 }
 
+TEST_CASE("motion fit: select_pairs chooses runs by the mean of their m smallest pair losses") {
+  const Case c = make_case(true, 256);
+  MotionConfig base = MotionConfig::make(MotionType::kRotation, MotionProfile::Fast);
+  base.epochs = base.coarse_epochs + base.full_epochs;
+  REQUIRE(base.select_pairs == 0);
+  const int k = int(c.groups[0].targets.size());
+  REQUIRE(k >= 3);
+  MotionConfig all = base, two = base;
+  all.select_pairs = k;  // m >= k: every target, E_g itself
+  two.select_pairs = 2;
+  const MotionFit f0 = fit_motion(c.syn.joints, c.groups, base)[0];
+  const MotionFit fk = fit_motion(c.syn.joints, c.groups, all)[0];
+  const MotionFit f2 = fit_motion(c.syn.joints, c.groups, two)[0];
+  CHECK(fk.run_score == f0.run_loss);
+  CHECK(f0.run_score == f0.run_loss);
+  CHECK(fk.init == f0.init);
+  CHECK(fk.pair_loss == f0.pair_loss);
+  // the winner's score is the mean of its own two smallest pair losses, the least of the kept runs
+  std::vector<float> l = f2.pair_loss;
+  std::sort(l.begin(), l.end());
+  const int n_opt = int(f2.run_score.size()) / 2;  // runs in (option, init) order
+  const size_t won = size_t((f2.prealign_option - 1) * n_opt + f2.init);
+  REQUIRE(won < f2.run_score.size());
+  CHECK(f2.run_score[won] == (double(l[0]) + double(l[1])) / 2);
+  for (size_t i = 0; i < f2.run_score.size(); ++i) {
+    CAPTURE(i);
+    CHECK(f2.run_score[i] <= f2.run_loss[i] * (1 + 1e-6));  // a mean of the smallest is no larger
+    if (!f2.run_pruned[i]) CHECK(f2.run_score[won] <= f2.run_score[i]);
+  }
+  CHECK(std::count(f2.run_pruned.begin(), f2.run_pruned.end(), char(0)) == base.keep_inits);
+}
+
 TEST_CASE("motion fit: the wrong motion type fits measurably worse") {
   MotionConfig hc = MotionConfig::make(MotionType::kRotation);
   hc.hinge_pivots = 1, hc.prealign_option2 = false, hc.epochs = 500;

@@ -55,6 +55,7 @@ struct MotionFit {
   // every run's E_g in (option, init) order; runs pruned by the fast profile hold their
   // coarse-phase loss and are flagged in run_pruned
   std::vector<double> run_loss;
+  std::vector<double> run_score;  // what each run was chosen by (MotionConfig::select_pairs)
   std::vector<char> run_pruned;
   int64_t epochs = 0;  // epochs run over all runs of this group
 };

@@ -129,6 +129,15 @@ struct MotionConfig {
   // rise. Synthetic door: the pivot 16.6% of the diagonal off without it.
   int pivot_recentre_every = 50;
 
+  // Which run of a group wins (§4.8): 0, the least E_g, the mean over all k targets (the
+  // reference); m in (0, k): the least mean of the run's m smallest pair losses, both where
+  // the fast profile keeps its best runs after the coarse phase and in the final choice. Why:
+  // a group's targets are the source's nearest joints by a rigid alignment, and one of them
+  // may be another kind of part (a shelf among a drawer's targets, a flap hinged at its
+  // bottom edge among side-hinged doors); the mean lets the run that explains that one
+  // target best win over the run that explains the others.
+  int select_pairs = 0;
+
   // G18: the reference averages over all G groups of a batch, which scales each group's
   // gradients by 1/G; Adam only sees that through eps. We optimise each group on its own
   // (mean over its k pairs) and reproduce the batch exactly by eps_scale = G (Adam with

@@ -68,6 +68,7 @@ struct RunConfig {
   int motion_full_epochs = -1;             // MotionConfig::full_epochs (-1: the profile's)
   int motion_prune_epochs = -1;            // MotionConfig::prune_epochs (-1: the profile's; 0: off)
   bool motion_coarse_stop = true;          // MotionConfig::coarse_stop; only where runs stop (fast)
+  int motion_select_pairs = 0;             // MotionConfig::select_pairs (0: E_g, the reference)
   ResolveConfig resolve;
   SplitConfig split;
 
