@@ -398,8 +398,6 @@ void prepare_group_data(std::span<const MotionJoint> joints, std::span<const Mot
   }
 }
 
-// The best `keep` runs (0: all) of each group by their last loss (stable: ties keep the
-// earlier run); the others are marked pruned. Returns the kept runs per group, in run order.
 // What a run is chosen by (MotionConfig::select_pairs): E_g, or the mean of its m smallest
 // pair losses (summed in double, ascending).
 double selection_score(const Run& r, int m) {
@@ -412,14 +410,18 @@ double selection_score(const Run& r, int m) {
   return sum / m;
 }
 
+// The best `keep` runs (0: all) of each group by their last selection score (stable: ties
+// keep the earlier run); the others are marked pruned. Returns the kept runs per group, in run
+// order.
 std::vector<std::vector<int>> keep_best(std::vector<Run>& runs, const std::vector<std::vector<int>>& group_runs,
                                         int keep, int select_pairs) {
   std::vector<std::vector<int>> kept;
   for (const std::vector<int>& gr : group_runs) {
-    std::vector<int> order = gr;
-    std::vector<double> score(runs.size());
-    for (int i : gr) score[size_t(i)] = selection_score(runs[size_t(i)], select_pairs);
-    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return score[size_t(a)] < score[size_t(b)]; });
+    std::vector<std::pair<double, int>> ranked;  // (score, run), ties in the group's order
+    for (int i : gr) ranked.emplace_back(selection_score(runs[size_t(i)], select_pairs), i);
+    std::stable_sort(ranked.begin(), ranked.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    std::vector<int> order;
+    for (const auto& r : ranked) order.push_back(r.second);
     const int n = keep > 0 ? std::min<int>(keep, int(order.size())) : int(order.size());
     for (int j = n; j < int(order.size()); ++j) runs[order[j]].pruned = true;
     order.resize(size_t(n));
