@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <optional>
 
 #include "ukmd/engine/chamfer.h"
 #include "ukmd/engine/adam_kernel.h"
@@ -20,25 +21,33 @@ Mat3f rot_y(float phi) {
   return R;
 }
 
-// CD(R_y(phi) X + v, S) / sigma and its gradient in (phi, v); S fixed (SoA built once). Both
-// clouds are kept in space order (S from the start, the moved X from the first evaluation on,
-// since it only moves rigidly): the same neighbours, fewer target blocks scanned
-// (chamfer.h NearestCloud::order_by_space).
+// A source cloud as the terms read it: centred on its mean and in space order; built once per
+// source cloud and read by every target's and restart's term.
+struct SourceCloud {
+  const Points* points = nullptr;
+  Vec3f ref = Vec3f::Zero();
+  NearestCloud soa;
+  explicit SourceCloud(const Points& s) : points(&s), ref(s.colwise().mean().transpose()) {
+    soa.resize(s.rows());
+    for (Eigen::Index i = 0; i < s.rows(); ++i) soa.set(i, s(i, 0) - ref[0], s(i, 1) - ref[1], s(i, 2) - ref[2]);
+    soa.order_by_space();
+  }
+};
+
+// CD(R_y(phi) X + v, S) / sigma and its gradient in (phi, v); S fixed. The moved X is kept in
+// space order from the first evaluation on, since it only moves rigidly: the same neighbours,
+// fewer target blocks scanned (chamfer.h NearestCloud::order_by_space).
 struct RigidTerm {
   const Points* X = nullptr;
-  NearestCloud S;
+  const NearestCloud* S = nullptr;
   Vec3f ref = Vec3f::Zero();
   const Points* Sp = nullptr;
   float inv_sigma = 0;
   NearestCloud Xs;
   std::vector<int32_t> nf, nb;
 
-  void init(const Points& x, const Points& s, float sigma) {
-    X = &x, Sp = &s, inv_sigma = 1.0f / sigma;
-    ref = s.colwise().mean().transpose();
-    S.resize(s.rows());
-    for (Eigen::Index i = 0; i < s.rows(); ++i) S.set(i, s(i, 0) - ref[0], s(i, 1) - ref[1], s(i, 2) - ref[2]);
-    S.order_by_space();
+  void init(const Points& x, const SourceCloud& s, float sigma) {
+    X = &x, S = &s.soa, ref = s.ref, Sp = s.points, inv_sigma = 1.0f / sigma;
   }
   // value; accumulates dphi, dv
   float eval(float phi, const Vec3f& v, float& dphi, Vec3f& dv) {
@@ -50,16 +59,16 @@ struct RigidTerm {
       Xs.set(i, p[0], p[1], p[2]);
     }
     nf.resize(n), nb.resize(Sp->rows());
-    nearest(Xs, S, nf.data());
-    nearest(S, Xs, nb.data());
+    nearest(Xs, *S, nf.data());
+    nearest(*S, Xs, nb.data());
     // d/dx' |x' - s|^2 = 2 (x' - s); x' = R x + v
     Mat3f gA = Mat3f::Zero();
     Vec3f gb = Vec3f::Zero();
     double sumf = 0, sumb = 0;
     const float cf = 2.0f / float(n) * inv_sigma, cb = 2.0f / float(Sp->rows()) * inv_sigma;
     auto add = [&](Eigen::Index i, Eigen::Index j, float coef, double& sum) {
-      const size_t a = Xs.slot_of(i), b = S.slot_of(j);
-      const Vec3f d(Xs.x[a] - S.x[b], Xs.y[a] - S.y[b], Xs.z[a] - S.z[b]);
+      const size_t a = Xs.slot_of(i), b = S->slot_of(j);
+      const Vec3f d(Xs.x[a] - S->x[b], Xs.y[a] - S->y[b], Xs.z[a] - S->z[b]);
       sum += d.squaredNorm();
       const Vec3f g = coef * d;
       gA += g * X->row(i);
@@ -118,16 +127,20 @@ MotionJoint apply_prealign(const MotionJoint& t, const PreAlign& p) {
 std::vector<PreAlign> prealign_targets(const MotionJoint& source, std::span<const MotionJoint* const> targets,
                                        int option, const PreAlignConfig& cfg) {
   UKMD_CHECK(option == 1 || option == 2, "[pipeline] prealign: option must be 1 or 2");
+  UKMD_CHECK(source.moving.rows() > 0, "[pipeline] prealign: the source has an empty moving cloud");
   const int nt = static_cast<int>(targets.size());
   const int nr = cfg.restarts;
   const bool base1 = option == 1 && source.base.rows() > 0;
   // restarts: one slot each
   std::vector<PreAlign> rs(static_cast<size_t>(nt * nr));
+  const SourceCloud moving(source.moving);
+  std::optional<SourceCloud> base;  // an empty cloud has no mean
+  if (source.base.rows() > 0) base.emplace(source.base);
   parallel_for_dynamic(0, int64_t(nt) * nr, [&](int64_t e) {
     const MotionJoint& t = *targets[e / nr];
     RigidTerm term;
-    if (base1) term.init(t.base, source.base, t.base_box.z.squaredNorm());
-    else term.init(t.moving, source.moving, t.moving_box.z.squaredNorm());
+    if (base1) term.init(t.base, *base, t.base_box.z.squaredNorm());
+    else term.init(t.moving, moving, t.moving_box.z.squaredNorm());
     const float phi0 = float(e % nr) * float(std::numbers::pi) / 2.0f;
     rs[e] = run_adam({&term}, phi0, float(cfg.lr), cfg);
   });
@@ -143,10 +156,10 @@ std::vector<PreAlign> prealign_targets(const MotionJoint& source, std::span<cons
     parallel_for_dynamic(0, nt, [&](int64_t i) {
       const MotionJoint moved = apply_prealign(*targets[i], out[i]);
       RigidTerm tm, tb;
-      tm.init(moved.moving, source.moving, moved.moving_box.z.squaredNorm());
+      tm.init(moved.moving, moving, moved.moving_box.z.squaredNorm());
       std::vector<RigidTerm*> terms{&tm};
-      if (source.base.rows() > 0 && moved.base.rows() > 0) {
-        tb.init(moved.base, source.base, moved.base_box.z.squaredNorm());
+      if (base && moved.base.rows() > 0) {
+        tb.init(moved.base, *base, moved.base_box.z.squaredNorm());
         terms.push_back(&tb);
       }
       const PreAlign r2 = run_adam(terms, 0.0f, float(cfg.refine_lr), cfg);
