@@ -28,10 +28,10 @@ std::vector<Vec3f> key_points(const Box& box) {
   return out;
 }
 
-std::vector<Vec3f> slider_held_axes(const MotionJoint& joint, bool with_ybox) {
+std::vector<Vec3f> slider_held_axes(const MotionJoint& joint, bool with_ybox, double distinct_degrees) {
   if (!with_ybox) return axes_by_extent(joint.moving_box);
   std::vector<Vec3f> out = axes_by_extent(joint.moving_ybox);
-  const float same = std::cos(1.0f * float(M_PI) / 180.0f);
+  const float same = float(std::cos(distinct_degrees * M_PI / 180.0));
   for (const Vec3f& a : axes_by_extent(joint.moving_box))
     if (std::none_of(out.begin(), out.end(), [&](const Vec3f& b) { return std::abs(a.dot(b)) > same; }))
       out.push_back(a);
@@ -52,7 +52,7 @@ std::vector<MotionInit> motion_inits(const MotionJoint& joint, const MotionConfi
     for (int i = 0; i < std::min<int>(cfg.hinge_axes, 3); ++i)
       for (int j = 0; j < std::min<int>(cfg.hinge_pivots, 7); ++j) out.push_back({axes[i], keys[j]});
   } else if (cfg.slider_box_axes) {
-    const auto box_axes = slider_held_axes(joint, cfg.slider_ybox_axes);
+    const auto box_axes = slider_held_axes(joint, cfg.slider_ybox_axes, cfg.slider_distinct_degrees);
     const auto& b = joint.axis_blocked;
     const bool gate = cfg.slider_clearance && b.size() == box_axes.size();
     const float bound =

@@ -146,17 +146,22 @@ bool prefer_unblocked(JointDecision& d, double blocked_rotation, double blocked_
   return true;
 }
 
-Vec3f frame_axis(const Vec3f& axis, double up_rotation, double max_degrees) {
+Vec3f nearest_axis_within(const Vec3f& axis, std::span<const Vec3d> axes, double max_degrees) {
   if (!(max_degrees > 0)) return axis;
-  const Mat3d R = rotation_about(Vec3d::UnitY(), up_rotation);
   const Vec3d a = axis.cast<double>().normalized();
   const double cos_max = std::cos(max_degrees * std::numbers::pi / 180.0);
-  const std::array<Vec3d, 3> frame = {Vec3d::UnitY(), R * Vec3d::UnitX(), R * Vec3d::UnitZ()};
-  for (const Vec3d& f : frame) {
+  for (const Vec3d& f : axes) {
     const double d = a.dot(f);
     if (std::abs(d) >= cos_max) return (d < 0 ? -f : f).cast<float>();
   }
   return axis;
+}
+
+Vec3f frame_axis(const Vec3f& axis, double up_rotation, double max_degrees) {
+  if (!(max_degrees > 0)) return axis;
+  const Mat3d R = rotation_about(Vec3d::UnitY(), up_rotation);
+  const std::array<Vec3d, 3> frame = {Vec3d::UnitY(), R * Vec3d::UnitX(), R * Vec3d::UnitZ()};
+  return nearest_axis_within(axis, frame, max_degrees);
 }
 
 std::vector<bool> supporting_roots(const std::vector<bool>& root, std::span<const double> footprint, double share) {

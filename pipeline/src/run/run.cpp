@@ -673,6 +673,13 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
     axis = framed;
     return moved;
   };
+  if (cfg.resolve.slider_upright_degrees > 0) {
+    const Box yb = y_aligned_box(J.mov_pc);
+    const std::array<Vec3d, 3> up_box = {yb.R.col(0).cast<double>().normalized(),
+                                         yb.R.col(1).cast<double>().normalized(),
+                                         yb.R.col(2).cast<double>().normalized()};
+    c.tsel.axis = nearest_axis_within(c.tsel.axis, up_box, cfg.resolve.slider_upright_degrees);
+  }
   c.frame_axis = {to_frame(c.rsel.axis), to_frame(c.tsel.axis)};
   // After the frame axis, so the cut follows the axis reported; the type and the trust judged
   // the ranges as fitted.
@@ -828,7 +835,8 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
   std::vector<MotionJoint> mj;
   mj.reserve(data.joints.size());
   for (const Joint& j : data.joints) mj.push_back(motion_joint_from(j));
-  if (cfg.motion_slider_clearance) measure_clearance(data, mj, cfg.motion_slider_ybox_axes);
+  if (cfg.motion_slider_clearance)
+    measure_clearance(data, mj, cfg.motion_slider_ybox_axes, cfg.motion_slider_distinct_degrees);
   MotionState ms;
   for (int it = 0; it < cfg.iteration.iterations; ++it)
     for (int ti = 0; ti < 2; ++ti) {

@@ -140,6 +140,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("motion.slider_box_axes", c.motion_slider_box_axes, Resume::kFixed);
   v("motion.slider_clearance", c.motion_slider_clearance, Resume::kFixed);
   v("motion.slider_ybox_axes", c.motion_slider_ybox_axes, Resume::kFixed);
+  v("motion.slider_distinct_degrees", c.motion_slider_distinct_degrees, Resume::kFixed);
   v("motion.hinge_box_axes", c.motion_hinge_box_axes, Resume::kFixed);
   v("motion.validation_pair_stop", c.motion_validation_pair_stop, Resume::kFixed);
   v("motion.validation_full_epochs", c.motion_validation_full_epochs, Resume::kFixed);
@@ -174,6 +175,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.contact_pivot_spread", r.contact_pivot_spread, Resume::kMayChange);
   v("resolve.contact_axis_elongation", r.contact_axis_elongation, Resume::kMayChange);
   v("resolve.frame_axis_degrees", r.frame_axis_degrees, Resume::kMayChange);
+  v("resolve.slider_upright_degrees", r.slider_upright_degrees, Resume::kMayChange);
   v("resolve.type_local_weight", r.type_local_weight, Resume::kMayChange);
   v("resolve.trust_fit_scale", r.trust_fit_scale, Resume::kMayChange);
   v("resolve.type_blocked_margin", r.type_blocked_margin, Resume::kMayChange);
@@ -278,6 +280,7 @@ MotionConfig RunConfig::motion(MotionType type) const {
   m.slider_box_axes = motion_slider_box_axes;
   m.slider_clearance = motion_slider_clearance;
   m.slider_ybox_axes = motion_slider_ybox_axes;
+  m.slider_distinct_degrees = motion_slider_distinct_degrees;
   m.hinge_box_axes = motion_hinge_box_axes;
   m.validation_pair_stop = motion_validation_pair_stop;
   if (motion_validation_full_epochs >= 0) m.validation_full_epochs = motion_validation_full_epochs;
@@ -399,6 +402,8 @@ void RunConfig::validate() const {
   need(resolve.contact_axis_elongation >= 0, "resolve.contact_axis_elongation must be >= 0");
   need(resolve.frame_axis_degrees >= 0 && resolve.frame_axis_degrees < 45,
        "resolve.frame_axis_degrees must be in [0, 45)");
+  need(resolve.slider_upright_degrees >= 0 && resolve.slider_upright_degrees < 45,
+       "resolve.slider_upright_degrees must be in [0, 45)");
   need(resolve.type_local_weight < 1, "resolve.type_local_weight must be < 1 (negative: as fitted)");
   need(resolve.range.extension >= 0 && resolve.range.extension <= 4, "resolve.range_extension must be in [0, 4]");
   need(resolve.box_turn_tolerance >= 0 && resolve.box_turn_tolerance < 0.75,
@@ -408,6 +413,8 @@ void RunConfig::validate() const {
        "resolve.type_choice strict_count needs resolve.type_valid_error > 0");
   need(!motion_slider_clearance || motion_slider_box_axes, "motion.slider_clearance needs motion.slider_box_axes");
   need(!motion_slider_ybox_axes || motion_slider_box_axes, "motion.slider_ybox_axes needs motion.slider_box_axes");
+  need(motion_slider_distinct_degrees >= 0 && motion_slider_distinct_degrees <= 90,
+       "motion.slider_distinct_degrees must be in [0, 90]");
 }
 
 nlohmann::json run_config_to_json(const RunConfig& c_in) {
@@ -445,6 +452,7 @@ void apply_keys_absent_from(const nlohmann::json& j, RunConfig& c) {
   if (absent("resolve.contact_axis_elongation")) c.resolve.contact_axis_elongation = 0;
   if (absent("resolve.force_static_needs_root")) c.resolve.force_static_needs_root = false;
   if (absent("resolve.frame_axis_degrees")) c.resolve.frame_axis_degrees = 0;
+  if (absent("resolve.slider_upright_degrees")) c.resolve.slider_upright_degrees = 0;
   if (absent("resolve.type_local_weight")) c.resolve.type_local_weight = -1;
   if (absent("resolve.range_clearance")) c.resolve.range_clearance = 0;
   if (absent("resolve.two_part_root_static")) c.resolve.two_part_root_static = false;

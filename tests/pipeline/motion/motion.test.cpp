@@ -177,7 +177,7 @@ TEST_CASE("motion fit: slider held at the moving part's box axes") {
 
 // slider_ybox_axes: the Y-aligned box's axes first, then the OBB's more than 1 degree from them;
 // a source whose OBB is pitched 6 degrees off the runner slides along the Y-aligned box's exact
-// runner axis instead.
+// runner axis instead (the held pitched axes lose the fit).
 TEST_CASE("motion fit: slider held at the Y-aligned box axes as well, a pitched box loses") {
   Case s = make_case(false, 512);
   MotionJoint& j = s.syn.joints[0];
@@ -204,6 +204,27 @@ TEST_CASE("motion fit: slider held at the Y-aligned box axes as well, a pitched 
   CHECK(test::axis_error_deg(f.axis, s.syn.axis) < 0.5f);
   CHECK(f.group_loss < pitched.group_loss);
   CHECK(value_error(f, s.syn) < 0.01f);
+}
+
+// slider_distinct_degrees: a minimum-volume box axis joins the held directions only when it is
+// pitched more than the tolerance from every Y-aligned box axis.
+TEST_CASE("motion inits: pitched box axes are held only beyond slider_distinct_degrees") {
+  const Case s = make_case(false, 128);
+  MotionJoint j = s.syn.joints[0];
+  MotionConfig cfg = MotionConfig::make(MotionType::kTranslation, MotionProfile::Fast);
+  cfg.slider_box_axes = cfg.slider_ybox_axes = true;
+  for (const double pitch : {6.0, 24.0}) {
+    j.moving_box.R = Eigen::AngleAxisf(float(pitch * M_PI / 180), Vec3f::UnitX()).toRotationMatrix() * j.moving_ybox.R;
+    for (const double tol : {1.0, 5.0, 10.0, 30.0}) {
+      CAPTURE(pitch);
+      CAPTURE(tol);
+      const size_t want = pitch > tol ? 5 : 3;  // the box's X axis is the upright box's
+      CHECK(slider_held_axes(j, true, tol).size() == want);
+      cfg.slider_distinct_degrees = tol;
+      CHECK(motion_inits(j, cfg).size() == want);
+    }
+  }
+  CHECK(slider_held_axes(j, true, 90.0).size() == 3);
 }
 
 // slider_clearance: with the blocked shares measured, only the axes within clearance_ratio

@@ -1,6 +1,7 @@
 // §6.2 - §6.5 on hand-made inputs: iteration choice, type ties, static decision and overrides.
 #include <doctest/doctest.h>
 
+#include <array>
 #include <cmath>
 #include <numbers>
 
@@ -261,6 +262,26 @@ TEST_CASE("frame_axis: an axis within the tolerance of a frame axis takes it, it
   const Vec3f near_fx = tilted(fx, Vec3d::UnitY(), 0.3);
   CHECK((frame_axis(near_fx, up, 0.5).cast<double>() - fx).norm() < 1e-6);
   CHECK((frame_axis(near_x, up, 0.5) - near_x).norm() == 0.0f);
+}
+
+// resolve.slider_upright_degrees: a direction pitched off an axis of the part's Y-aligned box
+// (a box turned about up) takes that axis within the tolerance, its sense kept.
+TEST_CASE("nearest_axis_within: a pitched direction takes the upright box axis within the tolerance") {
+  const double deg = std::numbers::pi / 180.0;
+  const Mat3d R = rotation_about(Vec3d::UnitY(), 0.5);
+  const std::array<Vec3d, 3> box = {R * Vec3d::UnitX(), Vec3d::UnitY(), R * Vec3d::UnitZ()};
+  const auto pitched = [&](const Vec3d& a, double degrees) {
+    return Vec3f((a * std::cos(degrees * deg) + Vec3d::UnitY() * std::sin(degrees * deg)).cast<float>());
+  };
+  const Vec3f six = pitched(-box[2], 6.0);  // a drawer's handle pitched its box by 6 degrees
+  CHECK((nearest_axis_within(six, box, 10.0).cast<double>() + box[2]).norm() < 1e-6);
+  CHECK(nearest_axis_within(six, box, 5.0) == six);  // beyond the tolerance
+  CHECK(nearest_axis_within(six, box, 0.0) == six);  // 0: off
+  const Vec3f steep = pitched(box[0], 24.0);         // a part that slides at a pitch of its own
+  CHECK(nearest_axis_within(steep, box, 10.0) == steep);
+  CHECK((nearest_axis_within(pitched(box[0], 85.0), box, 10.0).cast<double>() - box[1]).norm() < 1e-6);
+  // frame_axis is the same over the frame axes.
+  CHECK(frame_axis(six, 0.5, 10.0) == nearest_axis_within(six, box, 10.0));
 }
 
 TEST_CASE("supporting_roots: the roots whose footprint spans the base, every root at share 0") {

@@ -76,6 +76,18 @@ TEST_CASE("run_config: JSON round trip, unknown keys refused") {
   b.motion_slider_clearance = true;
   b.motion_slider_box_axes = false;
   CHECK_THROWS_WITH_AS(b.validate(), doctest::Contains("slider_box_axes"), std::invalid_argument);
+  b = RunConfig::make("fast");
+  for (const double bad : {-1.0, 91.0, std::nan("")}) {
+    b.motion_slider_distinct_degrees = bad;
+    CHECK_THROWS_WITH_AS(b.validate(), doctest::Contains("slider_distinct_degrees"), std::invalid_argument);
+  }
+  apply_run_config_json(nlohmann::json{{"motion", {{"slider_distinct_degrees", 10}}}}, b);
+  CHECK(b.motion(MotionType::kTranslation).slider_distinct_degrees == 10);
+  CHECK_NOTHROW(b.validate());
+  for (const double bad : {-1.0, 45.0, std::nan("")}) {
+    b.resolve.slider_upright_degrees = bad;
+    CHECK_THROWS_WITH_AS(b.validate(), doctest::Contains("slider_upright_degrees"), std::invalid_argument);
+  }
 }
 
 TEST_CASE("run_config: the visitor declares which keys a resumed run may change") {

@@ -67,9 +67,10 @@ std::vector<float> slider_axis_blocking(const TriangleBvh& obstacles, const Join
                                         const std::vector<Vec3f>& axes, const ClearanceConfig& cfg = {});
 
 // MotionJoint::axis_blocked of every joint, for its held slider directions
-// (motion_init.h slider_held_axes with `with_ybox`, MotionConfig::slider_ybox_axes):
-// `motion[i]` is data.joints[i]'s (parallel over joints, each against its own shape's obstacles).
+// (motion_init.h slider_held_axes with `with_ybox` and `distinct_degrees`,
+// MotionConfig::slider_ybox_axes and slider_distinct_degrees): `motion[i]` is data.joints[i]'s
+// (parallel over joints, each against its own shape's obstacles).
 void measure_clearance(const Dataset& data, std::vector<MotionJoint>& motion, bool with_ybox,
-                       const ClearanceConfig& cfg = {});
+                       double distinct_degrees = 1.0, const ClearanceConfig& cfg = {});
 
 }  // namespace ukmd::pipeline

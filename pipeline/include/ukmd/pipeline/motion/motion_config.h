@@ -115,6 +115,14 @@ struct MotionConfig {
   // and the local translation absorbs most of the tilt, so the two directions reconstruct
   // about equally and the first held wins; a part that slides at a pitch keeps its own box's.
   bool slider_ybox_axes = false;
+  // With slider_ybox_axes: a minimum-volume box axis is held as well only when it lies more
+  // than this many degrees from every Y-aligned box axis. The pitch a handle, an open top or
+  // a taper gives the minimum-volume box reaches 9.2 degrees on the shared data's sliders that
+  // run along an upright-box axis, and such a pitched axis won the fit on a blade and three
+  // drawers (2.3-6 degrees off); 10 holds those out, but the blade's slider fit then explains
+  // fewer targets and it is typed hinge (bench/RESULTS.md), so the default stays 1 and
+  // ResolveConfig::slider_upright_degrees reports the upright axis instead.
+  double slider_distinct_degrees = 1.0;
   // Hinge axes held at their initial values (the moving part's Y-aligned box axes, every
   // pivot and pre-align option as usual): only the pivot and the per-target values are
   // optimised, and the best E_g over the held axes wins. Free (false, the reference), the

@@ -29,9 +29,10 @@ std::vector<Vec3f> key_points(const Box& box);
 
 // The directions a slider is held at (MotionConfig::slider_box_axes): the moving OBB's 3 axes by
 // descending extent; with `with_ybox` (slider_ybox_axes), the moving Y-aligned box's 3 axes by
-// descending extent, then the OBB's that are more than 1 degree from all of those (3-6). The
-// first of equal losses wins a fit (§4.8), so near ties go to the upright box.
-std::vector<Vec3f> slider_held_axes(const MotionJoint& joint, bool with_ybox);
+// descending extent, then the OBB's that are more than `distinct_degrees`
+// (MotionConfig::slider_distinct_degrees) from all of those (3-6). The first of equal losses
+// wins a fit (§4.8), so exact ties go to the upright box.
+std::vector<Vec3f> slider_held_axes(const MotionJoint& joint, bool with_ybox, double distinct_degrees = 1.0);
 
 // §4.8, in the reference's loop order (axis-major): hinge: axis i, pivot j for i < hinge_axes,
 // j < hinge_pivots; slider: axis i < slider_axes with the OBB centre, or with slider_box_axes

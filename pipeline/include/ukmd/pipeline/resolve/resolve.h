@@ -152,6 +152,16 @@ struct ResolveConfig {
   // and the tilts of real joints seen there are mostly larger (Bucket handles 0.3-6.3 degrees,
   // a Laptop 1.0). 0: off (the paper and [C]).
   double frame_axis_degrees = 0.5;
+  // > 0: a slider's reported direction within this many degrees of an axis of its moving
+  // part's Y-aligned box takes that axis, its sense kept (before the frame axis above). Why:
+  // with motion.slider_ybox_axes the fit also holds the minimum-volume box's axes, which a
+  // handle, an open top or a taper pitches by up to 9.2 degrees off the upright box's (on the
+  // shared data's sliders that run along an upright-box axis); the pitched axis can win the
+  // fit by absorbing how the targets' parts sit (a blade and three drawers, 2.3-6 degrees
+  // off), and holding it out of the fit changes the fit's evidence instead (a blade then
+  // typed hinge, motion.slider_distinct_degrees). A part that slides at a pitch of its own (a
+  // faucet's 24 degrees) lies beyond the tolerance. 0: off (the paper and [C]).
+  double slider_upright_degrees = 10;
   // The error scale of trust's fit factor, exp(-q / scale) (resolve.h joint_trust). 40: on
   // the shared categories 43 % of the moving answers are then above the trust line, 94 % of
   // them right, against 64 % of the rest (20: 23 % above, 98 % right).
@@ -299,6 +309,12 @@ std::vector<bool> supporting_roots(const std::vector<bool>& root, std::span<cons
 // R_y(up_rotation) Z, with the sign of their dot product, when it lies within `max_degrees` of
 // it (ResolveConfig::frame_axis_degrees); otherwise `axis` unchanged.
 Vec3f frame_axis(const Vec3f& axis, double up_rotation, double max_degrees);
+
+// `axis` (unit) replaced by the one of `axes` (unit, pairwise orthogonal) that lies within
+// `max_degrees` (< 45) of it, with the sign of their dot product; otherwise (or when
+// max_degrees <= 0) `axis` unchanged. frame_axis is this over the shape's frame axes,
+// ResolveConfig::slider_upright_degrees over the moving part's Y-aligned box axes.
+Vec3f nearest_axis_within(const Vec3f& axis, std::span<const Vec3d> axes, double max_degrees);
 
 // §6.5 over the parts of one shape (index = part id).
 std::vector<PartStaticDecision> decide_static(std::span<const PartStaticInput> parts, const ResolveConfig& cfg);

@@ -58,10 +58,11 @@ struct RunConfig {
   int motion_epochs = 0;                                // > 0 overrides both types' epochs and validation epochs
   // Box-held axes and the slider clearance gate (MotionConfig; bench/RESULTS.md "Box-held axes"
   // has the measurements). true is not parity: the released code optimises both axes freely.
-  bool motion_slider_box_axes = true;   // MotionConfig::slider_box_axes
-  bool motion_slider_clearance = true;  // MotionConfig::slider_clearance (needs slider_box_axes)
-  bool motion_slider_ybox_axes = true;  // MotionConfig::slider_ybox_axes (needs slider_box_axes)
-  bool motion_hinge_box_axes = true;    // MotionConfig::hinge_box_axes
+  bool motion_slider_box_axes = true;         // MotionConfig::slider_box_axes
+  bool motion_slider_clearance = true;        // MotionConfig::slider_clearance (needs slider_box_axes)
+  bool motion_slider_ybox_axes = true;        // MotionConfig::slider_ybox_axes (needs slider_box_axes)
+  double motion_slider_distinct_degrees = 1;  // MotionConfig::slider_distinct_degrees
+  bool motion_hinge_box_axes = true;          // MotionConfig::hinge_box_axes
   // MotionConfig::validation_pair_stop; only where validation stops on convergence (fast).
   bool motion_validation_pair_stop = true;
   int motion_validation_full_epochs = -1;  // MotionConfig::validation_full_epochs (-1: the profile's)
