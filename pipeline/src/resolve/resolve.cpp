@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "ukmd/engine/box.h"
 #include "ukmd/pipeline/load/pose.h"
 #include "ukmd/pipeline/output/evaluate.h"
 
@@ -155,6 +156,14 @@ Vec3f nearest_axis_within(const Vec3f& axis, std::span<const Vec3d> axes, double
     if (std::abs(d) >= cos_max) return (d < 0 ? -f : f).cast<float>();
   }
   return axis;
+}
+
+Vec3f upright_box_axis(const Vec3f& axis, const Points& moving, double max_degrees) {
+  if (!(max_degrees > 0)) return axis;
+  const Box box = y_aligned_box(moving);
+  std::array<Vec3d, 3> axes;
+  for (int k = 0; k < 3; ++k) axes[size_t(k)] = box.R.col(k).cast<double>().normalized();
+  return nearest_axis_within(axis, axes, max_degrees);
 }
 
 Vec3f frame_axis(const Vec3f& axis, double up_rotation, double max_degrees) {

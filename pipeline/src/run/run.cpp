@@ -673,13 +673,8 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
     axis = framed;
     return moved;
   };
-  if (cfg.resolve.slider_upright_degrees > 0) {
-    const Box yb = y_aligned_box(J.mov_pc);
-    const std::array<Vec3d, 3> up_box = {yb.R.col(0).cast<double>().normalized(),
-                                         yb.R.col(1).cast<double>().normalized(),
-                                         yb.R.col(2).cast<double>().normalized()};
-    c.tsel.axis = nearest_axis_within(c.tsel.axis, up_box, cfg.resolve.slider_upright_degrees);
-  }
+  // The upright box axis a pitched minimum-volume box axis stands for, then the frame axis.
+  c.tsel.axis = upright_box_axis(c.tsel.axis, J.mov_pc, cfg.resolve.slider_upright_degrees);
   c.frame_axis = {to_frame(c.rsel.axis), to_frame(c.tsel.axis)};
   // After the frame axis, so the cut follows the axis reported; the type and the trust judged
   // the ranges as fitted.

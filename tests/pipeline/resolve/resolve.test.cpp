@@ -282,6 +282,13 @@ TEST_CASE("nearest_axis_within: a pitched direction takes the upright box axis w
   CHECK((nearest_axis_within(pitched(box[0], 85.0), box, 10.0).cast<double>() - box[1]).norm() < 1e-6);
   // frame_axis is the same over the frame axes.
   CHECK(frame_axis(six, 0.5, 10.0) == nearest_axis_within(six, box, 10.0));
+  // upright_box_axis: over the Y-aligned box of a cloud, a slab turned by 0.5 about up.
+  Points slab(8, 3);
+  for (int i = 0; i < 8; ++i)
+    slab.row(i) = (R * Vec3d(i & 1 ? 2.0 : -2.0, i & 2 ? 0.5 : -0.5, i & 4 ? 1.0 : -1.0)).cast<float>().transpose();
+  CHECK((upright_box_axis(six, slab, 10.0).cast<double>() + box[2]).norm() < 1e-5);
+  CHECK(upright_box_axis(six, slab, 5.0) == six);
+  CHECK(upright_box_axis(steep, slab, 10.0) == steep);
 }
 
 TEST_CASE("supporting_roots: the roots whose footprint spans the base, every root at share 0") {

@@ -316,6 +316,10 @@ Vec3f frame_axis(const Vec3f& axis, double up_rotation, double max_degrees);
 // ResolveConfig::slider_upright_degrees over the moving part's Y-aligned box axes.
 Vec3f nearest_axis_within(const Vec3f& axis, std::span<const Vec3d> axes, double max_degrees);
 
+// ResolveConfig::slider_upright_degrees: nearest_axis_within over the axes of the Y-aligned box
+// of `moving` (#M x 3, #M >= 1, the part's moving cloud, as the fits' held axes come from).
+Vec3f upright_box_axis(const Vec3f& axis, const Points& moving, double max_degrees);
+
 // §6.5 over the parts of one shape (index = part id).
 std::vector<PartStaticDecision> decide_static(std::span<const PartStaticInput> parts, const ResolveConfig& cfg);
 
