@@ -175,6 +175,17 @@ void print_fit(const Joint& j, const MotionFit& f, MotionType type, Tally& tally
   tally.axis.push_back(ae);
 }
 
+// The motion configuration of `type` the demo's flags ask for; the slider's also decides which
+// directions the clearance gate measures.
+MotionConfig demo_motion_config(const DemoArgs& a, MotionType type) {
+  MotionConfig cfg = MotionConfig::make(type, profile_from_name(a.profile));
+  cfg.slider_box_axes = a.slider_box_axes;
+  cfg.slider_clearance = a.slider_clearance;
+  cfg.slider_ybox_axes = a.slider_ybox_axes;
+  cfg.hinge_box_axes = a.hinge_box_axes;
+  return cfg;
+}
+
 // Fits every joint of one GT type and prints each; nothing when fewer than 2 joints have it.
 void fit_type(const Dataset& data, const std::vector<MotionJoint>& joints, MotionType type, const DemoArgs& a,
               Tally& tally) {
@@ -184,12 +195,7 @@ void fit_type(const Dataset& data, const std::vector<MotionJoint>& joints, Motio
   if (of_type.size() < 2) return;
   const std::vector<MotionGroup> groups = demo_groups(data, of_type, a);
   const auto tf = std::chrono::steady_clock::now();
-  MotionConfig cfg = MotionConfig::make(type, profile_from_name(a.profile));
-  cfg.slider_box_axes = a.slider_box_axes;
-  cfg.slider_clearance = a.slider_clearance;
-  cfg.slider_ybox_axes = a.slider_ybox_axes;
-  cfg.hinge_box_axes = a.hinge_box_axes;
-  const std::vector<MotionFit> fits = fit_motion(joints, groups, cfg);
+  const std::vector<MotionFit> fits = fit_motion(joints, groups, demo_motion_config(a, type));
   for (size_t g = 0; g < groups.size(); ++g) print_fit(data.joints[groups[g].source], fits[g], type, tally);
   std::printf("  (%zu %s groups fitted in %.1f s, %s profile)\n", groups.size(), motion_name(type).data(),
               seconds_since(tf), a.profile.c_str());
@@ -215,7 +221,7 @@ int main(int argc, char** argv) {
     std::vector<MotionJoint> joints;
     joints.reserve(data.joints.size());
     for (const Joint& j : data.joints) joints.push_back(motion_joint_from(j));
-    if (a.slider_clearance) measure_clearance(data, joints, a.slider_ybox_axes);
+    if (a.slider_clearance) measure_clearance(data, joints, demo_motion_config(a, MotionType::kTranslation));
     std::printf("\n%-8s %-5s %-11s %-26s %9s %9s %-s\n", "shape", "part", "type", "axis (snapped)", "axis err",
                 "pivot err", "values per target");
     Tally tally;

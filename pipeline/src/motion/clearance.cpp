@@ -116,7 +116,7 @@ std::vector<float> slider_axis_blocking(const TriangleBvh& obstacles, const Join
   return out;
 }
 
-void measure_clearance(const Dataset& data, std::vector<MotionJoint>& motion, bool with_ybox, double distinct_degrees,
+void measure_clearance(const Dataset& data, std::vector<MotionJoint>& motion, const MotionConfig& slider,
                        const ClearanceConfig& cfg) {
   UKMD_CHECK_EQ(motion.size(), data.joints.size(), "[pipeline] measure_clearance: one motion joint per joint");
   const EmbreeDevice dev;
@@ -124,7 +124,8 @@ void measure_clearance(const Dataset& data, std::vector<MotionJoint>& motion, bo
     const Joint& j = data.joints[size_t(i)];
     const TriangleBvh bvh(dev, joint_obstacles(data.shapes[size_t(j.shape_index)], j));
     MotionJoint& m = motion[size_t(i)];
-    m.axis_blocked = slider_axis_blocking(bvh, j, slider_held_axes(m, with_ybox, distinct_degrees), cfg);
+    m.axis_blocked =
+        slider_axis_blocking(bvh, j, slider_held_axes(m, slider.slider_ybox_axes, slider.slider_distinct_degrees), cfg);
   });
 }
 

@@ -39,50 +39,47 @@ struct SourceCloud {
 // fewer target blocks scanned (chamfer.h NearestCloud::order_by_space).
 struct RigidTerm {
   const Points* X = nullptr;
-  const NearestCloud* S = nullptr;
-  Vec3f ref = Vec3f::Zero();
-  const Points* Sp = nullptr;
+  const SourceCloud* src = nullptr;
   float inv_sigma = 0;
   NearestCloud Xs;
   std::vector<int32_t> nf, nb;
 
-  void init(const Points& x, const SourceCloud& s, float sigma) {
-    X = &x, S = &s.soa, ref = s.ref, Sp = s.points, inv_sigma = 1.0f / sigma;
-  }
+  void init(const Points& x, const SourceCloud& s, float sigma) { X = &x, src = &s, inv_sigma = 1.0f / sigma; }
   // value; accumulates dphi, dv
   float eval(float phi, const Vec3f& v, float& dphi, Vec3f& dv) {
     const Mat3f R = rot_y(phi);
-    const Eigen::Index n = X->rows();
+    const NearestCloud& S = src->soa;
+    const Eigen::Index n = X->rows(), m = src->points->rows();
     Xs.resize(n);  // keeps the order made at the first evaluation
     for (Eigen::Index i = 0; i < n; ++i) {
-      const Vec3f p = R * X->row(i).transpose() + v - ref;
+      const Vec3f p = R * X->row(i).transpose() + v - src->ref;
       Xs.set(i, p[0], p[1], p[2]);
     }
-    nf.resize(n), nb.resize(Sp->rows());
-    nearest(Xs, *S, nf.data());
-    nearest(*S, Xs, nb.data());
+    nf.resize(n), nb.resize(m);
+    nearest(Xs, S, nf.data());
+    nearest(S, Xs, nb.data());
     // d/dx' |x' - s|^2 = 2 (x' - s); x' = R x + v
     Mat3f gA = Mat3f::Zero();
     Vec3f gb = Vec3f::Zero();
     double sumf = 0, sumb = 0;
-    const float cf = 2.0f / float(n) * inv_sigma, cb = 2.0f / float(Sp->rows()) * inv_sigma;
+    const float cf = 2.0f / float(n) * inv_sigma, cb = 2.0f / float(m) * inv_sigma;
     auto add = [&](Eigen::Index i, Eigen::Index j, float coef, double& sum) {
-      const size_t a = Xs.slot_of(i), b = S->slot_of(j);
-      const Vec3f d(Xs.x[a] - S->x[b], Xs.y[a] - S->y[b], Xs.z[a] - S->z[b]);
+      const size_t a = Xs.slot_of(i), b = S.slot_of(j);
+      const Vec3f d(Xs.x[a] - S.x[b], Xs.y[a] - S.y[b], Xs.z[a] - S.z[b]);
       sum += d.squaredNorm();
       const Vec3f g = coef * d;
       gA += g * X->row(i);
       gb += g;
     };
     for (Eigen::Index i = 0; i < n; ++i) add(i, nf[i], cf, sumf);
-    for (Eigen::Index j = 0; j < Sp->rows(); ++j) add(nb[j], j, cb, sumb);
+    for (Eigen::Index j = 0; j < m; ++j) add(nb[j], j, cb, sumb);
     const float c = std::cos(phi), s = std::sin(phi);
     Mat3f dR;
     dR << -s, 0, c, 0, 0, 0, -c, 0, -s;
     dphi += (gA.array() * dR.array()).sum();
     dv += gb;
     if (Xs.index.empty()) Xs.order_by_space();  // once: a no-op below its size, or when not finite
-    return float((sumf / double(n) + sumb / double(Sp->rows())) * inv_sigma);
+    return float((sumf / double(n) + sumb / double(m)) * inv_sigma);
   }
 };
 

@@ -830,8 +830,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
   std::vector<MotionJoint> mj;
   mj.reserve(data.joints.size());
   for (const Joint& j : data.joints) mj.push_back(motion_joint_from(j));
-  if (cfg.motion_slider_clearance)
-    measure_clearance(data, mj, cfg.motion_slider_ybox_axes, cfg.motion_slider_distinct_degrees);
+  if (cfg.motion_slider_clearance) measure_clearance(data, mj, cfg.motion(MotionType::kTranslation));
   MotionState ms;
   for (int it = 0; it < cfg.iteration.iterations; ++it)
     for (int ti = 0; ti < 2; ++ti) {

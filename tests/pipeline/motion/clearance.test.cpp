@@ -70,9 +70,12 @@ TEST_CASE("clearance: the drawers of synthetic cabinets at rest are free only al
   const Dataset data = load_dataset(tmp.path / "StorageFurniture", lc);
   std::vector<MotionJoint> mj;
   for (const Joint& j : data.joints) mj.push_back(motion_joint_from(j));
-  measure_clearance(data, mj, false);
+  MotionConfig held;
+  held.slider_ybox_axes = false;
+  measure_clearance(data, mj, held);
   std::vector<MotionJoint> my = mj;
-  measure_clearance(data, my, true);  // one share per held direction; these boxes coincide
+  held.slider_ybox_axes = true;
+  measure_clearance(data, my, held);  // one share per held direction; these boxes coincide
   for (size_t i = 0; i < mj.size(); ++i) {
     REQUIRE(my[i].axis_blocked.size() == slider_held_axes(my[i], true).size());
     for (size_t k = 0; k < 3; ++k) CHECK(my[i].axis_blocked[k] == mj[i].axis_blocked[k]);

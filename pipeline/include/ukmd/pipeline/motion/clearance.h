@@ -18,6 +18,7 @@
 #include "ukmd/engine/bvh.h"
 #include "ukmd/engine/mesh.h"
 #include "ukmd/pipeline/load/dataset.h"
+#include "ukmd/pipeline/motion/motion_config.h"
 #include "ukmd/pipeline/motion/motion_joint.h"
 
 namespace ukmd::pipeline {
@@ -66,11 +67,11 @@ Mesh joint_obstacles(const Shape& shape, const Joint& joint);
 std::vector<float> slider_axis_blocking(const TriangleBvh& obstacles, const Joint& joint,
                                         const std::vector<Vec3f>& axes, const ClearanceConfig& cfg = {});
 
-// MotionJoint::axis_blocked of every joint, for its held slider directions
-// (motion_init.h slider_held_axes with `with_ybox` and `distinct_degrees`,
-// MotionConfig::slider_ybox_axes and slider_distinct_degrees): `motion[i]` is data.joints[i]'s
-// (parallel over joints, each against its own shape's obstacles).
-void measure_clearance(const Dataset& data, std::vector<MotionJoint>& motion, bool with_ybox,
-                       double distinct_degrees = 1.0, const ClearanceConfig& cfg = {});
+// MotionJoint::axis_blocked of every joint, for the slider directions `slider` holds
+// (motion_init.h slider_held_axes with its slider_ybox_axes and slider_distinct_degrees, as
+// motion_inits reads them): `motion[i]` is data.joints[i]'s (parallel over joints, each
+// against its own shape's obstacles).
+void measure_clearance(const Dataset& data, std::vector<MotionJoint>& motion, const MotionConfig& slider,
+                       const ClearanceConfig& cfg = {});
 
 }  // namespace ukmd::pipeline
