@@ -58,6 +58,7 @@ json part_json(const PartResult& p) {
             {"contact_pivot", p.contact_pivot},
             {"contact_axis", p.contact_axis},
             {"frame_axis", p.frame_axis},
+            {"off_face", p.off_face},
             {"range", {p.lo, p.hi}},
             {"units", p.motion == MotionType::kRotation ? "radians" : "length"},
             {"moving_group", p.moving_group},
@@ -100,6 +101,7 @@ PartResult part_from(const json& j) {
   p.contact_pivot = j.value("contact_pivot", false);  // absent in results written before it
   p.contact_axis = j.value("contact_axis", false);
   p.frame_axis = j.value("frame_axis", false);
+  p.off_face = j.value("off_face", false);
   const auto r = pair_of(j.at("range"));
   p.lo = r[0], p.hi = r[1];
   p.moving_group = j.at("moving_group").get<std::vector<int32_t>>();

@@ -158,6 +158,16 @@ Vec3f nearest_axis_within(const Vec3f& axis, std::span<const Vec3d> axes, double
   return axis;
 }
 
+bool slides_off_face(const Vec3f& axis, double lo, double hi, const Box& box, double ratio) {
+  if (!(ratio > 0)) return false;
+  std::array<int, 3> k = {0, 1, 2};
+  std::sort(k.begin(), k.end(), [&](int a, int b) { return box.z[a] < box.z[b]; });
+  const Vec3f a = axis.normalized();
+  const auto along = [&](int i) { return std::abs(a.dot(box.R.col(i).normalized())); };
+  const bool normal = along(k[0]) >= along(k[1]) && along(k[0]) >= along(k[2]);
+  return normal && box.z[k[0]] <= ratio * box.z[k[1]] && hi - lo > 2.0 * box.z[k[0]];
+}
+
 Vec3f upright_box_axis(const Vec3f& axis, const Points& moving, double max_degrees) {
   if (!(max_degrees > 0)) return axis;
   const Box box = y_aligned_box(moving);

@@ -176,6 +176,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.contact_axis_elongation", r.contact_axis_elongation, Resume::kMayChange);
   v("resolve.frame_axis_degrees", r.frame_axis_degrees, Resume::kMayChange);
   v("resolve.slider_upright_degrees", r.slider_upright_degrees, Resume::kMayChange);
+  v("resolve.flat_slider_ratio", r.flat_slider_ratio, Resume::kMayChange);
   v("resolve.type_local_weight", r.type_local_weight, Resume::kMayChange);
   v("resolve.trust_fit_scale", r.trust_fit_scale, Resume::kMayChange);
   v("resolve.type_blocked_margin", r.type_blocked_margin, Resume::kMayChange);
@@ -404,6 +405,7 @@ void RunConfig::validate() const {
        "resolve.frame_axis_degrees must be in [0, 45)");
   need(resolve.slider_upright_degrees >= 0 && resolve.slider_upright_degrees < 45,
        "resolve.slider_upright_degrees must be in [0, 45)");
+  need(resolve.flat_slider_ratio >= 0 && resolve.flat_slider_ratio <= 1, "resolve.flat_slider_ratio must be in [0, 1]");
   need(resolve.type_local_weight < 1, "resolve.type_local_weight must be < 1 (negative: as fitted)");
   need(resolve.range.extension >= 0 && resolve.range.extension <= 4, "resolve.range_extension must be in [0, 4]");
   need(resolve.box_turn_tolerance >= 0 && resolve.box_turn_tolerance < 0.75,
@@ -453,6 +455,7 @@ void apply_keys_absent_from(const nlohmann::json& j, RunConfig& c) {
   if (absent("resolve.force_static_needs_root")) c.resolve.force_static_needs_root = false;
   if (absent("resolve.frame_axis_degrees")) c.resolve.frame_axis_degrees = 0;
   if (absent("resolve.slider_upright_degrees")) c.resolve.slider_upright_degrees = 0;
+  if (absent("resolve.flat_slider_ratio")) c.resolve.flat_slider_ratio = 0;
   if (absent("resolve.type_local_weight")) c.resolve.type_local_weight = -1;
   if (absent("resolve.range_clearance")) c.resolve.range_clearance = 0;
   if (absent("resolve.two_part_root_static")) c.resolve.two_part_root_static = false;

@@ -291,6 +291,33 @@ TEST_CASE("nearest_axis_within: a pitched direction takes the upright box axis w
   CHECK(upright_box_axis(steep, slab, 10.0) == steep);
 }
 
+// resolve.flat_slider_ratio: a slide along a flat part's normal by more than its thickness
+// leaves its face (a door pulled off); in its plane, by less than its thickness (a button), or
+// for a part not flat, it does not.
+TEST_CASE("slides_off_face: along the normal of a flat part by more than its thickness") {
+  const double deg = std::numbers::pi / 180.0;
+  Box door;  // 1.0 wide, 0.8 tall, 0.04 thick, turned about up as a door posed open
+  door.R = rotation_about(Vec3d::UnitY(), 0.7).cast<float>();
+  door.c = Vec3f(0.2f, 0.5f, -0.1f);
+  door.z = Vec3f(0.5f, 0.4f, 0.02f);
+  const Vec3f normal = door.R.col(2), edge = door.R.col(0), up = door.R.col(1);
+  CHECK(slides_off_face(normal, 0.0, 1.0, door, 0.5));
+  CHECK(slides_off_face(-normal, -0.3, 0.2, door, 0.5));    // either sense
+  CHECK_FALSE(slides_off_face(edge, 0.0, 1.0, door, 0.5));  // in its plane
+  CHECK_FALSE(slides_off_face(up, 0.0, 1.0, door, 0.5));
+  CHECK_FALSE(slides_off_face(normal, -0.01, 0.02, door, 0.5));  // a button's travel
+  CHECK_FALSE(slides_off_face(normal, 0.0, 1.0, door, 0.0));     // 0: off
+  const auto toward = [&](const Vec3f& a, const Vec3f& b, double degrees) {
+    return Vec3f(a * float(std::cos(degrees * deg)) + b * float(std::sin(degrees * deg)));
+  };
+  CHECK(slides_off_face(toward(normal, edge, 40.0), 0.0, 1.0, door, 0.5));        // nearest the normal
+  CHECK_FALSE(slides_off_face(toward(normal, edge, 50.0), 0.0, 1.0, door, 0.5));  // nearest the edge
+  Box block = door;  // thick: 0.3 of 0.4 exceeds half the middle extent
+  block.z = Vec3f(0.5f, 0.4f, 0.3f);
+  CHECK_FALSE(slides_off_face(normal, 0.0, 1.0, block, 0.5));
+  CHECK(slides_off_face(normal, 0.0, 1.0, block, 0.8));
+}
+
 TEST_CASE("supporting_roots: the roots whose footprint spans the base, every root at share 0") {
   const std::vector<bool> root = {true, true, false, true};
   const std::vector<double> foot = {0.8, 0.03, 0.0, 0.5};  // a carcass, a door's edge, a lid, a side

@@ -131,6 +131,7 @@ TEST_CASE("checkpoint: grouping and run configuration read back, misfits refused
   j["config"]["resolve"].erase("force_static_needs_root");
   j["config"]["resolve"].erase("frame_axis_degrees");
   j["config"]["resolve"].erase("slider_upright_degrees");
+  j["config"]["resolve"].erase("flat_slider_ratio");
   j["config"]["resolve"].erase("type_local_weight");
   j["config"]["resolve"].erase("range_clearance");
   j["config"]["resolve"].erase("two_part_root_static");
@@ -143,6 +144,7 @@ TEST_CASE("checkpoint: grouping and run configuration read back, misfits refused
   CHECK_FALSE(old.resolve.force_static_needs_root);
   CHECK(old.resolve.frame_axis_degrees == 0);
   CHECK(old.resolve.slider_upright_degrees == 0);
+  CHECK(old.resolve.flat_slider_ratio == 0);
   CHECK(old.resolve.type_local_weight < 0);
   CHECK(old.resolve.range_clearance == 0);
   CHECK_FALSE(old.resolve.two_part_root_static);

@@ -88,6 +88,11 @@ TEST_CASE("run_config: JSON round trip, unknown keys refused") {
     b.resolve.slider_upright_degrees = bad;
     CHECK_THROWS_WITH_AS(b.validate(), doctest::Contains("slider_upright_degrees"), std::invalid_argument);
   }
+  b.resolve.slider_upright_degrees = 10;
+  for (const double bad : {-0.1, 1.5, std::nan("")}) {
+    b.resolve.flat_slider_ratio = bad;
+    CHECK_THROWS_WITH_AS(b.validate(), doctest::Contains("flat_slider_ratio"), std::invalid_argument);
+  }
 }
 
 TEST_CASE("run_config: the visitor declares which keys a resumed run may change") {

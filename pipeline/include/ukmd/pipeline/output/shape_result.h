@@ -28,6 +28,7 @@ struct PartResult {
   bool contact_pivot = false;               // origin from the contacts (resolve.h contact_pivot_spread)
   bool contact_axis = false;                // axis along the contacts (resolve.h contact_axis_elongation)
   bool frame_axis = false;                  // axis moved onto a frame axis (resolve.h frame_axis_degrees)
+  bool off_face = false;                    // a hinge, as its slider left its face (resolve.h flat_slider_ratio)
   double lo = 0, hi = 0;                    // range of motion about/along `axis`
   std::vector<int32_t> moving_group, base;  // mobility indices of the moving parts and the base
   struct {

@@ -162,6 +162,17 @@ struct ResolveConfig {
   // typed hinge, motion.slider_distinct_degrees). A part that slides at a pitch of its own (a
   // faucet's 24 degrees) lies beyond the tolerance. 0: off (the paper and [C]).
   double slider_upright_degrees = 10;
+  // > 0: after the type rule, a slider that would carry a flat part off its own face is a hinge
+  // when the hinge has a valid target (slides_off_face below: the moving box's axis nearest
+  // its direction is the box's thinnest, at most this share of the middle extent, and the
+  // range longer than the part is thick). Why: a flat part is held along its edges, so it
+  // slides in its plane (drawers, trays, blades, sliding panels) and along its normal only as
+  // a button does, by less than its thickness; a door posed open lands on other cabinets'
+  // closed doors by a slide along its normal as well as by a turn, and the type rule's
+  // evidence then nearly ties (doors of the shared categories; no ground-truth slider there
+  // moves that way). A hinge with no valid target has an arbitrary axis, so the slider
+  // stays. 0: off (the paper and [C]).
+  double flat_slider_ratio = 0.5;
   // The error scale of trust's fit factor, exp(-q / scale) (resolve.h joint_trust). 40: on
   // the shared categories 43 % of the moving answers are then above the trust line, 94 % of
   // them right, against 64 % of the rest (20: 23 % above, 98 % right).
@@ -315,6 +326,12 @@ Vec3f frame_axis(const Vec3f& axis, double up_rotation, double max_degrees);
 // max_degrees <= 0) `axis` unchanged. frame_axis is this over the shape's frame axes,
 // ResolveConfig::slider_upright_degrees over the moving part's Y-aligned box axes.
 Vec3f nearest_axis_within(const Vec3f& axis, std::span<const Vec3d> axes, double max_degrees);
+
+// ResolveConfig::flat_slider_ratio (> 0): whether a slide along `axis` (unit) over [lo, hi]
+// carries the part of `box` (its minimum-volume box) off its own face: the box axis nearest
+// `axis` is the one of the smallest half-extent, that half-extent is at most `ratio` times the
+// middle one, and hi - lo exceeds the part's thickness (twice that half-extent).
+bool slides_off_face(const Vec3f& axis, double lo, double hi, const Box& box, double ratio);
 
 // ResolveConfig::slider_upright_degrees: nearest_axis_within over the axes of the Y-aligned box
 // of `moving` (#M x 3, #M >= 1, the part's moving cloud, as the fits' held axes come from).
