@@ -59,6 +59,7 @@ json part_json(const PartResult& p) {
             {"contact_axis", p.contact_axis},
             {"frame_axis", p.frame_axis},
             {"off_face", p.off_face},
+            {"sideways_turn", p.sideways_turn},
             {"range", {p.lo, p.hi}},
             {"units", p.motion == MotionType::kRotation ? "radians" : "length"},
             {"moving_group", p.moving_group},
@@ -102,6 +103,7 @@ PartResult part_from(const json& j) {
   p.contact_axis = j.value("contact_axis", false);
   p.frame_axis = j.value("frame_axis", false);
   p.off_face = j.value("off_face", false);
+  p.sideways_turn = j.value("sideways_turn", false);
   const auto r = pair_of(j.at("range"));
   p.lo = r[0], p.hi = r[1];
   p.moving_group = j.at("moving_group").get<std::vector<int32_t>>();

@@ -158,14 +158,29 @@ Vec3f nearest_axis_within(const Vec3f& axis, std::span<const Vec3d> axes, double
   return axis;
 }
 
+int nearest_box_axis(const Vec3f& axis, const Box& box) {
+  const Vec3f a = axis.normalized();
+  int best = 0;
+  for (int i = 1; i < 3; ++i)
+    if (std::abs(a.dot(box.R.col(i).normalized())) > std::abs(a.dot(box.R.col(best).normalized()))) best = i;
+  return best;
+}
+
 bool slides_off_face(const Vec3f& axis, double lo, double hi, const Box& box, double ratio) {
   if (!(ratio > 0)) return false;
   std::array<int, 3> k = {0, 1, 2};
   std::sort(k.begin(), k.end(), [&](int a, int b) { return box.z[a] < box.z[b]; });
-  const Vec3f a = axis.normalized();
-  const auto along = [&](int i) { return std::abs(a.dot(box.R.col(i).normalized())); };
-  const bool normal = along(k[0]) >= along(k[1]) && along(k[0]) >= along(k[2]);
-  return normal && box.z[k[0]] <= ratio * box.z[k[1]] && hi - lo > 2.0 * box.z[k[0]];
+  return nearest_box_axis(axis, box) == k[0] && box.z[k[0]] <= ratio * box.z[k[1]] && hi - lo > 2.0 * box.z[k[0]];
+}
+
+SliderTurn slider_turn(const JointDecision& d, const Box& box, int symmetry_axis, const ResolveConfig& cfg) {
+  if (d.type != MotionType::kTranslation || !(d.rotation->range.confidence > 0)) return SliderTurn::kNone;
+  const TypeAnnotation& t = *d.translation;
+  if (slides_off_face(t.axis, t.range.lo, t.range.hi, box, cfg.flat_slider_ratio)) return SliderTurn::kOffFace;
+  if (cfg.symmetric_hinge_axis && cfg.symmetric_slider_turns && symmetry_axis >= 0 &&
+      nearest_box_axis(t.axis, box) != symmetry_axis)
+    return SliderTurn::kSideways;
+  return SliderTurn::kNone;
 }
 
 Vec3f upright_box_axis(const Vec3f& axis, const Points& moving, double max_degrees) {

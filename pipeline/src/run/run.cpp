@@ -610,7 +610,7 @@ struct PartChoice {
   bool contact_pivot = false;                       // rsel's pivot from the contacts (contact_pivot.h)
   bool contact_axis = false;                        // rsel's axis the box axis along the contacts (contact_pivot.h)
   std::array<bool, 2> frame_axis = {false, false};  // rsel's, tsel's axis moved onto a frame axis
-  bool off_face = false;                            // typed hinge by flat_slider_ratio
+  SliderTurn slider_turn = SliderTurn::kNone;       // a slider typed hinge, and why
   JointTrust trust;
   std::array<double, 2> blocked = {0.0, 0.0};  // rotation, translation
   PartStaticInput static_input;
@@ -628,18 +628,14 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
   c.dec = choose_joint(rot, tra, cfg.resolve, x.prior_r, x.prior_t);
   c.rsel = *c.dec.rotation, c.tsel = *c.dec.translation;
   c.dec.rotation = &c.rsel, c.dec.translation = &c.tsel;
-  // A slide that carries a flat part off its own face is a turn, when a turn explains some
-  // target (ResolveConfig::flat_slider_ratio).
-  if (c.dec.type == MotionType::kTranslation && c.rsel.range.confidence > 0 &&
-      slides_off_face(c.tsel.axis, c.tsel.range.lo, c.tsel.range.hi, J.mov_box, cfg.resolve.flat_slider_ratio)) {
-    c.dec.type = MotionType::kRotation;
-    c.off_face = true;
-  }
-  // The symmetry axis serves a hinge, or the blocked share of the hinge hypothesis.
+  // The symmetry axis serves a hinge, a slider that turns instead (slider_turn), and the
+  // blocked share of the hinge hypothesis.
   const bool with_blocked = x.embree && cfg.resolve.type_blocked_margin > 0;
-  const bool sym_used = cfg.resolve.symmetric_hinge_axis && (with_blocked || c.dec.type == MotionType::kRotation);
-  int sym = sym_used ? symmetry_axis(J.mov_pc, J.mov_box) : -1;
-  if (sym < 0 && sym_used && cfg.resolve.nfold_symmetric_axis) sym = nfold_symmetry_axis(J.mov_pc, J.mov_box);
+  int sym = cfg.resolve.symmetric_hinge_axis ? symmetry_axis(J.mov_pc, J.mov_box) : -1;
+  if (sym < 0 && cfg.resolve.symmetric_hinge_axis && cfg.resolve.nfold_symmetric_axis)
+    sym = nfold_symmetry_axis(J.mov_pc, J.mov_box);
+  c.slider_turn = slider_turn(c.dec, J.mov_box, sym, cfg.resolve);
+  if (c.slider_turn != SliderTurn::kNone) c.dec.type = MotionType::kRotation;
   // A symmetric part keeps its box centre (below); any other hinge may take the box axis along
   // its contacts, and their centroid.
   if (sym < 0 && cfg.resolve.contact_axis_elongation > 0)
@@ -718,7 +714,8 @@ PartResult part_result(const Shape& sh, const Joint& J, int32_t p, const PartCho
   r.contact_pivot = c.contact_pivot && d.type == MotionType::kRotation;
   r.contact_axis = c.contact_axis && d.type == MotionType::kRotation;
   r.frame_axis = c.frame_axis[d.type == MotionType::kRotation ? 0 : 1];
-  r.off_face = c.off_face;
+  r.off_face = c.slider_turn == SliderTurn::kOffFace;
+  r.sideways_turn = c.slider_turn == SliderTurn::kSideways;
   r.lo = a.range.lo, r.hi = a.range.hi;
   for (int32_t m : J.mov_part_indices) r.moving_group.push_back(sh.parts[size_t(m)].mobility_index);
   for (int32_t b : J.base_part_indices) r.base.push_back(sh.parts[size_t(b)].mobility_index);

@@ -177,6 +177,7 @@ void visit_fields(RunConfig& c, V&& v) {
   v("resolve.frame_axis_degrees", r.frame_axis_degrees, Resume::kMayChange);
   v("resolve.slider_upright_degrees", r.slider_upright_degrees, Resume::kMayChange);
   v("resolve.flat_slider_ratio", r.flat_slider_ratio, Resume::kMayChange);
+  v("resolve.symmetric_slider_turns", r.symmetric_slider_turns, Resume::kMayChange);
   v("resolve.type_local_weight", r.type_local_weight, Resume::kMayChange);
   v("resolve.trust_fit_scale", r.trust_fit_scale, Resume::kMayChange);
   v("resolve.type_blocked_margin", r.type_blocked_margin, Resume::kMayChange);
@@ -456,6 +457,7 @@ void apply_keys_absent_from(const nlohmann::json& j, RunConfig& c) {
   if (absent("resolve.frame_axis_degrees")) c.resolve.frame_axis_degrees = 0;
   if (absent("resolve.slider_upright_degrees")) c.resolve.slider_upright_degrees = 0;
   if (absent("resolve.flat_slider_ratio")) c.resolve.flat_slider_ratio = 0;
+  if (absent("resolve.symmetric_slider_turns")) c.resolve.symmetric_slider_turns = false;
   if (absent("resolve.type_local_weight")) c.resolve.type_local_weight = -1;
   if (absent("resolve.range_clearance")) c.resolve.range_clearance = 0;
   if (absent("resolve.two_part_root_static")) c.resolve.two_part_root_static = false;

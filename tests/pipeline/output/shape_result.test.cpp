@@ -19,7 +19,8 @@ ShapeResult two_parts() {
   lid.mobility_index = 1, lid.filtered_index = 0, lid.name = "screen";
   lid.type = lid.motion = MotionType::kRotation;
   lid.axis = {0.1, 0.2, 0.97467943448089633}, lid.origin = {0.5, -0.25, 1.0 / 3.0};
-  lid.origin_used = true, lid.frame_axis = true, lid.off_face = true, lid.lo = -1.5, lid.hi = 0.125;
+  lid.origin_used = true, lid.frame_axis = true, lid.off_face = true, lid.sideways_turn = true, lid.lo = -1.5,
+  lid.hi = 0.125;
   lid.moving_group = {1}, lid.base = {0};
   lid.confidence = {40, 12, 0.75, 3, 1};
   lid.trust = {0.8, 1, 0.5, 0.9};
@@ -51,6 +52,8 @@ TEST_CASE("shape result: written and read back field for field") {
   CHECK_FALSE(b.parts[1].frame_axis);
   CHECK(p.off_face);
   CHECK_FALSE(b.parts[1].off_face);
+  CHECK(p.sideways_turn);
+  CHECK_FALSE(b.parts[1].sideways_turn);
   CHECK(p.trust_value() == 0.8);
   CHECK(p.gt.rebased_hi == 1.9);
   CHECK(p.blocked.has_value());

@@ -316,6 +316,52 @@ TEST_CASE("slides_off_face: along the normal of a flat part by more than its thi
   block.z = Vec3f(0.5f, 0.4f, 0.3f);
   CHECK_FALSE(slides_off_face(normal, 0.0, 1.0, block, 0.5));
   CHECK(slides_off_face(normal, 0.0, 1.0, block, 0.8));
+  // nearest_box_axis: the column nearest either sense, whatever the half-extents.
+  CHECK(nearest_box_axis(-normal, door) == 2);
+  CHECK(nearest_box_axis(toward(edge, up, 30.0), door) == 0);
+  CHECK(nearest_box_axis(toward(edge, up, 60.0) * 3.0f, door) == 1);
+}
+
+// The type rule's slider turned into a hinge: a flat door pulled off along its normal, a
+// turntable slid sideways; neither without a hinge that explains a target, nor when off.
+TEST_CASE("slider_turn: off its face, sideways for a symmetric part, only with a hinge's evidence") {
+  Box door;  // 1.0 wide, 0.8 tall, 0.04 thick; columns X, Y, Z
+  door.R = Eigen::Matrix3f::Identity();
+  door.c = Vec3f::Zero();
+  door.z = Vec3f(0.5f, 0.4f, 0.02f);
+  TypeAnnotation r, t;
+  r.range.confidence = 9;
+  t.axis = Vec3f(0, 0, 1), t.range.lo = 0, t.range.hi = 1.2;
+  JointDecision d{MotionType::kTranslation, 12, &r, &t};
+  ResolveConfig cfg;
+  CHECK(slider_turn(d, door, -1, cfg) == SliderTurn::kOffFace);
+  t.axis = Vec3f(1, 0, 0);  // in its plane: stays, unless the part is symmetric about another axis
+  CHECK(slider_turn(d, door, -1, cfg) == SliderTurn::kNone);
+  Box disc = door;  // a turntable: round about Y (its box's column 1), slid along X
+  disc.z = Vec3f(0.3f, 0.01f, 0.3f);
+  CHECK(slider_turn(d, disc, 1, cfg) == SliderTurn::kSideways);
+  t.axis = Vec3f(0, 1, 0), t.range.hi = 0.015;  // along its axis by less than its thickness (a button)
+  CHECK(slider_turn(d, disc, 1, cfg) == SliderTurn::kNone);
+  t.range.hi = 1.2;  // by more: pulled off its face
+  CHECK(slider_turn(d, disc, 1, cfg) == SliderTurn::kOffFace);
+  t.axis = Vec3f(1, 0, 0);
+  ResolveConfig off = cfg;
+  off.symmetric_slider_turns = false;
+  CHECK(slider_turn(d, disc, 1, off) == SliderTurn::kNone);
+  off = cfg;
+  off.symmetric_hinge_axis = false;  // the symmetry axis serves hinges only with this
+  CHECK(slider_turn(d, disc, 1, off) == SliderTurn::kNone);
+  r.range.confidence = 0;  // no valid target of the hinge: its axis would be arbitrary
+  CHECK(slider_turn(d, disc, 1, cfg) == SliderTurn::kNone);
+  t.axis = Vec3f(0, 0, 1);
+  CHECK(slider_turn(d, door, -1, cfg) == SliderTurn::kNone);
+  r.range.confidence = 9;
+  d.type = MotionType::kRotation;  // only the rule's sliders
+  CHECK(slider_turn(d, door, -1, cfg) == SliderTurn::kNone);
+  d.type = MotionType::kTranslation;
+  off = cfg;
+  off.flat_slider_ratio = 0;
+  CHECK(slider_turn(d, door, -1, off) == SliderTurn::kNone);
 }
 
 TEST_CASE("supporting_roots: the roots whose footprint spans the base, every root at share 0") {

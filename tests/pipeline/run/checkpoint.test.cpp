@@ -132,6 +132,7 @@ TEST_CASE("checkpoint: grouping and run configuration read back, misfits refused
   j["config"]["resolve"].erase("frame_axis_degrees");
   j["config"]["resolve"].erase("slider_upright_degrees");
   j["config"]["resolve"].erase("flat_slider_ratio");
+  j["config"]["resolve"].erase("symmetric_slider_turns");
   j["config"]["resolve"].erase("type_local_weight");
   j["config"]["resolve"].erase("range_clearance");
   j["config"]["resolve"].erase("two_part_root_static");
@@ -145,6 +146,7 @@ TEST_CASE("checkpoint: grouping and run configuration read back, misfits refused
   CHECK(old.resolve.frame_axis_degrees == 0);
   CHECK(old.resolve.slider_upright_degrees == 0);
   CHECK(old.resolve.flat_slider_ratio == 0);
+  CHECK_FALSE(old.resolve.symmetric_slider_turns);
   CHECK(old.resolve.type_local_weight < 0);
   CHECK(old.resolve.range_clearance == 0);
   CHECK_FALSE(old.resolve.two_part_root_static);

@@ -25,11 +25,12 @@ struct PartResult {
   Vec3d axis = Vec3d::Zero();               // unit direction of the chosen motion
   Vec3d origin = Vec3d::Zero();             // pivot (meaningful for a hinge: origin_used)
   bool origin_used = false, symmetry_axis = false;
-  bool contact_pivot = false;               // origin from the contacts (resolve.h contact_pivot_spread)
-  bool contact_axis = false;                // axis along the contacts (resolve.h contact_axis_elongation)
-  bool frame_axis = false;                  // axis moved onto a frame axis (resolve.h frame_axis_degrees)
-  bool off_face = false;                    // a hinge, as its slider left its face (resolve.h flat_slider_ratio)
-  double lo = 0, hi = 0;                    // range of motion about/along `axis`
+  bool contact_pivot = false;  // origin from the contacts (resolve.h contact_pivot_spread)
+  bool contact_axis = false;   // axis along the contacts (resolve.h contact_axis_elongation)
+  bool frame_axis = false;     // axis moved onto a frame axis (resolve.h frame_axis_degrees)
+  bool off_face = false;       // a hinge, as its slider left its face (resolve.h flat_slider_ratio)
+  bool sideways_turn = false;  // a hinge, as its symmetric part slid sideways (resolve.h symmetric_slider_turns)
+  double lo = 0, hi = 0;       // range of motion about/along `axis`
   std::vector<int32_t> moving_group, base;  // mobility indices of the moving parts and the base
   struct {
     double rotation = 0, translation = 0, joint = 0, moving = 0, base = 0;

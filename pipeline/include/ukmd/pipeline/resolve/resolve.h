@@ -173,6 +173,15 @@ struct ResolveConfig {
   // moves that way). A hinge with no valid target has an arbitrary axis, so the slider
   // stays. 0: off (the paper and [C]).
   double flat_slider_ratio = 0.5;
+  // With symmetric_hinge_axis: after the type rule, a slider whose part is symmetric about one
+  // box axis (symmetry.h, n-fold too with nfold_symmetric_axis) and whose direction is nearest
+  // another box axis is a hinge about its symmetry axis, when the hinge explains a target. Why:
+  // turning such a part changes no geometry, so its hinge fit reaches other parts of its kind
+  // only through the local translation l, as a sideways slide does, and the two types' evidence
+  // ties (a microwave turntable typed slider by a margin of 0.001); a body of revolution turns
+  // (knobs, turntables, wheels) or slides along its axis (buttons, plungers, caps). false: off
+  // (the paper and [C]).
+  bool symmetric_slider_turns = true;
   // The error scale of trust's fit factor, exp(-q / scale) (resolve.h joint_trust). 40: on
   // the shared categories 43 % of the moving answers are then above the trust line, 94 % of
   // them right, against 64 % of the rest (20: 23 % above, 98 % right).
@@ -331,6 +340,17 @@ Vec3f nearest_axis_within(const Vec3f& axis, std::span<const Vec3d> axes, double
 // carries the part of `box` (its minimum-volume box) off its own face: the box axis nearest
 // `axis` is the one of the smallest half-extent, that half-extent is at most `ratio` times the
 // middle one, and hi - lo exceeds the part's thickness (twice that half-extent).
+// Why a slider the type rule chose is a hinge instead (ResolveConfig::flat_slider_ratio,
+// symmetric_slider_turns), or kNone. `d` the type rule's decision (its translation's axis and
+// range, its rotation's confidence), `box` the moving part's minimum-volume box, `symmetry_axis`
+// its symmetry axis (symmetry.h; -1 for none). Either needs d.type kTranslation and the hinge to
+// explain a target (its range confidence > 0): without one the hinge's axis is arbitrary.
+enum class SliderTurn { kNone, kOffFace, kSideways };
+SliderTurn slider_turn(const JointDecision& d, const Box& box, int symmetry_axis, const ResolveConfig& cfg);
+
+// The column of box.R (0..2) nearest `axis` (any length), the first on ties.
+int nearest_box_axis(const Vec3f& axis, const Box& box);
+
 bool slides_off_face(const Vec3f& axis, double lo, double hi, const Box& box, double ratio);
 
 // ResolveConfig::slider_upright_degrees: nearest_axis_within over the axes of the Y-aligned box
