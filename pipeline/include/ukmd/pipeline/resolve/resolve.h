@@ -336,10 +336,6 @@ Vec3f frame_axis(const Vec3f& axis, double up_rotation, double max_degrees);
 // ResolveConfig::slider_upright_degrees over the moving part's Y-aligned box axes.
 Vec3f nearest_axis_within(const Vec3f& axis, std::span<const Vec3d> axes, double max_degrees);
 
-// ResolveConfig::flat_slider_ratio (> 0): whether a slide along `axis` (unit) over [lo, hi]
-// carries the part of `box` (its minimum-volume box) off its own face: the box axis nearest
-// `axis` is the one of the smallest half-extent, that half-extent is at most `ratio` times the
-// middle one, and hi - lo exceeds the part's thickness (twice that half-extent).
 // Why a slider the type rule chose is a hinge instead (ResolveConfig::flat_slider_ratio,
 // symmetric_slider_turns), or kNone. `d` the type rule's decision (its translation's axis and
 // range, its rotation's confidence), `box` the moving part's minimum-volume box, `symmetry_axis`
@@ -351,6 +347,10 @@ SliderTurn slider_turn(const JointDecision& d, const Box& box, int symmetry_axis
 // The column of box.R (0..2) nearest `axis` (any length), the first on ties.
 int nearest_box_axis(const Vec3f& axis, const Box& box);
 
+// ResolveConfig::flat_slider_ratio (> 0): whether a slide along `axis` (any length) over
+// [lo, hi] carries the part of `box` (its minimum-volume box) off its own face: the box axis
+// nearest `axis` is the one of the smallest half-extent, that half-extent is at most `ratio`
+// times the middle one, and hi - lo exceeds the part's thickness (twice that half-extent).
 bool slides_off_face(const Vec3f& axis, double lo, double hi, const Box& box, double ratio);
 
 // ResolveConfig::slider_upright_degrees: nearest_axis_within over the axes of the Y-aligned box
