@@ -257,6 +257,14 @@ Box y_aligned_box(const Points& X) {
   return box;
 }
 
+int nearest_box_axis(const Vec3f& direction, const Box& box) {
+  const Vec3f a = direction.normalized();
+  int best = 0;
+  for (int i = 1; i < 3; ++i)
+    if (std::abs(a.dot(box.R.col(i).normalized())) > std::abs(a.dot(box.R.col(best).normalized()))) best = i;
+  return best;
+}
+
 Eigen::Matrix<float, 6, 3, Eigen::RowMajor> box_face_centers(const Box& box) {
   Eigen::Matrix<float, 6, 3, Eigen::RowMajor> out;
   for (int a = 0; a < 3; ++a) {

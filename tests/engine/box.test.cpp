@@ -322,3 +322,18 @@ TEST_CASE("convex_hull_3d stays a closed manifold on float samples of rotated bo
     CHECK(worst < 300 * eps);
   }
 }
+
+TEST_CASE("nearest_box_axis: the column nearest either sense, whatever the half-extents") {
+  ukmd::Box door;  // a flat box turned about up, its thin axis the third column
+  door.R = Eigen::AngleAxisf(0.7f, Eigen::Vector3f::UnitY()).toRotationMatrix();
+  door.c = ukmd::Vec3f(0.2f, 0.5f, -0.1f);
+  door.z = ukmd::Vec3f(0.5f, 0.4f, 0.02f);
+  const ukmd::Vec3f normal = door.R.col(2), edge = door.R.col(0), up = door.R.col(1);
+  const auto toward = [](const ukmd::Vec3f& a, const ukmd::Vec3f& b, double degrees) {
+    const double r = degrees * 3.14159265358979323846 / 180.0;
+    return ukmd::Vec3f(a * float(std::cos(r)) + b * float(std::sin(r)));
+  };
+  CHECK(ukmd::nearest_box_axis(-normal, door) == 2);
+  CHECK(ukmd::nearest_box_axis(toward(edge, up, 30.0), door) == 0);
+  CHECK(ukmd::nearest_box_axis(toward(edge, up, 60.0) * 3.0f, door) == 1);
+}

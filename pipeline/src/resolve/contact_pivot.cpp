@@ -45,12 +45,7 @@ std::optional<Vec3f> contact_axis(const Joint& joint, const Vec3f& axis, double 
   const ContactLine line = contact_line(joint.mov_pc(joint.contact_mov, Eigen::all));
   const double cross = std::cos(kContactAxisAngle * std::numbers::pi / 180.0);
   if (line.elongation < min_elongation || std::abs(line.direction.dot(axis.normalized())) >= cross) return std::nullopt;
-  int best = 0;
-  for (int k = 1; k < 3; ++k)
-    if (std::abs(joint.mov_box.R.col(k).normalized().dot(line.direction)) >
-        std::abs(joint.mov_box.R.col(best).normalized().dot(line.direction)))
-      best = k;
-  return Vec3f(joint.mov_box.R.col(best).normalized());
+  return Vec3f(joint.mov_box.R.col(nearest_box_axis(line.direction, joint.mov_box)).normalized());
 }
 
 }  // namespace ukmd::pipeline

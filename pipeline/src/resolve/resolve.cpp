@@ -158,14 +158,6 @@ Vec3f nearest_axis_within(const Vec3f& axis, std::span<const Vec3d> axes, double
   return axis;
 }
 
-int nearest_box_axis(const Vec3f& axis, const Box& box) {
-  const Vec3f a = axis.normalized();
-  int best = 0;
-  for (int i = 1; i < 3; ++i)
-    if (std::abs(a.dot(box.R.col(i).normalized())) > std::abs(a.dot(box.R.col(best).normalized()))) best = i;
-  return best;
-}
-
 bool slides_off_face(const Vec3f& axis, double lo, double hi, const Box& box, double ratio) {
   if (!(ratio > 0)) return false;
   std::array<int, 3> k = {0, 1, 2};
@@ -183,11 +175,10 @@ SliderTurn slider_turn(const JointDecision& d, const Box& box, int symmetry_axis
   return SliderTurn::kNone;
 }
 
-Vec3f upright_box_axis(const Vec3f& axis, const Points& moving, double max_degrees) {
+Vec3f upright_box_axis(const Vec3f& axis, const Box& ybox, double max_degrees) {
   if (!(max_degrees > 0)) return axis;
-  const Box box = y_aligned_box(moving);
   std::array<Vec3d, 3> axes;
-  for (int k = 0; k < 3; ++k) axes[size_t(k)] = box.R.col(k).cast<double>().normalized();
+  for (int k = 0; k < 3; ++k) axes[size_t(k)] = ybox.R.col(k).cast<double>().normalized();
   return nearest_axis_within(axis, axes, max_degrees);
 }
 

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <map>
 #include <optional>
+#include <span>
 #include <sstream>
 #include <stdexcept>
 
@@ -589,11 +590,13 @@ bool motion_stage(RunContext& rc, const Dataset& data, const Grouping& grouping,
   return !rc.checkpoint_hit();
 }
 
-// What resolution needs beside the annotations: the type priors of both types (type_prior) and,
-// for type_blocked_margin and range_clearance, an Embree device.
+// What resolution needs beside the annotations: the motion joints the fits ran on (one per
+// data.joints entry, for their boxes), the type priors of both types (type_prior) and, for
+// type_blocked_margin and range_clearance, an Embree device.
 struct ResolveContext {
   const RunConfig& cfg;
   const MotionState& ms;
+  std::span<const MotionJoint> motion;
   TypePrior prior_r, prior_t;
   EmbreeDevice* embree = nullptr;
 };
@@ -678,7 +681,7 @@ void choose_part(const ResolveContext& x, const Shape& sh, const Joint& J, int32
     return moved;
   };
   // The upright box axis a pitched minimum-volume box axis stands for, then the frame axis.
-  c.tsel.axis = upright_box_axis(c.tsel.axis, J.mov_pc, cfg.resolve.slider_upright_degrees);
+  c.tsel.axis = upright_box_axis(c.tsel.axis, x.motion[size_t(jg)].moving_ybox, cfg.resolve.slider_upright_degrees);
   c.frame_axis = {to_frame(c.rsel.axis), to_frame(c.tsel.axis)};
   // After the frame axis, so the cut follows the axis reported; the type and the trust judged
   // the ranges as fitted.
@@ -761,7 +764,8 @@ ShapeResult resolve_shape(const ResolveContext& x, const Dataset& data, const Sh
 }
 
 // §6 for every shape into shapes/; returns the count of each predicted type.
-std::map<std::string, int> resolve_stage(RunContext& rc, const Dataset& data, const MotionState& ms) {
+std::map<std::string, int> resolve_stage(RunContext& rc, const Dataset& data, std::span<const MotionJoint> motion,
+                                         const MotionState& ms) {
   const auto t0 = Clock::now();
   rc.report("resolve", -1, rc.steps - 1, 1, 1, rc.work.empty() ? 0.0 : rc.work.back().total());
   fs::create_directories(rc.out / "shapes");
@@ -769,7 +773,7 @@ std::map<std::string, int> resolve_stage(RunContext& rc, const Dataset& data, co
   std::optional<EmbreeDevice> embree;  // for type_blocked_margin and range_clearance
   if (rc.cfg.resolve.type_blocked_margin > 0 || rc.cfg.resolve.range_clearance > 0) embree.emplace();
   const double wl = rc.cfg.resolve.type_local_weight;
-  const ResolveContext x{rc.cfg, ms, type_prior(wr, wl), type_prior(wt, wl), embree ? &*embree : nullptr};
+  const ResolveContext x{rc.cfg, ms, motion, type_prior(wr, wl), type_prior(wt, wl), embree ? &*embree : nullptr};
   std::map<std::string, int> predicted;
   for (const Shape& sh : data.shapes) {
     const ShapeResult res = resolve_shape(x, data, sh);
@@ -854,7 +858,7 @@ RunSummary run_category(const fs::path& input, const fs::path& out, const RunCon
   // The outputs are rank 0's to write; every other rank holds the same fits.
   sum.seconds = since(t_start);
   if (!rc.opt.share.root()) return sum.completed = true, sum;
-  const std::map<std::string, int> predicted = resolve_stage(rc, data, ms);
+  const std::map<std::string, int> predicted = resolve_stage(rc, data, mj, ms);
   sum.stages = stages_of(rc.timing);
   write_file_durable(out / "run.json", run_json(rc, data, this_run, *grouping, predicted).dump(1));
   sum.completed = true;

@@ -6,6 +6,7 @@
 #include <numbers>
 
 #include "ukmd/pipeline/load/pose.h"
+#include "ukmd/engine/box.h"
 #include "ukmd/pipeline/resolve/resolve.h"
 
 using namespace ukmd;
@@ -286,9 +287,10 @@ TEST_CASE("nearest_axis_within: a pitched direction takes the upright box axis w
   Points slab(8, 3);
   for (int i = 0; i < 8; ++i)
     slab.row(i) = (R * Vec3d(i & 1 ? 2.0 : -2.0, i & 2 ? 0.5 : -0.5, i & 4 ? 1.0 : -1.0)).cast<float>().transpose();
-  CHECK((upright_box_axis(six, slab, 10.0).cast<double>() + box[2]).norm() < 1e-5);
-  CHECK(upright_box_axis(six, slab, 5.0) == six);
-  CHECK(upright_box_axis(steep, slab, 10.0) == steep);
+  const Box ybox = y_aligned_box(slab);
+  CHECK((upright_box_axis(six, ybox, 10.0).cast<double>() + box[2]).norm() < 1e-5);
+  CHECK(upright_box_axis(six, ybox, 5.0) == six);
+  CHECK(upright_box_axis(steep, ybox, 10.0) == steep);
 }
 
 // resolve.flat_slider_ratio: a slide along a flat part's normal by more than its thickness
@@ -316,10 +318,6 @@ TEST_CASE("slides_off_face: along the normal of a flat part by more than its thi
   block.z = Vec3f(0.5f, 0.4f, 0.3f);
   CHECK_FALSE(slides_off_face(normal, 0.0, 1.0, block, 0.5));
   CHECK(slides_off_face(normal, 0.0, 1.0, block, 0.8));
-  // nearest_box_axis: the column nearest either sense, whatever the half-extents.
-  CHECK(nearest_box_axis(-normal, door) == 2);
-  CHECK(nearest_box_axis(toward(edge, up, 30.0), door) == 0);
-  CHECK(nearest_box_axis(toward(edge, up, 60.0) * 3.0f, door) == 1);
 }
 
 // The type rule's slider turned into a hinge: a flat door pulled off along its normal, a

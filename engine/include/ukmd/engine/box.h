@@ -60,6 +60,10 @@ PrincipalAxes principal_axes(const Points& X);
 // ascending half-extent, z = half of the local coordinate ranges, det R = +1.
 Box pca_box(const Points& X);
 
+// The column of box.R (0..2) nearest `direction` (any non-zero length), in either sense; the
+// first column on ties.
+int nearest_box_axis(const Vec3f& direction, const Box& box);
+
 // 6 x 3 face centres c +- z_a R[:, a] in the order -x, +x, -y, +y, -z, +z (box axes).
 Eigen::Matrix<float, 6, 3, Eigen::RowMajor> box_face_centers(const Box& box);
 

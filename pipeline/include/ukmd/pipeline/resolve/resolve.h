@@ -344,18 +344,15 @@ Vec3f nearest_axis_within(const Vec3f& axis, std::span<const Vec3d> axes, double
 enum class SliderTurn { kNone, kOffFace, kSideways };
 SliderTurn slider_turn(const JointDecision& d, const Box& box, int symmetry_axis, const ResolveConfig& cfg);
 
-// The column of box.R (0..2) nearest `axis` (any length), the first on ties.
-int nearest_box_axis(const Vec3f& axis, const Box& box);
-
 // ResolveConfig::flat_slider_ratio (> 0): whether a slide along `axis` (any length) over
 // [lo, hi] carries the part of `box` (its minimum-volume box) off its own face: the box axis
 // nearest `axis` is the one of the smallest half-extent, that half-extent is at most `ratio`
 // times the middle one, and hi - lo exceeds the part's thickness (twice that half-extent).
 bool slides_off_face(const Vec3f& axis, double lo, double hi, const Box& box, double ratio);
 
-// ResolveConfig::slider_upright_degrees: nearest_axis_within over the axes of the Y-aligned box
-// of `moving` (#M x 3, #M >= 1, the part's moving cloud, as the fits' held axes come from).
-Vec3f upright_box_axis(const Vec3f& axis, const Points& moving, double max_degrees);
+// ResolveConfig::slider_upright_degrees: nearest_axis_within over the axes of `ybox`, the
+// Y-aligned box of the part's moving cloud (MotionJoint::moving_ybox, whose axes the fits hold).
+Vec3f upright_box_axis(const Vec3f& axis, const Box& ybox, double max_degrees);
 
 // §6.5 over the parts of one shape (index = part id).
 std::vector<PartStaticDecision> decide_static(std::span<const PartStaticInput> parts, const ResolveConfig& cfg);
